@@ -1,0 +1,34 @@
+"""Temporary positions, the move, damping and velocity kicks."""
+
+import warp as wp
+
+
+@wp.kernel
+def predict_positions(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), t: wp.array(dtype=wp.vec3)):
+    """Temporary position t = x + v."""
+    i = wp.tid()
+    t[i] = x[i] + v[i]
+
+
+@wp.kernel
+def move_and_damp(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    damping: float,
+    max_speed: wp.array(dtype=wp.float32),
+):
+    """x += v, record the largest |v| (atomic max into ``max_speed[0]``), then v *= damping."""
+    i = wp.tid()
+    vi = v[i]
+    x[i] = x[i] + vi
+    wp.atomic_max(max_speed, 0, wp.length(vi))
+    v[i] = vi * damping
+
+
+@wp.kernel
+def gaussian_kick(v: wp.array(dtype=wp.vec3), sigma: float, seed: int):
+    """Add an isotropic Gaussian velocity of standard deviation ``sigma`` per axis."""
+    i = wp.tid()
+    state = wp.rand_init(seed, i)
+    g = wp.vec3(wp.randn(state), wp.randn(state), wp.randn(state))
+    v[i] = v[i] + sigma * g

@@ -1,0 +1,26 @@
+"""Shared fixtures: Warp initialised once per test run, a device parameter (cpu; cuda when present)."""
+
+import os
+
+import pytest
+
+os.environ.setdefault("WARP_LATTICE_VERBOSE", "")
+
+
+def _devices():
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    wp.init()
+    devs = ["cpu"]
+    if wp.get_cuda_device_count() > 0:
+        devs.append("cuda:0")
+    return devs
+
+
+DEVICES = _devices()
+
+
+def pytest_generate_tests(metafunc):
+    if "device" in metafunc.fixturenames:
+        metafunc.parametrize("device", DEVICES, ids=[f"device={d}" for d in DEVICES])

@@ -1,0 +1,47 @@
+"""The spring set equals the brute-force O(N^2) pair set; valence is the degree; overflow regrows."""
+
+import numpy as np
+import pytest
+
+from warp_lattice.envelope import primitive_envelope
+from warp_lattice.iteration import StepConstants, Stepper
+from warp_lattice.state import LatticeState
+
+
+def brute_force_pairs(t: np.ndarray, threshold: float) -> np.ndarray:
+    t = t.astype(np.float32)
+    d2 = ((t[:, None, :] - t[None, :, :]) ** 2).sum(-1)
+    i, j = np.nonzero(np.triu(d2 <= np.float32(threshold) ** 2, k=1))
+    return np.column_stack([i, j]).astype(np.int32)
+
+
+def make_stepper(points, device, capacity, spacing=100.0):
+    env = primitive_envelope("box", 1000.0)
+    state = LatticeState(points, device, edge_capacity=capacity)
+    return Stepper(state, env, StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, spacing))
+
+
+@pytest.mark.parametrize("n,threshold", [(200, 150.0), (500, 90.0), (64, 400.0)])
+def test_springs_equal_brute_force(device, n, threshold):
+    rng = np.random.default_rng(n)
+    pts = rng.uniform(-500, 500, (n, 3))
+    st = make_stepper(pts, device, capacity=50 * n)
+    st.predict()
+    count = st.rebuild_springs(threshold)
+    got = st.state.spring_pairs(count)
+    want = brute_force_pairs(pts, threshold)
+    assert count == len(want)
+    np.testing.assert_array_equal(got, want)
+    deg = np.bincount(want.ravel(), minlength=n)
+    np.testing.assert_array_equal(st.state.valence.numpy(), deg)
+
+
+def test_overflow_regrows_and_gives_the_same_springs(device):
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(-500, 500, (300, 3))
+    small = make_stepper(pts, device, capacity=3)
+    small.predict()
+    count = small.rebuild_springs(200.0)
+    assert small.state.regrowths >= 1
+    assert small.state.edge_capacity >= count
+    np.testing.assert_array_equal(small.state.spring_pairs(count), brute_force_pairs(pts, 200.0))

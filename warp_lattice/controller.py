@@ -1,0 +1,240 @@
+"""The l0 controller and the compression process: a plain state machine over reduced numbers.
+
+No Warp here: :meth:`Controller.update` takes the statistics of one iteration and
+returns what the next iteration uses (l0, pad height, an optional velocity kick).
+
+Rules per iteration (thesis Appendix I.6), with the band [valence_min, valence_max]:
+
+1. a node below the band and another above it: a random step of 2-10 l0_steps and random
+   sign (the thesis's jam breaker);
+2. a node above the band: l0 -= l0_step;
+3. a node below the band: l0 += l0_step;
+4. all in the band and some |v| >= v_eps: l0 += l0_step (expansion) where allowed, else wait;
+5. otherwise: equilibrium.
+
+Phases (Appendix I.7): ``grow`` -> equilibrium ("before_compression") -> ``pad_down`` (the pad
+moves pad_step per iteration from the top to ``depth`` of the height) -> ``pad_hold`` (wait for
+equilibrium) -> ``pad_up`` (back to the top; one compression done) -> ``relax`` (wait for
+equilibrium) -> ``pad_down`` again, until ``count`` compressions -> ``done``
+("after_compression").
+
+Our rules where the literal ones fail (SPEC.md, each a parameter, each counted in the report):
+
+- expansion is off while the pad moves down, waits and moves up (``expand_during_pad``);
+- once a phase has lowered l0, expansion is off for the rest of that phase
+  (``lock_expansion_after_lowering``): no ceiling limit cycle;
+- in ``relax`` expansion stops at ``relax_l0_cap`` times the before-compression l0;
+- the alternation detector: a window of ``jam_window`` iterations with at least
+  ``jam_min_flips`` raises and as many lowerings and a net l0 change of at most
+  ``jam_max_net_steps`` steps is a jam; every node then gets a Gaussian velocity kick of
+  ``kick_fraction`` l0, growing by ``kick_growth`` for each consecutive jammed window up to
+  ``kick_max_fraction`` l0, reset by a window without a jam.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from .params import CompressionParams, ControllerParams
+from .scale import Scale
+
+
+class Phase(str, Enum):
+    GROW = "grow"
+    PAD_DOWN = "pad_down"
+    PAD_HOLD = "pad_hold"
+    PAD_UP = "pad_up"
+    RELAX = "relax"
+    DONE = "done"
+
+
+@dataclass(frozen=True)
+class Stats:
+    """The reduced numbers of one iteration."""
+
+    min_valence: int
+    max_valence: int
+    max_speed: float
+    """Largest |v| of the move, scene units per iteration."""
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the next iteration uses, and what happened."""
+
+    l0: float
+    pad_height: float
+    rule: str
+    """breaker | lower | raise | expand | wait | equilibrium"""
+    kick_sigma: float = 0.0
+    kick_seed: int = 0
+    events: tuple[str, ...] = ()
+    """Any of: before_compression, compression_done, after_compression, jam_kick."""
+
+
+@dataclass
+class ControllerCounters:
+    """How often each rule fired; goes to the report."""
+
+    breaker: int = 0
+    lower: int = 0
+    raise_: int = 0
+    expand: int = 0
+    expand_capped: int = 0
+    wait: int = 0
+    equilibrium: int = 0
+    jam_kicks: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return {k.rstrip("_"): v for k, v in self.__dict__.items()}
+
+
+@dataclass
+class Controller:
+    """The controller's state; advance it with :meth:`update` once per iteration."""
+
+    params: ControllerParams
+    compression: CompressionParams
+    scale: Scale
+    pad_top: float
+    """Pad height at rest (top of the envelope along Z)."""
+    pad_bottom: float
+    """Lowest pad height: bottom + depth * height."""
+    rng: np.random.Generator
+    phase: Phase = Phase.GROW
+    l0: float = 0.0
+    pad: float = 0.0
+    compressions: int = 0
+    lowered: bool = False
+    l0_before: float = 0.0
+    iteration: int = 0
+    counters: ControllerCounters = field(default_factory=ControllerCounters)
+    _window_raises: int = 0
+    _window_lowers: int = 0
+    _window_l0: float = 0.0
+    _kick_level: int = 0
+
+    def __post_init__(self):
+        self.l0 = self.scale.l0_start
+        self.pad = self.pad_top
+        self._window_l0 = self.l0
+
+    @property
+    def done(self) -> bool:
+        return self.phase is Phase.DONE
+
+    def expansion_allowed(self) -> bool:
+        """Whether rule 4 may raise l0 in the current phase."""
+        if self.phase in (Phase.PAD_DOWN, Phase.PAD_HOLD, Phase.PAD_UP) and not self.params.expand_during_pad:
+            return False
+        return not (self.params.lock_expansion_after_lowering and self.lowered)
+
+    def update(self, s: Stats) -> Decision:
+        """Apply the rules to the statistics of the iteration just done."""
+        if self.done:
+            return Decision(self.l0, self.pad, "done")
+        p, step = self.params, self.scale.l0_step
+        self.iteration += 1
+        events: list[str] = []
+        self._move_pad(events)
+
+        low, high = s.min_valence < p.valence_min, s.max_valence > p.valence_max
+        if low and high:
+            rule = "breaker"
+            size = self.rng.uniform(p.breaker_min_steps, p.breaker_max_steps) * step
+            self.l0 += size if self.rng.random() < 0.5 else -size
+            self.counters.breaker += 1
+        elif high:
+            rule = "lower"
+            self.l0 -= step
+            self.lowered = True
+            self.counters.lower += 1
+            self._window_lowers += 1
+        elif low:
+            rule = "raise"
+            self.l0 += step
+            self.counters.raise_ += 1
+            self._window_raises += 1
+        elif s.max_speed >= self.scale.v_eps:
+            rule = self._expand_or_wait()
+        else:
+            rule = "equilibrium"
+            self.counters.equilibrium += 1
+            self._on_equilibrium(events)
+        self.l0 = max(self.l0, 0.0)
+
+        sigma, seed = self._jam_check()
+        if sigma > 0:
+            events.append("jam_kick")
+        return Decision(self.l0, self.pad, rule, sigma, seed, tuple(events))
+
+    def _move_pad(self, events: list[str]) -> None:
+        if self.phase is Phase.PAD_DOWN:
+            self.pad = max(self.pad - self.scale.pad_step, self.pad_bottom)
+            if self.pad <= self.pad_bottom:
+                self._enter(Phase.PAD_HOLD)
+        elif self.phase is Phase.PAD_UP:
+            self.pad = min(self.pad + self.scale.pad_step, self.pad_top)
+            if self.pad >= self.pad_top:
+                self.compressions += 1
+                events.append("compression_done")
+                self._enter(Phase.RELAX)
+
+    def _expand_or_wait(self) -> str:
+        if not self.expansion_allowed():
+            self.counters.wait += 1
+            return "wait"
+        step = self.scale.l0_step
+        if self.phase is Phase.RELAX and self.params.relax_l0_cap > 0:
+            cap = self.params.relax_l0_cap * self.l0_before
+            if self.l0 + step > cap:
+                self.counters.expand_capped += 1
+                return "wait"
+        self.l0 += step
+        self.counters.expand += 1
+        return "expand"
+
+    def _on_equilibrium(self, events: list[str]) -> None:
+        if self.phase is Phase.GROW:
+            self.l0_before = self.l0
+            events.append("before_compression")
+            if self.compression.count == 0:
+                events.append("after_compression")
+                self._enter(Phase.DONE)
+            else:
+                self._enter(Phase.PAD_DOWN)
+        elif self.phase is Phase.PAD_HOLD:
+            self._enter(Phase.PAD_UP)
+        elif self.phase is Phase.RELAX:
+            if self.compressions >= self.compression.count:
+                events.append("after_compression")
+                self._enter(Phase.DONE)
+            else:
+                self._enter(Phase.PAD_DOWN)
+
+    def _enter(self, phase: Phase) -> None:
+        self.phase = phase
+        self.lowered = False
+
+    def _jam_check(self) -> tuple[float, int]:
+        p = self.params
+        if self.iteration % p.jam_window:
+            return 0.0, 0
+        net = abs(self.l0 - self._window_l0)
+        jammed = (
+            self._window_raises >= p.jam_min_flips
+            and self._window_lowers >= p.jam_min_flips
+            and net <= p.jam_max_net_steps * self.scale.l0_step
+        )
+        self._window_raises = self._window_lowers = 0
+        self._window_l0 = self.l0
+        if not jammed:
+            self._kick_level = 0
+            return 0.0, 0
+        fraction = min(p.kick_fraction * p.kick_growth**self._kick_level, p.kick_max_fraction)
+        self._kick_level += 1
+        self.counters.jam_kicks += 1
+        return fraction * self.l0, int(self.rng.integers(1, 2**31 - 1))

@@ -1,0 +1,153 @@
+"""One iteration: host wrappers launching the kernels in order, nothing else.
+
+    t = x + v -> hash grid on t -> springs (regrow and redo on overflow) -> forces into v
+    -> boundary and pad response into v -> x += v, v *= damping -> valence range
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .envelope import Envelope
+from .kernels import boundary, forces, integrate, reduce, springs
+from .state import STAT_MAX_VALENCE, STAT_MIN_VALENCE, STAT_SPRINGS, LatticeState
+
+
+@dataclass(frozen=True)
+class IterationStats:
+    """What one iteration reports to the controller."""
+
+    springs: int
+    min_valence: int
+    max_valence: int
+    max_speed: float
+
+
+@dataclass(frozen=True)
+class StepConstants:
+    """Constants of the iteration, scene units."""
+
+    c_D: float
+    attraction_ratio: float
+    damping: float
+    min_mean_valence: float
+    winding_accuracy: float
+    spacing: float
+
+
+def grid_dimensions(extent: np.ndarray, cell: float, n: int) -> tuple[int, int, int]:
+    """Hash-grid cells per axis covering ``extent`` at ``cell`` width, at most ~4N + 64 cells in all.
+
+    The grid wraps cells modulo its dimensions: fewer cells alias distant nodes into one
+    bucket (more candidates, still exact after the distance test), so dimensions follow
+    the envelope, capped so the grid's memory stays proportional to N.
+    """
+    dims = np.maximum(np.ceil(np.asarray(extent) / max(cell, 1e-30)).astype(np.int64) + 1, 1)
+    budget = 4 * n + 64
+    while int(np.prod(dims)) > budget:
+        dims = np.maximum((dims * 0.8).astype(np.int64), 1)
+    return int(dims[0]), int(dims[1]), int(dims[2])
+
+
+class Stepper:
+    """Owns the hash grid and the mesh of a run and advances a :class:`LatticeState`."""
+
+    def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants):
+        self.state = state
+        self.const = constants
+        self.device = state.device
+        self.mesh = envelope.warp_mesh(self.device)
+        lo, hi = envelope.bounds
+        self.max_dist = float(4.0 * np.linalg.norm(hi - lo) + 1.0)
+        self.grid = wp.HashGrid(*grid_dimensions(hi - lo, constants.spacing, state.n), device=self.device)
+        self.up = wp.vec3(0.0, 0.0, 1.0)
+        self._int_init = np.array([0, np.iinfo(np.int32).max, 0], dtype=np.int32)
+        self.last = IterationStats(0, 0, 0, 0.0)
+
+    def predict(self) -> None:
+        s = self.state
+        wp.launch(integrate.predict_positions, s.n, inputs=[s.x, s.v], outputs=[s.t], device=self.device)
+
+    def rebuild_springs(self, threshold: float) -> int:
+        """Springs between temporary positions within ``threshold``; regrows the buffer on overflow."""
+        s = self.state
+        self.grid.build(s.t, max(threshold, 0.5 * self.const.spacing))
+        while True:
+            s.stats.assign(self._int_init)
+            wp.launch(springs.build_springs, s.n, inputs=[self.grid.id, s.t, threshold],
+                      outputs=[s.edges, s.stats, s.valence], device=self.device)
+            count = int(s.stats.numpy()[STAT_SPRINGS])
+            if count <= s.edge_capacity:
+                return count
+            s.grow_edges(count)
+
+    def apply_spring_forces(self, count: int, l0: float, threshold: float, mean_valence: float) -> None:
+        s, c = self.state, self.const
+        k = 1.0 / max(mean_valence, c.min_mean_valence)
+        s.f.zero_()
+        if count:
+            wp.launch(forces.accumulate_spring_forces, count,
+                      inputs=[s.t, s.edges, l0, threshold, k, c.attraction_ratio * k], outputs=[s.f],
+                      device=self.device)
+        wp.launch(forces.add_forces_to_velocity, s.n, inputs=[s.f], outputs=[s.v], device=self.device)
+
+    def apply_boundary(self, pad_height: float) -> None:
+        s = self.state
+        wp.launch(boundary.respond_to_boundary, s.n,
+                  inputs=[self.mesh.id, s.x, s.v, s.clearance, self.up, pad_height, self.max_dist,
+                          self.const.winding_accuracy], device=self.device)
+
+    def move(self) -> float:
+        s = self.state
+        s.max_speed.zero_()
+        wp.launch(integrate.move_and_damp, s.n, inputs=[s.x, s.v, self.const.damping], outputs=[s.max_speed],
+                  device=self.device)
+        wp.launch(reduce.valence_range, s.n, inputs=[s.valence], outputs=[s.stats], device=self.device)
+        return float(s.max_speed.numpy()[0])
+
+    def kick(self, sigma: float, seed: int) -> None:
+        """Add a Gaussian velocity (std ``sigma`` per axis) to every node."""
+        s = self.state
+        wp.launch(integrate.gaussian_kick, s.n, inputs=[s.v, sigma, seed], device=self.device)
+
+    def step(self, l0: float, pad_height: float, mean_valence: float) -> IterationStats:
+        """One full iteration at rest length ``l0`` with the pad at ``pad_height``."""
+        threshold = self.const.c_D * l0
+        self.predict()
+        count = self.rebuild_springs(threshold)
+        self.apply_spring_forces(count, l0, threshold, mean_valence)
+        self.apply_boundary(pad_height)
+        speed = self.move()
+        st = self.state.stats.numpy()
+        self.last = IterationStats(count, int(st[STAT_MIN_VALENCE]), int(st[STAT_MAX_VALENCE]), speed)
+        return self.last
+
+
+def sample_inside(envelope: Envelope, n: int, rng: np.random.Generator, device, winding_accuracy: float = 2.0,
+                  ) -> np.ndarray:
+    """(n, 3) float64 positions uniform in the envelope's volume (rejection in the bounding box).
+
+    Candidates come from ``rng`` on the host, so the same seed gives the same positions on
+    every device; the inside test is the winding-number kernel.
+    """
+    lo, hi = envelope.bounds
+    fill = max(envelope.volume / float(np.prod(hi - lo)), 1e-6)
+    mesh = envelope.warp_mesh(device)
+    max_dist = float(4.0 * np.linalg.norm(hi - lo) + 1.0)
+    out: list[np.ndarray] = []
+    have = 0
+    while have < n:
+        batch = int(math.ceil((n - have) / fill * 1.2)) + 16
+        pts = (lo + rng.random((batch, 3)) * (hi - lo)).astype(np.float32).astype(np.float64)
+        inside = wp.zeros(batch, dtype=wp.int32, device=device)
+        wp.launch(boundary.classify_inside, batch,
+                  inputs=[mesh.id, wp.array(pts.astype(np.float32), dtype=wp.vec3, device=device), max_dist,
+                          winding_accuracy], outputs=[inside], device=device)
+        keep = pts[inside.numpy().astype(bool)]
+        out.append(keep)
+        have += len(keep)
+    return np.concatenate(out)[:n]

@@ -1,0 +1,267 @@
+"""Parameters: frozen dataclasses, loaded from a TOML scene file and validated in one place.
+
+Lengths in the controller are *relative to L*, the edge of the cube of the envelope's
+volume, so the cube of side 1000 gives exactly the thesis's numbers (l0_step 0.1,
+v_eps 0.01). See :mod:`warp_lattice.scale` for the rule that turns them into scene units.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ParamError
+
+PRIMITIVES = ("box", "sphere", "tetrahedron", "torus", "dumbbell")
+
+
+@dataclass(frozen=True)
+class EnvelopeParams:
+    """The closed volume to fill: a mesh file or a named primitive."""
+
+    mesh: str = ""
+    """Mesh file (any format trimesh reads), relative to the scene file. Empty: use ``primitive``."""
+    primitive: str = "box"
+    """One of box, sphere, tetrahedron, torus, dumbbell (used when ``mesh`` is empty)."""
+    size: float = 1000.0
+    """Primitive size in scene units: box side, sphere diameter, tetrahedron edge, torus outer diameter,
+    dumbbell length."""
+    up_axis: str = "z"
+    """Axis the compression pad moves along (x, y or z); USD output is written Z-up."""
+    repair: bool = False
+    """Try trimesh's repair (merge vertices, fix winding, fill holes) before validating."""
+    meters_per_unit: float = 0.001
+    """Scale written to USD (metersPerUnit); 0.001: scene units are millimetres."""
+
+    def __post_init__(self):
+        if not self.mesh and self.primitive not in PRIMITIVES:
+            raise ParamError(f"envelope.primitive = {self.primitive!r} is unknown; choose one of {', '.join(PRIMITIVES)}")
+        _check(self.size > 0 and math.isfinite(self.size), "envelope.size", self.size, "must be positive")
+        _check(self.up_axis in ("x", "y", "z"), "envelope.up_axis", self.up_axis, "must be x, y or z")
+        _check(self.meters_per_unit > 0, "envelope.meters_per_unit", self.meters_per_unit, "must be positive")
+
+
+@dataclass(frozen=True)
+class SimulationParams:
+    """The particle-spring system (thesis section 3.2, Appendix I.3-I.4)."""
+
+    nodes: int = 100
+    """Number of nodes N (exact)."""
+    seed: int = 1
+    """Seed of the initial positions and of every random choice of the controller."""
+    c_D: float = 1.15
+    """Spring creation threshold D = c_D * l0; must lie in (1, sqrt 2)."""
+    attraction_ratio: float = 0.025
+    """k_a = attraction_ratio * k."""
+    damping: float = 0.95
+    """v *= damping after the move (Appendix I.3: 0.95; the pseudocode: 0.99)."""
+    min_mean_valence: float = 1.0
+    """k = 1 / max(mean valence of the previous iteration, this): guards the first iterations."""
+    edge_capacity_per_node: float = 8.0
+    """Initial spring-buffer capacity per node; the buffer grows on overflow, springs are never dropped."""
+    winding_accuracy: float = 2.0
+    """Accuracy of the winding-number inside test (Warp's ``accuracy``, higher is more exact)."""
+    max_iterations: int = 400_000
+    """Guard: a run that has not finished by then ends with ``converged: false``."""
+
+    def __post_init__(self):
+        _check(self.nodes >= 1, "simulation.nodes", self.nodes, "must be at least 1")
+        _check(1.0 < self.c_D < math.sqrt(2.0), "simulation.c_D", self.c_D, "must lie in (1, sqrt 2)")
+        _check(0.0 < self.damping <= 1.0, "simulation.damping", self.damping, "must lie in (0, 1]")
+        _check(0.0 <= self.attraction_ratio <= 1.0, "simulation.attraction_ratio", self.attraction_ratio,
+               "must lie in [0, 1]")
+        _check(self.min_mean_valence > 0, "simulation.min_mean_valence", self.min_mean_valence, "must be positive")
+        _check(self.edge_capacity_per_node > 0, "simulation.edge_capacity_per_node", self.edge_capacity_per_node,
+               "must be positive")
+        _check(self.winding_accuracy > 0, "simulation.winding_accuracy", self.winding_accuracy, "must be positive")
+        _check(self.max_iterations >= 1, "simulation.max_iterations", self.max_iterations, "must be at least 1")
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """The l0 controller (section 3.4, Appendix I.6) and our rules where the literal rules fail."""
+
+    valence_min: int = 3
+    """Lower end of the valence band."""
+    valence_max: int = 12
+    """Upper end of the valence band."""
+    l0_start: float = 0.0
+    """Initial l0, relative to L (thesis: 0)."""
+    l0_step: float = 1e-4
+    """l0 change per iteration, relative to L (thesis: 0.1 in the 1000-cube)."""
+    v_eps: float = 1e-5
+    """Equilibrium speed, relative to L (thesis: 0.01 in the 1000-cube)."""
+    step_reference_nodes: int = 1000
+    """Above this N, l0_step, v_eps and the pad step shrink with the spacing, by (N_ref / N)^(1/3)."""
+    breaker_min_steps: float = 2.0
+    """Thesis jam breaker (a node < band and another > band): random step of this many l0_steps at least..."""
+    breaker_max_steps: float = 10.0
+    """...and at most, of random sign."""
+    expand_during_pad: bool = False
+    """Failure mode 1. True is the thesis taken literally: the expansion rule runs while the pad moves and waits."""
+    lock_expansion_after_lowering: bool = True
+    """Failure mode 2: once a phase has had to lower l0, the expansion rule is off for the rest of it."""
+    relax_l0_cap: float = 1.15
+    """Failure mode 4: after a compression, expansion stops at relax_l0_cap * (l0 before compression); 0: off."""
+    jam_window: int = 1000
+    """Failure mode 3: iterations per window of the alternation detector."""
+    jam_min_flips: int = 20
+    """A window with at least this many raises (valence < band) and as many lowerings (valence > band)..."""
+    jam_max_net_steps: float = 20.0
+    """...and a net l0 change of at most this many steps is a jam: every node gets a velocity kick."""
+    kick_fraction: float = 0.02
+    """Standard deviation of the first kick per axis, as a fraction of l0."""
+    kick_growth: float = 2.0
+    """Each consecutive jammed window multiplies the kick by this..."""
+    kick_max_fraction: float = 0.25
+    """...up to this fraction of l0."""
+
+    def __post_init__(self):
+        _check(self.valence_min >= 0, "controller.valence_min", self.valence_min, "must be >= 0")
+        if self.valence_min > self.valence_max:
+            raise ParamError(
+                f"controller.valence_min = {self.valence_min} is above controller.valence_max = {self.valence_max}"
+            )
+        _check(self.l0_start >= 0, "controller.l0_start", self.l0_start, "must be >= 0")
+        _check(self.l0_step > 0, "controller.l0_step", self.l0_step, "must be positive")
+        _check(self.v_eps > 0, "controller.v_eps", self.v_eps, "must be positive")
+        _check(self.step_reference_nodes >= 1, "controller.step_reference_nodes", self.step_reference_nodes,
+               "must be at least 1")
+        _check(0 < self.breaker_min_steps <= self.breaker_max_steps, "controller.breaker_min_steps",
+               self.breaker_min_steps, "must be positive and <= breaker_max_steps")
+        _check(self.relax_l0_cap == 0 or self.relax_l0_cap >= 1, "controller.relax_l0_cap", self.relax_l0_cap,
+               "must be 0 (off) or >= 1")
+        _check(self.jam_window >= 10, "controller.jam_window", self.jam_window, "must be at least 10")
+        _check(self.jam_min_flips >= 1, "controller.jam_min_flips", self.jam_min_flips, "must be at least 1")
+        _check(self.jam_max_net_steps >= 0, "controller.jam_max_net_steps", self.jam_max_net_steps, "must be >= 0")
+        _check(self.kick_fraction >= 0, "controller.kick_fraction", self.kick_fraction, "must be >= 0")
+        _check(self.kick_growth >= 1, "controller.kick_growth", self.kick_growth, "must be >= 1")
+        _check(self.kick_max_fraction >= self.kick_fraction, "controller.kick_max_fraction", self.kick_max_fraction,
+               "must be >= kick_fraction")
+
+
+@dataclass(frozen=True)
+class CompressionParams:
+    """The compression process (section 3.4, Appendix I.7)."""
+
+    count: int = 3
+    """Compressions in all; 0 stops at the first equilibrium."""
+    depth: float = 0.5
+    """The pad travels down to this fraction of the envelope's height (thesis: half)."""
+    pad_step_ratio: float = 1.0
+    """Pad travel per iteration, in l0 steps (thesis: 'similarly to the l0 step')."""
+
+    def __post_init__(self):
+        _check(self.count >= 0, "compression.count", self.count, "must be >= 0")
+        _check(0.0 < self.depth < 1.0, "compression.depth", self.depth, "must lie in (0, 1)")
+        _check(self.pad_step_ratio > 0, "compression.pad_step_ratio", self.pad_step_ratio, "must be positive")
+
+
+@dataclass(frozen=True)
+class OutputParams:
+    """What the recorders keep."""
+
+    every: int = 500
+    """Iterations between time samples and log rows; the last iteration is always sampled."""
+
+    def __post_init__(self):
+        _check(self.every >= 1, "output.every", self.every, "must be at least 1")
+
+
+@dataclass(frozen=True)
+class Params:
+    """Every parameter of a run."""
+
+    envelope: EnvelopeParams = field(default_factory=EnvelopeParams)
+    simulation: SimulationParams = field(default_factory=SimulationParams)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    compression: CompressionParams = field(default_factory=CompressionParams)
+    output: OutputParams = field(default_factory=OutputParams)
+
+    def replace(self, **sections: dict[str, Any]) -> Params:
+        """A copy with some fields of some sections changed: ``p.replace(simulation={"nodes": 8})``."""
+        changes = {}
+        for name, values in sections.items():
+            if name not in _SECTIONS:
+                raise ParamError(f"unknown parameter section {name!r}{_suggest(name, _SECTIONS)}")
+            current = getattr(self, name)
+            changes[name] = _build(_SECTIONS[name], {**dataclasses.asdict(current), **values}, name)
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Plain nested dict (the TOML layout)."""
+        return dataclasses.asdict(self)
+
+
+_SECTIONS = {
+    "envelope": EnvelopeParams,
+    "simulation": SimulationParams,
+    "controller": ControllerParams,
+    "compression": CompressionParams,
+    "output": OutputParams,
+}
+_TOP_LEVEL = ("name", "description")
+
+
+def params_from_dict(data: dict[str, Any]) -> Params:
+    """Build and validate :class:`Params` from the TOML layout (sections of key = value)."""
+    for key in data:
+        if key not in _SECTIONS and key not in _TOP_LEVEL:
+            raise ParamError(f"unknown scene key {key!r}{_suggest(key, [*_SECTIONS, *_TOP_LEVEL])}")
+    sections = {}
+    for name, cls in _SECTIONS.items():
+        values = data.get(name, {})
+        if not isinstance(values, dict):
+            raise ParamError(f"scene section [{name}] must be a table, got {type(values).__name__}")
+        sections[name] = _build(cls, values, name)
+    return Params(**sections)
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML file; a syntax error becomes one line naming the file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ParamError(f"scene file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParamError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
+
+
+def _build(cls, values: dict[str, Any], section: str):
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in values.items():
+        if key not in fields:
+            raise ParamError(f"unknown key {section}.{key}{_suggest(key, fields)}")
+        kwargs[key] = _coerce(value, fields[key].type, f"{section}.{key}")
+    return cls(**kwargs)
+
+
+def _coerce(value: Any, type_name: str, where: str) -> Any:
+    expected = {"int": int, "float": float, "bool": bool, "str": str}[type_name]
+    if expected is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if expected is int and isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if type(value) is not expected:
+        raise ParamError(f"{where} must be {type_name}, got {type(value).__name__} {value!r}")
+    if expected is float and not math.isfinite(value):
+        raise ParamError(f"{where} must be finite, got {value!r}")
+    return value
+
+
+def _check(ok: bool, where: str, value: Any, what: str) -> None:
+    if not ok:
+        raise ParamError(f"{where} = {value!r} {what}")
+
+
+def _suggest(key: str, options) -> str:
+    close = difflib.get_close_matches(key, list(options), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""

@@ -1,0 +1,80 @@
+"""The run report (JSON): what ran, whether it converged, the before/after states, the log."""
+
+from __future__ import annotations
+
+import json
+import platform
+from pathlib import Path
+
+from .. import __version__
+from ..simulate import Recorder, Result
+
+
+def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict:
+    """A JSON-ready dict of a :class:`Result` (see README "Outputs" for the fields)."""
+    sc = result.scale
+    states = {}
+    for name, snap in result.states.items():
+        states[name] = {"iteration": snap.iteration, "l0": snap.l0, **snap.measurements()}
+        states[name]["l0"] = snap.l0
+        if extra_states and name in extra_states:
+            states[name]["analysis"] = extra_states[name]
+    return {
+        "warp_lattice": __version__,
+        "scene": result.scene,
+        "scene_file": str(scene.path) if scene.path else None,
+        "envelope": {"source": scene.envelope.source, "volume": scene.envelope.volume, "L": sc.L,
+                     "bounds": scene.envelope.bounds.tolist()},
+        "nodes": result.nodes,
+        "seed": result.seed,
+        "device": result.device,
+        "host": platform.node(),
+        "iterations": result.iterations,
+        "converged": result.converged,
+        "interrupted": result.interrupted,
+        "phase": result.phase,
+        "compressions": result.compressions,
+        "wall_time_s": result.wall_time_s,
+        "scale": {"L": sc.L, "spacing": sc.spacing, "factor": sc.factor, "l0_step": sc.l0_step, "v_eps": sc.v_eps,
+                  "pad_step": sc.pad_step, "l0_start": sc.l0_start},
+        "controller_rules": result.counters,
+        "spring_buffer_regrowths": result.spring_buffer_regrowths,
+        "parameters": scene.params.to_dict(),
+        "states": states,
+        "final": result.final.measurements() if result.final else None,
+        "log": result.log,
+    }
+
+
+class ReportRecorder(Recorder):
+    """Writes the report at each before/after state and at the end (atomically)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.scene = None
+        self.extra_states: dict = {}
+
+    def begin(self, scene, result: Result) -> None:
+        self.scene = scene
+
+    def state(self, name, snapshot) -> None:
+        pass
+
+    def end(self, result: Result) -> None:
+        write_json(self.path, report_dict(result, self.scene, self.extra_states))
+
+
+def write_json(path: str | Path, data: dict) -> None:
+    from .files import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=1, default=_plain) + "\n")
+
+
+def _plain(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")

@@ -1,0 +1,73 @@
+"""Device state of one lattice: positions, velocities, springs. Allocation and regrowth."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from .errors import CapacityError
+
+STAT_SPRINGS, STAT_MIN_VALENCE, STAT_MAX_VALENCE = 0, 1, 2
+INT32_MAX = 2**31 - 1
+
+
+class LatticeState:
+    """Per-node and per-spring arrays on one Warp device. Lengths in scene units.
+
+    Attributes:
+        x: (N,) vec3f, positions.
+        v: (N,) vec3f, velocities, scene units per iteration (a force is a displacement, added to v).
+        t: (N,) vec3f, temporary positions x + v of the current iteration.
+        f: (N,) vec3f, spring-force accumulator of the current iteration.
+        valence: (N,) int32, springs per node of the current iteration.
+        clearance: (N,) float32, lower bound of each node's distance to the envelope surface.
+        edges: (C,) vec2i, the spring buffer; the first ``stats[0]`` entries are valid when that is <= C.
+        stats: (3,) int32, [spring count (counts past C), min valence, max valence].
+        max_speed: (1,) float32, the largest |v| of the last move.
+    """
+
+    def __init__(self, positions: np.ndarray, device, edge_capacity: int):
+        n = len(positions)
+        self.device = device
+        self.n = n
+        self.x = wp.array(np.asarray(positions, dtype=np.float32), dtype=wp.vec3, device=device)
+        self.v = wp.zeros(n, dtype=wp.vec3, device=device)
+        self.t = wp.zeros(n, dtype=wp.vec3, device=device)
+        self.f = wp.zeros(n, dtype=wp.vec3, device=device)
+        self.valence = wp.zeros(n, dtype=wp.int32, device=device)
+        self.clearance = wp.zeros(n, dtype=wp.float32, device=device)
+        self.edges = wp.zeros(max(int(edge_capacity), 1), dtype=wp.vec2i, device=device)
+        self.stats = wp.zeros(3, dtype=wp.int32, device=device)
+        self.max_speed = wp.zeros(1, dtype=wp.float32, device=device)
+        self.regrowths = 0
+
+    @property
+    def edge_capacity(self) -> int:
+        return self.edges.shape[0]
+
+    def grow_edges(self, needed: int) -> None:
+        """Reallocate the spring buffer for at least ``needed`` springs (25% headroom)."""
+        capacity = min(int(math.ceil(needed * 1.25)) + 16, INT32_MAX)
+        if capacity < needed:
+            raise CapacityError(f"spring buffer overflow: {needed} springs exceed the int32 index range")
+        try:
+            self.edges = wp.zeros(capacity, dtype=wp.vec2i, device=self.device)
+        except Exception as exc:
+            raise CapacityError(f"spring buffer cannot grow to {capacity} springs on {self.device}: {exc}") from None
+        self.regrowths += 1
+
+    def positions(self) -> np.ndarray:
+        """(N, 3) float64 copy of x."""
+        return self.x.numpy().astype(np.float64)
+
+    def velocities(self) -> np.ndarray:
+        return self.v.numpy().astype(np.float64)
+
+    def spring_pairs(self, count: int) -> np.ndarray:
+        """(E, 2) int32 copy of the valid springs, sorted by (i, j)."""
+        e = self.edges.numpy()[:count].astype(np.int32)
+        if len(e):
+            e = e[np.lexsort((e[:, 1], e[:, 0]))]
+        return e.reshape(-1, 2)
