@@ -2,16 +2,15 @@
 
 import os
 
-import pytest
-
 os.environ.setdefault("WARP_LATTICE_VERBOSE", "")
 
 
 def _devices():
     import warp as wp
 
-    wp.config.log_level = wp.LOG_WARNING
-    wp.init()
+    from warp_lattice.devices import _init_warp
+
+    _init_warp()
     devs = ["cpu"]
     if wp.get_cuda_device_count() > 0:
         devs.append("cuda:0")

@@ -9,6 +9,19 @@ The public API is small::
 
 __version__ = "0.1.0"
 
+
+def _map_source_tree_kernels() -> None:
+    """Run from a source checkout without installing: find ``kernels/`` as ``warp_lattice.kernels``."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    if importlib.util.find_spec(f"{__name__}.kernels") is None and (root / "kernels" / "__init__.py").is_file():
+        __path__.append(str(root))
+
+
+_map_source_tree_kernels()
+
 from .errors import LatticeError  # noqa: E402
 from .lattice import Lattice  # noqa: E402
 from .params import Params  # noqa: E402

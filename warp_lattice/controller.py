@@ -139,7 +139,7 @@ class Controller:
         p, step = self.params, self.scale.l0_step
         self.iteration += 1
         events: list[str] = []
-        self._move_pad(events)
+        travelling = self.phase if self.phase in (Phase.PAD_DOWN, Phase.PAD_UP) else None
 
         low, high = s.min_valence < p.valence_min, s.max_valence > p.valence_max
         if low and high:
@@ -165,6 +165,8 @@ class Controller:
             self.counters.equilibrium += 1
             self._on_equilibrium(events)
         self.l0 = max(self.l0, 0.0)
+        if travelling is not None:  # the pad moves after the rules judged the iteration it was used in
+            self._move_pad(events)
 
         sigma, seed = self._jam_check()
         if sigma > 0:

@@ -139,9 +139,15 @@ def load_envelope(path: str | Path, up_axis: str = "z", repair: bool = False) ->
     return _validated(loaded, str(path), up_axis=up_axis, repair=repair)
 
 
+def edge_defects(mesh: trimesh.Trimesh) -> tuple[int, int]:
+    """(open edges: used by one face, non-manifold edges: used by more than two); (0, 0) when watertight."""
+    _, counts = np.unique(mesh.edges_sorted, axis=0, return_counts=True)
+    return int((counts == 1).sum()), int((counts > 2).sum())
+
+
 def open_edge_count(mesh: trimesh.Trimesh) -> int:
     """Number of edges used by exactly one face (0 for a watertight mesh)."""
-    return int(len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)))
+    return edge_defects(mesh)[0]
 
 
 def _validated(mesh: trimesh.Trimesh, source: str, up_axis: str, repair: bool) -> Envelope:
@@ -152,10 +158,14 @@ def _validated(mesh: trimesh.Trimesh, source: str, up_axis: str, repair: bool) -
         mesh.update_faces(mesh.nondegenerate_faces())
         trimesh.repair.fix_winding(mesh)
         trimesh.repair.fill_holes(mesh)
+    centred = np.asarray(mesh.vertices) - np.asarray(mesh.vertices).mean(axis=0)
+    sv = np.linalg.svd(centred, compute_uv=False) if len(centred) >= 3 else np.zeros(3)
+    if len(sv) < 3 or sv[2] <= 1e-9 * max(sv[0], 1e-300):
+        raise EnvelopeError(f"envelope mesh {source!r} encloses no volume: its vertices lie in a plane or a line")
     if not mesh.is_watertight:
-        raise EnvelopeError(
-            f"envelope mesh {source!r} is not watertight: {open_edge_count(mesh)} open edges (try --repair)"
-        )
+        n_open, n_shared = edge_defects(mesh)
+        many = f" and {n_shared} edges shared by more than two faces" if n_shared else ""
+        raise EnvelopeError(f"envelope mesh {source!r} is not watertight: {n_open} open edges{many} (try --repair)")
     if not mesh.is_winding_consistent:
         raise EnvelopeError(f"envelope mesh {source!r} has inconsistent face winding (try --repair)")
     volume = mesh.volume

@@ -16,6 +16,9 @@ from .envelope import Envelope
 from .kernels import boundary, forces, integrate, reduce, springs
 from .state import STAT_MAX_VALENCE, STAT_MIN_VALENCE, STAT_SPRINGS, LatticeState
 
+BOUNDARY_ROUNDS = 8
+"""Alternating pad/mesh projections per node at most (1 unless the node is at the pad and a wall)."""
+
 
 @dataclass(frozen=True)
 class IterationStats:
@@ -65,6 +68,7 @@ class Stepper:
         self.max_dist = float(4.0 * np.linalg.norm(hi - lo) + 1.0)
         self.grid = wp.HashGrid(*grid_dimensions(hi - lo, constants.spacing, state.n), device=self.device)
         self.up = wp.vec3(0.0, 0.0, 1.0)
+        self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
         self._int_init = np.array([0, np.iinfo(np.int32).max, 0], dtype=np.int32)
         self.last = IterationStats(0, 0, 0, 0.0)
 
@@ -99,7 +103,7 @@ class Stepper:
         s = self.state
         wp.launch(boundary.respond_to_boundary, s.n,
                   inputs=[self.mesh.id, s.x, s.v, s.clearance, self.up, pad_height, self.max_dist,
-                          self.const.winding_accuracy], device=self.device)
+                          self.const.winding_accuracy, BOUNDARY_ROUNDS, self.pad_tolerance], device=self.device)
 
     def move(self) -> float:
         s = self.state

@@ -10,10 +10,11 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import tomllib
 
 from .errors import ParamError
 
@@ -40,7 +41,9 @@ class EnvelopeParams:
 
     def __post_init__(self):
         if not self.mesh and self.primitive not in PRIMITIVES:
-            raise ParamError(f"envelope.primitive = {self.primitive!r} is unknown; choose one of {', '.join(PRIMITIVES)}")
+            raise ParamError(
+                f"envelope.primitive = {self.primitive!r} is unknown; choose one of {', '.join(PRIMITIVES)}"
+            )
         _check(self.size > 0 and math.isfinite(self.size), "envelope.size", self.size, "must be positive")
         _check(self.up_axis in ("x", "y", "z"), "envelope.up_axis", self.up_axis, "must be x, y or z")
         _check(self.meters_per_unit > 0, "envelope.meters_per_unit", self.meters_per_unit, "must be positive")

@@ -36,7 +36,7 @@ def summary_rows(report: dict) -> list[tuple[str, str]]:
     """(label, value) rows of a run report."""
     rows = [("scene", report["scene"]), ("device", report["device"]), ("nodes", str(report["nodes"])),
             ("seed", str(report["seed"])), ("iterations", str(report["iterations"])),
-            ("converged", str(report["converged"]).lower() + ("" if report["converged"] else f" (in {report['phase']})")),
+            ("converged", "true" if report["converged"] else f"false (in {report['phase']})"),
             ("compressions", str(report["compressions"])), ("wall time", f"{report['wall_time_s']:.1f} s")]
     if report.get("interrupted"):
         rows.append(("interrupted", "true"))

@@ -58,7 +58,9 @@ def load_scene(name_or_path: str | Path) -> Scene:
     else:
         path = Path(text)
         if path.suffix.lower() != ".toml" and not path.exists():
-            raise ParamError(f"unknown scene {text!r}{_suggest(text, builtins)}; built-in scenes: {', '.join(builtins)}")
+            raise ParamError(
+                f"unknown scene {text!r}{_suggest(text, builtins)}; built-in scenes: {', '.join(builtins)}"
+            )
     data = load_toml(path)
     params = params_from_dict(data)
     return Scene(str(data.get("name", path.stem)), params, path.resolve(), str(data.get("description", "")))

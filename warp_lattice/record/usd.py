@@ -69,7 +69,8 @@ class UsdRecorder(Recorder):
         stage.SetEndTimeCode(0)
         root = UsdGeom.Xform.Define(stage, "/Lattice")
         stage.SetDefaultPrim(root.GetPrim())
-        stage.GetRootLayer().documentation = f"warp_lattice: scene {scene.name}, {result.nodes} nodes, seed {result.seed}"
+        doc = f"warp_lattice: scene {scene.name}, {result.nodes} nodes, seed {result.seed}"
+        stage.GetRootLayer().documentation = doc
         self.iteration_attr = root.GetPrim().CreateAttribute("warp_lattice:iteration", Sdf.ValueTypeNames.Int)
         self.l0_attr = root.GetPrim().CreateAttribute("warp_lattice:l0", Sdf.ValueTypeNames.Double)
         self.phase_attr = root.GetPrim().CreateAttribute("warp_lattice:phase", Sdf.ValueTypeNames.String)

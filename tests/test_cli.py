@@ -1,0 +1,123 @@
+"""The command line, in-process: a full run with every output, the scene list, a run that does not finish,
+and reproducibility from the seed."""
+
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+
+from warp_lattice.cli import main
+from warp_lattice.record.export import read_csv
+
+STATE_KEYS = ("l0", "springs", "laman", "mean_length", "mean_abs_deviation", "mean_abs_deviation_pct",
+              "average_valence", "valence_histogram")
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cli")
+    out, report, export = folder / "cube8.usdc", folder / "report.json", folder / "export"
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):  # capsys is function-scoped
+        code = main(["run", "cube", "--nodes", "8", "--seed", "1", "--out", str(out), "--report", str(report),
+                     "--export", str(export), "--every", "5000"])
+    return code, stdout.getvalue(), out, json.loads(report.read_text()), export
+
+
+def test_exit_code_and_summary(full_run):
+    code, stdout, out, _, export = full_run
+    assert code == 0
+    rows = dict(line.split(None, 1) for line in stdout.splitlines() if line.strip() and "compression " not in line)
+    assert rows["scene"].strip() == "cube" and rows["nodes"].strip() == "8" and rows["seed"].strip() == "1"
+    assert rows["converged"].strip() == "true" and rows["compressions"].strip() == "3"
+    assert "before compression" in stdout and "after compression" in stdout
+    assert str(out) in stdout and str(export) in stdout
+
+
+def test_report_fields(full_run):
+    r = full_run[3]
+    assert (r["scene"], r["nodes"], r["seed"], r["device"]) == ("cube", 8, 1, "cpu")
+    assert r["converged"] is True and r["compressions"] == 3 and r["phase"] == "done"
+    assert 20_000 < r["iterations"] < 100_000
+    for name in ("before_compression", "after_compression"):
+        s = r["states"][name]
+        assert all(k in s for k in STATE_KEYS), name
+        assert s["springs"] == 12 and s["laman"] == 18 and s["average_valence"] == 3.0
+        assert s["valence_histogram"] == [0, 0, 0, 8]
+        assert s["mean_length"] == pytest.approx(1000.0, abs=4.0) and s["l0"] == pytest.approx(1000.0, rel=0.01)
+        assert s["mean_abs_deviation_pct"] == pytest.approx(100 * s["mean_abs_deviation"] / s["mean_length"])
+    assert r["states"]["before_compression"]["iteration"] < r["states"]["after_compression"]["iteration"]
+    assert r["states"]["after_compression"]["iteration"] == r["iterations"]
+
+
+def test_report_log_rows(full_run):
+    r = full_run[3]
+    its = [row["iteration"] for row in r["log"]]
+    assert its == [*range(5000, r["iterations"] + 1, 5000), r["iterations"]]
+    assert all(k in row for row in r["log"] for k in ("phase", "l0", "springs", "mean_length", "valence_histogram"))
+    assert r["log"][-1]["springs"] == r["final"]["springs"] == 12
+
+
+def test_export_matches_the_final_state(full_run):
+    _, _, out, r, export = full_run
+    for name in ("nodes.csv", "edges.csv", "lattice.json", "lattice.obj"):
+        assert (export / name).is_file()
+    lat = read_csv(export)
+    final = r["final"]
+    assert lat.n_nodes == 8 and lat.n_edges == final["springs"]
+    assert np.bincount(lat.valence()).tolist() == final["valence_histogram"]
+    assert lat.lengths().mean() == pytest.approx(final["mean_length"], rel=1e-6)
+    nodes = np.loadtxt(export / "nodes.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(nodes[:, 0], np.arange(8))
+    np.testing.assert_array_equal(nodes[:, 4], lat.valence())
+    edges = np.loadtxt(export / "edges.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(edges[:, 2], lat.lengths(), rtol=1e-6)
+    # the same lattice as the USD file's last time sample
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(out))
+    end = stage.GetEndTimeCode()
+    pts = np.asarray(stage.GetPrimAtPath("/Lattice/Nodes").GetAttribute("points").Get(end))
+    idx = np.asarray(stage.GetPrimAtPath("/Lattice/Struts").GetAttribute("warp_lattice:nodeIndices").Get(end))
+    np.testing.assert_allclose(lat.positions, pts, rtol=1e-6)
+    np.testing.assert_array_equal(lat.edges, idx)
+    js = json.loads((export / "lattice.json").read_text())
+    np.testing.assert_allclose(js["positions"], lat.positions, rtol=1e-6)
+    assert js["edges"] == lat.edges.tolist()
+
+
+def test_scenes_lists_the_builtin_scenes(capsys):
+    assert main(["scenes"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split()[:3] == ["scene", "envelope", "nodes"]
+    assert sorted(line.split()[0] for line in out[1:]) == ["cube", "dumbbell", "sphere", "tetrahedron", "torus"]
+
+
+def test_unfinished_run_exits_1_with_its_phase(tmp_path, capsys):
+    report = tmp_path / "r.json"
+    code = main(["run", "cube", "--nodes", "8", "--max-iterations", "100", "--report", str(report), "--quiet"])
+    assert code == 1
+    r = json.loads(report.read_text())
+    assert r["converged"] is False and r["phase"] == "grow" and r["iterations"] == 100
+    assert r["states"] == {} and r["log"][-1]["iteration"] == 100
+    assert "false (in grow)" in capsys.readouterr().out
+
+
+def run_export(folder, seed, capsys):
+    code = main(["run", "cube", "--nodes", "27", "--seed", str(seed), "--max-iterations", "2500", "--every", "500",
+                 "--export", str(folder), "--quiet"])
+    capsys.readouterr()
+    assert code == 1
+    return read_csv(folder)
+
+
+def test_same_seed_same_lattice_on_cpu(tmp_path, capsys):
+    a, b = run_export(tmp_path / "a", 1, capsys), run_export(tmp_path / "b", 1, capsys)
+    c = run_export(tmp_path / "c", 2, capsys)
+    assert a.n_edges > 10  # struts exist, so the comparison covers them
+    np.testing.assert_array_equal(a.positions, b.positions)
+    np.testing.assert_array_equal(a.edges, b.edges)
+    assert (tmp_path / "a" / "nodes.csv").read_bytes() == (tmp_path / "b" / "nodes.csv").read_bytes()
+    assert not np.allclose(a.positions, c.positions)

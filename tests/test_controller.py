@@ -1,0 +1,266 @@
+"""The l0 controller and the compression process (SPEC.md, controller and compression), without Warp."""
+
+import numpy as np
+import pytest
+
+from warp_lattice import load_scene, simulate
+from warp_lattice.controller import Controller, Phase, Stats
+from warp_lattice.params import CompressionParams, ControllerParams, Params
+from warp_lattice.scale import Scale, run_scale
+
+STEP = 0.1
+EQUILIBRIUM = Stats(4, 10, 0.0)
+MOVING = Stats(4, 10, 1.0)
+LOW = Stats(2, 10, 1.0)
+HIGH = Stats(4, 13, 1.0)
+BOTH = Stats(2, 13, 1.0)
+
+
+def make(pad_step=50.0, l0_start=100.0, controller=None, compression=None, seed=0):
+    """Pad from 500 to 0 in 10 steps of 50; l0 starts at 100 in steps of 0.1; v_eps 0.01."""
+    scale = Scale(L=1000.0, spacing=100.0, factor=1.0, l0_step=STEP, v_eps=0.01, pad_step=pad_step,
+                  l0_start=l0_start)
+    return Controller(ControllerParams(**(controller or {})), CompressionParams(**(compression or {})), scale,
+                      pad_top=500.0, pad_bottom=0.0, rng=np.random.default_rng(seed))
+
+
+def to_phase(c, phase, limit=100):
+    """Drive c (equilibrium where a phase waits for one, motion while the pad travels) into ``phase``."""
+    for _ in range(limit):
+        if c.phase is phase:
+            return
+        c.update(MOVING if c.phase in (Phase.PAD_DOWN, Phase.PAD_UP) else EQUILIBRIUM)
+    raise AssertionError(f"never reached {phase}, stuck in {c.phase}")
+
+
+def test_thesis_numbers_in_the_1000_cube():
+    s = run_scale(Params().replace(simulation={"nodes": 100}), 1000.0**3)
+    assert (s.L, s.factor) == pytest.approx((1000.0, 1.0))
+    assert (s.l0_step, s.v_eps, s.pad_step, s.l0_start) == pytest.approx((0.1, 0.01, 0.1, 0.0))
+    big = run_scale(Params().replace(simulation={"nodes": 8000}), 1000.0**3)
+    assert big.factor == pytest.approx(0.5) and big.l0_step == pytest.approx(0.05)
+    assert big.spacing == pytest.approx(50.0) and big.v_eps == pytest.approx(0.005)
+    twice = run_scale(Params().replace(simulation={"nodes": 100}, compression={"pad_step_ratio": 3.0}), 8e9)
+    assert twice.l0_step == pytest.approx(0.2) and twice.pad_step == pytest.approx(0.6)
+
+
+def test_lower_raise_expand_equilibrium():
+    c = make()
+    d = c.update(HIGH)
+    assert (d.rule, d.l0) == ("lower", pytest.approx(100.0 - STEP))
+    c = make()
+    d = c.update(LOW)
+    assert (d.rule, d.l0) == ("raise", pytest.approx(100.0 + STEP))
+    d = c.update(MOVING)
+    assert (d.rule, d.l0) == ("expand", pytest.approx(100.0 + 2 * STEP))
+    d = c.update(Stats(3, 12, 0.0099))  # band ends included; below v_eps
+    assert d.rule == "equilibrium" and d.l0 == pytest.approx(100.0 + 2 * STEP)
+    assert d.events == ("before_compression",) and c.phase is Phase.PAD_DOWN and c.l0_before == d.l0
+    counters = c.counters.as_dict()
+    assert (counters["raise"], counters["expand"], counters["equilibrium"], counters["lower"]) == (1, 1, 1, 0)
+
+
+def test_expansion_uses_v_eps_as_threshold():
+    c = make()
+    assert c.update(Stats(4, 10, 0.01)).rule == "expand"  # |v| >= v_eps moves
+
+
+def test_breaker_when_both_ends_of_the_band_are_broken():
+    c = make()
+    sizes = []
+    for _ in range(200):
+        before = c.l0
+        d = c.update(BOTH)
+        assert d.rule == "breaker"
+        sizes.append(d.l0 - before)
+    sizes = np.array(sizes) / STEP
+    assert (np.abs(sizes) >= 2 - 1e-9).all() and (np.abs(sizes) <= 10 + 1e-9).all()
+    assert (sizes > 0).sum() > 60 and (sizes < 0).sum() > 60
+    assert np.abs(sizes).std() > 1.5  # random size, not a fixed step
+    assert c.counters.breaker == 200 and c.counters.lower == c.counters.raise_ == 0
+
+
+def test_breaker_is_reproducible_from_the_seed():
+    runs = [make(seed=s).update(BOTH).l0 for s in (5, 5, 6)]
+    assert runs[0] == runs[1] != runs[2]
+
+
+def test_l0_never_negative():
+    c = make(l0_start=0.05)
+    assert c.update(HIGH).l0 == 0.0
+    assert c.update(HIGH).l0 == 0.0
+
+
+@pytest.mark.parametrize("phase", [Phase.PAD_DOWN, Phase.PAD_HOLD, Phase.PAD_UP])
+def test_no_expansion_during_pad_phases_by_default(phase):
+    c = make()
+    to_phase(c, phase)
+    l0 = c.l0
+    d = c.update(MOVING)
+    assert d.rule == "wait" and d.l0 == l0 and not c.expansion_allowed()
+    # the valence-band rules still act
+    assert c.update(LOW).rule == "raise"
+
+
+@pytest.mark.parametrize("phase", [Phase.PAD_DOWN, Phase.PAD_HOLD, Phase.PAD_UP])
+def test_expansion_during_pad_phases_when_asked(phase):
+    c = make(controller={"expand_during_pad": True})
+    to_phase(c, phase)
+    l0 = c.l0
+    d = c.update(MOVING)
+    assert d.rule == "expand" and d.l0 == pytest.approx(l0 + STEP)
+
+
+def test_lowering_locks_expansion_for_the_rest_of_the_phase():
+    c = make(controller={"expand_during_pad": True})
+    assert c.update(MOVING).rule == "expand"
+    assert c.update(HIGH).rule == "lower"
+    for _ in range(5):
+        assert c.update(MOVING).rule == "wait"
+    assert c.update(LOW).rule == "raise"  # raising is not expansion: still allowed
+    assert c.update(MOVING).rule == "wait"
+    assert c.update(EQUILIBRIUM).events == ("before_compression",)  # a new phase: the lock is gone
+    assert c.phase is Phase.PAD_DOWN and c.update(MOVING).rule == "expand"
+
+
+def test_lock_resets_when_relax_begins():
+    c = make()
+    to_phase(c, Phase.PAD_UP)
+    c.update(HIGH)
+    assert c.lowered
+    while c.phase is Phase.PAD_UP:
+        c.update(MOVING)
+    assert c.phase is Phase.RELAX and not c.lowered
+    assert c.update(MOVING).rule == "expand"
+
+
+def test_lock_can_be_switched_off():
+    c = make(controller={"lock_expansion_after_lowering": False})
+    c.update(HIGH)
+    assert c.update(MOVING).rule == "expand"
+
+
+def test_relax_cap_at_a_multiple_of_the_before_compression_l0():
+    c = make(controller={"relax_l0_cap": 1.05})
+    to_phase(c, Phase.RELAX)
+    assert c.l0_before == pytest.approx(100.0)
+    rules = [c.update(MOVING).rule for _ in range(100)]
+    assert c.l0 <= 105.0 + 1e-9 and c.l0 > 105.0 - STEP
+    assert rules[:45] == ["expand"] * 45 and rules[-1] == "wait"
+    assert c.counters.expand_capped == rules.count("wait") > 0
+    # the cap only limits expansion: the band rules still raise past it
+    assert c.update(LOW).l0 > 105.0
+
+
+def test_relax_cap_off():
+    c = make(controller={"relax_l0_cap": 0.0})
+    to_phase(c, Phase.RELAX)
+    start = c.l0
+    for _ in range(200):
+        c.update(MOVING)
+    assert c.l0 == pytest.approx(start + 200 * STEP) and c.l0 > 1.15 * c.l0_before
+
+
+def jam_controller(**extra):
+    return make(controller={"jam_window": 10, "jam_min_flips": 3, "jam_max_net_steps": 2.0, "kick_fraction": 0.02,
+                            "kick_growth": 2.0, "kick_max_fraction": 0.1, **extra})
+
+
+def window(c, pattern):
+    """Feed one window (10 updates) of LOW/HIGH; the decision at its end."""
+    ds = [c.update(s) for s in pattern]
+    assert all(d.kick_sigma == 0 for d in ds[:-1])
+    return ds[-1]
+
+
+def test_alternating_jam_triggers_growing_capped_kicks():
+    c = jam_controller()
+    sigmas = []
+    for _ in range(5):
+        d = window(c, [LOW, HIGH] * 5)
+        assert "jam_kick" in d.events and d.kick_seed > 0
+        sigmas.append(d.kick_sigma / c.l0)
+    np.testing.assert_allclose(sigmas, [0.02, 0.04, 0.08, 0.1, 0.1])
+    assert c.counters.jam_kicks == 5
+    # a window with net progress (7 raises, 3 lowers: 4 steps > jam_max_net_steps) is no jam and resets the growth
+    d = window(c, [LOW] * 7 + [HIGH] * 3)
+    assert d.kick_sigma == 0 and "jam_kick" not in d.events
+    d = window(c, [HIGH, LOW] * 5)
+    assert d.kick_sigma == pytest.approx(0.02 * c.l0)
+
+
+def test_no_kick_without_enough_flips_or_with_breaker_steps():
+    c = jam_controller()
+    assert window(c, [LOW, HIGH] * 2 + [MOVING] * 6).kick_sigma == 0  # 2 flips each < jam_min_flips
+    assert window(c, [BOTH] * 10).kick_sigma == 0  # the thesis's breaker handles simultaneous ones
+    assert window(c, [MOVING] * 10).kick_sigma == 0
+    assert c.counters.jam_kicks == 0
+
+
+def test_jam_needs_both_directions():
+    c = jam_controller(jam_max_net_steps=20.0)
+    assert window(c, [LOW] * 10).kick_sigma == 0
+    assert window(c, [HIGH] * 10).kick_sigma == 0
+
+
+def test_pad_travels_holds_and_returns():
+    c = make(pad_step=30.0)
+    assert c.update(EQUILIBRIUM).pad_height == 500.0 and c.phase is Phase.PAD_DOWN
+    pads = []
+    while c.phase is Phase.PAD_DOWN:
+        pads.append(c.update(MOVING).pad_height)
+    assert c.phase is Phase.PAD_HOLD
+    want = [max(500.0 - 30.0 * i, 0.0) for i in range(1, len(pads) + 1)]
+    np.testing.assert_allclose(pads, want)
+    assert pads[-1] == 0.0 and len(pads) == 17
+    for _ in range(20):  # holds at the bottom until equilibrium
+        assert c.update(MOVING).pad_height == 0.0 and c.phase is Phase.PAD_HOLD
+    assert c.update(EQUILIBRIUM).pad_height == 0.0 and c.phase is Phase.PAD_UP
+    ups = []
+    while c.phase is Phase.PAD_UP:
+        d = c.update(MOVING)
+        ups.append(d.pad_height)
+    np.testing.assert_allclose(ups, [min(30.0 * i, 500.0) for i in range(1, len(ups) + 1)])
+    assert d.events == ("compression_done",) and c.compressions == 1 and c.phase is Phase.RELAX
+    for _ in range(5):
+        assert c.update(MOVING).pad_height == 500.0
+
+
+@pytest.mark.parametrize("count", [0, 1, 3])
+def test_exactly_count_compressions_then_done(count):
+    c = make(compression={"count": count})
+    events = []
+    for _ in range(10_000):
+        if c.done:
+            break
+        # equilibrium every third iteration: the phases that wait for one get it, the pad keeps moving
+        d = c.update(EQUILIBRIUM if c.iteration % 3 == 2 else MOVING)
+        events.extend(d.events)
+    assert c.done and c.compressions == count
+    assert events == ["before_compression"] + ["compression_done"] * count + ["after_compression"]
+    frozen = (c.l0, c.pad, c.iteration)
+    d = c.update(BOTH)
+    assert d.rule == "done" and (c.l0, c.pad, c.iteration) == frozen
+
+
+def test_pad_only_moves_in_pad_phases():
+    c = make()
+    for s in (MOVING, LOW, HIGH, BOTH):
+        assert c.update(s).pad_height == 500.0
+    to_phase(c, Phase.RELAX)
+    assert c.update(HIGH).pad_height == 500.0
+
+
+def test_simulate_puts_the_pad_at_top_and_at_bottom_plus_depth_times_height():
+    seen = {}
+
+    def progress(it, ctrl, stats):
+        seen.update(top=ctrl.pad_top, bottom=ctrl.pad_bottom, pad=ctrl.pad, step=ctrl.scale.pad_step)
+
+    scene = load_scene("torus").replace(simulation={"nodes": 10, "max_iterations": 1},
+                                        compression={"depth": 0.3, "pad_step_ratio": 2.0})
+    simulate(scene, "cpu", progress=progress, progress_every=1)
+    lo, hi = scene.envelope.bounds[:, 2]
+    assert seen["top"] == pytest.approx(hi) and seen["pad"] == pytest.approx(hi)
+    assert seen["bottom"] == pytest.approx(lo + 0.3 * (hi - lo))
+    assert seen["step"] == pytest.approx(2.0 * 1e-4 * scene.envelope.scale)
