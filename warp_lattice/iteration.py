@@ -57,7 +57,12 @@ def grid_dimensions(extent: np.ndarray, cell: float, n: int) -> tuple[int, int, 
 
 
 class Stepper:
-    """Owns the hash grid and the mesh of a run and advances a :class:`LatticeState`."""
+    """Owns the hash grid and the mesh of a run and advances a :class:`LatticeState`.
+
+    Every kernel launch is recorded once (``wp.launch(..., record_cmd=True)``) and replayed
+    with only its scalars changed, which keeps the host's cost per iteration small; the
+    launches that read the spring buffer are recorded again when it grows.
+    """
 
     def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants):
         self.state = state
@@ -69,48 +74,67 @@ class Stepper:
         self.grid = wp.HashGrid(*grid_dimensions(hi - lo, constants.spacing, state.n), device=self.device)
         self.up = wp.vec3(0.0, 0.0, 1.0)
         self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
-        self._int_init = np.array([0, np.iinfo(np.int32).max, 0], dtype=np.int32)
+        self._stats_init = wp.array(np.array([0, np.iinfo(np.int32).max, 0], dtype=np.int32), dtype=wp.int32,
+                                    device=self.device)
         self.last = IterationStats(0, 0, 0, 0.0)
+        self._record()
+
+    def _record(self) -> None:
+        s, c, d = self.state, self.const, self.device
+
+        def rec(kernel, dim, inputs):
+            return wp.launch(kernel, dim, inputs=inputs, device=d, record_cmd=True)
+
+        self._predict = rec(integrate.predict_positions, s.n, [s.x, s.v, s.t])
+        self._springs = rec(springs.build_springs, s.n, [self.grid.id, s.t, 0.0, s.edges, s.stats, s.valence])
+        self._forces = rec(forces.accumulate_spring_forces, 1, [s.t, s.edges, 0.0, 0.0, 0.0, 0.0, s.f])
+        self._add_forces = rec(forces.add_forces_to_velocity, s.n, [s.f, s.v])
+        self._boundary = rec(boundary.respond_to_boundary, s.n,
+                             [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist, c.winding_accuracy,
+                              BOUNDARY_ROUNDS, self.pad_tolerance])
+        self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.max_speed])
+        self._valence_range = rec(reduce.valence_range, s.n, [s.valence, s.stats])
+        self._recorded_edges = s.edges
 
     def predict(self) -> None:
-        s = self.state
-        wp.launch(integrate.predict_positions, s.n, inputs=[s.x, s.v], outputs=[s.t], device=self.device)
+        self._predict.launch()
 
     def rebuild_springs(self, threshold: float) -> int:
         """Springs between temporary positions within ``threshold``; regrows the buffer on overflow."""
         s = self.state
         self.grid.build(s.t, max(threshold, 0.5 * self.const.spacing))
         while True:
-            s.stats.assign(self._int_init)
-            wp.launch(springs.build_springs, s.n, inputs=[self.grid.id, s.t, threshold],
-                      outputs=[s.edges, s.stats, s.valence], device=self.device)
+            wp.copy(s.stats, self._stats_init)
+            self._springs.set_param_at_index(2, threshold)
+            self._springs.launch()
             count = int(s.stats.numpy()[STAT_SPRINGS])
             if count <= s.edge_capacity:
                 return count
             s.grow_edges(count)
+            self._record()
 
     def apply_spring_forces(self, count: int, l0: float, threshold: float, mean_valence: float) -> None:
+        """f = sum of spring forces (k = 1 / max(mean valence, guard)); v += f."""
         s, c = self.state, self.const
         k = 1.0 / max(mean_valence, c.min_mean_valence)
         s.f.zero_()
         if count:
-            wp.launch(forces.accumulate_spring_forces, count,
-                      inputs=[s.t, s.edges, l0, threshold, k, c.attraction_ratio * k], outputs=[s.f],
-                      device=self.device)
-        wp.launch(forces.add_forces_to_velocity, s.n, inputs=[s.f], outputs=[s.v], device=self.device)
+            launch = self._forces
+            launch.set_dim(count)
+            for index, value in ((2, l0), (3, threshold), (4, k), (5, c.attraction_ratio * k)):
+                launch.set_param_at_index(index, value)
+            launch.launch()
+        self._add_forces.launch()
 
     def apply_boundary(self, pad_height: float) -> None:
-        s = self.state
-        wp.launch(boundary.respond_to_boundary, s.n,
-                  inputs=[self.mesh.id, s.x, s.v, s.clearance, self.up, pad_height, self.max_dist,
-                          self.const.winding_accuracy, BOUNDARY_ROUNDS, self.pad_tolerance], device=self.device)
+        self._boundary.set_param_at_index(5, pad_height)
+        self._boundary.launch()
 
     def move(self) -> float:
         s = self.state
         s.max_speed.zero_()
-        wp.launch(integrate.move_and_damp, s.n, inputs=[s.x, s.v, self.const.damping], outputs=[s.max_speed],
-                  device=self.device)
-        wp.launch(reduce.valence_range, s.n, inputs=[s.valence], outputs=[s.stats], device=self.device)
+        self._move.launch()
+        self._valence_range.launch()
         return float(s.max_speed.numpy()[0])
 
     def kick(self, sigma: float, seed: int) -> None:
