@@ -1,12 +1,19 @@
 """Envelope and pad response (Appendix I.5): perfectly inelastic stop on the surface.
 
-Inside/outside uses the winding number (robust near edges and vertices, unlike the
-normal-based sign). A conservative clearance per node (a lower bound of its distance
-to the surface) skips the mesh query whenever the move is shorter than the clearance:
-such a move cannot cross the surface, so the result is exact.
+Inside or outside is decided at the closest surface point. Where that point lies well inside
+a face (every barycentric weight above ``feature_eps``), p - closest is along the face's
+normal and the normal's sign is exact; near an edge or a vertex, where the face-normal sign
+fails (Warp issue 1836: a tetrahedron's sharp edges), the winding number decides
+(``sign_mode`` 0, "hybrid"). ``sign_mode`` 1 uses the winding number everywhere. A
+conservative clearance per node (a lower bound of its distance to the surface) skips the mesh
+query whenever the move is shorter than the clearance: such a move cannot cross the surface,
+so the result stays exact.
 """
 
 import warp as wp
+
+SIGN_HYBRID = wp.constant(0)
+SIGN_WINDING = wp.constant(1)
 
 
 @wp.func
@@ -15,6 +22,26 @@ def clamp_below(p: wp.vec3, up: wp.vec3, pad_height: float):
     if h > pad_height:
         return p - (h - pad_height) * up
     return p
+
+
+@wp.func
+def closest_signed(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: float, winding_accuracy: float,
+                   sign_mode: int):
+    """(closest surface point, side): side > 0 outside, < 0 inside, 0 when no face is within max_dist."""
+    side = float(0.0)
+    cp = p
+    q = wp.mesh_query_point_no_sign(mesh, p, max_dist)
+    if q.result:
+        cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+        interior = wp.min(wp.min(q.u, q.v), 1.0 - q.u - q.v) > feature_eps
+        if sign_mode == SIGN_HYBRID and interior:
+            side = wp.where(wp.dot(p - cp, wp.mesh_eval_face_normal(mesh, q.face)) > 0.0, 1.0, -1.0)
+        else:
+            w = wp.mesh_query_point_sign_winding_number(mesh, p, max_dist, winding_accuracy, 0.5)
+            if w.result:
+                cp = wp.mesh_eval_position(mesh, w.face, w.u, w.v)
+                side = wp.where(w.sign >= 0.0, 1.0, -1.0)
+    return wp.vec4(cp[0], cp[1], cp[2], side)
 
 
 @wp.kernel
@@ -26,7 +53,9 @@ def respond_to_boundary(
     up: wp.vec3,
     pad_height: float,
     max_dist: float,
+    feature_eps: float,
     winding_accuracy: float,
+    sign_mode: int,
     rounds: int,
     pad_tolerance: float,
 ):
@@ -48,14 +77,13 @@ def respond_to_boundary(
         clearance[i] = c - step
     else:
         for _r in range(rounds):
-            q = wp.mesh_query_point_sign_winding_number(mesh, p, max_dist, winding_accuracy, 0.5)
-            if q.result:
-                cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
-                if q.sign >= 0.0:
-                    p = cp
-                    clearance[i] = 0.0
-                else:
-                    clearance[i] = wp.length(cp - p)
+            q = closest_signed(mesh, p, max_dist, feature_eps, winding_accuracy, sign_mode)
+            cp = wp.vec3(q[0], q[1], q[2])
+            if q[3] > 0.0:
+                p = cp
+                clearance[i] = 0.0
+            elif q[3] < 0.0:
+                clearance[i] = wp.length(cp - p)
             else:
                 clearance[i] = 0.0
             if wp.dot(p, up) <= pad_height + pad_tolerance:
@@ -69,13 +97,15 @@ def classify_inside(
     mesh: wp.uint64,
     points: wp.array(dtype=wp.vec3),
     max_dist: float,
+    feature_eps: float,
     winding_accuracy: float,
+    sign_mode: int,
     inside: wp.array(dtype=wp.int32),
 ):
-    """inside[i] = 1 where the winding number puts points[i] inside the mesh, else 0."""
+    """inside[i] = 1 where points[i] is strictly inside the mesh, else 0."""
     i = wp.tid()
-    q = wp.mesh_query_point_sign_winding_number(mesh, points[i], max_dist, winding_accuracy, 0.5)
+    q = closest_signed(mesh, points[i], max_dist, feature_eps, winding_accuracy, sign_mode)
     r = int(0)
-    if q.result and q.sign < 0.0:
+    if q[3] < 0.0:
         r = 1
     inside[i] = r

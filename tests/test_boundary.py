@@ -16,7 +16,7 @@ from warp_lattice.kernels import boundary
 from warp_lattice import load_scene
 from warp_lattice.controller import Controller, Stats
 from warp_lattice.envelope import Envelope, primitive_envelope
-from warp_lattice.iteration import BOUNDARY_ROUNDS, StepConstants, Stepper, sample_inside
+from warp_lattice.iteration import BOUNDARY_ROUNDS, FEATURE_EPS, StepConstants, Stepper, sample_inside
 from warp_lattice.scale import run_scale
 from warp_lattice.state import LatticeState
 
@@ -236,26 +236,33 @@ def near_features(env, normals, offsets, eps, rng):
     return pts[keep], signed[keep] > 0
 
 
-def classify(env, pts, device):
+SIGN_MODES = pytest.mark.parametrize("sign_mode", [0, 1], ids=["hybrid", "winding"])
+
+
+def classify(env, pts, device, sign_mode=0):
     lo, hi = env.bounds
     inside = wp.zeros(len(pts), dtype=wp.int32, device=device)
     wp.launch(boundary.classify_inside, len(pts),
-              inputs=[env.warp_mesh(device).id, wp.array(pts.astype(np.float32), dtype=wp.vec3, device=device),
-                      float(4 * np.linalg.norm(hi - lo) + 1), 2.0], outputs=[inside], device=device)
+              inputs=[env.warp_mesh(device).id,
+                      wp.array(pts.astype(np.float32), dtype=wp.vec3, device=device),
+                      float(4 * np.linalg.norm(hi - lo) + 1), FEATURE_EPS, 2.0, sign_mode], outputs=[inside],
+              device=device)
     return inside.numpy().astype(bool)
 
 
+@SIGN_MODES
 @pytest.mark.parametrize("eps", [1e-3, 1e-1, 5.0])
-def test_tetrahedron_classify_inside_near_edges_and_vertices(device, eps):
+def test_tetrahedron_classify_inside_near_edges_and_vertices(device, eps, sign_mode):
     env, normals, offsets = tetrahedron()
     pts, outside = near_features(env, normals, offsets, eps, np.random.default_rng(0))
     assert outside.sum() > 100 and (~outside).sum() > 50
-    got_inside = classify(env, pts, device)
+    got_inside = classify(env, pts, device, sign_mode)
     wrong = np.nonzero(got_inside == outside)[0]
     assert not len(wrong), f"{len(wrong)}/{len(pts)} misclassified, e.g. {pts[wrong[:3]]} outside={outside[wrong[:3]]}"
 
 
-def test_issue_1836_tetrahedron(device):
+@SIGN_MODES
+def test_issue_1836_tetrahedron(device, sign_mode):
     """The corner tetrahedron of Warp issue 1836, where the normal-based sign calls points up to 2 units away
     inside (the first three points below are such points, found with ``mesh_query_point_sign_normal``)."""
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
@@ -266,22 +273,23 @@ def test_issue_1836_tetrahedron(device):
     inside = (pts >= 0).all(axis=1) & (pts.sum(axis=1) <= 1)
     margin = np.minimum(np.abs(pts).min(axis=1), np.abs(pts.sum(axis=1) - 1))
     keep = margin > 1e-5
-    np.testing.assert_array_equal(classify(env, pts[keep], device), inside[keep])
+    np.testing.assert_array_equal(classify(env, pts[keep], device, sign_mode), inside[keep])
 
 
-def respond(env, x, v, device, pad_height=1e9, clearance=None):
+def respond(env, x, v, device, pad_height=1e9, clearance=None, sign_mode=0):
     lo, hi = env.bounds
     xw = wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)
     vw = wp.array(v.astype(np.float32), dtype=wp.vec3, device=device)
     cw = wp.array(np.zeros(len(x)) if clearance is None else clearance, dtype=wp.float32, device=device)
     wp.launch(boundary.respond_to_boundary, len(x),
               inputs=[env.warp_mesh(device).id, xw, vw, cw, wp.vec3(0.0, 0.0, 1.0), float(pad_height),
-                      float(4 * np.linalg.norm(hi - lo) + 1), 2.0, BOUNDARY_ROUNDS,
+                      float(4 * np.linalg.norm(hi - lo) + 1), FEATURE_EPS, 2.0, sign_mode, BOUNDARY_ROUNDS,
                       1e-6 * float(np.linalg.norm(hi - lo))], device=device)
     return vw.numpy().astype(np.float64), cw.numpy().astype(np.float64)
 
 
-def test_tetrahedron_response_stops_outside_moves_on_the_closest_surface_point(device):
+@SIGN_MODES
+def test_tetrahedron_response_stops_outside_moves_on_the_closest_surface_point(device, sign_mode):
     env, normals, offsets = tetrahedron()
     tri = env.vertices[env.faces]
     rng = np.random.default_rng(1)
@@ -292,7 +300,7 @@ def test_tetrahedron_response_stops_outside_moves_on_the_closest_surface_point(d
     x = x + 0.01 * (env.vertices.mean(axis=0) - x)  # 1% of the way to the centre: inside
     x = x.astype(np.float32).astype(np.float64)
     v = targets - x
-    v_new, clearance = respond(env, x, v, device)
+    v_new, clearance = respond(env, x, v, device, sign_mode=sign_mode)
     landed = x + v_new
     want = np.array([closest_surface_point(p, tri) for p in targets.astype(np.float32).astype(np.float64)])
     np.testing.assert_allclose(landed, want, atol=2e-3)

@@ -16,6 +16,9 @@ from .envelope import Envelope
 from .kernels import boundary, forces, integrate, reduce, springs
 from .state import STAT_MAX_VALENCE, STAT_MIN_VALENCE, STAT_SPRINGS, LatticeState
 
+FEATURE_EPS = 1e-3
+"""Barycentric weight under which the closest point counts as near an edge or a vertex (the winding number decides
+there); far above float32 noise."""
 BOUNDARY_ROUNDS = 8
 """Alternating pad/mesh projections per node at most (1 unless the node is at the pad and a wall)."""
 
@@ -40,6 +43,8 @@ class StepConstants:
     min_mean_valence: float
     winding_accuracy: float
     spacing: float
+    sign_mode: int = 0
+    """0: face normal inside faces, winding number near edges and vertices (default); 1: winding number."""
 
 
 def grid_dimensions(extent: np.ndarray, cell: float, n: int) -> tuple[int, int, int]:
@@ -90,8 +95,8 @@ class Stepper:
         self._forces = rec(forces.accumulate_spring_forces, 1, [s.t, s.edges, 0.0, 0.0, 0.0, 0.0, s.f])
         self._add_forces = rec(forces.add_forces_to_velocity, s.n, [s.f, s.v])
         self._boundary = rec(boundary.respond_to_boundary, s.n,
-                             [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist, c.winding_accuracy,
-                              BOUNDARY_ROUNDS, self.pad_tolerance])
+                             [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist,
+                              FEATURE_EPS, c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance])
         self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.max_speed])
         self._valence_range = rec(reduce.valence_range, s.n, [s.valence, s.stats])
         self._recorded_edges = s.edges
@@ -127,7 +132,7 @@ class Stepper:
         self._add_forces.launch()
 
     def apply_boundary(self, pad_height: float) -> None:
-        self._boundary.set_param_at_index(5, pad_height)
+        self._boundary.set_param_at_index(BOUNDARY_PAD_INDEX, pad_height)
         self._boundary.launch()
 
     def move(self) -> float:
@@ -155,8 +160,12 @@ class Stepper:
         return self.last
 
 
+BOUNDARY_PAD_INDEX = 5
+"""Position of ``pad_height`` among ``respond_to_boundary``'s arguments."""
+
+
 def sample_inside(envelope: Envelope, n: int, rng: np.random.Generator, device, winding_accuracy: float = 2.0,
-                  ) -> np.ndarray:
+                  sign_mode: int = 0) -> np.ndarray:
     """(n, 3) float64 positions uniform in the envelope's volume (rejection in the bounding box).
 
     Candidates come from ``rng`` on the host, so the same seed gives the same positions on
@@ -173,8 +182,8 @@ def sample_inside(envelope: Envelope, n: int, rng: np.random.Generator, device, 
         pts = (lo + rng.random((batch, 3)) * (hi - lo)).astype(np.float32).astype(np.float64)
         inside = wp.zeros(batch, dtype=wp.int32, device=device)
         wp.launch(boundary.classify_inside, batch,
-                  inputs=[mesh.id, wp.array(pts.astype(np.float32), dtype=wp.vec3, device=device), max_dist,
-                          winding_accuracy], outputs=[inside], device=device)
+                  inputs=[mesh.id, wp.array(pts.astype(np.float32), dtype=wp.vec3, device=device),
+                          max_dist, FEATURE_EPS, winding_accuracy, sign_mode], outputs=[inside], device=device)
         keep = pts[inside.numpy().astype(bool)]
         out.append(keep)
         have += len(keep)

@@ -19,6 +19,7 @@ import tomllib
 from .errors import ParamError
 
 PRIMITIVES = ("box", "sphere", "tetrahedron", "torus", "dumbbell")
+INSIDE_TESTS = ("hybrid", "winding")
 
 
 @dataclass(frozen=True)
@@ -67,10 +68,19 @@ class SimulationParams:
     """k = 1 / max(mean valence of the previous iteration, this): guards the first iterations."""
     edge_capacity_per_node: float = 8.0
     """Initial spring-buffer capacity per node; the buffer grows on overflow, springs are never dropped."""
+    inside_test: str = "hybrid"
+    """How the side of the envelope is decided: "hybrid" (the face normal where the closest surface point
+    lies well inside a face, where it is exact; the winding number near edges and vertices) or "winding"
+    (the winding number everywhere: the same answers, several times dearer on large meshes)."""
     winding_accuracy: float = 2.0
     """Accuracy of the winding-number inside test (Warp's ``accuracy``, higher is more exact)."""
     max_iterations: int = 400_000
     """Guard: a run that has not finished by then ends with ``converged: false``."""
+
+    @property
+    def sign_mode(self) -> int:
+        """The kernels' code for ``inside_test``."""
+        return INSIDE_TESTS.index(self.inside_test)
 
     def __post_init__(self):
         _check(self.nodes >= 1, "simulation.nodes", self.nodes, "must be at least 1")
@@ -81,6 +91,8 @@ class SimulationParams:
         _check(self.min_mean_valence > 0, "simulation.min_mean_valence", self.min_mean_valence, "must be positive")
         _check(self.edge_capacity_per_node > 0, "simulation.edge_capacity_per_node", self.edge_capacity_per_node,
                "must be positive")
+        _check(self.inside_test in INSIDE_TESTS, "simulation.inside_test", self.inside_test,
+               f"must be one of {', '.join(INSIDE_TESTS)}")
         _check(self.winding_accuracy > 0, "simulation.winding_accuracy", self.winding_accuracy, "must be positive")
         _check(self.max_iterations >= 1, "simulation.max_iterations", self.max_iterations, "must be at least 1")
 

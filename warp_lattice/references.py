@@ -25,6 +25,12 @@ The lattice is anchored at the lower corner of the centre box: the bottom layer 
 floor and its first row along the x edge, so ``per_side`` counts the nodes of that row. Slack
 that the layer and row spacings leave is at the +x, +y, +z sides.
 
+``target_nodes`` instead searches all spacings, not only those with a whole number of steps
+along the x edge: the largest lattice with at most that many nodes, at the largest spacing that
+gives its count (so it touches a far face). SCP is then always a p x p x p grid; FCC and HCP
+find counts between those of consecutive ``per_side`` (1000-cube: per_side 4, 5, 6 give 53,
+108, 231 FCC nodes; target 216 gives 210).
+
 Orientations (``layering``)
 ---------------------------
 * SCP: the cubic grid along the cube's edges, edge step ``d``.

@@ -92,10 +92,11 @@ def simulate(
     sim = p.simulation
     scale = run_scale(p, envelope.volume)
     rng = np.random.default_rng(sim.seed)
-    positions = sample_inside(envelope, sim.nodes, rng, device, sim.winding_accuracy)
+    positions = sample_inside(envelope, sim.nodes, rng, device, sim.winding_accuracy, sim.sign_mode)
     state = LatticeState(positions, device, edge_capacity=int(np.ceil(sim.edge_capacity_per_node * sim.nodes)))
     stepper = Stepper(state, envelope, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping,
-                                                     sim.min_mean_valence, sim.winding_accuracy, scale.spacing))
+                                                     sim.min_mean_valence, sim.winding_accuracy, scale.spacing,
+                                                     sim.sign_mode))
     lo, hi = envelope.bounds
     top, bottom = float(hi[2]), float(lo[2])
     ctrl = Controller(p.controller, p.compression, scale, pad_top=top,

@@ -23,10 +23,11 @@ Rank, three methods (``method="auto"`` picks by size):
   a lower bound of the nullity (trivial motions, 3N - E) and doubles while all k are zero, up to
   ``max_sparse_k`` (default 4096); past it the mechanisms are a lower bound (``exact: false``).
   The 3N x 3N shifted matrix is factorised once (SuperLU, minimum-degree ordering on K + K^T);
-  its fill-in dominates: about 4 s for 5,000 FCC nodes on two CPU cores, growing faster than
-  linearly. Lattices with hundreds of mechanisms are slower (k grows).
+  its fill-in dominates: about 4 s for 5,000 FCC nodes and 12 s (45 M factor entries) for 10,000
+  on two CPU cores, growing faster than linearly. Lattices with hundreds of mechanisms are
+  slower (k grows).
 
-Both report the gap: the largest singular value counted as zero and the smallest counted as
+All report the gap: the largest singular value counted as zero and the smallest counted as
 non-zero, relative to sigma_max, so a near-mechanism is visible.
 """
 

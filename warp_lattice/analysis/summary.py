@@ -65,6 +65,7 @@ def analyze_lattice(
     truss_kwargs: Mapping | None = None,
     samples: int = 20000,
     bins: int = 20,
+    rigidity_max_nodes: int = 20000,
 ) -> dict:
     """Every measurement family of one lattice, JSON-ready (lists, numbers, None for undefined).
 
@@ -79,6 +80,9 @@ def analyze_lattice(
         truss_kwargs: extra keyword arguments of ``solve_truss``.
         samples: surface samples of conformance.
         bins: histogram bins of the length distributions.
+        rigidity_max_nodes: above this many nodes the rigidity section is skipped (its sparse LU
+            grows faster than linearly: about 12 s for 10,000 FCC nodes on two cores); call
+            :func:`~.rigidity.rigidity_analysis` directly to force it.
 
     Returns:
         ``{"meta", "geometry", "topology", "rigidity", "considerations", "structure_dynamic",
@@ -93,7 +97,9 @@ def analyze_lattice(
                  "envelope": lattice.envelope.source if lattice.envelope is not None else None},
         "geometry": geometry_measurements(lattice, bins=bins),
         "topology": topology_measurements(lattice),
-        "rigidity": rigidity_analysis(lattice) if rigidity else {"skipped": "disabled"},
+        "rigidity": (rigidity_analysis(lattice) if rigidity and lattice.n_nodes <= rigidity_max_nodes
+                     else {"skipped": "disabled" if not rigidity
+                           else f"{lattice.n_nodes} nodes > rigidity_max_nodes {rigidity_max_nodes}"}),
         "considerations": considerations(lattice, l0=l0, samples=samples, seed=seed),
     }
     if structure:
