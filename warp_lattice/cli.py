@@ -28,10 +28,43 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--max-iterations", type=int, help="stop (converged: false) after this many iterations")
     run.add_argument("--compressions", type=int, help="number of compressions (thesis: 3)")
     run.add_argument("--repair", action="store_true", help="try to repair a mesh that is not watertight")
+    run.add_argument("--analyze", action="store_true",
+                     help="measure the before/after states (geometry, topology, structure, rigidity) into the report")
+    run.add_argument("--figures", type=Path, metavar="DIR", help="PNG figures of the before/after states")
     run.add_argument("--quiet", "-q", action="store_true", help="no progress display")
 
     sub.add_parser("scenes", help="list the built-in scenes")
+
+    an = sub.add_parser("analyze", help="measure a lattice (USD from `run`, lattice JSON, or an export folder)")
+    an.add_argument("file", type=Path, help=".usda/.usdc/.usd, .json ({positions, edges}), or a folder/CSV of --export")
+    an.add_argument("--state", help="USD: before_compression, after_compression (default: the last time sample)")
+    an.add_argument("--time", type=float, help="USD: a time code (the latest sample at or before it)")
+    an.add_argument("--out", "-o", type=Path, help="analysis JSON output")
+    an.add_argument("--figures", type=Path, metavar="DIR", help="write PNG figures here")
+    _analysis_flags(an)
+
+    ref = sub.add_parser("reference", help="an engineered FCC / HCP / SCP lattice that fits a cube")
+    ref.add_argument("kind", choices=("fcc", "hcp", "scp"))
+    ref.add_argument("--side", type=float, default=1000.0, help="cube side (default 1000)")
+    size = ref.add_mutually_exclusive_group(required=True)
+    size.add_argument("--per-side", type=int, help="nodes along one cube edge")
+    size.add_argument("--nodes", "-n", type=int, help="the largest lattice of this kind with at most N nodes")
+    ref.add_argument("--fit", choices=("span", "spheres"), default="span",
+                     help="span: nodes span the cube; spheres: spheres of the strut diameter fit inside (App. I.1)")
+    ref.add_argument("--layering", choices=("close_packed", "square", "cubic"), help="FCC orientation")
+    ref.add_argument("--out", "-o", type=Path, help="lattice output: .json, .usda/.usdc/.usd or .obj")
+    ref.add_argument("--export", type=Path, metavar="DIR", help="nodes.csv, edges.csv, lattice.json, lattice.obj")
+    ref.add_argument("--analyze", type=Path, metavar="JSON", help="also measure it and write the analysis here")
+    ref.add_argument("--figures", type=Path, metavar="DIR", help="write PNG figures here")
+    _analysis_flags(ref)
     return ap
+
+
+def _analysis_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--device", default="cpu", help="Warp device for the dynamic gravity test (default cpu)")
+    p.add_argument("--no-structure", action="store_true", help="skip the dynamic gravity test")
+    p.add_argument("--no-truss", action="store_true", help="skip the truss solve")
+    p.add_argument("--no-rigidity", action="store_true", help="skip the rigidity rank")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            code = {"run": _run, "scenes": _scenes}[args.command](args)
+            code = {"run": _run, "scenes": _scenes, "analyze": _analyze, "reference": _reference}[args.command](args)
             for w in caught:
                 if issubclass(w.category, UserWarning):
                     print(f"warp-lattice: warning: {w.message}", file=sys.stderr)
@@ -104,6 +137,8 @@ def _run(args) -> int:
         check_writable(args.report, (".json",))
     if args.export:
         check_writable_dir(args.export)
+    if args.figures:
+        check_writable_dir(args.figures)
     resolve_device(args.device)
     _ = scene.envelope  # validate the mesh before anything is allocated
 
@@ -125,13 +160,139 @@ def _run(args) -> int:
         from .record.export import export_all
 
         export_all(args.export, result.final.lattice)
+    if args.analyze and result.states:
+        from .analysis.summary import analyze_lattice
+        from .record.report import write_json
+
+        seed = scene.params.simulation.seed
+        analyses = {name: analyze_lattice(snap.lattice, l0=snap.l0, device=args.device, seed=seed)
+                    for name, snap in result.states.items()}
+        if args.report:
+            write_json(args.report, report_dict(result, scene, analyses))
+    if args.figures:
+        from .figures import write_figures
+
+        for name, snap in result.states.items():
+            write_figures(snap.lattice, args.figures, prefix=f"{name}_",
+                          title=f"{scene.name}, {result.nodes} nodes, seed {result.seed}, {name.replace('_', ' ')}")
     rows = summary_rows(report_dict(result, scene))
     rows += [(label, str(path)) for label, path in (("usd", args.out), ("report", args.report),
-                                                    ("export", args.export)) if path]
+                                                    ("export", args.export), ("figures", args.figures)) if path]
     print_summary(rows)
     if result.interrupted:
         return 130
     return 0 if result.converged else 1
+
+
+def _measure(lattice, args, l0=None, title=""):
+    """Analysis dict of ``lattice``; figures too when ``args.figures`` is set."""
+    from .analysis.summary import analyze_lattice
+
+    analysis = analyze_lattice(lattice, l0=l0, device=args.device, structure=not args.no_structure,
+                               truss=not args.no_truss, rigidity=not args.no_rigidity)
+    if args.figures:
+        from .figures import write_figures
+
+        forces = None
+        if not args.no_truss:
+            from .analysis.truss import solve_truss
+
+            solved = solve_truss(lattice)
+            if not solved.get("mechanism"):
+                forces = solved["self_weight"]["axial_forces"]
+        write_figures(lattice, args.figures, title=title, axial_forces=forces)
+    return analysis
+
+
+def _analyze(args) -> int:
+    from .analysis.readers import load_lattice
+    from .devices import resolve_device
+    from .record.files import check_writable, check_writable_dir
+    from .record.report import write_json
+
+    if args.out:
+        check_writable(args.out, (".json",))
+    if args.figures:
+        check_writable_dir(args.figures)
+    if not args.no_structure:
+        resolve_device(args.device)
+    loaded = load_lattice(args.file, state=args.state, time=args.time)
+    what = loaded.state or (f"time {loaded.time:g}" if loaded.time is not None else "")
+    analysis = _measure(loaded.lattice, args, l0=loaded.l0, title=f"{args.file.name} {what}".strip())
+    analysis.setdefault("meta", {}).update({"source": str(args.file), "format": loaded.format, "state": loaded.state,
+                                            "time": loaded.time, "iteration": loaded.iteration})
+    if args.out:
+        write_json(args.out, analysis)
+    _print_analysis(analysis, args.out, args.figures)
+    return 0
+
+
+def _reference(args) -> int:
+    from .devices import resolve_device
+    from .record.files import check_writable, check_writable_dir
+    from .record.report import write_json
+    from .references import reference_lattice
+
+    suffixes = (".json", ".usda", ".usdc", ".usd", ".obj")
+    if args.out:
+        check_writable(args.out, suffixes)
+    if args.analyze:
+        check_writable(args.analyze, (".json",))
+    for folder in (args.export, args.figures):
+        if folder:
+            check_writable_dir(folder)
+    lattice = reference_lattice(args.kind, args.side, per_side=args.per_side, target_nodes=args.nodes, fit=args.fit,
+                                layering=args.layering)
+    if args.out:
+        _write_lattice_file(args.out, lattice)
+    if args.export:
+        from .record.export import export_all
+
+        export_all(args.export, lattice)
+    analysis = None
+    if args.analyze or args.figures:
+        if not args.no_structure:
+            resolve_device(args.device)
+        analysis = _measure(lattice, args, title=f"{args.kind.upper()} reference, {lattice.n_nodes} nodes")
+        if args.analyze:
+            write_json(args.analyze, analysis)
+    if analysis is not None:
+        _print_analysis(analysis, args.analyze, args.figures, extra=[("output", str(args.out))] if args.out else [])
+    else:
+        from .analysis.basic import basic_measurements
+        from .progress import print_summary
+
+        m = basic_measurements(lattice)
+        rows = [("reference", args.kind), ("nodes", str(m["nodes"])), ("struts", str(m["springs"])),
+                ("3N-6", str(m["laman"])), ("average valence", f"{m['average_valence']:.3f}"),
+                ("mean length", f"{m['mean_length']:.4g}"), ("deviation", f"{m['mean_abs_deviation_pct']:.3g}%")]
+        print_summary(rows + ([("output", str(args.out))] if args.out else []))
+    return 0
+
+
+def _write_lattice_file(path: Path, lattice) -> None:
+    suffix = path.suffix.lower()
+    if suffix == ".json":
+        from .record.export import write_lattice_json
+
+        write_lattice_json(path, lattice)
+    elif suffix == ".obj":
+        from .record.export import write_obj
+
+        write_obj(path, lattice)
+    else:
+        from .record.usd import write_lattice_usd
+
+        write_lattice_usd(path, lattice)
+
+
+def _print_analysis(analysis: dict, out, figures, extra=()) -> None:
+    from .analysis.summary import summary_table_rows
+    from .progress import print_summary
+
+    rows = list(summary_table_rows(analysis)) + list(extra)
+    rows += [(label, str(p)) for label, p in (("analysis", out), ("figures", figures)) if p]
+    print_summary(rows)
 
 
 if __name__ == "__main__":

@@ -42,42 +42,34 @@ def deviation_colors(lengths: np.ndarray, span: float = 0.1) -> np.ndarray:
     return ((1 - w) * green + w * target).astype(np.float32)
 
 
-class UsdRecorder(Recorder):
-    """Writes a USD stage (``.usda`` text or ``.usdc``/``.usd`` binary) of a run.
+class LatticeStage:
+    """An in-memory USD stage in the layout above, saved atomically to ``path``."""
 
-    The stage is built in memory and exported atomically (temporary file, then rename) at
-    every before/after state, every ``save_every`` samples and at the end, so an
-    interrupted run leaves a valid file.
-    """
-
-    def __init__(self, path: str | Path, frames_per_second: float = 24.0, save_every: int = 25):
-        self.path = Path(path)
-        self.fps = frames_per_second
-        self.save_every = save_every
-        self.frame = 0
-
-    def begin(self, scene, result: Result) -> None:
+    def __init__(self, path: str | Path, meters_per_unit: float, spacing: float, documentation: str = "",
+                 frames_per_second: float = 24.0):
         from pxr import Sdf, Usd, UsdGeom, Vt
 
-        self._Sdf, self._UsdGeom, self._Vt = Sdf, UsdGeom, Vt
+        self._Sdf, self._Usd, self._UsdGeom, self._Vt = Sdf, Usd, UsdGeom, Vt
+        self.path = Path(path)
         self.stage = stage = Usd.Stage.CreateInMemory()
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
-        UsdGeom.SetStageMetersPerUnit(stage, scene.params.envelope.meters_per_unit)
-        stage.SetTimeCodesPerSecond(self.fps)
-        stage.SetFramesPerSecond(self.fps)
+        UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
+        stage.SetTimeCodesPerSecond(frames_per_second)
+        stage.SetFramesPerSecond(frames_per_second)
         stage.SetStartTimeCode(0)
         stage.SetEndTimeCode(0)
-        root = UsdGeom.Xform.Define(stage, "/Lattice")
-        stage.SetDefaultPrim(root.GetPrim())
-        doc = f"warp_lattice: scene {scene.name}, {result.nodes} nodes, seed {result.seed}"
-        stage.GetRootLayer().documentation = doc
-        self.iteration_attr = root.GetPrim().CreateAttribute("warp_lattice:iteration", Sdf.ValueTypeNames.Int)
-        self.l0_attr = root.GetPrim().CreateAttribute("warp_lattice:l0", Sdf.ValueTypeNames.Double)
-        self.phase_attr = root.GetPrim().CreateAttribute("warp_lattice:phase", Sdf.ValueTypeNames.String)
-        self.node_width = 0.08 * result.scale.spacing
-        self.strut_width = 0.025 * result.scale.spacing
-        env = scene.envelope
-        mesh = UsdGeom.Mesh.Define(stage, "/Lattice/Envelope")
+        self.root = UsdGeom.Xform.Define(stage, "/Lattice").GetPrim()
+        stage.SetDefaultPrim(self.root)
+        stage.GetRootLayer().documentation = documentation
+        self.node_width = 0.08 * spacing
+        self.strut_width = 0.025 * spacing
+
+    def attribute(self, prim, name: str, type_name: str):
+        return prim.CreateAttribute(name, getattr(self._Sdf.ValueTypeNames, type_name))
+
+    def write_envelope(self, env) -> None:
+        UsdGeom, Vt = self._UsdGeom, self._Vt
+        mesh = UsdGeom.Mesh.Define(self.stage, "/Lattice/Envelope")
         mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(env.vertices.astype(np.float32)))
         mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(env.faces), 3, np.int32)))
         mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(env.faces.ravel().astype(np.int32)))
@@ -85,11 +77,9 @@ class UsdRecorder(Recorder):
         mesh.CreateDoubleSidedAttr(True)
         mesh.CreateDisplayColorAttr(Vt.Vec3fArray([(0.6, 0.7, 0.85)]))
         mesh.CreateDisplayOpacityAttr(Vt.FloatArray([0.15]))
-        self.nodes, self.struts = self._define_lattice("/Lattice")
-        for name, snap in result.states.items():  # states reached before begin (resume)
-            self.state(name, snap)
 
-    def _define_lattice(self, path: str):
+    def define_lattice(self, path: str):
+        """A Points prim ``{path}/Nodes`` and a linear BasisCurves prim ``{path}/Struts``."""
         UsdGeom = self._UsdGeom
         nodes = UsdGeom.Points.Define(self.stage, f"{path}/Nodes")
         struts = UsdGeom.BasisCurves.Define(self.stage, f"{path}/Struts")
@@ -97,8 +87,11 @@ class UsdRecorder(Recorder):
         struts.CreateWrapAttr(UsdGeom.Tokens.nonperiodic)
         return nodes, struts
 
-    def _write(self, nodes, struts, lattice: Lattice, time) -> None:
+    def write_lattice(self, nodes, struts, lattice: Lattice, time=None) -> None:
+        """Author the lattice on the two prims, at ``time`` (None: the default, unsampled value)."""
         UsdGeom, Vt, Sdf = self._UsdGeom, self._Vt, self._Sdf
+        if time is None:
+            time = self._Usd.TimeCode.Default()
         pts = lattice.positions.astype(np.float32)
         n, e = lattice.n_nodes, lattice.n_edges
         node_widths = np.full(n, self.node_width, np.float32)
@@ -127,32 +120,78 @@ class UsdRecorder(Recorder):
         idx = struts.GetPrim().CreateAttribute("warp_lattice:nodeIndices", Sdf.ValueTypeNames.Int2Array)
         idx.Set(Vt.Vec2iArray.FromNumpy(lattice.edges.astype(np.int32)), time)
 
-    def sample(self, snapshot: Snapshot) -> None:
-        t = float(self.frame)
-        self._write(self.nodes, self.struts, snapshot.lattice, t)
-        self.iteration_attr.Set(int(snapshot.iteration), t)
-        self.l0_attr.Set(float(snapshot.l0), t)
-        self.phase_attr.Set(snapshot.phase, t)
-        self.stage.SetEndTimeCode(t)
-        self.frame += 1
-        if self.frame % self.save_every == 0:
-            self.save()
-
-    def state(self, name: str, snapshot: Snapshot) -> None:
-        from pxr import Usd
-
-        path = f"/Lattice/States/{name}"
-        xf = self._UsdGeom.Xform.Define(self.stage, path)
-        xf.GetPrim().CreateAttribute("warp_lattice:iteration", self._Sdf.ValueTypeNames.Int).Set(snapshot.iteration)
-        xf.GetPrim().CreateAttribute("warp_lattice:l0", self._Sdf.ValueTypeNames.Double).Set(snapshot.l0)
-        nodes, struts = self._define_lattice(path)
-        self._write(nodes, struts, snapshot.lattice, Usd.TimeCode.Default())
-        self.save()
-
-    def end(self, result: Result) -> None:
-        self.save()
-
     def save(self) -> None:
         tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
         self.stage.GetRootLayer().Export(str(tmp))
         os.replace(tmp, self.path)
+
+
+class UsdRecorder(Recorder):
+    """Writes a USD stage (``.usda`` text or ``.usdc``/``.usd`` binary) of a run.
+
+    The stage is built in memory and exported atomically (temporary file, then rename) at
+    every before/after state, every ``save_every`` samples and at the end, so an
+    interrupted run leaves a valid file.
+    """
+
+    def __init__(self, path: str | Path, frames_per_second: float = 24.0, save_every: int = 25):
+        self.path = Path(path)
+        self.fps = frames_per_second
+        self.save_every = save_every
+        self.frame = 0
+
+    def begin(self, scene, result: Result) -> None:
+        doc = f"warp_lattice: scene {scene.name}, {result.nodes} nodes, seed {result.seed}"
+        self.out = out = LatticeStage(self.path, scene.params.envelope.meters_per_unit, result.scale.spacing, doc,
+                                      self.fps)
+        self.iteration_attr = out.attribute(out.root, "warp_lattice:iteration", "Int")
+        self.l0_attr = out.attribute(out.root, "warp_lattice:l0", "Double")
+        self.phase_attr = out.attribute(out.root, "warp_lattice:phase", "String")
+        out.write_envelope(scene.envelope)
+        self.nodes, self.struts = out.define_lattice("/Lattice")
+        for name, snap in result.states.items():  # states reached before begin (resume)
+            self.state(name, snap)
+
+    @property
+    def stage(self):
+        return self.out.stage
+
+    def sample(self, snapshot: Snapshot) -> None:
+        t = float(self.frame)
+        self.out.write_lattice(self.nodes, self.struts, snapshot.lattice, t)
+        self.iteration_attr.Set(int(snapshot.iteration), t)
+        self.l0_attr.Set(float(snapshot.l0), t)
+        self.phase_attr.Set(snapshot.phase, t)
+        self.out.stage.SetEndTimeCode(t)
+        self.frame += 1
+        if self.frame % self.save_every == 0:
+            self.out.save()
+
+    def state(self, name: str, snapshot: Snapshot) -> None:
+        out = self.out
+        path = f"/Lattice/States/{name}"
+        xf = out._UsdGeom.Xform.Define(out.stage, path).GetPrim()
+        out.attribute(xf, "warp_lattice:iteration", "Int").Set(snapshot.iteration)
+        out.attribute(xf, "warp_lattice:l0", "Double").Set(snapshot.l0)
+        nodes, struts = out.define_lattice(path)
+        out.write_lattice(nodes, struts, snapshot.lattice)
+        out.save()
+
+    def end(self, result: Result) -> None:
+        self.out.save()
+
+    def save(self) -> None:
+        self.out.save()
+
+
+def write_lattice_usd(path: str | Path, lattice: Lattice, *, meters_per_unit: float = 0.001,
+                      documentation: str = "warp_lattice") -> None:
+    """A static stage of one lattice (``/Lattice/Nodes``, ``/Lattice/Struts``, the envelope if known)."""
+    lengths = lattice.lengths()
+    spacing = float(lengths.mean()) if len(lengths) else 1.0
+    out = LatticeStage(path, meters_per_unit, spacing, documentation)
+    if lattice.envelope is not None:
+        out.write_envelope(lattice.envelope)
+    nodes, struts = out.define_lattice("/Lattice")
+    out.write_lattice(nodes, struts, lattice)
+    out.save()
