@@ -51,3 +51,41 @@ def add_forces_to_velocity(f: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3
     """Massless nodes: a force is a displacement per iteration, added to the velocity."""
     i = wp.tid()
     v[i] = v[i] + f[i]
+
+
+@wp.kernel
+def gather_spring_forces(
+    grid: wp.uint64,
+    t: wp.array(dtype=wp.vec3),
+    l0: float,
+    threshold: float,
+    k: float,
+    k_a: float,
+    v: wp.array(dtype=wp.vec3),
+    valence: wp.array(dtype=wp.int32),
+):
+    """One thread per node: find its springs (partners within ``threshold``), sum their forces, add to v.
+
+    The same spring set and force law as ``build_springs`` + ``accumulate_spring_forces``: node j
+    computes the contribution of spring (i, j) from t[j] - t[i], the exact negative of what node i
+    computes, so both ends get equal and opposite forces; each node sums all of its springs before
+    adding the total to its velocity. No atomics, no spring buffer: the sum is deterministic.
+    """
+    i = wp.tid()
+    p = t[i]
+    r2 = threshold * threshold
+    deg = int(0)
+    f = wp.vec3(0.0, 0.0, 0.0)
+    query = wp.hash_grid_query(grid, p, threshold)
+    j = int(0)
+    while wp.hash_grid_query_next(query, j):
+        if j != i:
+            delta = p - t[j]
+            d2 = wp.dot(delta, delta)
+            if d2 <= r2:
+                deg += 1
+                d = wp.sqrt(d2)
+                if d > 0.0:
+                    f = f + (spring_magnitude(d, l0, threshold, k, k_a) / d) * delta
+    valence[i] = deg
+    v[i] = v[i] + f

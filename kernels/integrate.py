@@ -17,11 +17,17 @@ def move_and_damp(
     damping: float,
     max_speed: wp.array(dtype=wp.float32),
 ):
-    """x += v, record the largest |v| (atomic max into ``max_speed[0]``), then v *= damping."""
+    """x += v, record the largest |v| (atomic max into ``max_speed[0]``), then v *= damping.
+
+    The atomic is issued only where it would raise the value read, which keeps the atomics on
+    that one address few at any N (a stale read only costs an unneeded atomic).
+    """
     i = wp.tid()
     vi = v[i]
     x[i] = x[i] + vi
-    wp.atomic_max(max_speed, 0, wp.length(vi))
+    speed = wp.length(vi)
+    if speed > max_speed[0]:
+        wp.atomic_max(max_speed, 0, speed)
     v[i] = vi * damping
 
 

@@ -4,9 +4,26 @@ import warp as wp
 
 
 @wp.kernel
-def valence_range(valence: wp.array(dtype=wp.int32), stats: wp.array(dtype=wp.int32)):
-    """stats[1] = min valence, stats[2] = max valence (atomics; host seeds them)."""
-    i = wp.tid()
-    k = valence[i]
-    wp.atomic_min(stats, 1, k)
-    wp.atomic_max(stats, 2, k)
+def valence_stats(valence: wp.array(dtype=wp.int32), n: int, stride: int, stats: wp.array(dtype=wp.int32)):
+    """stats[1] = min valence, stats[2] = max valence, stats[3] = sum of valences (= 2 springs).
+
+    Grid-stride (``stride`` = the launch size): each thread folds every stride-th node, then adds its
+    partial result with one atomic each, and min/max only where they would change the value, so
+    the atomics on these three addresses stay few at any N. The host seeds stats[1..3].
+    """
+    b = wp.tid()
+    s = int(0)
+    lo = int(2147483647)
+    hi = int(0)
+    i = b
+    while i < n:
+        k = valence[i]
+        s += k
+        lo = wp.min(lo, k)
+        hi = wp.max(hi, k)
+        i += stride
+    wp.atomic_add(stats, 3, s)
+    if lo < stats[1]:
+        wp.atomic_min(stats, 1, lo)
+    if hi > stats[2]:
+        wp.atomic_max(stats, 2, hi)

@@ -14,7 +14,7 @@ import warp as wp
 
 from .envelope import Envelope
 from .kernels import boundary, forces, integrate, reduce, springs
-from .state import STAT_MAX_VALENCE, STAT_MIN_VALENCE, STAT_SPRINGS, LatticeState
+from .state import STAT_DEGREE_SUM, STAT_MAX_VALENCE, STAT_MIN_VALENCE, STAT_SPRINGS, LatticeState
 
 FEATURE_EPS = 1e-3
 """Barycentric weight under which the closest point counts as near an edge or a vertex (the winding number decides
@@ -61,17 +61,28 @@ def grid_dimensions(extent: np.ndarray, cell: float, n: int) -> tuple[int, int, 
     return int(dims[0]), int(dims[1]), int(dims[2])
 
 
+REDUCE_THREADS = 65536
+"""Threads of the grid-stride valence reduction (at most N)."""
+
+
 class Stepper:
     """Owns the hash grid and the mesh of a run and advances a :class:`LatticeState`.
 
-    Every kernel launch is recorded once (``wp.launch(..., record_cmd=True)``) and replayed
-    with only its scalars changed, which keeps the host's cost per iteration small; the
-    launches that read the spring buffer are recorded again when it grows.
+    Two force passes, the same springs and forces: ``gather`` (default) finds each node's springs
+    and sums their forces in one pass, without atomics or the spring buffer (the buffer is filled
+    on demand, by :meth:`springs_now`, for snapshots); ``scatter`` writes every spring to the
+    buffer through an atomic counter and accumulates forces per spring with atomics (the
+    thesis's formulation, literally). Every kernel launch is recorded once
+    (``record_cmd=True``) and replayed with only its scalars changed; the launches that read
+    the spring buffer are recorded again when it grows.
     """
 
-    def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants):
+    def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants, force_pass: str = "gather"):
+        if force_pass not in FORCE_PASSES:
+            raise ValueError(f"force_pass must be one of {FORCE_PASSES}")
         self.state = state
         self.const = constants
+        self.force_pass = force_pass
         self.device = state.device
         self.mesh = envelope.warp_mesh(self.device)
         lo, hi = envelope.bounds
@@ -79,8 +90,12 @@ class Stepper:
         self.grid = wp.HashGrid(*grid_dimensions(hi - lo, constants.spacing, state.n), device=self.device)
         self.up = wp.vec3(0.0, 0.0, 1.0)
         self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
-        self._stats_init = wp.array(np.array([0, np.iinfo(np.int32).max, 0], dtype=np.int32), dtype=wp.int32,
-                                    device=self.device)
+        big = np.iinfo(np.int32).max
+        self._stats_init = wp.array(np.array([0, big, 0, 0], dtype=np.int32), dtype=wp.int32, device=self.device)
+        pinned = self.device.is_cuda
+        self._stats_host = wp.zeros(4, dtype=wp.int32, device="cpu", pinned=pinned)
+        self._speed_host = wp.zeros(1, dtype=wp.float32, device="cpu", pinned=pinned)
+        self.threshold = 0.0
         self.last = IterationStats(0, 0, 0, 0.0)
         self._record()
 
@@ -92,25 +107,34 @@ class Stepper:
 
         self._predict = rec(integrate.predict_positions, s.n, [s.x, s.v, s.t])
         self._springs = rec(springs.build_springs, s.n, [self.grid.id, s.t, 0.0, s.edges, s.stats, s.valence])
+        self._gather = rec(forces.gather_spring_forces, s.n, [self.grid.id, s.t, 0.0, 0.0, 0.0, 0.0, s.v, s.valence])
         self._forces = rec(forces.accumulate_spring_forces, 1, [s.t, s.edges, 0.0, 0.0, 0.0, 0.0, s.f])
         self._add_forces = rec(forces.add_forces_to_velocity, s.n, [s.f, s.v])
         self._boundary = rec(boundary.respond_to_boundary, s.n,
                              [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist,
                               FEATURE_EPS, c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance])
         self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.max_speed])
-        self._valence_range = rec(reduce.valence_range, s.n, [s.valence, s.stats])
-        self._recorded_edges = s.edges
+        threads = min(s.n, REDUCE_THREADS)
+        self._valence_stats = rec(reduce.valence_stats, threads, [s.valence, s.n, threads, s.stats])
 
     def predict(self) -> None:
         self._predict.launch()
 
+    def build_grid(self, threshold: float) -> None:
+        """Bucket the temporary positions for queries of radius ``threshold``."""
+        self.threshold = threshold
+        self.grid.build(self.state.t, max(threshold, 0.5 * self.const.spacing))
+
     def rebuild_springs(self, threshold: float) -> int:
-        """Springs between temporary positions within ``threshold``; regrows the buffer on overflow."""
+        """Springs between temporary positions within ``threshold`` into the buffer (grown on overflow)."""
+        self.build_grid(threshold)
+        return self._write_springs()
+
+    def _write_springs(self) -> int:
         s = self.state
-        self.grid.build(s.t, max(threshold, 0.5 * self.const.spacing))
         while True:
             wp.copy(s.stats, self._stats_init)
-            self._springs.set_param_at_index(2, threshold)
+            self._springs.set_param_at_index(2, self.threshold)
             self._springs.launch()
             count = int(s.stats.numpy()[STAT_SPRINGS])
             if count <= s.edge_capacity:
@@ -118,29 +142,58 @@ class Stepper:
             s.grow_edges(count)
             self._record()
 
+    def springs_now(self) -> np.ndarray:
+        """(E, 2) int32 springs of the current iteration (from its temporary positions), sorted."""
+        if self.force_pass == "gather":
+            count = self._write_springs()
+        else:
+            count = self.last.springs
+        return self.state.spring_pairs(count)
+
+    def _force_constants(self, mean_valence: float) -> tuple[float, float]:
+        k = 1.0 / max(mean_valence, self.const.min_mean_valence)
+        return k, self.const.attraction_ratio * k
+
     def apply_spring_forces(self, count: int, l0: float, threshold: float, mean_valence: float) -> None:
-        """f = sum of spring forces (k = 1 / max(mean valence, guard)); v += f."""
-        s, c = self.state, self.const
-        k = 1.0 / max(mean_valence, c.min_mean_valence)
+        """Scatter pass: f = sum over the buffer's springs (atomics); v += f."""
+        s = self.state
+        k, k_a = self._force_constants(mean_valence)
         s.f.zero_()
         if count:
             launch = self._forces
             launch.set_dim(count)
-            for index, value in ((2, l0), (3, threshold), (4, k), (5, c.attraction_ratio * k)):
+            for index, value in ((2, l0), (3, threshold), (4, k), (5, k_a)):
                 launch.set_param_at_index(index, value)
             launch.launch()
         self._add_forces.launch()
+
+    def gather_spring_forces(self, l0: float, threshold: float, mean_valence: float) -> None:
+        """Gather pass: each node sums the forces of its springs into v (grid built on t)."""
+        k, k_a = self._force_constants(mean_valence)
+        launch = self._gather
+        for index, value in ((2, l0), (3, threshold), (4, k), (5, k_a)):
+            launch.set_param_at_index(index, value)
+        launch.launch()
 
     def apply_boundary(self, pad_height: float) -> None:
         self._boundary.set_param_at_index(BOUNDARY_PAD_INDEX, pad_height)
         self._boundary.launch()
 
-    def move(self) -> float:
+    def move(self) -> None:
+        """x += v, v *= damping, then the valence and speed reductions (results stay on the device)."""
         s = self.state
         s.max_speed.zero_()
         self._move.launch()
-        self._valence_range.launch()
-        return float(s.max_speed.numpy()[0])
+        self._valence_stats.launch()
+
+    def read_stats(self) -> IterationStats:
+        """Copy the reductions to the host (one synchronisation)."""
+        wp.copy(self._stats_host, self.state.stats)
+        wp.copy(self._speed_host, self.state.max_speed)
+        wp.synchronize_device(self.device)
+        st = self._stats_host.numpy()
+        return IterationStats(int(st[STAT_DEGREE_SUM]) // 2, int(st[STAT_MIN_VALENCE]), int(st[STAT_MAX_VALENCE]),
+                              float(self._speed_host.numpy()[0]))
 
     def kick(self, sigma: float, seed: int) -> None:
         """Add a Gaussian velocity (std ``sigma`` per axis) to every node."""
@@ -151,15 +204,20 @@ class Stepper:
         """One full iteration at rest length ``l0`` with the pad at ``pad_height``."""
         threshold = self.const.c_D * l0
         self.predict()
-        count = self.rebuild_springs(threshold)
-        self.apply_spring_forces(count, l0, threshold, mean_valence)
+        if self.force_pass == "gather":
+            self.build_grid(threshold)
+            wp.copy(self.state.stats, self._stats_init)
+            self.gather_spring_forces(l0, threshold, mean_valence)
+        else:
+            count = self.rebuild_springs(threshold)
+            self.apply_spring_forces(count, l0, threshold, mean_valence)
         self.apply_boundary(pad_height)
-        speed = self.move()
-        st = self.state.stats.numpy()
-        self.last = IterationStats(count, int(st[STAT_MIN_VALENCE]), int(st[STAT_MAX_VALENCE]), speed)
+        self.move()
+        self.last = self.read_stats()
         return self.last
 
 
+FORCE_PASSES = ("gather", "scatter")
 BOUNDARY_PAD_INDEX = 5
 """Position of ``pad_height`` among ``respond_to_boundary``'s arguments."""
 

@@ -66,6 +66,10 @@ class SimulationParams:
     """v *= damping after the move (Appendix I.3: 0.95; the pseudocode: 0.99)."""
     min_mean_valence: float = 1.0
     """k = 1 / max(mean valence of the previous iteration, this): guards the first iterations."""
+    force_pass: str = "gather"
+    """"gather": each node finds its springs and sums their forces in one pass (no atomics, deterministic;
+    the spring buffer is filled only for snapshots); "scatter": every spring into the buffer each iteration,
+    forces accumulated per spring with atomics (the thesis's formulation). Same springs, same forces."""
     edge_capacity_per_node: float = 8.0
     """Initial spring-buffer capacity per node; the buffer grows on overflow, springs are never dropped."""
     inside_test: str = "hybrid"
@@ -91,6 +95,8 @@ class SimulationParams:
         _check(self.min_mean_valence > 0, "simulation.min_mean_valence", self.min_mean_valence, "must be positive")
         _check(self.edge_capacity_per_node > 0, "simulation.edge_capacity_per_node", self.edge_capacity_per_node,
                "must be positive")
+        _check(self.force_pass in ("gather", "scatter"), "simulation.force_pass", self.force_pass,
+               "must be gather or scatter")
         _check(self.inside_test in INSIDE_TESTS, "simulation.inside_test", self.inside_test,
                f"must be one of {', '.join(INSIDE_TESTS)}")
         _check(self.winding_accuracy > 0, "simulation.winding_accuracy", self.winding_accuracy, "must be positive")

@@ -96,7 +96,7 @@ def simulate(
     state = LatticeState(positions, device, edge_capacity=int(np.ceil(sim.edge_capacity_per_node * sim.nodes)))
     stepper = Stepper(state, envelope, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping,
                                                      sim.min_mean_valence, sim.winding_accuracy, scale.spacing,
-                                                     sim.sign_mode))
+                                                     sim.sign_mode), force_pass=sim.force_pass)
     lo, hi = envelope.bounds
     top, bottom = float(hi[2]), float(lo[2])
     ctrl = Controller(p.controller, p.compression, scale, pad_top=top,
@@ -107,7 +107,7 @@ def simulate(
         r.begin(scene, result)
 
     def snapshot(it: int, stats, l0: float, pad: float) -> Snapshot:
-        lat = Lattice(state.positions(), state.spring_pairs(stats.springs), envelope)
+        lat = Lattice(state.positions(), stepper.springs_now(), envelope)
         return Snapshot(it, ctrl.phase.value, l0, pad, lat, stats.max_speed)
 
     t0 = time.perf_counter()

@@ -9,7 +9,7 @@ import warp as wp
 
 from .errors import CapacityError
 
-STAT_SPRINGS, STAT_MIN_VALENCE, STAT_MAX_VALENCE = 0, 1, 2
+STAT_SPRINGS, STAT_MIN_VALENCE, STAT_MAX_VALENCE, STAT_DEGREE_SUM = 0, 1, 2, 3
 INT32_MAX = 2**31 - 1
 
 
@@ -24,13 +24,14 @@ class LatticeState:
         valence: (N,) int32, springs per node of the current iteration.
         clearance: (N,) float32, lower bound of each node's distance to the envelope surface.
         edges: (C,) vec2i, the spring buffer; the first ``stats[0]`` entries are valid when that is <= C.
-        stats: (3,) int32, [spring count (counts past C), min valence, max valence].
+        stats: (4,) int32, [springs written to the buffer (counts past C), min valence, max valence,
+            sum of valences (2 x springs)].
         max_speed: (1,) float32, the largest |v| of the last move.
     """
 
     def __init__(self, positions: np.ndarray, device, edge_capacity: int):
         n = len(positions)
-        self.device = device
+        self.device = wp.get_device(device)
         self.n = n
         self.x = wp.array(np.asarray(positions, dtype=np.float32), dtype=wp.vec3, device=device)
         self.v = wp.zeros(n, dtype=wp.vec3, device=device)
@@ -39,7 +40,7 @@ class LatticeState:
         self.valence = wp.zeros(n, dtype=wp.int32, device=device)
         self.clearance = wp.zeros(n, dtype=wp.float32, device=device)
         self.edges = wp.zeros(max(int(edge_capacity), 1), dtype=wp.vec2i, device=device)
-        self.stats = wp.zeros(3, dtype=wp.int32, device=device)
+        self.stats = wp.zeros(4, dtype=wp.int32, device=device)
         self.max_speed = wp.zeros(1, dtype=wp.float32, device=device)
         self.regrowths = 0
 
