@@ -89,3 +89,34 @@ def gather_spring_forces(
                     f = f + (spring_magnitude(d, l0, threshold, k, k_a) / d) * delta
     valence[i] = deg
     v[i] = v[i] + f
+
+
+@wp.kernel
+def gather_spring_forces_from_candidates(
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    n: int,
+    l0: float,
+    threshold: float,
+    k: float,
+    k_a: float,
+    v: wp.array(dtype=wp.vec3),
+    valence: wp.array(dtype=wp.int32),
+):
+    """``gather_spring_forces`` over a Verlet candidate list (column-major, see ``build_candidates``)."""
+    i = wp.tid()
+    p = t[i]
+    r2 = threshold * threshold
+    deg = int(0)
+    f = wp.vec3(0.0, 0.0, 0.0)
+    for c in range(candidate_count[i]):
+        delta = p - t[candidates[c * n + i]]
+        d2 = wp.dot(delta, delta)
+        if d2 <= r2:
+            deg += 1
+            d = wp.sqrt(d2)
+            if d > 0.0:
+                f = f + (spring_magnitude(d, l0, threshold, k, k_a) / d) * delta
+    valence[i] = deg
+    v[i] = v[i] + f

@@ -33,3 +33,66 @@ def build_springs(
                     if slot < edges.shape[0]:
                         edges[slot] = wp.vec2i(i, j)
     valence[i] = deg
+
+
+@wp.kernel
+def build_candidates(
+    grid: wp.uint64,
+    t: wp.array(dtype=wp.vec3),
+    radius: float,
+    n: int,
+    slots: int,
+    candidates: wp.array(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    overflow: wp.array(dtype=wp.int32),
+):
+    """Verlet candidate list: every j != i within ``radius`` (the threshold D plus a skin).
+
+    Candidate c of node i is stored at ``candidates[c * n + i]`` (column-major: the threads of a
+    warp read neighbouring addresses). ``candidate_count[i]`` is the true count, also past
+    ``slots``; the largest count above ``slots`` goes to ``overflow[0]`` so the host can grow the
+    list and build again: candidates are never dropped.
+    """
+    i = wp.tid()
+    p = t[i]
+    r2 = radius * radius
+    c = int(0)
+    query = wp.hash_grid_query(grid, p, radius)
+    j = int(0)
+    while wp.hash_grid_query_next(query, j):
+        if j != i:
+            d = t[j] - p
+            if wp.dot(d, d) <= r2:
+                if c < slots:
+                    candidates[c * n + i] = j
+                c += 1
+    candidate_count[i] = c
+    if c > slots:
+        wp.atomic_max(overflow, 0, c)
+
+
+@wp.kernel
+def springs_from_candidates(
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    n: int,
+    threshold: float,
+    edges: wp.array(dtype=wp.vec2i),
+    edge_count: wp.array(dtype=wp.int32),
+):
+    """The springs (i < j within ``threshold``) among the candidates, into the spring buffer.
+
+    ``edge_count[0]`` advances for every spring, also past the buffer's capacity (see ``build_springs``).
+    """
+    i = wp.tid()
+    p = t[i]
+    r2 = threshold * threshold
+    for c in range(candidate_count[i]):
+        j = candidates[c * n + i]
+        if i < j:
+            d = t[j] - p
+            if wp.dot(d, d) <= r2:
+                slot = wp.atomic_add(edge_count, 0, 1)
+                if slot < edges.shape[0]:
+                    edges[slot] = wp.vec2i(i, j)

@@ -8,10 +8,10 @@ from warp_lattice.iteration import StepConstants, Stepper
 from warp_lattice.state import LatticeState
 
 
-def stepper(points, device, force_pass):
+def stepper(points, device, force_pass, verlet_skin=0.25):
     state = LatticeState(points, device, edge_capacity=4 * len(points))
     return Stepper(state, primitive_envelope("box", 1000.0), StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, 100.0),
-                   force_pass=force_pass)
+                   force_pass=force_pass, verlet_skin=verlet_skin)
 
 
 @pytest.mark.parametrize("n", [50, 400])
@@ -46,3 +46,31 @@ def test_gather_springs_on_demand_match_brute_force(device):
     got = st.springs_now()
     np.testing.assert_array_equal(got, np.column_stack([i, j]))
     assert stats.springs == len(i) and st.state.regrowths >= 1
+
+
+@pytest.mark.parametrize("skin", [0.05, 0.25])
+def test_verlet_list_gives_the_springs_of_a_fresh_grid_every_iteration(device, skin):
+    """Growing l0 and a kick: the list must be rebuilt in time, so no spring within D is ever missed."""
+    n = 300
+    rng = np.random.default_rng(11)
+    pts = rng.uniform(-500, 500, (n, 3))
+    a, b = stepper(pts, device, "gather", verlet_skin=skin), stepper(pts, device, "gather", verlet_skin=0.0)
+    assert a.verlet and not b.verlet
+    l0, mv = 0.6 * 1000 / n ** (1 / 3), 0.0
+    for it in range(60):
+        if it == 30:
+            for s in (a, b):
+                s.kick(5.0, 7)
+        sa, sb = a.step(l0, 500.0, mv), b.step(l0, 500.0, mv)
+        np.testing.assert_array_equal(a.springs_now(), b.springs_now())
+        assert (sa.springs, sa.min_valence, sa.max_valence) == (sb.springs, sb.min_valence, sb.max_valence)
+        # compare the next iteration from identical states, so only summation order can differ
+        b.state.x.assign(a.state.x)
+        b.state.v.assign(a.state.v)
+        b.state.clearance.assign(a.state.clearance)
+        b._speeds = a._speeds
+        mv = 2 * sa.springs / n
+        l0 += 0.8  # D grows: the skin is eaten from both ends
+    assert a.list_builds >= 2  # the kick forces one
+    if skin == 0.25:
+        assert a.list_builds < 60  # rebuilt when needed, not every iteration

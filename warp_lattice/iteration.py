@@ -77,12 +77,20 @@ class Stepper:
     the spring buffer are recorded again when it grows.
     """
 
-    def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants, force_pass: str = "gather"):
+    def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants, force_pass: str = "gather",
+                 verlet_skin: float = 0.25):
         if force_pass not in FORCE_PASSES:
             raise ValueError(f"force_pass must be one of {FORCE_PASSES}")
         self.state = state
         self.const = constants
         self.force_pass = force_pass
+        self.verlet_skin = verlet_skin
+        self.list_builds = 0
+        self._list_valid = False
+        self._list_threshold = 0.0
+        self._list_skin = 0.0
+        self._drift = 0.0
+        self._speeds = (0.0, 0.0)
         self.device = state.device
         self.mesh = envelope.warp_mesh(self.device)
         lo, hi = envelope.bounds
@@ -116,6 +124,13 @@ class Stepper:
         self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.max_speed])
         threads = min(s.n, REDUCE_THREADS)
         self._valence_stats = rec(reduce.valence_stats, threads, [s.valence, s.n, threads, s.stats])
+        slots = s.candidate_slots
+        self._build_list = rec(springs.build_candidates, s.n, [self.grid.id, s.t, 0.0, s.n, slots, s.candidates,
+                                                               s.candidate_count, s.candidate_overflow])
+        self._list_springs = rec(springs.springs_from_candidates, s.n,
+                                 [s.t, s.candidates, s.candidate_count, s.n, 0.0, s.edges, s.stats])
+        self._list_gather = rec(forces.gather_spring_forces_from_candidates, s.n,
+                                [s.t, s.candidates, s.candidate_count, s.n, 0.0, 0.0, 0.0, 0.0, s.v, s.valence])
 
     def predict(self) -> None:
         self._predict.launch()
@@ -128,24 +143,73 @@ class Stepper:
     def rebuild_springs(self, threshold: float) -> int:
         """Springs between temporary positions within ``threshold`` into the buffer (grown on overflow)."""
         self.build_grid(threshold)
-        return self._write_springs()
+        return self._write_springs(from_list=False)
 
-    def _write_springs(self) -> int:
+    def _write_springs(self, from_list: bool) -> int:
         s = self.state
         while True:
             wp.copy(s.stats, self._stats_init)
-            self._springs.set_param_at_index(2, self.threshold)
-            self._springs.launch()
+            if from_list:
+                self._list_springs.set_param_at_index(4, self.threshold)
+                self._list_springs.launch()
+            else:
+                self._springs.set_param_at_index(2, self.threshold)
+                self._springs.launch()
             count = int(s.stats.numpy()[STAT_SPRINGS])
             if count <= s.edge_capacity:
                 return count
             s.grow_edges(count)
             self._record()
 
+    @property
+    def verlet(self) -> bool:
+        """Whether the gather pass reads a Verlet candidate list (``verlet_skin`` > 0)."""
+        return self.force_pass == "gather" and self.verlet_skin > 0
+
+    def invalidate_list(self) -> None:
+        """Force a candidate-list rebuild at the next iteration (after a kick: moves are unbounded)."""
+        self._list_valid = False
+
+    def _ensure_list(self, threshold: float) -> None:
+        """Rebuild the candidate list when a pair within ``threshold`` might be missing from it.
+
+        The list holds every pair within D_build + skin of the temporary positions it was built
+        on. Each temporary position moves by at most (1 + damping) s_k + damping s_(k-1) per
+        iteration (s: the largest move of an iteration), so while 2 x (that drift, summed) plus
+        the growth of D stays under the skin, every pair within D is in the list.
+        """
+        s_last, s_prev = self._speeds
+        self._drift += (1.0 + self.const.damping) * s_last + self.const.damping * s_prev
+        if self._list_valid and 2.0 * self._drift + (threshold - self._list_threshold) <= self._list_skin:
+            return
+        s = self.state
+        base = max(threshold, 0.5 * self.const.spacing)
+        skin = self.verlet_skin * base
+        radius = threshold + skin
+        self.threshold = threshold
+        self.grid.build(s.t, max(radius, 0.5 * self.const.spacing))
+        while True:
+            if s.candidate_slots == 0:
+                s.grow_candidates(32)
+                self._record()
+            s.candidate_overflow.zero_()
+            self._build_list.set_param_at_index(2, radius)
+            self._build_list.launch()
+            needed = int(s.candidate_overflow.numpy()[0])
+            if needed == 0:
+                break
+            s.grow_candidates(int(needed * 1.25) + 4)
+            self._record()
+        self._list_valid = True
+        self._list_threshold = threshold
+        self._list_skin = skin
+        self._drift = 0.0
+        self.list_builds += 1
+
     def springs_now(self) -> np.ndarray:
         """(E, 2) int32 springs of the current iteration (from its temporary positions), sorted."""
         if self.force_pass == "gather":
-            count = self._write_springs()
+            count = self._write_springs(from_list=self.verlet)
         else:
             count = self.last.springs
         return self.state.spring_pairs(count)
@@ -199,12 +263,21 @@ class Stepper:
         """Add a Gaussian velocity (std ``sigma`` per axis) to every node."""
         s = self.state
         wp.launch(integrate.gaussian_kick, s.n, inputs=[s.v, sigma, seed], device=self.device)
+        self.invalidate_list()
 
     def step(self, l0: float, pad_height: float, mean_valence: float) -> IterationStats:
         """One full iteration at rest length ``l0`` with the pad at ``pad_height``."""
         threshold = self.const.c_D * l0
         self.predict()
-        if self.force_pass == "gather":
+        if self.verlet:
+            self._ensure_list(threshold)
+            self.threshold = threshold
+            wp.copy(self.state.stats, self._stats_init)
+            k, k_a = self._force_constants(mean_valence)
+            for index, value in ((4, l0), (5, threshold), (6, k), (7, k_a)):
+                self._list_gather.set_param_at_index(index, value)
+            self._list_gather.launch()
+        elif self.force_pass == "gather":
             self.build_grid(threshold)
             wp.copy(self.state.stats, self._stats_init)
             self.gather_spring_forces(l0, threshold, mean_valence)
@@ -214,6 +287,7 @@ class Stepper:
         self.apply_boundary(pad_height)
         self.move()
         self.last = self.read_stats()
+        self._speeds = (self.last.max_speed, self._speeds[0])
         return self.last
 
 

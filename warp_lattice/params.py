@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ import tomllib
 
 from .errors import ParamError
 
+INT32_MAX = 2**31 - 1
 PRIMITIVES = ("box", "sphere", "tetrahedron", "torus", "dumbbell")
 INSIDE_TESTS = ("hybrid", "winding")
 
@@ -41,6 +43,7 @@ class EnvelopeParams:
     """Scale written to USD (metersPerUnit); 0.001: scene units are millimetres."""
 
     def __post_init__(self):
+        _check_fields(self)
         if not self.mesh and self.primitive not in PRIMITIVES:
             raise ParamError(
                 f"envelope.primitive = {self.primitive!r} is unknown; choose one of {', '.join(PRIMITIVES)}"
@@ -70,6 +73,10 @@ class SimulationParams:
     """"gather": each node finds its springs and sums their forces in one pass (no atomics, deterministic;
     the spring buffer is filled only for snapshots); "scatter": every spring into the buffer each iteration,
     forces accumulated per spring with atomics (the thesis's formulation). Same springs, same forces."""
+    verlet_skin: float = 0.25
+    """Gather pass: springs are looked up in a Verlet candidate list of radius D (1 + skin), rebuilt only when
+    the nodes' moves since the build (bounded from each iteration's largest move) or the growth of D could
+    have used the skin up: exact. 0 queries the hash grid every iteration."""
     edge_capacity_per_node: float = 8.0
     """Initial spring-buffer capacity per node; the buffer grows on overflow, springs are never dropped."""
     inside_test: str = "hybrid"
@@ -87,7 +94,10 @@ class SimulationParams:
         return INSIDE_TESTS.index(self.inside_test)
 
     def __post_init__(self):
+        _check_fields(self)
         _check(self.nodes >= 1, "simulation.nodes", self.nodes, "must be at least 1")
+        _check(self.nodes <= INT32_MAX, "simulation.nodes", self.nodes, f"is above {INT32_MAX} (int32 node indices)")
+        _check(self.seed >= 0, "simulation.seed", self.seed, "must be >= 0")
         _check(1.0 < self.c_D < math.sqrt(2.0), "simulation.c_D", self.c_D, "must lie in (1, sqrt 2)")
         _check(0.0 < self.damping <= 1.0, "simulation.damping", self.damping, "must lie in (0, 1]")
         _check(0.0 <= self.attraction_ratio <= 1.0, "simulation.attraction_ratio", self.attraction_ratio,
@@ -97,6 +107,7 @@ class SimulationParams:
                "must be positive")
         _check(self.force_pass in ("gather", "scatter"), "simulation.force_pass", self.force_pass,
                "must be gather or scatter")
+        _check(0.0 <= self.verlet_skin <= 4.0, "simulation.verlet_skin", self.verlet_skin, "must lie in [0, 4]")
         _check(self.inside_test in INSIDE_TESTS, "simulation.inside_test", self.inside_test,
                f"must be one of {', '.join(INSIDE_TESTS)}")
         _check(self.winding_accuracy > 0, "simulation.winding_accuracy", self.winding_accuracy, "must be positive")
@@ -143,6 +154,7 @@ class ControllerParams:
     """...up to this fraction of l0."""
 
     def __post_init__(self):
+        _check_fields(self)
         _check(self.valence_min >= 0, "controller.valence_min", self.valence_min, "must be >= 0")
         if self.valence_min > self.valence_max:
             raise ParamError(
@@ -178,6 +190,7 @@ class CompressionParams:
     """Pad travel per iteration, in l0 steps (thesis: 'similarly to the l0 step')."""
 
     def __post_init__(self):
+        _check_fields(self)
         _check(self.count >= 0, "compression.count", self.count, "must be >= 0")
         _check(0.0 < self.depth < 1.0, "compression.depth", self.depth, "must lie in (0, 1)")
         _check(self.pad_step_ratio > 0, "compression.pad_step_ratio", self.pad_step_ratio, "must be positive")
@@ -191,6 +204,7 @@ class OutputParams:
     """Iterations between time samples and log rows; the last iteration is always sampled."""
 
     def __post_init__(self):
+        _check_fields(self)
         _check(self.every >= 1, "output.every", self.every, "must be at least 1")
 
 
@@ -227,6 +241,7 @@ _SECTIONS = {
     "output": OutputParams,
 }
 _TOP_LEVEL = ("name", "description")
+_SECTION_NAMES = {cls.__name__: name for name, cls in _SECTIONS.items()}
 
 
 def params_from_dict(data: dict[str, Any]) -> Params:
@@ -267,6 +282,8 @@ def _build(cls, values: dict[str, Any], section: str):
 
 def _coerce(value: Any, type_name: str, where: str) -> Any:
     expected = {"int": int, "float": float, "bool": bool, "str": str}[type_name]
+    if isinstance(value, numbers.Real) and not isinstance(value, (bool, int, float)):  # NumPy scalars
+        value = int(value) if isinstance(value, numbers.Integral) else float(value)
     if expected is float and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     if expected is int and isinstance(value, float) and value.is_integer():
@@ -276,6 +293,17 @@ def _coerce(value: Any, type_name: str, where: str) -> Any:
     if expected is float and not math.isfinite(value):
         raise ParamError(f"{where} must be finite, got {value!r}")
     return value
+
+
+def _check_fields(obj) -> None:
+    """Every field of a section dataclass has its declared type (int -> float is widened) and floats are finite;
+    runs first in each ``__post_init__``, so direct construction is checked like TOML input."""
+    section = _SECTION_NAMES.get(type(obj).__name__, type(obj).__name__)
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        coerced = _coerce(value, f.type, f"{section}.{f.name}")
+        if coerced is not value:
+            object.__setattr__(obj, f.name, coerced)
 
 
 def _check(ok: bool, where: str, value: Any, what: str) -> None:

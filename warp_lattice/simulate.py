@@ -96,7 +96,8 @@ def simulate(
     state = LatticeState(positions, device, edge_capacity=int(np.ceil(sim.edge_capacity_per_node * sim.nodes)))
     stepper = Stepper(state, envelope, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping,
                                                      sim.min_mean_valence, sim.winding_accuracy, scale.spacing,
-                                                     sim.sign_mode), force_pass=sim.force_pass)
+                                                     sim.sign_mode), force_pass=sim.force_pass,
+                      verlet_skin=sim.verlet_skin)
     lo, hi = envelope.bounds
     top, bottom = float(hi[2]), float(lo[2])
     ctrl = Controller(p.controller, p.compression, scale, pad_top=top,

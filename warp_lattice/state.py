@@ -27,6 +27,9 @@ class LatticeState:
         stats: (4,) int32, [springs written to the buffer (counts past C), min valence, max valence,
             sum of valences (2 x springs)].
         max_speed: (1,) float32, the largest |v| of the last move.
+        candidates: (S * N,) int32, the Verlet candidate list, candidate c of node i at c * N + i.
+        candidate_count: (N,) int32, candidates per node (counts past S).
+        candidate_overflow: (1,) int32, the largest count above S of the last build.
     """
 
     def __init__(self, positions: np.ndarray, device, edge_capacity: int):
@@ -43,6 +46,10 @@ class LatticeState:
         self.stats = wp.zeros(4, dtype=wp.int32, device=device)
         self.max_speed = wp.zeros(1, dtype=wp.float32, device=device)
         self.regrowths = 0
+        self.candidate_slots = 0
+        self.candidates = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self.candidate_count = wp.zeros(n, dtype=wp.int32, device=self.device)
+        self.candidate_overflow = wp.zeros(1, dtype=wp.int32, device=self.device)
 
     @property
     def edge_capacity(self) -> int:
@@ -58,6 +65,17 @@ class LatticeState:
         except Exception as exc:
             raise CapacityError(f"spring buffer cannot grow to {capacity} springs on {self.device}: {exc}") from None
         self.regrowths += 1
+
+    def grow_candidates(self, slots: int) -> None:
+        """Reallocate the candidate list for ``slots`` candidates per node."""
+        total = slots * self.n
+        if total > INT32_MAX:
+            raise CapacityError(f"candidate list overflow: {slots} x {self.n} exceeds the int32 index range")
+        try:
+            self.candidates = wp.zeros(total, dtype=wp.int32, device=self.device)
+        except Exception as exc:
+            raise CapacityError(f"candidate list cannot grow to {slots} per node on {self.device}: {exc}") from None
+        self.candidate_slots = slots
 
     def positions(self) -> np.ndarray:
         """(N, 3) float64 copy of x."""
