@@ -74,3 +74,23 @@ def test_verlet_list_gives_the_springs_of_a_fresh_grid_every_iteration(device, s
     assert a.list_builds >= 2  # the kick forces one
     if skin == 0.25:
         assert a.list_builds < 60  # rebuilt when needed, not every iteration
+
+
+def test_reordered_slots_give_the_same_lattice_in_node_order(device):
+    n = 400
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-500, 500, (n, 3))
+    a = stepper(pts, device, "gather", verlet_skin=0.1)
+    b = stepper(pts, device, "gather", verlet_skin=0.1)
+    b.reorder_every = 1
+    l0, mv = 1000 / n ** (1 / 3), 0.0
+    for _ in range(15):
+        sa, sb = a.step(l0, 500.0, mv), b.step(l0, 500.0, mv)
+        assert (sa.springs, sa.min_valence, sa.max_valence) == (sb.springs, sb.min_valence, sb.max_valence)
+        np.testing.assert_array_equal(a.springs_now(), b.springs_now())
+        np.testing.assert_array_equal(a.state.valences(), b.state.valences())
+        np.testing.assert_allclose(a.state.positions(), b.state.positions(), rtol=0, atol=1e-3 * l0)
+        mv = 2 * sa.springs / n
+    assert b.reorders >= 2
+    ids = b.state.ids.numpy()
+    assert sorted(ids) == list(range(n)) and (ids != np.arange(n)).any()

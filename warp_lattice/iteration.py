@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 from .envelope import Envelope
-from .kernels import boundary, forces, integrate, reduce, springs
+from .kernels import boundary, forces, integrate, reduce, reorder, springs
 from .state import STAT_DEGREE_SUM, STAT_MAX_VALENCE, STAT_MIN_VALENCE, STAT_SPRINGS, LatticeState
 
 FEATURE_EPS = 1e-3
@@ -78,13 +78,16 @@ class Stepper:
     """
 
     def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants, force_pass: str = "gather",
-                 verlet_skin: float = 0.25):
+                 verlet_skin: float = 0.25, reorder_every: int = 0):
         if force_pass not in FORCE_PASSES:
             raise ValueError(f"force_pass must be one of {FORCE_PASSES}")
         self.state = state
         self.const = constants
         self.force_pass = force_pass
         self.verlet_skin = verlet_skin
+        self.reorder_every = reorder_every
+        self.reorders = 0
+        self._scratch = None
         self.list_builds = 0
         self._list_valid = False
         self._list_threshold = 0.0
@@ -96,6 +99,7 @@ class Stepper:
         lo, hi = envelope.bounds
         self.max_dist = float(4.0 * np.linalg.norm(hi - lo) + 1.0)
         self.grid = wp.HashGrid(*grid_dimensions(hi - lo, constants.spacing, state.n), device=self.device)
+        self.origin, self.extent = lo, hi - lo
         self.up = wp.vec3(0.0, 0.0, 1.0)
         self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
         big = np.iinfo(np.int32).max
@@ -187,7 +191,10 @@ class Stepper:
         skin = self.verlet_skin * base
         radius = threshold + skin
         self.threshold = threshold
-        self.grid.build(s.t, max(radius, 0.5 * self.const.spacing))
+        cell = max(radius, 0.5 * self.const.spacing)
+        if self.reorder_every and self.list_builds % self.reorder_every == 0:
+            self.reorder(cell)
+        self.grid.build(s.t, cell)
         while True:
             if s.candidate_slots == 0:
                 s.grow_candidates(32)
@@ -205,6 +212,33 @@ class Stepper:
         self._list_skin = skin
         self._drift = 0.0
         self.list_builds += 1
+
+    def reorder(self, cell: float) -> None:
+        """Sort the node slots by the cell (of width ``cell``) of their temporary position.
+
+        Neighbours then sit together in memory, so the spring pass reads them coalesced. Each
+        slot's node is kept in ``state.ids``; every host view is in node order.
+        """
+        s, d, n = self.state, self.device, self.state.n
+        if self._scratch is None:
+            self._scratch = {
+                "keys": wp.zeros(2 * n, dtype=wp.int32, device=d),
+                "order": wp.zeros(2 * n, dtype=wp.int32, device=d),
+                "x": wp.zeros_like(s.x), "v": wp.zeros_like(s.v), "t": wp.zeros_like(s.t),
+                "clearance": wp.zeros_like(s.clearance), "ids": wp.zeros_like(s.ids),
+            }
+        sc = self._scratch
+        dims = [max(int(np.ceil(e / cell)), 1) for e in self.extent]
+        while dims[0] * dims[1] * dims[2] >= 2**31 - 1:
+            dims = [max(k // 2, 1) for k in dims]
+        wp.launch(reorder.cell_keys, n, inputs=[s.t, wp.vec3(*self.origin), 1.0 / cell, *dims],
+                  outputs=[sc["keys"], sc["order"]], device=d)
+        wp.utils.radix_sort_pairs(sc["keys"], sc["order"], n)
+        wp.launch(reorder.permute_nodes, n, inputs=[sc["order"], s.x, s.v, s.t, s.clearance, s.ids],
+                  outputs=[sc["x"], sc["v"], sc["t"], sc["clearance"], sc["ids"]], device=d)
+        for name in ("x", "v", "t", "clearance", "ids"):
+            wp.copy(getattr(s, name), sc[name])
+        self.reorders += 1
 
     def springs_now(self) -> np.ndarray:
         """(E, 2) int32 springs of the current iteration (from its temporary positions), sorted."""

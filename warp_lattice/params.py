@@ -77,6 +77,9 @@ class SimulationParams:
     """Gather pass: springs are looked up in a Verlet candidate list of radius D (1 + skin), rebuilt only when
     the nodes' moves since the build (bounded from each iteration's largest move) or the growth of D could
     have used the skin up: exact. 0 queries the hash grid every iteration."""
+    reorder_every: int = 1
+    """Sort the nodes' memory slots by hash cell at every this-many candidate-list builds (0: never). Outputs
+    keep the input order of the nodes."""
     edge_capacity_per_node: float = 8.0
     """Initial spring-buffer capacity per node; the buffer grows on overflow, springs are never dropped."""
     inside_test: str = "hybrid"
@@ -107,6 +110,7 @@ class SimulationParams:
                "must be positive")
         _check(self.force_pass in ("gather", "scatter"), "simulation.force_pass", self.force_pass,
                "must be gather or scatter")
+        _check(self.reorder_every >= 0, "simulation.reorder_every", self.reorder_every, "must be >= 0")
         _check(0.0 <= self.verlet_skin <= 4.0, "simulation.verlet_skin", self.verlet_skin, "must lie in [0, 4]")
         _check(self.inside_test in INSIDE_TESTS, "simulation.inside_test", self.inside_test,
                f"must be one of {', '.join(INSIDE_TESTS)}")

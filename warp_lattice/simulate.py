@@ -97,7 +97,7 @@ def simulate(
     stepper = Stepper(state, envelope, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping,
                                                      sim.min_mean_valence, sim.winding_accuracy, scale.spacing,
                                                      sim.sign_mode), force_pass=sim.force_pass,
-                      verlet_skin=sim.verlet_skin)
+                      verlet_skin=sim.verlet_skin, reorder_every=sim.reorder_every)
     lo, hi = envelope.bounds
     top, bottom = float(hi[2]), float(lo[2])
     ctrl = Controller(p.controller, p.compression, scale, pad_top=top,

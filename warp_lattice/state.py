@@ -27,7 +27,9 @@ class LatticeState:
         stats: (4,) int32, [springs written to the buffer (counts past C), min valence, max valence,
             sum of valences (2 x springs)].
         max_speed: (1,) float32, the largest |v| of the last move.
-        candidates: (S * N,) int32, the Verlet candidate list, candidate c of node i at c * N + i.
+        ids: (N,) int32, the node (its index in the input order) held in each slot; slots are reordered
+            by hash cell for memory locality, every host view (positions, springs) is in node order.
+        candidates: (S * N,) int32, the Verlet candidate list, candidate c of slot i at c * N + i.
         candidate_count: (N,) int32, candidates per node (counts past S).
         candidate_overflow: (1,) int32, the largest count above S of the last build.
     """
@@ -46,6 +48,7 @@ class LatticeState:
         self.stats = wp.zeros(4, dtype=wp.int32, device=device)
         self.max_speed = wp.zeros(1, dtype=wp.float32, device=device)
         self.regrowths = 0
+        self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=self.device)
         self.candidate_slots = 0
         self.candidates = wp.zeros(1, dtype=wp.int32, device=self.device)
         self.candidate_count = wp.zeros(n, dtype=wp.int32, device=self.device)
@@ -77,16 +80,28 @@ class LatticeState:
             raise CapacityError(f"candidate list cannot grow to {slots} per node on {self.device}: {exc}") from None
         self.candidate_slots = slots
 
+    def node_order(self, per_slot: np.ndarray) -> np.ndarray:
+        """A per-slot host array put in node order."""
+        out = np.empty_like(per_slot)
+        out[self.ids.numpy()] = per_slot
+        return out
+
     def positions(self) -> np.ndarray:
-        """(N, 3) float64 copy of x."""
-        return self.x.numpy().astype(np.float64)
+        """(N, 3) float64 copy of x, in node order."""
+        return self.node_order(self.x.numpy().astype(np.float64))
 
     def velocities(self) -> np.ndarray:
-        return self.v.numpy().astype(np.float64)
+        """(N, 3) float64 copy of v, in node order."""
+        return self.node_order(self.v.numpy().astype(np.float64))
+
+    def valences(self) -> np.ndarray:
+        """(N,) int32 copy of the valences of the last iteration, in node order."""
+        return self.node_order(self.valence.numpy())
 
     def spring_pairs(self, count: int) -> np.ndarray:
-        """(E, 2) int32 copy of the valid springs, sorted by (i, j)."""
-        e = self.edges.numpy()[:count].astype(np.int32)
+        """(E, 2) int32 copy of the valid springs, in node indices, i < j, sorted by (i, j)."""
+        e = self.ids.numpy()[self.edges.numpy()[:count].reshape(-1, 2)].astype(np.int32)
         if len(e):
+            e = np.sort(e, axis=1)
             e = e[np.lexsort((e[:, 1], e[:, 0]))]
         return e.reshape(-1, 2)

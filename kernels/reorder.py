@@ -1,0 +1,48 @@
+"""Node reordering by hash cell, so that neighbours sit together in memory."""
+
+import warp as wp
+
+
+@wp.kernel
+def cell_keys(
+    p: wp.array(dtype=wp.vec3),
+    origin: wp.vec3,
+    inv_cell: float,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    keys: wp.array(dtype=wp.int32),
+    slots: wp.array(dtype=wp.int32),
+):
+    """keys[i] = the linear index (z-major) of p[i]'s cell, clamped to the grid; slots[i] = i."""
+    i = wp.tid()
+    q = (p[i] - origin) * inv_cell
+    cx = wp.clamp(int(wp.floor(q[0])), 0, dim_x - 1)
+    cy = wp.clamp(int(wp.floor(q[1])), 0, dim_y - 1)
+    cz = wp.clamp(int(wp.floor(q[2])), 0, dim_z - 1)
+    keys[i] = (cz * dim_y + cy) * dim_x + cx
+    slots[i] = i
+
+
+@wp.kernel
+def permute_nodes(
+    order: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    t: wp.array(dtype=wp.vec3),
+    clearance: wp.array(dtype=wp.float32),
+    ids: wp.array(dtype=wp.int32),
+    x_out: wp.array(dtype=wp.vec3),
+    v_out: wp.array(dtype=wp.vec3),
+    t_out: wp.array(dtype=wp.vec3),
+    clearance_out: wp.array(dtype=wp.float32),
+    ids_out: wp.array(dtype=wp.int32),
+):
+    """Slot i of the new order takes the node in slot order[i] of the old one."""
+    i = wp.tid()
+    j = order[i]
+    x_out[i] = x[j]
+    v_out[i] = v[j]
+    t_out[i] = t[j]
+    clearance_out[i] = clearance[j]
+    ids_out[i] = ids[j]
