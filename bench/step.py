@@ -1,12 +1,17 @@
-"""Time one full iteration at fixed l0 (the controller's inner loop), per size and scene.
+"""Time one full iteration (the controller's inner loop) per size, scene and variant.
 
     python bench/step.py --device cuda --sizes 10000,100000,1000000,10000000 --json step.json
 
-One iteration = temporary positions, hash-grid spring rebuild into the edge buffer, atomic
-force accumulation, mesh boundary response with the pad, move and damping, and the
-reductions the controller reads (one small device-to-host copy). l0 is set to the spacing a
-converged lattice has (so springs per node are realistic) after a short settling run.
-Reports the median of many iterations after warm-up, timed with device synchronisation.
+One iteration = temporary positions, the spring pass (hash grid or Verlet list; forces summed
+per node, or the spring buffer with atomic accumulation), the mesh boundary response with the
+pad, move and damping, and the reductions the controller reads (one small device-to-host copy).
+Nodes start uniform in the envelope and are settled for ``--settle`` iterations at
+l0 = 1.1 L / N^(1/3) (random points then have about the valence of a settled lattice, ~9), so the
+timed iterations are ones a run really does (a Verlet list rebuilt now and then, counted).
+Median of ``--iterations`` iterations, each timed with device synchronisation.
+
+Variants: ``gather-verlet`` (the default of a run), ``gather-grid`` (a hash-grid query every
+iteration), ``scatter`` (springs into the buffer through an atomic counter, forces with atomics).
 """
 
 from __future__ import annotations
@@ -19,8 +24,10 @@ import time
 
 import numpy as np
 
+VARIANTS = {"gather-verlet": ("gather", 0.25), "gather-grid": ("gather", 0.0), "scatter": ("scatter", 0.0)}
 
-def bench_one(scene_name: str, n: int, device: str, iterations: int, warmup: int) -> dict:
+
+def bench_one(scene_name: str, n: int, device: str, variant: str, iterations: int, settle: int) -> dict:
     import warp as wp
 
     from warp_lattice.iteration import StepConstants, Stepper, sample_inside
@@ -35,18 +42,20 @@ def bench_one(scene_name: str, n: int, device: str, iterations: int, warmup: int
     t0 = time.perf_counter()
     pos = sample_inside(env, n, np.random.default_rng(1), dev)
     t_sample = time.perf_counter() - t0
+    wp.synchronize_device(dev)
     mem0 = wp.get_mempool_used_mem_current(dev) if dev.is_cuda else 0
+    force_pass, skin = VARIANTS[variant]
     state = LatticeState(pos, dev, edge_capacity=int(sim.edge_capacity_per_node * n))
     st = Stepper(state, env, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence,
-                                           sim.winding_accuracy, sc.spacing))
+                                           sim.winding_accuracy, sc.spacing), force_pass=force_pass,
+                 verlet_skin=skin, reorder_every=1)
     top = float(env.bounds[1, 2])
-    # at l0 = 1.1 s (s = L / N^(1/3)) random points have about the valence of a settled lattice (~9)
     l0 = 1.1 * sc.spacing
-    mean_val = 8.0
-    for _ in range(warmup):
-        s = st.step(l0, top, mean_val)
-        mean_val = 2.0 * s.springs / n
+    mean_val = 0.0
+    for _ in range(settle):
+        mean_val = 2.0 * st.step(l0, top, mean_val).springs / n
     wp.synchronize_device(dev)
+    builds0 = st.list_builds
     times = []
     for _ in range(iterations):
         t = time.perf_counter()
@@ -54,17 +63,21 @@ def bench_one(scene_name: str, n: int, device: str, iterations: int, warmup: int
         wp.synchronize_device(dev)
         times.append(time.perf_counter() - t)
         mean_val = 2.0 * s.springs / n
-    mem = (wp.get_mempool_used_mem_current(dev) - mem0) if dev.is_cuda else _host_bytes(state)
+    mem = (wp.get_mempool_used_mem_current(dev) - mem0) if dev.is_cuda else _state_bytes(state)
     ms = 1e3 * statistics.median(times)
-    return {"scene": scene_name, "device": device, "device_name": dev.name, "nodes": n, "ms_per_iteration": ms,
+    return {"scene": scene_name, "variant": variant, "device": device, "device_name": dev.name, "nodes": n,
+            "ms_per_iteration": ms, "ms_mean": 1e3 * float(np.mean(times)),
             "ms_p10": 1e3 * float(np.percentile(times, 10)), "ms_p90": 1e3 * float(np.percentile(times, 90)),
             "node_iterations_per_s": n / (ms * 1e-3), "springs": s.springs, "average_valence": 2 * s.springs / n,
             "edge_capacity": state.edge_capacity, "edge_occupancy": s.springs / state.edge_capacity,
-            "bytes_per_node": mem / n, "sample_s": t_sample, "iterations_timed": iterations}
+            "candidate_slots": state.candidate_slots, "list_builds_while_timed": st.list_builds - builds0,
+            "bytes_per_node": mem / n, "sample_s": t_sample, "iterations_timed": iterations, "settle": settle}
 
 
-def _host_bytes(state) -> int:
-    return sum(a.capacity for a in (state.x, state.v, state.t, state.f, state.valence, state.clearance, state.edges))
+def _state_bytes(state) -> int:
+    arrays = (state.x, state.v, state.t, state.f, state.valence, state.clearance, state.edges, state.ids,
+              state.candidates, state.candidate_count)
+    return sum(a.capacity for a in arrays)
 
 
 def main() -> int:
@@ -72,25 +85,28 @@ def main() -> int:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--sizes", default="10000,100000")
     ap.add_argument("--scenes", default="cube,torus")
+    ap.add_argument("--variants", default="gather-verlet", help=f"comma list of {', '.join(VARIANTS)}")
     ap.add_argument("--iterations", type=int, default=50)
-    ap.add_argument("--warmup", type=int, default=20)
+    ap.add_argument("--settle", type=int, default=300)
     ap.add_argument("--json", default="")
     args = ap.parse_args()
-    import warp as wp
+    from warp_lattice.devices import resolve_device
 
-    wp.config.log_level = wp.LOG_WARNING
-    wp.init()
+    resolve_device(args.device)
     rows = []
+    print(f"{'scene':<8} {'variant':<14} {'device':<22} {'N':>10} {'ms/it':>9} {'node-it/s':>10} {'val':>5} "
+          f"{'builds':>6} {'B/node':>7}")
     for scene in args.scenes.split(","):
         for n in (int(float(x)) for x in args.sizes.split(",")):
-            rows.append(bench_one(scene, n, args.device, args.iterations, args.warmup))
-            r = rows[-1]
-            print(f"{r['scene']:<8} {r['device_name']:<22} N {n:>10}  {r['ms_per_iteration']:9.3f} ms/it  "
-                  f"{r['node_iterations_per_s']:9.3g} node-it/s  val {r['average_valence']:5.2f}  "
-                  f"occ {r['edge_occupancy']:.2f}  {r['bytes_per_node']:6.0f} B/node", flush=True)
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(rows, fh, indent=1)
+            for variant in args.variants.split(","):
+                r = bench_one(scene, n, args.device, variant, args.iterations, args.settle)
+                rows.append(r)
+                print(f"{scene:<8} {variant:<14} {r['device_name']:<22} {n:>10} {r['ms_per_iteration']:9.3f} "
+                      f"{r['node_iterations_per_s']:10.3g} {r['average_valence']:5.2f} "
+                      f"{r['list_builds_while_timed']:>6} {r['bytes_per_node']:7.0f}", flush=True)
+                if args.json:
+                    with open(args.json, "w") as fh:
+                        json.dump(rows, fh, indent=1)
     return 0
 
 

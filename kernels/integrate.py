@@ -11,13 +11,33 @@ def predict_positions(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), t:
 
 
 @wp.kernel
+def predict_positions_with_drift(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    t_build: wp.array(dtype=wp.vec3),
+    t: wp.array(dtype=wp.vec3),
+    motion: wp.array(dtype=wp.float32),
+):
+    """t = x + v, and motion[1] = the largest |t - t_build| (the drift since the candidate list was built).
+
+    The atomic is issued only where it would raise the value read (see ``move_and_damp``).
+    """
+    i = wp.tid()
+    ti = x[i] + v[i]
+    t[i] = ti
+    drift = wp.length(ti - t_build[i])
+    if drift > motion[1]:
+        wp.atomic_max(motion, 1, drift)
+
+
+@wp.kernel
 def move_and_damp(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     damping: float,
-    max_speed: wp.array(dtype=wp.float32),
+    motion: wp.array(dtype=wp.float32),
 ):
-    """x += v, record the largest |v| (atomic max into ``max_speed[0]``), then v *= damping.
+    """x += v, record the largest |v| (atomic max into ``motion[0]``), then v *= damping.
 
     The atomic is issued only where it would raise the value read, which keeps the atomics on
     that one address few at any N (a stale read only costs an unneeded atomic).
@@ -26,8 +46,8 @@ def move_and_damp(
     vi = v[i]
     x[i] = x[i] + vi
     speed = wp.length(vi)
-    if speed > max_speed[0]:
-        wp.atomic_max(max_speed, 0, speed)
+    if speed > motion[0]:
+        wp.atomic_max(motion, 0, speed)
     v[i] = vi * damping
 
 

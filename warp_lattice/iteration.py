@@ -106,7 +106,7 @@ class Stepper:
         self._stats_init = wp.array(np.array([0, big, 0, 0], dtype=np.int32), dtype=wp.int32, device=self.device)
         pinned = self.device.is_cuda
         self._stats_host = wp.zeros(4, dtype=wp.int32, device="cpu", pinned=pinned)
-        self._speed_host = wp.zeros(1, dtype=wp.float32, device="cpu", pinned=pinned)
+        self._motion_host = wp.zeros(2, dtype=wp.float32, device="cpu", pinned=pinned)
         self.threshold = 0.0
         self.last = IterationStats(0, 0, 0, 0.0)
         self._record()
@@ -118,6 +118,7 @@ class Stepper:
             return wp.launch(kernel, dim, inputs=inputs, device=d, record_cmd=True)
 
         self._predict = rec(integrate.predict_positions, s.n, [s.x, s.v, s.t])
+        self._predict_drift = rec(integrate.predict_positions_with_drift, s.n, [s.x, s.v, s.t_build, s.t, s.motion])
         self._springs = rec(springs.build_springs, s.n, [self.grid.id, s.t, 0.0, s.edges, s.stats, s.valence])
         self._gather = rec(forces.gather_spring_forces, s.n, [self.grid.id, s.t, 0.0, 0.0, 0.0, 0.0, s.v, s.valence])
         self._forces = rec(forces.accumulate_spring_forces, 1, [s.t, s.edges, 0.0, 0.0, 0.0, 0.0, s.f])
@@ -125,7 +126,7 @@ class Stepper:
         self._boundary = rec(boundary.respond_to_boundary, s.n,
                              [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist,
                               FEATURE_EPS, c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance])
-        self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.max_speed])
+        self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.motion])
         threads = min(s.n, REDUCE_THREADS)
         self._valence_stats = rec(reduce.valence_stats, threads, [s.valence, s.n, threads, s.stats])
         slots = s.candidate_slots
@@ -137,7 +138,8 @@ class Stepper:
                                 [s.t, s.candidates, s.candidate_count, s.n, 0.0, 0.0, 0.0, 0.0, s.v, s.valence])
 
     def predict(self) -> None:
-        self._predict.launch()
+        self.state.motion.zero_()
+        (self._predict_drift if self.verlet else self._predict).launch()
 
     def build_grid(self, threshold: float) -> None:
         """Bucket the temporary positions for queries of radius ``threshold``."""
@@ -178,13 +180,16 @@ class Stepper:
         """Rebuild the candidate list when a pair within ``threshold`` might be missing from it.
 
         The list holds every pair within D_build + skin of the temporary positions it was built
-        on. Each temporary position moves by at most (1 + damping) s_k + damping s_(k-1) per
-        iteration (s: the largest move of an iteration), so while 2 x (that drift, summed) plus
-        the growth of D stays under the skin, every pair within D is in the list.
+        on. While 2 x (the largest drift of a temporary position since the build) plus the growth
+        of D stays under the skin, every pair within D is in the list. The drift of this
+        iteration's positions is measured by the predict kernel but read back only with the
+        iteration's statistics, so the bound used is the previous iteration's measured drift plus
+        the most one iteration can add, (1 + damping) s_k + damping s_(k-1) (s: the largest move of
+        an iteration): no extra synchronisation, and still exact.
         """
         s_last, s_prev = self._speeds
-        self._drift += (1.0 + self.const.damping) * s_last + self.const.damping * s_prev
-        if self._list_valid and 2.0 * self._drift + (threshold - self._list_threshold) <= self._list_skin:
+        drift = self._drift + (1.0 + self.const.damping) * s_last + self.const.damping * s_prev
+        if self._list_valid and 2.0 * drift + (threshold - self._list_threshold) <= self._list_skin:
             return
         s = self.state
         base = max(threshold, 0.5 * self.const.spacing)
@@ -207,6 +212,8 @@ class Stepper:
                 break
             s.grow_candidates(int(needed * 1.25) + 4)
             self._record()
+        wp.copy(s.t_build, s.t)
+        s.motion.zero_()
         self._list_valid = True
         self._list_threshold = threshold
         self._list_skin = skin
@@ -279,19 +286,18 @@ class Stepper:
 
     def move(self) -> None:
         """x += v, v *= damping, then the valence and speed reductions (results stay on the device)."""
-        s = self.state
-        s.max_speed.zero_()
         self._move.launch()
         self._valence_stats.launch()
 
     def read_stats(self) -> IterationStats:
         """Copy the reductions to the host (one synchronisation)."""
         wp.copy(self._stats_host, self.state.stats)
-        wp.copy(self._speed_host, self.state.max_speed)
+        wp.copy(self._motion_host, self.state.motion)
         wp.synchronize_device(self.device)
-        st = self._stats_host.numpy()
+        st, motion = self._stats_host.numpy(), self._motion_host.numpy()
+        self._drift = float(motion[1])
         return IterationStats(int(st[STAT_DEGREE_SUM]) // 2, int(st[STAT_MIN_VALENCE]), int(st[STAT_MAX_VALENCE]),
-                              float(self._speed_host.numpy()[0]))
+                              float(motion[0]))
 
     def kick(self, sigma: float, seed: int) -> None:
         """Add a Gaussian velocity (std ``sigma`` per axis) to every node."""

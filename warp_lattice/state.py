@@ -26,7 +26,9 @@ class LatticeState:
         edges: (C,) vec2i, the spring buffer; the first ``stats[0]`` entries are valid when that is <= C.
         stats: (4,) int32, [springs written to the buffer (counts past C), min valence, max valence,
             sum of valences (2 x springs)].
-        max_speed: (1,) float32, the largest |v| of the last move.
+        motion: (2,) float32, [the largest |v| of the last move, the largest drift |t - t_build| of the
+            temporary positions since the candidate list was built].
+        t_build: (N,) vec3f, the temporary positions the candidate list was built on.
         ids: (N,) int32, the node (its index in the input order) held in each slot; slots are reordered
             by hash cell for memory locality, every host view (positions, springs) is in node order.
         candidates: (S * N,) int32, the Verlet candidate list, candidate c of slot i at c * N + i.
@@ -46,7 +48,8 @@ class LatticeState:
         self.clearance = wp.zeros(n, dtype=wp.float32, device=device)
         self.edges = wp.zeros(max(int(edge_capacity), 1), dtype=wp.vec2i, device=device)
         self.stats = wp.zeros(4, dtype=wp.int32, device=device)
-        self.max_speed = wp.zeros(1, dtype=wp.float32, device=device)
+        self.motion = wp.zeros(2, dtype=wp.float32, device=self.device)
+        self.t_build = wp.zeros(n, dtype=wp.vec3, device=self.device)
         self.regrowths = 0
         self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=self.device)
         self.candidate_slots = 0
