@@ -1,0 +1,62 @@
+"""Wall time of complete runs (to the end of the third compression) per size.
+
+    python bench/converge.py --device cuda --sizes 1000,100000,1000000 --json converge.json
+    python bench/converge.py --device cpu --sizes 240
+
+Each row: nodes, iterations, converged, the phase it ended in, wall time, iterations per
+second, and the after-compression springs and average valence. Kernels are compiled before
+the clock starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--scene", default="cube")
+    ap.add_argument("--sizes", default="240")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--max-iterations", type=int, default=0, help="0: the scene's guard")
+    ap.add_argument("--json", default="")
+    args = ap.parse_args()
+    import warp as wp
+
+    from warp_lattice import load_scene, simulate
+
+    simulate(load_scene(args.scene).replace(simulation={"nodes": 8, "max_iterations": 3}), args.device)
+    name = wp.get_device(args.device).name
+    rows = []
+    print(f"{'scene':<8} {'device':<22} {'N':>9} {'iterations':>10} {'conv':>5} {'phase':<9} {'wall s':>8} "
+          f"{'it/s':>8} {'springs':>9} {'avg val':>7}")
+    for n in (int(float(s)) for s in args.sizes.split(",")):
+        sim = {"nodes": n, "seed": args.seed}
+        if args.max_iterations:
+            sim["max_iterations"] = args.max_iterations
+        scene = load_scene(args.scene).replace(simulation=sim, output={"every": 10**9})
+        t = time.perf_counter()
+        r = simulate(scene, args.device)
+        wall = time.perf_counter() - t
+        after = r.states.get("after_compression")
+        m = after.measurements() if after else {}
+        row = {"scene": args.scene, "device": args.device, "device_name": name, "nodes": n, "seed": args.seed,
+               "iterations": r.iterations, "converged": r.converged, "phase": r.phase, "wall_s": wall,
+               "iterations_per_s": r.iterations / wall, "springs": m.get("springs"),
+               "average_valence": m.get("average_valence"), "l0_step": r.scale.l0_step, "rules": r.counters}
+        rows.append(row)
+        print(f"{args.scene:<8} {name:<22} {n:>9} {r.iterations:>10} {str(r.converged):>5} {r.phase:<9} "
+              f"{wall:8.1f} {row['iterations_per_s']:8.0f} {m.get('springs', 0):>9} "
+              f"{m.get('average_valence', 0):7.3f}", flush=True)
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(rows, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
