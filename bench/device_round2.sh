@@ -2,8 +2,8 @@
 # Device call: unpack the carried deps (once per machine), CUDA kernel tests, every built-in scene
 # on CUDA, and the step benchmark (three variants). Output under $OUT.
 set -u
-[ -d /tmp/site/warp ] || { mkdir -p /tmp/site && cat ~/wcache/* .wgpu_c/p | xz -d | tar x -C /tmp/site; }
-[ -f /tmp/site/warp/bin/warp-clang.so ] || xz -d -c .wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so
+[ -d /tmp/site/warp ] || { mkdir -p /tmp/site && cat ~/wcache/* ${PARTS:-.}/.wgpu_c/p | xz -d | tar x -C /tmp/site; }
+[ -f /tmp/site/warp/bin/warp-clang.so ] || xz -d -c ${PARTS:-.}/.wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so
 export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 python -m pytest -q -p no:cacheprovider tests/test_springs_kernel.py tests/test_forces_kernel.py \
