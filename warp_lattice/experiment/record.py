@@ -1,0 +1,72 @@
+"""One finished run as a JSON-ready record, and the worker entry point that makes records from a batch.
+
+A record is the run's report (:func:`warp_lattice.record.report.report_dict`: convergence,
+controller rules, parameters, the log of measurements every ``output.every`` iterations, the
+basic measurements of each state) plus, per state (``before_compression``,
+``after_compression``), the lattice itself (``positions`` (N, 3) scene units, ``edges`` (E, 2))
+and its full analysis (:func:`warp_lattice.analysis.summary.analyze_lattice`: geometry, topology,
+rigidity, considerations, the dynamic gravity test of Appendix I.10 and the truss solve).
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections.abc import Sequence
+
+from ..analysis.summary import analyze_lattice, jsonable
+from ..lattice import Lattice
+from ..record.report import report_dict
+from ..simulate import Result
+from .batch import BatchFn
+from .tasks import SCHEMA, ExperimentConfig, Task
+
+STATES = ("before_compression", "after_compression")
+
+
+def run_record(task: Task, result: Result, config: ExperimentConfig, device: str, fingerprint: str) -> dict:
+    """The record of ``task`` from its simulation ``result``: report, lattices and their analyses."""
+    scene = task.build_scene()
+    t0 = time.perf_counter()
+    analyses = {name: analyze_lattice(snap.lattice, l0=snap.l0, device=device, seed=task.seed,
+                                      truss=config.truss, rigidity=config.rigidity)
+                for name, snap in result.states.items()}
+    analysis_s = time.perf_counter() - t0
+    rec = report_dict(result, scene, analyses)
+    for name, snap in result.states.items():
+        rec["states"][name]["lattice"] = lattice_dict(snap.lattice)
+    rec.update({"schema": SCHEMA, "complete": True, "fingerprint": fingerprint, "task": task.as_dict(),
+                "worker": _worker_name(), "analysis_time_s": analysis_s})
+    return jsonable(rec)
+
+
+def lattice_dict(lattice: Lattice) -> dict:
+    """``{"positions": [[x, y, z], ...], "edges": [[i, j], ...]}`` of a lattice (scene units)."""
+    return {"positions": lattice.positions.tolist(), "edges": lattice.edges.tolist()}
+
+
+def lattice_from_record(state: dict, envelope=None) -> Lattice:
+    """The :class:`Lattice` stored in a record's state (``record["states"][name]``)."""
+    lat = state["lattice"]
+    return Lattice(lat["positions"], lat["edges"], envelope)
+
+
+def execute_batch(tasks: Sequence[Task], config: ExperimentConfig, batch_fn: BatchFn, fingerprint: str) -> list[dict]:
+    """Worker side: simulate ``tasks`` with ``batch_fn`` on this worker's device, return their records."""
+    from .cluster import worker_device
+
+    device = worker_device(config.device)
+    results = list(batch_fn(list(tasks), device))
+    if len(results) != len(tasks):
+        raise RuntimeError(f"batch function returned {len(results)} results for {len(tasks)} tasks")
+    return [run_record(t, r, config, device, fingerprint) for t, r in zip(tasks, results, strict=True)]
+
+
+def _worker_name() -> dict:
+    try:
+        from distributed import get_worker
+
+        name = str(get_worker().name)
+    except (ImportError, ValueError):
+        name = "local"
+    return {"name": name, "host": platform.node()}
