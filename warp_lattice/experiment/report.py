@@ -1,0 +1,141 @@
+"""``report.md``: what ran, the thesis's statements beside this reproduction's numbers, the figures."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import statements as st
+from .counts import THESIS_COUNTS, THESIS_SEEDS
+from .dataset import Dataset
+from .figures import FIGURES
+from .statements import Verdict
+
+CAPTIONS = {
+    "fig13": "Absolute average length deviation during the runtime, single runs (the thesis: 20, 67, 99, 180 nodes).",
+    "fig14": "The same for every seed of two members, and their mean.",
+    "fig15": "% length deviation during the runtime, mean of the seeds, every node count.",
+    "fig16": "Connections of every member, the FCC/HCP/SCP references and the Laman line 3N-6.",
+    "fig17": "Mean strut length and the sphere packing threshold of Appendix I.1.",
+    "fig18": "% length deviation of every run before compression.",
+    "fig19": "% length deviation of every run after compression.",
+    "fig20": "Mean % length deviation of the seeds, before and after compression.",
+    "fig21": "Valence distribution of every member (mean of the seeds).",
+    "fig22": "Average valence of every run before compression.",
+    "fig23": "Average valence of every run after compression.",
+    "fig24": "Average valence of the members, the references and a logarithmic fit.",
+    "fig25": "PCA of the members' valence distributions.",
+    "fig26": "Indicative members after the gravity test (front view).",
+    "fig27": "Average |strain| under gravity.",
+    "fig28": "Average |strain| divided by N.",
+    "fig29": "Average node displacement under gravity.",
+    "fig30": "Centroid displacement under gravity.",
+    "fig31": "Compressed / tensioned strut ratio.",
+    "fig32": "Pairwise correlations of the measurements, beside the thesis's values.",
+}
+
+
+def _population_lines(ds: Dataset, run_info: dict) -> list[str]:
+    counts, seeds = ds.counts, ds.seeds
+    recs = ds.records
+    converged = sum(1 for r in recs if r.get("converged"))
+    cfg = ds.manifest.get("config", {})
+    thesis = counts == list(THESIS_COUNTS) and len(seeds) == THESIS_SEEDS
+    lines = [
+        f"- Scene `{cfg.get('scene', '?')}`; {len(counts)} node counts ({_counts_text(counts)}), seeds "
+        f"{', '.join(map(str, seeds))}: {len(recs)} runs in the store"
+        + (" (the thesis's population)." if thesis else
+           f" (a reduced population: the thesis has {len(THESIS_COUNTS)} counts x {THESIS_SEEDS} seeds)."),
+        f"- Converged (end of the last compression): {converged} of {len(recs)}."
+        + ("" if converged == len(recs) else " Not converged: " + ", ".join(
+            f"{r['task']['nodes']} nodes seed {r['task']['seed']} ({r.get('phase')})"
+            for r in recs if not r.get("converged")) + "."),
+    ]
+    if cfg.get("overrides"):
+        lines.append(f"- Parameters changed from the scene's defaults for every run: `{cfg['overrides']}`"
+                     " (the thesis's experiment uses the defaults).")
+    sim_s = sum(r.get("wall_time_s") or 0 for r in recs)
+    ana_s = sum(r.get("analysis_time_s") or 0 for r in recs)
+    devices = Counter(str(r.get("device")) for r in recs)
+    lines.append(f"- Compute: {sim_s:.0f} s of simulation and {ana_s:.0f} s of analysis summed over the runs; "
+                 f"devices {dict(devices)}" + (f"; this invocation's wall time {run_info['wall_s']:.0f} s"
+                                               if run_info.get("wall_s") else "") + ".")
+    lines.append("- Averages per node count are over the seeds (the thesis's \"mean solution\"); a value a run "
+                 "lacks (e.g. no compressed/tensioned ratio without tensioned struts) is left out of its mean.")
+    return lines
+
+
+def _counts_text(counts: Sequence[int]) -> str:
+    if len(counts) <= 12:
+        return ", ".join(map(str, counts))
+    return f"{counts[0]}, {counts[1]}, ... {counts[-1]}"
+
+
+def _md(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def verdict_table(verdicts: Sequence[Verdict]) -> list[str]:
+    out = ["| # | Fig. | The thesis says | This reproduction | Verdict | Criterion |",
+           "| --- | --- | --- | --- | --- | --- |"]
+    for k, v in enumerate(verdicts, 1):
+        mark = {"agrees": "**agrees**", "differs": "**differs**"}.get(v.verdict, v.verdict)
+        out.append(f"| {k} | {v.figure} | {_md(v.claim)} | {_md(v.measured)} | {mark} | {_md(v.criterion)} |")
+    return out
+
+
+def write_report(path: Path, ds: Dataset, verdicts: Sequence[Verdict], figures: Sequence[Path],
+                 figure_errors: dict[str, str], run_info: dict | None = None) -> Path:
+    """Write ``report.md`` (figures linked relative to it)."""
+    run_info = run_info or {}
+    tally = Counter(v.verdict for v in verdicts)
+    lines = ["# The thesis's experiment, reproduced", "",
+             "The experiment of *Topological Self-Organisation* (2007), section 4: lattices in a cube of side 1000, "
+             "node counts 4 to 240, five seeds each, measured before and after the three compressions, averaged per "
+             "node count, compared with engineered FCC/HCP/SCP lattices. Generated by `warp-lattice experiment`.", "",
+             "## What ran", "", *_population_lines(ds, run_info), "",
+             "## The thesis's statements and this reproduction", "",
+             f"{tally.get('agrees', 0)} agree, {tally.get('differs', 0)} differ, "
+             f"{tally.get('not testable', 0)} cannot be tested on this data.", "",
+             "How a verdict is reached: each statement has the explicit criterion in its row, computed from the "
+             "data in `runs.csv` / `means.csv` / `references.csv`. \"agrees\": the criterion holds; \"differs\": it "
+             "does not; \"not testable\": the data cannot decide (the reason is given). Shared conventions: trends "
+             f"are Spearman's rho against N (|rho| >= {st.TREND_RHO}, or {st.WEAK_TREND_RHO} for the thesis's "
+             f"hedged \"appears to\"), on at least {st.MIN_COUNTS} node counts; comparisons with a reference "
+             "interpolate it linearly in N between its lattices, without extrapolating, and must hold at "
+             f"{100 * st.MAJORITY:.0f} % of the counts compared; \"higher N\" means N >= {st.LARGE_N}; the "
+             "after-compression state unless said otherwise. The thresholds are constants of "
+             "`warp_lattice/experiment/statements.py`.", "",
+             *verdict_table(verdicts), "",
+             "## Figures", ""]
+    for p in figures:
+        key = p.name.split("_")[0]
+        lines += [f"**{key.replace('fig', 'Figure ')}.** {CAPTIONS.get(key, '')}", "",
+                  f"![{key}](figures/{p.name})", ""]
+    missing = [name for name in FIGURES if name not in {p.name for p in figures}]
+    if figure_errors or missing:
+        lines += ["Figures not drawn: " + "; ".join(f"`{n}` ({figure_errors.get(n, 'not written')})"
+                                                   for n in missing), ""]
+    lines += ["## Method notes", "",
+              "- The 82 node counts are a reconstruction (the thesis does not list them): see "
+              "`warp_lattice/experiment/counts.py`.",
+              "- The engineered references are the lattices with a whole number of nodes per cube edge and the "
+              "largest lattice of each kind with at most N nodes for every N of the experiment "
+              "(`warp_lattice/experiment/engineered.py`); FCC in close-packed layers.",
+              "- The structural test is the thesis's (Appendix I.10: k = 1/12, no envelope, a floor at the lowest "
+              "node, 1000 iterations), with a gravity step of 1e-4 of the mean strut length, since the thesis "
+              "gives no number (`warp_lattice/analysis/structure.py`). Absolute strains and displacements scale "
+              "with that choice; the comparisons between topologies and the ratio do not depend on it as much.",
+              "- Figure 32: correlations are computed over the per-count means after compression (the thesis's "
+              "figure 39 plots the after-compression members). The thesis prints \"(k/8)\" good correlations per "
+              "row, but counted from its own values at |r| > 0.7 several differ (Nodes: 5, printed 6); the checks "
+              "here count from the values.",
+              "- Where the generator departs from the literal thesis (four controller rules), see README.md.", "",
+              "## Files", "",
+              "`runs/` (one JSON per run: log, states, lattices, analyses), `runs.csv`/`runs.json` (one row per run "
+              "and state), `means.csv`/`means.json` (per node count and state), `logs.csv`/`logs.json`, "
+              "`references.csv`/`references.json`, `pca.json`, `correlation.csv`/`correlation.json`, "
+              "`statements.csv`/`statements.json`, `figures/`.", ""]
+    path.write_text("\n".join(lines))
+    return path
