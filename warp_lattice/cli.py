@@ -57,6 +57,12 @@ def _parser() -> argparse.ArgumentParser:
     ref.add_argument("--analyze", type=Path, metavar="JSON", help="also measure it and write the analysis here")
     ref.add_argument("--figures", type=Path, metavar="DIR", help="write PNG figures here")
     _analysis_flags(ref)
+
+    from .experiment.command import add_arguments as _experiment_arguments
+
+    exp = sub.add_parser("experiment", help="the thesis's experiment: a population of runs on Dask (resumable), "
+                                            "tables, figures 13-32 and report.md")
+    _experiment_arguments(exp)
     return ap
 
 
@@ -72,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            code = {"run": _run, "scenes": _scenes, "analyze": _analyze, "reference": _reference}[args.command](args)
+            code = {"run": _run, "scenes": _scenes, "analyze": _analyze, "reference": _reference,
+                    "experiment": _experiment}[args.command](args)
             for w in caught:
                 if issubclass(w.category, UserWarning):
                     print(f"warp-lattice: warning: {w.message}", file=sys.stderr)
@@ -293,6 +300,12 @@ def _print_analysis(analysis: dict, out, figures, extra=()) -> None:
     rows = list(summary_table_rows(analysis)) + list(extra)
     rows += [(label, str(p)) for label, p in (("analysis", out), ("figures", figures)) if p]
     print_summary(rows)
+
+
+def _experiment(args) -> int:
+    from .experiment.command import run_command
+
+    return run_command(args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,146 @@
+"""The experiment's pieces without simulating: counts, batches, the store, tables, statements, devices."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from warp_lattice.errors import OutputError, ParamError
+from warp_lattice.experiment.aggregate import mean_rows, write_table
+from warp_lattice.experiment.batch import load_batch_fn, make_batches, simulate_each
+from warp_lattice.experiment.cluster import local_devices, worker_device
+from warp_lattice.experiment.counts import NAMED_COUNTS, THESIS_COUNTS, parse_counts, parse_seeds
+from warp_lattice.experiment.dataset import Dataset
+from warp_lattice.experiment.statements import check_statements
+from warp_lattice.experiment.store import ResultsStore
+from warp_lattice.experiment.tasks import SCHEMA, ExperimentConfig, Task
+
+
+def test_thesis_counts_are_82_from_4_to_240_with_the_named_ones():
+    assert len(THESIS_COUNTS) == 82
+    assert THESIS_COUNTS[0] == 4 and THESIS_COUNTS[-1] == 240
+    assert list(THESIS_COUNTS[:26]) == list(range(4, 30))  # every count below 30
+    assert set(NAMED_COUNTS) <= set(THESIS_COUNTS)
+    assert {8, 27, 64, 125, 216} <= set(THESIS_COUNTS)  # the SCP cubes
+    steps = np.diff(THESIS_COUNTS)
+    assert steps.min() >= 1 and list(THESIS_COUNTS) == sorted(set(THESIS_COUNTS))
+
+
+def test_parse_counts_and_seeds():
+    assert parse_counts("thesis") == list(THESIS_COUNTS)
+    assert parse_counts("4:8,10, 6") == [4, 5, 6, 7, 10]
+    assert parse_seeds("5") == [1, 2, 3, 4, 5]
+    assert parse_seeds("1,3,7") == [1, 3, 7] and parse_seeds("2:4") == [2, 3]
+    for bad in ("", "3", "x", "8:4", "4:30,abc"):
+        with pytest.raises(ParamError):
+            parse_counts(bad)
+    for bad in ("0", "-1", "a"):
+        with pytest.raises(ParamError):
+            parse_seeds(bad)
+
+
+def test_batches_group_one_node_count_largest_first():
+    tasks = ExperimentConfig(counts=(4, 8, 20), seeds=(1, 2, 3)).tasks()
+    batches = make_batches(tasks, 2)
+    assert [[(t.nodes, t.seed) for t in b] for b in batches] == [
+        [(20, 1), (20, 2)], [(20, 3)], [(8, 1), (8, 2)], [(8, 3)], [(4, 1), (4, 2)], [(4, 3)]]
+    assert all(len(b) == 1 for b in make_batches(tasks, 1))
+    with pytest.raises(ParamError):
+        make_batches(tasks, 0)
+
+
+def test_batch_fn_is_pluggable_by_name():
+    assert load_batch_fn(None) is simulate_each
+    assert load_batch_fn("warp_lattice.experiment.batch:simulate_each") is simulate_each
+    for bad in ("nomodule", "warp_lattice.experiment.batch:nothing", "no.such.module:f"):
+        with pytest.raises(ParamError):
+            load_batch_fn(bad)
+
+
+def test_task_scene_and_fingerprint():
+    cfg = ExperimentConfig(counts=(4, 8), seeds=(1,), overrides={"compression": {"count": 1}})
+    t = cfg.tasks()[1]
+    assert t.key == "n0008_s001"
+    p = t.build_scene().params
+    assert (p.simulation.nodes, p.simulation.seed, p.compression.count) == (8, 1, 1)
+    same = ExperimentConfig(counts=(5,), seeds=(1, 2, 3), overrides={"compression": {"count": 1}}, device="cuda")
+    assert cfg.fingerprint() == same.fingerprint()  # counts, seeds, device: the same population
+    assert cfg.fingerprint() != ExperimentConfig(counts=(4,), seeds=(1,)).fingerprint()
+
+
+def _record(task: Task, fingerprint: str, **extra) -> dict:
+    return {"schema": SCHEMA, "complete": True, "fingerprint": fingerprint, "task": task.as_dict(), **extra}
+
+
+def test_store_resume_rules(tmp_path):
+    cfg = ExperimentConfig(counts=(4, 5), seeds=(1,))
+    store = ResultsStore(tmp_path / "res")
+    fp = store.open(cfg, resume=False)
+    t4, t5 = cfg.tasks()
+    path = store.write(_record(t4, fp))
+    assert path.name == "n0004_s001.json" and json.loads(path.read_text())["complete"] is True
+    assert not list(store.runs.glob(".*.tmp"))  # the temporary file was renamed
+    assert store.is_done(t4, fp) and not store.is_done(t5, fp)
+    with pytest.raises(OutputError, match="--resume"):
+        store.open(cfg, resume=False)  # finished runs are never overwritten by a fresh start
+    with pytest.raises(OutputError, match="other parameters"):
+        store.open(ExperimentConfig(counts=(4,), seeds=(1,), overrides={"compression": {"count": 1}}), resume=True)
+    assert store.open(cfg, resume=True) == fp
+    # a half-written or foreign file is not done: moved aside, never deleted
+    store.path(t5).write_text('{"complete": tr')
+    assert [t.key for t in store.pending(cfg.tasks(), fp)] == ["n0005_s001"]
+    assert not store.path(t5).exists() and len(list((store.runs / "stale").iterdir())) == 1
+    assert [r["task"]["nodes"] for r in store.records(fp)] == [4]
+
+
+def test_means_and_tables(tmp_path):
+    rows = [{"nodes": 8, "seed": s, "state": "after_compression", "springs": e, "converged": True,
+             "compression_tension_ratio": r, "phase": "done"}
+            for s, e, r in ((1, 12, 1.0), (2, 14, None), (3, 16, 2.0))]
+    (m,) = mean_rows(rows)
+    assert m["runs"] == 3 and m["springs"] == 14 and m["converged"] == 1.0
+    assert m["compression_tension_ratio"] == 1.5  # the run without a ratio is left out
+    assert m["springs_std"] == pytest.approx(2.0)
+    csv_path, json_path = write_table(tmp_path, "t", rows)
+    lines = csv_path.read_text().splitlines()
+    assert lines[0].split(",")[:4] == ["nodes", "seed", "state", "springs"] and len(lines) == 4
+    assert lines[2].split(",")[5] == ""  # None -> empty cell
+    assert json.loads(json_path.read_text())[1]["compression_tension_ratio"] is None
+
+
+def _synthetic(n_counts: int, laman_excess: int) -> Dataset:
+    counts = list(range(10, 10 + 10 * n_counts, 10))
+    runs, means = [], []
+    for n in counts:
+        for state in ("before_compression", "after_compression"):
+            row = {"nodes": n, "seed": 1, "state": state, "springs": 3 * n - 6 + laman_excess,
+                   "laman_excess": laman_excess, "mean_length": 1000 / n ** (1 / 3),
+                   "mean_abs_deviation_pct": 5.0 - n / 100, "average_valence": 2 + math.log(n)}
+            runs.append(row)
+            means.append({**row, "runs": 1})
+    return Dataset(runs=runs, means=means, logs={})
+
+
+def test_statements_agree_differ_or_say_why_not():
+    verdicts = {v.key: v for v in check_statements(_synthetic(8, 4))}
+    assert verdicts["laman"].verdict == "agrees"
+    assert verdicts["connections_linear"].verdict == "agrees"
+    assert verdicts["length_decreases"].verdict == "agrees"
+    assert verdicts["valence_log"].verdict == "agrees"
+    assert verdicts["connections_between"].verdict == "not testable"  # no references
+    assert "no engineered references" in verdicts["connections_between"].measured
+    assert verdicts["deviation_spread"].verdict == "not testable"  # one seed
+    assert check_statements(_synthetic(8, -1))[0].verdict == "differs"
+    few = {v.key: v for v in check_statements(_synthetic(3, 4))}
+    assert few["connections_linear"].verdict == "not testable"
+    assert all(v.verdict in ("agrees", "differs", "not testable") and v.criterion for v in few.values())
+
+
+def test_worker_devices(monkeypatch):
+    monkeypatch.setenv("WARP_LATTICE_DEVICE", "cuda:3")
+    assert worker_device("cuda") == "cuda:3" and worker_device("cpu") == "cpu" and worker_device("cuda:1") == "cuda:1"
+    monkeypatch.delenv("WARP_LATTICE_DEVICE")
+    assert worker_device("cuda") == "cuda"
+    assert local_devices("cpu", None) == ["cpu"]  # one worker per device by default
+    assert local_devices("cpu", 3) == ["cpu"] * 3
