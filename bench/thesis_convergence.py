@@ -16,9 +16,7 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-THESIS_COUNTS = list(range(4, 30)) + [30, 32, 35, 36, 40, 42, 45, 48, 50, 54, 56, 60, 64, 67, 70, 74, 80, 84, 90,
-                                      96, 99, 100, 105, 110, 115, 120, 125, 130, 135, 140, 145, 150, 160, 170,
-                                      180, 190, 200, 210, 216, 220, 230, 240]
+from warp_lattice.experiment.counts import THESIS_COUNTS  # the 82 counts, documented there
 
 
 def parse_range(text: str) -> list[int]:

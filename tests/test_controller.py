@@ -182,19 +182,33 @@ def test_alternating_jam_triggers_growing_capped_kicks():
         sigmas.append(d.kick_sigma / c.l0)
     np.testing.assert_allclose(sigmas, [0.02, 0.04, 0.08, 0.1, 0.1])
     assert c.counters.jam_kicks == 5
-    # a window with net progress (7 raises, 3 lowers: 4 steps > jam_max_net_steps) is no jam and resets the growth
+    # a window with net progress (7 raises, 3 lowers: 4 steps > jam_max_net_steps) is no jam and steps the
+    # growth back one level: the next jam gets the kick one level down (here still at the cap)
     d = window(c, [LOW] * 7 + [HIGH] * 3)
     assert d.kick_sigma == 0 and "jam_kick" not in d.events
+    d = window(c, [HIGH, LOW] * 5)
+    assert d.kick_sigma == pytest.approx(0.1 * c.l0)
+    # five clean windows bring it back to the first kick
+    for _ in range(5):
+        assert window(c, [LOW] * 7 + [HIGH] * 3).kick_sigma == 0
     d = window(c, [HIGH, LOW] * 5)
     assert d.kick_sigma == pytest.approx(0.02 * c.l0)
 
 
-def test_no_kick_without_enough_flips_or_with_breaker_steps():
+def test_no_kick_without_enough_flips_or_breaker_firings():
     c = jam_controller()
     assert window(c, [LOW, HIGH] * 2 + [MOVING] * 6).kick_sigma == 0  # 2 flips each < jam_min_flips
-    assert window(c, [BOTH] * 10).kick_sigma == 0  # the thesis's breaker handles simultaneous ones
+    assert window(c, [BOTH] * 2 + [MOVING] * 8).kick_sigma == 0  # 2 breaker firings < jam_min_flips
     assert window(c, [MOVING] * 10).kick_sigma == 0
     assert c.counters.jam_kicks == 0
+
+
+def test_a_persisting_simultaneous_jam_is_kicked():
+    """The thesis's breaker only steps l0 at random; firing in most of a window, it is not freeing the jam."""
+    c = jam_controller()
+    d = window(c, [BOTH] * 10)
+    assert "jam_kick" in d.events and d.kick_sigma == pytest.approx(0.02 * c.l0)
+    assert c.counters.breaker == 10 and c.counters.jam_kicks == 1
 
 
 def test_jam_needs_both_directions():

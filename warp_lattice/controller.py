@@ -24,11 +24,13 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
 - once a phase has lowered l0, expansion is off for the rest of that phase
   (``lock_expansion_after_lowering``): no ceiling limit cycle;
 - in ``relax`` expansion stops at ``relax_l0_cap`` times the before-compression l0;
-- the alternation detector: a window of ``jam_window`` iterations with at least
-  ``jam_min_flips`` raises and as many lowerings and a net l0 change of at most
-  ``jam_max_net_steps`` steps is a jam; every node then gets a Gaussian velocity kick of
+- the jam detector: a window of ``jam_window`` iterations with at least ``jam_min_flips``
+  raises and as many lowerings and a net l0 change of at most ``jam_max_net_steps`` steps
+  (alternation), or with at least ``jam_min_flips`` firings of the thesis's breaker (both at
+  once, persisting), is a jam; every node then gets a Gaussian velocity kick of
   ``kick_fraction`` l0, growing by ``kick_growth`` for each consecutive jammed window up to
-  ``kick_max_fraction`` l0, reset by a window without a jam.
+  ``kick_max_fraction`` l0; each window without a jam steps the kick back down one level (a jam
+  that pauses for a window does not restart from the smallest kick).
 """
 
 from __future__ import annotations
@@ -113,6 +115,7 @@ class Controller:
     iteration: int = 0
     counters: ControllerCounters = field(default_factory=ControllerCounters)
     _window_raises: int = 0
+    _window_breakers: int = 0
     _window_lowers: int = 0
     _window_l0: float = 0.0
     _kick_level: int = 0
@@ -147,6 +150,7 @@ class Controller:
             size = self.rng.uniform(p.breaker_min_steps, p.breaker_max_steps) * step
             self.l0 += size if self.rng.random() < 0.5 else -size
             self.counters.breaker += 1
+            self._window_breakers += 1
         elif high:
             rule = "lower"
             self.l0 -= step
@@ -226,15 +230,18 @@ class Controller:
         if self.iteration % p.jam_window:
             return 0.0, 0
         net = abs(self.l0 - self._window_l0)
-        jammed = (
+        alternating = (
             self._window_raises >= p.jam_min_flips
             and self._window_lowers >= p.jam_min_flips
             and net <= p.jam_max_net_steps * self.scale.l0_step
         )
-        self._window_raises = self._window_lowers = 0
+        # the breaker fires only while a node is below the band and another above it: firing that
+        # often in one window is a jam its random l0 steps are not freeing (their walk is no progress)
+        jammed = alternating or self._window_breakers >= p.jam_min_flips
+        self._window_raises = self._window_lowers = self._window_breakers = 0
         self._window_l0 = self.l0
         if not jammed:
-            self._kick_level = 0
+            self._kick_level = max(self._kick_level - 1, 0)
             return 0.0, 0
         fraction = min(p.kick_fraction * p.kick_growth**self._kick_level, p.kick_max_fraction)
         self._kick_level += 1
