@@ -15,6 +15,18 @@ import numpy as np
 import trimesh
 
 from .errors import EnvelopeError
+from .mesh_checks import (
+    DEGENERATE_ALTITUDE,
+    degenerate_faces,
+    duplicate_faces,
+    edge_defects,
+    merge_vertices,
+    misoriented_shells,
+    repair_mesh,
+    shell_labels,
+    signed_volumes,
+)
+from .selfintersect import self_intersections
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 # cyclic permutations (proper rotations) that carry the named axis onto Z
@@ -120,29 +132,24 @@ def primitive_mesh(name: str, size: float) -> trimesh.Trimesh:
 def primitive_envelope(name: str, size: float) -> Envelope:
     """An :class:`Envelope` of a named primitive (see :func:`primitive_mesh`)."""
     m = primitive_mesh(name, size)
-    return _validated(m, f"primitive:{name}", up_axis="z", repair=False)
+    return validated_envelope(m, f"primitive:{name}", up_axis="z", repair=False)
 
 
 def load_envelope(path: str | Path, up_axis: str = "z", repair: bool = False) -> Envelope:
-    """Read a mesh file, validate it (watertight, finite, positive volume) and rotate it to Z-up."""
+    """Read a mesh file, validate it (see :func:`validated_envelope`) and rotate it to Z-up."""
     path = Path(path)
     if not path.is_file():
         raise EnvelopeError(f"envelope mesh {str(path)!r} does not exist")
     if path.stat().st_size == 0:
         raise EnvelopeError(f"envelope mesh {str(path)!r} is an empty file")
-    try:
-        loaded = trimesh.load(str(path), force="mesh", process=True)
+    try:  # unprocessed first: processing would silently drop faces on non-finite vertices
+        loaded = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many kinds; all mean "cannot read"
         raise EnvelopeError(f"envelope mesh {str(path)!r} cannot be read: {exc}") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise EnvelopeError(f"envelope mesh {str(path)!r} holds no triangles")
-    return _validated(loaded, str(path), up_axis=up_axis, repair=repair)
-
-
-def edge_defects(mesh: trimesh.Trimesh) -> tuple[int, int]:
-    """(open edges: used by one face, non-manifold edges: used by more than two); (0, 0) when watertight."""
-    _, counts = np.unique(mesh.edges_sorted, axis=0, return_counts=True)
-    return int((counts == 1).sum()), int((counts > 2).sum())
+    _check_finite(loaded, str(path))
+    return validated_envelope(merge_vertices(loaded), str(path), up_axis=up_axis, repair=repair)
 
 
 def open_edge_count(mesh: trimesh.Trimesh) -> int:
@@ -150,30 +157,111 @@ def open_edge_count(mesh: trimesh.Trimesh) -> int:
     return edge_defects(mesh)[0]
 
 
-def _validated(mesh: trimesh.Trimesh, source: str, up_axis: str, repair: bool) -> Envelope:
-    if not np.all(np.isfinite(mesh.vertices)):
-        raise EnvelopeError(f"envelope mesh {source!r} has non-finite vertex coordinates")
+FLOAT32_EPS = 2.0**-23
+"""Relative spacing of float32 numbers: the kernels' positions resolve |x| * FLOAT32_EPS."""
+MIN_SCALE, MAX_REACH = 1e-9, 1e9
+"""Smallest L and largest |coordinate| (scene units) the float32 kernels handle: runs of the same box scaled from
+1e-9 to 1e9 give the same lattice; at 1e10 the winding number's products of three lengths start to overflow."""
+
+
+def validated_envelope(mesh: trimesh.Trimesh, source: str, up_axis: str = "z", repair: bool = False) -> Envelope:
+    """Check ``mesh`` and turn it into an :class:`Envelope`; each problem is one :class:`EnvelopeError` line.
+
+    In order: non-finite vertices; with ``repair``, trimesh's repair (a warning says what it
+    did); a flat mesh; degenerate faces; duplicate faces; open or non-manifold edges;
+    inconsistent winding; zero volume; L below 1e-9 or coordinates beyond 1e9. Then, with a warning each:
+    several shells (filled together as one volume); shells wound against their nesting,
+    or the whole mesh inside out (flipped); crossing faces (see :mod:`warp_lattice.selfintersect`).
+    """
+    _check_finite(mesh, source)
+    repaired = " even after --repair" if repair else ""
     if repair:
-        mesh.merge_vertices()
-        mesh.update_faces(mesh.nondegenerate_faces())
-        trimesh.repair.fix_winding(mesh)
-        trimesh.repair.fill_holes(mesh)
-    centred = np.asarray(mesh.vertices) - np.asarray(mesh.vertices).mean(axis=0)
+        done = repair_mesh(mesh)
+        what = "; ".join(done) if done else "nothing needed repair"
+        warnings.warn(f"envelope mesh {source!r} --repair: {what}", stacklevel=3)
+    vertices, faces = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
+    centred = vertices - vertices.mean(axis=0)
     sv = np.linalg.svd(centred, compute_uv=False) if len(centred) >= 3 else np.zeros(3)
     if len(sv) < 3 or sv[2] <= 1e-9 * max(sv[0], 1e-300):
         raise EnvelopeError(f"envelope mesh {source!r} encloses no volume: its vertices lie in a plane or a line")
+    reach, size = float(np.abs(vertices).max()), float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    if reach * FLOAT32_EPS > 1e-4 * size:
+        raise EnvelopeError(f"envelope mesh {source!r} lies too far from the origin for float32 positions: coordinates "
+                            f"up to {reach:.3g} resolve only {reach * FLOAT32_EPS:.3g}, against a size of {size:.3g}; "
+                            "move it near the origin")
+    n_deg = int(degenerate_faces(vertices, faces).sum())
+    if n_deg:
+        raise EnvelopeError(f"envelope mesh {source!r} has {n_deg} degenerate face{'s' * (n_deg != 1)} (zero area or "
+                            f"an altitude below {DEGENERATE_ALTITUDE:g} of its size){repaired or ' (try --repair)'}")
+    n_dup = int(duplicate_faces(faces).sum())
+    if n_dup:
+        raise EnvelopeError(f"envelope mesh {source!r} has {n_dup} duplicate face{'s' * (n_dup != 1)} "
+                            f"(the same three vertices){repaired or ' (try --repair)'}")
     if not mesh.is_watertight:
         n_open, n_shared = edge_defects(mesh)
         many = f" and {n_shared} edges shared by more than two faces" if n_shared else ""
-        raise EnvelopeError(f"envelope mesh {source!r} is not watertight: {n_open} open edges{many} (try --repair)")
+        hint = " (holes of more than 4 edges must be closed in a modelling tool)" if repair else " (try --repair)"
+        raise EnvelopeError(f"envelope mesh {source!r} is not watertight{repaired}: {n_open} open edges{many}{hint}")
     if not mesh.is_winding_consistent:
-        raise EnvelopeError(f"envelope mesh {source!r} has inconsistent face winding (try --repair)")
-    volume = mesh.volume
-    if not math.isfinite(volume) or abs(volume) <= 1e-12 * max(mesh.scale, 1e-300) ** 3:
+        raise EnvelopeError(f"envelope mesh {source!r} has inconsistent face winding{repaired or ' (try --repair)'}")
+    labels, shells = shell_labels(faces, len(vertices))
+    volumes = signed_volumes(vertices, faces, labels, shells)
+    if not np.isfinite(volumes).all() or np.abs(volumes).sum() <= 1e-12 * max(mesh.scale, 1e-300) ** 3:
         raise EnvelopeError(f"envelope mesh {source!r} encloses no volume")
-    if volume < 0:
-        warnings.warn(f"envelope mesh {source!r} is wound inside out; faces were flipped", stacklevel=3)
-        mesh.invert()
+    faces = _orient_shells(vertices, faces, labels, shells, volumes, source)
+    scale = abs(float(signed_volumes(vertices, faces, labels, shells).sum())) ** (1.0 / 3.0)
+    if scale < MIN_SCALE or reach > MAX_REACH:
+        what = f"has L = {scale:.3g} (edge of the cube of its volume)" if scale < MIN_SCALE else \
+            f"reaches {reach:.3g} from the origin"
+        raise EnvelopeError(f"envelope mesh {source!r} {what}: the float32 kernels need L >= {MIN_SCALE:g} and "
+                            f"coordinates within {MAX_REACH:g}; rescale it (meters_per_unit keeps the real size)")
+    _warn_self_intersections(vertices, faces, source)
     perm = _TO_Z_UP[up_axis]
-    vertices = np.asarray(mesh.vertices, dtype=np.float64)[:, perm]
-    return Envelope(vertices=vertices, faces=np.asarray(mesh.faces, dtype=np.int32), source=source)
+    return Envelope(vertices=vertices[:, perm].copy(), faces=faces.astype(np.int32), source=source)
+
+
+def _check_finite(mesh: trimesh.Trimesh, source: str) -> None:
+    vertices = np.asarray(mesh.vertices)
+    used = np.unique(np.asarray(mesh.faces).ravel()) if len(mesh.faces) else np.zeros(0, np.int64)
+    if len(used) and (used.min() < 0 or used.max() >= len(vertices)):
+        raise EnvelopeError(f"envelope mesh {source!r} has faces that refer to missing vertices")
+    bad = ~np.isfinite(vertices[used]).all(axis=1)
+    if bad.any():
+        k = int(bad.sum())
+        raise EnvelopeError(f"envelope mesh {source!r} has {k} vert{'ices' if k > 1 else 'ex'} with non-finite "
+                            f"coordinates (NaN or Inf, e.g. vertex {int(used[bad][0])})")
+
+
+def _orient_shells(vertices, faces, labels, shells, volumes, source) -> np.ndarray:
+    """Flip shells wound against their nesting (warning), or the whole mesh when it is inside out."""
+    wrong = misoriented_shells(vertices, faces, labels, shells)
+    note = ""
+    if wrong is None:  # too many shells to analyse nesting: only the whole mesh's orientation
+        wrong = np.full(shells, volumes.sum() < 0)
+        note = f" (nesting of {shells} shells not analysed: too many)"
+    if shells > 1:
+        cavities = int((np.where(wrong, -volumes, volumes) < 0).sum())
+        cav = f", {cavities} of them cavities" if cavities else ""
+        warnings.warn(f"envelope mesh {source!r} has {shells} disconnected shells{cav}: they are filled together as "
+                      f"one volume (nodes spread by volume; no node count per shell is promised){note}", stacklevel=4)
+    if wrong.all():
+        warnings.warn(f"envelope mesh {source!r} is wound inside out; faces were flipped", stacklevel=4)
+    elif wrong.any():
+        warnings.warn(f"envelope mesh {source!r}: {int(wrong.sum())} of {shells} shells were wound against their "
+                      f"nesting (a solid inwards or a cavity outwards); their faces were flipped", stacklevel=4)
+    if wrong.any():
+        faces = faces.copy()
+        flip = wrong[labels]
+        faces[flip] = faces[flip][:, ::-1]
+    return faces
+
+
+def _warn_self_intersections(vertices, faces, source) -> None:
+    found = self_intersections(vertices, faces)
+    if found.crossing_pairs:
+        a, b = found.example
+        sample = (f" (checked {found.tested} of about {found.candidates} candidate pairs, "
+                  f"{found.faces_checked} of {found.faces} faces)") if found.capped else ""
+        warnings.warn(f"envelope mesh {source!r} intersects itself: {found.crossing_pairs} pairs of faces cross, "
+                      f"e.g. faces {a} and {b}{sample}; inside is where the winding number is above 1/2, which may not "
+                      "be the volume you meant (a boolean union in a modelling tool fixes it)", stacklevel=4)

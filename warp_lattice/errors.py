@@ -23,3 +23,24 @@ class OutputError(LatticeError):
 
 class CapacityError(LatticeError):
     """A buffer cannot grow to what the run needs."""
+
+
+class MemoryLimitError(CapacityError):
+    """The run would not fit in the device's (or the host's) memory; raised before anything is allocated."""
+
+
+class CheckpointError(LatticeError):
+    """A checkpoint cannot be written, read, or does not belong to this run."""
+
+
+class InvariantError(LatticeError):
+    """A runtime invariant failed (a non-finite position or velocity, a node outside the envelope).
+
+    The run stopped at the last state that passed every check; ``result`` holds it (its
+    ``iterations`` is that state's iteration) and ``fault`` says what was found where.
+    """
+
+    def __init__(self, message: str, result=None, fault: dict | None = None):
+        super().__init__(message)
+        self.result = result
+        self.fault = fault or {}
