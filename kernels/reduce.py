@@ -4,8 +4,16 @@ import warp as wp
 
 
 @wp.kernel
-def valence_stats(valence: wp.array(dtype=wp.int32), n: int, stride: int, stats: wp.array(dtype=wp.int32)):
-    """stats[1] = min valence, stats[2] = max valence, stats[3] = sum of valences (= 2 springs).
+def valence_stats(
+    valence: wp.array(dtype=wp.int32),
+    n: int,
+    stride: int,
+    band_min: int,
+    band_max: int,
+    stats: wp.array(dtype=wp.int32),
+):
+    """stats[1] = min valence, stats[2] = max valence, stats[3] = sum of valences (= 2 springs),
+    stats[4] = nodes below ``band_min``, stats[5] = nodes above ``band_max``.
 
     Grid-stride (``stride`` = the launch size): each thread folds every stride-th node, then adds its
     partial result with one atomic each, and min/max only where they would change the value, so
@@ -15,14 +23,24 @@ def valence_stats(valence: wp.array(dtype=wp.int32), n: int, stride: int, stats:
     s = int(0)
     lo = int(2147483647)
     hi = int(0)
+    below = int(0)
+    above = int(0)
     i = b
     while i < n:
         k = valence[i]
         s += k
         lo = wp.min(lo, k)
         hi = wp.max(hi, k)
+        if k < band_min:
+            below += 1
+        if k > band_max:
+            above += 1
         i += stride
     wp.atomic_add(stats, 3, s)
+    if below > 0:
+        wp.atomic_add(stats, 4, below)
+    if above > 0:
+        wp.atomic_add(stats, 5, above)
     if lo < stats[1]:
         wp.atomic_min(stats, 1, lo)
     if hi > stats[2]:

@@ -278,3 +278,22 @@ def test_simulate_puts_the_pad_at_top_and_at_bottom_plus_depth_times_height():
     assert seen["top"] == pytest.approx(hi) and seen["pad"] == pytest.approx(hi)
     assert seen["bottom"] == pytest.approx(lo + 0.3 * (hi - lo))
     assert seen["step"] == pytest.approx(2.0 * 1e-4 * scene.envelope.scale)
+
+
+def test_band_rules_allow_a_fraction_of_outliers_in_large_lattices():
+    scale = run_scale(Params().replace(simulation={"nodes": 100_000}), 1e9)
+    c = Controller(Params().controller, Params().compression, scale, pad_top=500.0, pad_bottom=0.0,
+                   rng=np.random.default_rng(0))
+    assert c.outlier_allowance == 10  # 1e-4 of 100,000
+    band = (3, 12)
+    assert c.update(Stats(2, 13, 1.0, below=10, above=10, band=band)).rule == "expand"
+    assert c.update(Stats(2, 13, 1.0, below=11, above=0, band=band)).rule == "raise"
+    assert c.update(Stats(2, 13, 1.0, below=0, above=11, band=band)).rule == "lower"
+    # counts for another band than the controller's are not used: back to min/max
+    assert c.update(Stats(2, 10, 1.0, below=0, above=0, band=(2, 12))).rule == "raise"
+
+
+def test_small_lattices_keep_the_thesis_rule_exactly():
+    c = make()
+    assert c.outlier_allowance == 0
+    assert c.update(Stats(2, 10, 1.0, below=1, above=0, band=(3, 12))).rule == "raise"

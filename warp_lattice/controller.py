@@ -18,6 +18,10 @@ equilibrium) -> ``pad_up`` (back to the top; one compression done) -> ``relax`` 
 equilibrium) -> ``pad_down`` again, until ``count`` compressions -> ``done``
 ("after_compression").
 
+"A node" above means more than ``outlier_fraction`` N nodes (at least one): with the default 1e-4,
+exactly the thesis's rule below 10,000 nodes; among millions of nodes one node outside [3, 12]
+somewhere is near certain at any l0, and would keep the rules firing for ever.
+
 Our rules where the literal ones fail (SPEC.md, each a parameter, each counted in the report):
 
 - expansion is off while the pad moves down, waits and moves up (``expand_during_pad``);
@@ -61,6 +65,17 @@ class Stats:
     max_valence: int
     max_speed: float
     """Largest |v| of the move, scene units per iteration."""
+    below: int | None = None
+    """Nodes below ``band[0]`` (None: not counted, the rules use min_valence)."""
+    above: int | None = None
+    """Nodes above ``band[1]``."""
+    band: tuple[int, int] | None = None
+    """The valence band the counts are for."""
+
+    @classmethod
+    def of(cls, it) -> Stats:
+        """From an :class:`warp_lattice.iteration.IterationStats`."""
+        return cls(it.min_valence, it.max_valence, it.max_speed, it.below, it.above, it.band)
 
 
 @dataclass(frozen=True)
@@ -144,7 +159,7 @@ class Controller:
         events: list[str] = []
         travelling = self.phase if self.phase in (Phase.PAD_DOWN, Phase.PAD_UP) else None
 
-        low, high = s.min_valence < p.valence_min, s.max_valence > p.valence_max
+        low, high = self.out_of_band(s)
         if low and high:
             rule = "breaker"
             size = self.rng.uniform(p.breaker_min_steps, p.breaker_max_steps) * step
@@ -176,6 +191,19 @@ class Controller:
         if sigma > 0:
             events.append("jam_kick")
         return Decision(self.l0, self.pad, rule, sigma, seed, tuple(events))
+
+    @property
+    def outlier_allowance(self) -> int:
+        """Nodes allowed outside the valence band before a band rule fires: floor(outlier_fraction N)."""
+        return int(self.params.outlier_fraction * self.scale.nodes)
+
+    def out_of_band(self, s: Stats) -> tuple[bool, bool]:
+        """(too many nodes below the band, too many above it)."""
+        p = self.params
+        allowance = self.outlier_allowance
+        if s.below is not None and s.above is not None and s.band == (p.valence_min, p.valence_max):
+            return s.below > allowance, s.above > allowance
+        return s.min_valence < p.valence_min, s.max_valence > p.valence_max
 
     def _move_pad(self, events: list[str]) -> None:
         if self.phase is Phase.PAD_DOWN:

@@ -14,7 +14,15 @@ import warp as wp
 
 from .envelope import Envelope
 from .kernels import boundary, forces, integrate, reduce, reorder, springs
-from .state import STAT_DEGREE_SUM, STAT_MAX_VALENCE, STAT_MIN_VALENCE, STAT_SPRINGS, LatticeState
+from .state import (
+    STAT_ABOVE,
+    STAT_BELOW,
+    STAT_DEGREE_SUM,
+    STAT_MAX_VALENCE,
+    STAT_MIN_VALENCE,
+    STAT_SPRINGS,
+    LatticeState,
+)
 
 FEATURE_EPS = 1e-3
 """Barycentric weight under which the closest point counts as near an edge or a vertex (the winding number decides
@@ -31,6 +39,11 @@ class IterationStats:
     min_valence: int
     max_valence: int
     max_speed: float
+    below: int = 0
+    """Nodes with a valence below ``band[0]``."""
+    above: int = 0
+    """Nodes with a valence above ``band[1]``."""
+    band: tuple[int, int] = (3, 12)
 
 
 @dataclass(frozen=True)
@@ -78,7 +91,7 @@ class Stepper:
     """
 
     def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants, force_pass: str = "gather",
-                 verlet_skin: float = 0.25, reorder_every: int = 0):
+                 verlet_skin: float = 0.25, reorder_every: int = 0, valence_band: tuple[int, int] = (3, 12)):
         if force_pass not in FORCE_PASSES:
             raise ValueError(f"force_pass must be one of {FORCE_PASSES}")
         self.state = state
@@ -86,6 +99,7 @@ class Stepper:
         self.force_pass = force_pass
         self.verlet_skin = verlet_skin
         self.reorder_every = reorder_every
+        self.valence_band = (int(valence_band[0]), int(valence_band[1]))
         self.reorders = 0
         self._scratch = None
         self.list_builds = 0
@@ -103,9 +117,10 @@ class Stepper:
         self.up = wp.vec3(0.0, 0.0, 1.0)
         self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
         big = np.iinfo(np.int32).max
-        self._stats_init = wp.array(np.array([0, big, 0, 0], dtype=np.int32), dtype=wp.int32, device=self.device)
+        self._stats_init = wp.array(np.array([0, big, 0, 0, 0, 0], dtype=np.int32), dtype=wp.int32,
+                                    device=self.device)
         pinned = self.device.is_cuda
-        self._stats_host = wp.zeros(4, dtype=wp.int32, device="cpu", pinned=pinned)
+        self._stats_host = wp.zeros(6, dtype=wp.int32, device="cpu", pinned=pinned)
         self._motion_host = wp.zeros(2, dtype=wp.float32, device="cpu", pinned=pinned)
         self.threshold = 0.0
         self.last = IterationStats(0, 0, 0, 0.0)
@@ -128,7 +143,7 @@ class Stepper:
                               FEATURE_EPS, c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance])
         self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.motion])
         threads = min(s.n, REDUCE_THREADS)
-        self._valence_stats = rec(reduce.valence_stats, threads, [s.valence, s.n, threads, s.stats])
+        self._valence_stats = rec(reduce.valence_stats, threads, [s.valence, s.n, threads, *self.valence_band, s.stats])
         slots = s.candidate_slots
         self._build_list = rec(springs.build_candidates, s.n, [self.grid.id, s.t, 0.0, s.n, slots, s.candidates,
                                                                s.candidate_count, s.candidate_overflow])
@@ -297,7 +312,7 @@ class Stepper:
         st, motion = self._stats_host.numpy(), self._motion_host.numpy()
         self._drift = float(motion[1])
         return IterationStats(int(st[STAT_DEGREE_SUM]) // 2, int(st[STAT_MIN_VALENCE]), int(st[STAT_MAX_VALENCE]),
-                              float(motion[0]))
+                              float(motion[0]), int(st[STAT_BELOW]), int(st[STAT_ABOVE]), self.valence_band)
 
     def kick(self, sigma: float, seed: int) -> None:
         """Add a Gaussian velocity (std ``sigma`` per axis) to every node."""

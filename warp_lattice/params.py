@@ -126,6 +126,9 @@ class ControllerParams:
     """Lower end of the valence band."""
     valence_max: int = 12
     """Upper end of the valence band."""
+    outlier_fraction: float = 1e-4
+    """A band rule fires when more than floor(outlier_fraction N) nodes are outside the band (thesis: any
+    node, which this is for N < 1 / outlier_fraction). Large lattices always have a few."""
     l0_start: float = 0.0
     """Initial l0, relative to L (thesis: 0)."""
     l0_step: float = 1e-4
@@ -164,6 +167,8 @@ class ControllerParams:
             raise ParamError(
                 f"controller.valence_min = {self.valence_min} is above controller.valence_max = {self.valence_max}"
             )
+        _check(0.0 <= self.outlier_fraction < 0.5, "controller.outlier_fraction", self.outlier_fraction,
+               "must lie in [0, 0.5)")
         _check(self.l0_start >= 0, "controller.l0_start", self.l0_start, "must be >= 0")
         _check(self.l0_step > 0, "controller.l0_step", self.l0_step, "must be positive")
         _check(self.v_eps > 0, "controller.v_eps", self.v_eps, "must be positive")

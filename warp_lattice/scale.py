@@ -36,6 +36,8 @@ class Scale:
     v_eps: float
     pad_step: float
     l0_start: float
+    nodes: int = 1
+    """N."""
 
 
 def run_scale(params: Params, volume: float) -> Scale:
@@ -47,6 +49,7 @@ def run_scale(params: Params, volume: float) -> Scale:
     l0_step = c.l0_step * L * factor
     return Scale(
         L=L,
+        nodes=n,
         spacing=L / n ** (1.0 / 3.0),
         factor=factor,
         l0_step=l0_step,

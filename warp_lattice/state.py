@@ -9,7 +9,7 @@ import warp as wp
 
 from .errors import CapacityError
 
-STAT_SPRINGS, STAT_MIN_VALENCE, STAT_MAX_VALENCE, STAT_DEGREE_SUM = 0, 1, 2, 3
+STAT_SPRINGS, STAT_MIN_VALENCE, STAT_MAX_VALENCE, STAT_DEGREE_SUM, STAT_BELOW, STAT_ABOVE = range(6)
 INT32_MAX = 2**31 - 1
 
 
@@ -24,8 +24,8 @@ class LatticeState:
         valence: (N,) int32, springs per node of the current iteration.
         clearance: (N,) float32, lower bound of each node's distance to the envelope surface.
         edges: (C,) vec2i, the spring buffer; the first ``stats[0]`` entries are valid when that is <= C.
-        stats: (4,) int32, [springs written to the buffer (counts past C), min valence, max valence,
-            sum of valences (2 x springs)].
+        stats: (6,) int32, [springs written to the buffer (counts past C), min valence, max valence,
+            sum of valences (2 x springs), nodes below the valence band, nodes above it].
         motion: (2,) float32, [the largest |v| of the last move, the largest drift |t - t_build| of the
             temporary positions since the candidate list was built].
         t_build: (N,) vec3f, the temporary positions the candidate list was built on.
@@ -47,7 +47,7 @@ class LatticeState:
         self.valence = wp.zeros(n, dtype=wp.int32, device=device)
         self.clearance = wp.zeros(n, dtype=wp.float32, device=device)
         self.edges = wp.zeros(max(int(edge_capacity), 1), dtype=wp.vec2i, device=device)
-        self.stats = wp.zeros(4, dtype=wp.int32, device=device)
+        self.stats = wp.zeros(6, dtype=wp.int32, device=device)
         self.motion = wp.zeros(2, dtype=wp.float32, device=self.device)
         self.t_build = wp.zeros(n, dtype=wp.vec3, device=self.device)
         self.regrowths = 0
