@@ -174,3 +174,13 @@ def test_global_stiffness_is_symmetric_with_rigid_body_null_space():
         assert np.abs(k @ t.ravel()).max() < 1e-6 * abs(k).max()
     rot = np.cross([0, 0, 1.0], lat.positions * 0.001).ravel()  # infinitesimal rotation about Z
     assert np.abs(k @ rot).max() < 1e-6 * abs(k).max()
+
+
+def test_supports_grow_to_a_triangle_when_the_floor_holds_one_node():
+    from warp_lattice.analysis.truss import floor_supports
+
+    # a tetrahedron standing on a vertex: one node on the floor; the next lowest three complete a triangle
+    v = np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 50.0], [0.0, 100.0, 60.0], [0.0, 0.0, 200.0], [100.0, 100.0, 70.0]])
+    e = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3], [1, 4], [2, 4], [3, 4]])
+    sup = floor_supports(Lattice(v, e))
+    assert sup.tolist() == [True, True, True, False, False]

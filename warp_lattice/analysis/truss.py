@@ -174,13 +174,34 @@ def solve_pin_jointed(
 
 
 def floor_supports(lattice: Lattice, tolerance: float | None = None) -> np.ndarray:
-    """(N,) bool: nodes within ``tolerance`` (scene units; default 1 % of the mean strut length) of the lowest Z."""
+    """(N,) bool: nodes within ``tolerance`` (scene units; default 1 % of the mean strut length) of the lowest Z.
+
+    A generated lattice often has only one or two nodes that low: pinned alone they leave the frame
+    free to turn about them. Where the nodes within the tolerance do not span a triangle, the next
+    lowest nodes are added, in order of height, until they do (at least three, not on one line): the
+    frame then stands on its lowest nodes, as the thesis's floor "at the lowest node" intends.
+    """
     if lattice.n_nodes == 0:
         return np.zeros(0, dtype=bool)
     z = lattice.positions[:, 2]
     if tolerance is None:
         tolerance = 0.01 * float(lattice.lengths().mean()) if lattice.n_edges else 0.0
-    return z <= z.min() + tolerance
+    supported = z <= z.min() + tolerance
+    if _spans_triangle(lattice.positions[supported, :2]):
+        return supported
+    for i in np.argsort(z, kind="stable"):
+        supported[i] = True
+        if _spans_triangle(lattice.positions[supported, :2]):
+            break
+    return supported
+
+
+def _spans_triangle(xy: np.ndarray) -> bool:
+    """Whether the (k, 2) points are at least three, not all on one line (relative tolerance 1e-9)."""
+    if len(xy) < 3:
+        return False
+    sv = np.linalg.svd(xy - xy.mean(axis=0), compute_uv=False)
+    return bool(sv[1] > 1e-9 * max(sv[0], 1e-300))
 
 
 def solve_truss(
