@@ -117,8 +117,11 @@ def test_not_watertight_even_after_repair(tmp_path, capsys):
     sphere = trimesh.creation.icosphere(subdivisions=1, radius=50.0)
     valence = np.bincount(sphere.faces.ravel())
     around = (sphere.faces == np.flatnonzero(valence == 6)[0]).any(axis=1)
-    msg = one_error(capsys, scene_for(tmp_path, sphere.vertices, sphere.faces[~around]), "--repair")
-    assert "not watertight even after --repair: 6 open edges" in msg and "more than 4 edges" in msg
+    code, err, _ = run(capsys, scene_for(tmp_path, sphere.vertices, sphere.faces[~around]), "--repair")
+    assert code == 2 and len(err) == 2, err
+    assert "--repair: could not fill the holes (6 open edges" in warnings_of(err)[0]
+    assert err[1].startswith("warp-lattice: error: ") and "not watertight even after --repair: 6 open edges" in err[1]
+    assert "more than 4 edges" in err[1]
 
 
 # --- repair --------------------------------------------------------------------------------------------------------

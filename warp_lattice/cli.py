@@ -32,6 +32,15 @@ def _parser() -> argparse.ArgumentParser:
                      help="measure the before/after states (geometry, topology, structure, rigidity) into the report")
     run.add_argument("--figures", type=Path, metavar="DIR", help="PNG figures of the before/after states")
     run.add_argument("--quiet", "-q", action="store_true", help="no progress display")
+    run.add_argument("--checkpoint", type=Path, metavar="FILE",
+                     help="checkpoint file (.npz; default: beside --out or --report, NAME.ckpt.npz); written on "
+                          "SIGINT/SIGTERM, every --checkpoint-every iterations, and at an unconverged end")
+    run.add_argument("--checkpoint-every", type=int, metavar="K", help="write the full state every K iterations")
+    run.add_argument("--resume", type=Path, metavar="FILE",
+                     help="continue the run saved in this checkpoint (same scene and parameters; --max-iterations "
+                          "and --every may change); an existing --out USD is continued")
+    run.add_argument("--check-every", type=int, metavar="K",
+                     help="iterations between checks for NaN/Inf in positions and velocities (default 100)")
 
     sub.add_parser("scenes", help="list the built-in scenes")
 
@@ -76,13 +85,11 @@ def _analysis_flags(p: argparse.ArgumentParser) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        with warnings.catch_warnings(record=True) as caught:
+        with warnings.catch_warnings():
             warnings.simplefilter("always")
+            warnings.showwarning = _show_warning  # at once: a mesh warning should not wait for the end of the run
             code = {"run": _run, "scenes": _scenes, "analyze": _analyze, "reference": _reference,
                     "experiment": _experiment}[args.command](args)
-            for w in caught:
-                if issubclass(w.category, UserWarning):
-                    print(f"warp-lattice: warning: {w.message}", file=sys.stderr)
         return code
     except LatticeError as exc:
         print(f"warp-lattice: error: {exc}", file=sys.stderr)
@@ -90,6 +97,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("warp-lattice: interrupted", file=sys.stderr)
         return 130
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """User warnings as one line ``warp-lattice: warning: ...``; other categories are dropped."""
+    if issubclass(category, UserWarning):
+        print(f"warp-lattice: warning: {message}", file=sys.stderr, flush=True)
 
 
 def _scenes(args) -> int:
@@ -146,36 +159,61 @@ def _run(args) -> int:
         check_writable_dir(args.export)
     if args.figures:
         check_writable_dir(args.figures)
+    policy, checks, saved = _reliability_options(args, scene)
     resolve_device(args.device)
     _ = scene.envelope  # validate the mesh before anything is allocated
+    from .validate import preflight
+
+    preflight(scene, args.device)  # float32 range and memory, before anything is allocated
+    if saved is not None:
+        from .checkpoint import check_resumable
+
+        check_resumable(saved, scene, args.resume)
 
     recorders = []
     if args.out:
         from .record.usd import UsdRecorder
 
-        recorders.append(UsdRecorder(args.out))
+        if saved is not None and args.out.is_file():
+            from .usd_resume import AppendingUsdRecorder
+
+            recorders.append(AppendingUsdRecorder.for_checkpoint(args.out, saved))
+        else:
+            recorders.append(UsdRecorder(args.out))
     if args.report:
         recorders.append(ReportRecorder(args.report))
 
-    show = not args.quiet and sys.stderr.isatty()
-    if show:
-        with LiveProgress(scene.params.simulation.max_iterations, scene.params.compression.count) as bar:
-            result = simulate(scene, args.device, recorders, progress=bar)
-    else:
-        result = simulate(scene, args.device, recorders)
+    from .errors import InvariantError
+
+    options = {"checks": checks, "checkpoint": policy, "resume": saved}
+    try:
+        show = not args.quiet and sys.stderr.isatty()
+        if show:
+            with LiveProgress(scene.params.simulation.max_iterations, scene.params.compression.count) as bar:
+                result = simulate(scene, args.device, recorders, progress=bar, **options)
+        else:
+            result = simulate(scene, args.device, recorders, **options)
+    except InvariantError as exc:
+        if args.report and exc.result is not None:
+            from .record.report import write_json
+
+            write_json(args.report, {**report_dict(exc.result, scene), "reliability": _reliability(exc.result)})
+        raise
+    analyses = None
     if args.export and result.final is not None:
         from .record.export import export_all
 
         export_all(args.export, result.final.lattice)
     if args.analyze and result.states:
         from .analysis.summary import analyze_lattice
-        from .record.report import write_json
 
         seed = scene.params.simulation.seed
         analyses = {name: analyze_lattice(snap.lattice, l0=snap.l0, device=args.device, seed=seed)
                     for name, snap in result.states.items()}
-        if args.report:
-            write_json(args.report, report_dict(result, scene, analyses))
+    if args.report:
+        from .record.report import write_json
+
+        write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result)})
     if args.figures:
         from .figures import write_figures
 
@@ -187,8 +225,49 @@ def _run(args) -> int:
                                                     ("export", args.export), ("figures", args.figures)) if path]
     print_summary(rows)
     if result.interrupted:
-        return 130
+        kept = (f"state saved to {result.checkpoint} (iteration {result.checkpoint_iteration}); continue with the "
+                f"same command and --resume {result.checkpoint}") if result.checkpoint else \
+            "no checkpoint (give --checkpoint FILE, --out or --report to keep the state)"
+        print(f"warp-lattice: interrupted by {result.interrupted_by} at iteration {result.iterations}; {kept}",
+              file=sys.stderr)
+        return 143 if result.interrupted_by == "SIGTERM" else 130
     return 0 if result.converged else 1
+
+
+def _reliability_options(args, scene):
+    """(checkpoint policy or None, invariant checks, the checkpoint to resume or None) from the run flags."""
+    from .checkpoint import read_checkpoint
+    from .record.files import check_writable
+    from .simulate import CheckpointPolicy, Checks
+
+    for flag, value in (("--checkpoint-every", args.checkpoint_every), ("--check-every", args.check_every)):
+        if value is not None and value < 1:
+            raise LatticeError(f"{flag} = {value} must be at least 1")
+    checks = Checks(every=args.check_every) if args.check_every else Checks()
+    path = args.checkpoint
+    if path is None and args.resume is not None:
+        path = args.resume
+    if path is None:
+        named = args.out or args.report
+        if named is not None:
+            path = named.with_name(f"{named.name.split('.')[0]}.ckpt.npz")
+        elif args.checkpoint_every:
+            path = Path(f"{scene.name}.ckpt.npz")
+    policy = None
+    if path is not None:
+        check_writable(path, (".npz",))
+        explicit = args.checkpoint is not None or bool(args.checkpoint_every)
+        outputs = {k: v for k, v in (("usd", args.out), ("report", args.report), ("export", args.export)) if v}
+        policy = CheckpointPolicy(path, every=args.checkpoint_every or 0, at_end=explicit, outputs=outputs)
+    saved = read_checkpoint(args.resume) if args.resume is not None else None
+    return policy, checks, saved
+
+
+def _reliability(result) -> dict:
+    """The report's ``reliability`` entry: how the run ended and what the runtime checks found."""
+    return {"interrupted_by": result.interrupted_by or None, "resumed_from": result.resumed_from or None,
+            "checkpoint": result.checkpoint or None, "checkpoint_iteration": result.checkpoint_iteration or None,
+            "invariants": result.invariants, "fault": result.fault}
 
 
 def _measure(lattice, args, l0=None, title=""):

@@ -1,21 +1,65 @@
-"""The host loop: initial state -> iterations -> controller -> recorders -> Result."""
+"""The host loop: validation -> initial state (or a checkpoint) -> iterations -> controller -> recorders -> Result.
+
+Reliability (see README "Troubleshooting"): inputs are checked before any kernel runs
+(:func:`~warp_lattice.validate.preflight`); runtime invariants every ``checks.every`` iterations
+(:mod:`warp_lattice.invariants`); SIGINT/SIGTERM finish the iteration and stop cleanly
+(:mod:`warp_lattice.interrupts`); checkpoints hold the full state and resume bit-identically on
+the CPU (:mod:`warp_lattice.checkpoint`).
+"""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from . import checkpoint as ck
 from .analysis.basic import basic_measurements
 from .controller import Controller, Phase, Stats
-from .devices import resolve_device
+from .errors import InvariantError
+from .interrupts import StopOnSignals
+from .invariants import InvariantChecker, Violation
 from .iteration import StepConstants, Stepper, sample_inside
 from .lattice import Lattice
 from .scale import Scale, run_scale
 from .scene import Scene
 from .state import LatticeState
+from .validate import preflight
+
+FLUSH_SECONDS = 60.0
+"""At a checkpoint, recorders with a ``save()`` (the USD) write their files too, at most this often."""
+
+
+@dataclass(frozen=True)
+class Checks:
+    """How often the runtime invariants are checked (also before every sample, state and checkpoint)."""
+
+    every: int = 100
+    """Iterations between checks for NaN / Inf in positions and velocities."""
+    inside_every: int = 1000
+    """Iterations between checks that every node is inside the envelope and below the pad (a mesh query a node)."""
+
+    def __post_init__(self):
+        if self.every < 1 or self.inside_every < 1:
+            raise ValueError("Checks.every and Checks.inside_every must be at least 1")
+
+
+@dataclass(frozen=True)
+class CheckpointPolicy:
+    """Where and when :func:`simulate` writes checkpoints (see :mod:`warp_lattice.checkpoint`)."""
+
+    path: str | Path
+    every: int = 0
+    """Iterations between checkpoints; 0: none on the way."""
+    on_interrupt: bool = True
+    """Write one when SIGINT/SIGTERM stops the run (after the iteration in progress)."""
+    at_end: bool = False
+    """Write one when the run ends unconverged at max_iterations (resume it with a larger limit)."""
+    outputs: dict = field(default_factory=dict)
+    """The run's output paths, recorded in the checkpoint for the user (informational)."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +101,19 @@ class Result:
     counters: dict[str, int] = field(default_factory=dict)
     spring_buffer_regrowths: int = 0
     wall_time_s: float = 0.0
+    """Wall time of the run, including the part before a resume."""
+    interrupted_by: str = ""
+    """SIGINT, SIGTERM or KeyboardInterrupt when ``interrupted``."""
+    resumed_from: int = 0
+    """The checkpoint's iteration when the run was resumed (0: a fresh run)."""
+    checkpoint: str = ""
+    """The last checkpoint written by this run, if any..."""
+    checkpoint_iteration: int = 0
+    """...and its iteration."""
+    invariants: dict = field(default_factory=dict)
+    """Runtime checks done and what they found (see :class:`~warp_lattice.invariants.InvariantCounts`)."""
+    fault: dict | None = None
+    """The failed invariant that stopped the run (then :func:`simulate` raises InvariantError)."""
 
 
 class Recorder:
@@ -80,78 +137,199 @@ def simulate(
     recorders: Sequence[Recorder] = (),
     progress: ProgressFn | None = None,
     progress_every: int = 200,
+    *,
+    checks: Checks = Checks(),
+    checkpoint: CheckpointPolicy | None = None,
+    resume: ck.Checkpoint | str | Path | None = None,
+    handle_signals: bool = True,
 ) -> Result:
     """Run a scene to the end of its last compression (or ``max_iterations``).
 
-    Ctrl-C ends the loop cleanly: the result says ``interrupted`` and recorders still
-    finish their files.
+    Inputs are validated first (one :class:`~warp_lattice.errors.LatticeError` per problem).
+    SIGINT/SIGTERM (with ``handle_signals``, in the main thread) or Ctrl-C end the loop cleanly:
+    the result says ``interrupted``, recorders still finish their files, and with a
+    ``checkpoint`` policy the state is saved. ``resume`` (a checkpoint or its path) continues
+    that run instead of sampling initial positions: the same scene and parameters (only
+    ``simulation.max_iterations`` and ``output.every`` may change); on the CPU the result is
+    bit-identical to an uninterrupted run. Recorders of a resumed run see the samples from the
+    resume point on (the log and the states reached before are carried over in the result).
+
+    Raises :class:`~warp_lattice.errors.InvariantError` (after the recorders have finished, with
+    the result attached) when a runtime invariant fails.
     """
-    device = resolve_device(device)
-    p = scene.params
-    envelope = scene.envelope
-    sim = p.simulation
-    scale = run_scale(p, envelope.volume)
-    rng = np.random.default_rng(sim.seed)
-    positions = sample_inside(envelope, sim.nodes, rng, device, sim.winding_accuracy, sim.sign_mode)
-    state = LatticeState(positions, device, edge_capacity=int(np.ceil(sim.edge_capacity_per_node * sim.nodes)))
-    stepper = Stepper(state, envelope, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping,
-                                                     sim.min_mean_valence, sim.winding_accuracy, scale.spacing,
-                                                     sim.sign_mode), force_pass=sim.force_pass,
-                      verlet_skin=sim.verlet_skin, reorder_every=sim.reorder_every)
-    lo, hi = envelope.bounds
-    top, bottom = float(hi[2]), float(lo[2])
-    ctrl = Controller(p.controller, p.compression, scale, pad_top=top,
-                      pad_bottom=bottom + p.compression.depth * (top - bottom), rng=rng)
-    result = Result(scene.name, sim.nodes, sim.seed, str(device), scale)
+    dev, envelope = preflight(scene, device)
+    saved = _load_resume(resume, scene)
+    run = _Run(scene, dev, envelope, saved)
+    result = run.result
+    p, sim = scene.params, scene.params.simulation
     every = p.output.every
     for r in recorders:
         r.begin(scene, result)
 
-    def snapshot(it: int, stats, l0: float, pad: float) -> Snapshot:
-        lat = Lattice(state.positions(), stepper.springs_now(), envelope)
-        return Snapshot(it, ctrl.phase.value, l0, pad, lat, stats.max_speed)
-
-    t0 = time.perf_counter()
-    mean_valence = 0.0
-    it, stats = 0, None
+    t0 = time.perf_counter() - (saved.wall_time_s if saved else 0.0)
+    it, mean_valence = run.iteration, run.mean_valence
+    stats = run.stepper.last if saved else None
     last: Snapshot | None = None
-    try:
-        while it < sim.max_iterations and not ctrl.done:
-            it += 1
-            l0, pad = ctrl.l0, ctrl.pad
-            stats = stepper.step(l0, pad, mean_valence)
-            mean_valence = 2.0 * stats.springs / sim.nodes
-            d = ctrl.update(Stats(stats.min_valence, stats.max_valence, stats.max_speed))
-            if d.kick_sigma > 0:
-                stepper.kick(d.kick_sigma, d.kick_seed)
-            snap = None
-            for name in ("before_compression", "after_compression"):
-                if name in d.events:
-                    snap = snap or snapshot(it, stats, l0, pad)
+    last_good, pad, phase = it, run.ctrl.pad, run.ctrl.phase.value
+    violation: Violation | None = None
+    torn = False
+    flushed = time.perf_counter()
+    with StopOnSignals(handle_signals) as stop:
+        try:
+            while it < sim.max_iterations and not run.ctrl.done:
+                it += 1
+                phase = run.ctrl.phase.value
+                l0, pad = run.ctrl.l0, run.ctrl.pad
+                stats = run.stepper.step(l0, pad, mean_valence)
+                mean_valence = 2.0 * stats.springs / sim.nodes
+                d = run.ctrl.update(Stats(stats.min_valence, stats.max_valence, stats.max_speed))
+                if d.kick_sigma > 0:
+                    run.stepper.kick(d.kick_sigma, d.kick_seed)
+                states = [name for name in ("before_compression", "after_compression") if name in d.events]
+                sampled = it % every == 0 or run.ctrl.done
+                saving = checkpoint is not None and checkpoint.every > 0 and it % checkpoint.every == 0
+                if states or sampled or saving or it % checks.every == 0:
+                    violation = run.checker.check(pad, inside=bool(states or sampled or saving
+                                                                   or it % checks.inside_every == 0))
+                    if violation:
+                        break
+                    last_good = it
+                snap = None
+                for name in states:
+                    snap = snap or run.snapshot(it, stats, l0, pad)
                     result.states[name] = snap
                     for r in recorders:
                         r.state(name, snap)
-            if it % every == 0 or ctrl.done:
-                last = snap or snapshot(it, stats, l0, pad)
-                _sample(result, recorders, last)
-            if progress is not None and (it % progress_every == 0 or ctrl.done):
-                progress(it, ctrl, stats)
-    except KeyboardInterrupt:
-        result.interrupted = True
-    if stats is not None and (last is None or last.iteration != it):
-        last = snapshot(it, stats, ctrl.l0, ctrl.pad)
+                if sampled:
+                    last = snap or run.snapshot(it, stats, l0, pad)
+                    _sample(result, recorders, last)
+                if saving:
+                    run.save(checkpoint, it, mean_valence, time.perf_counter() - t0, "periodic")
+                    if time.perf_counter() - flushed >= FLUSH_SECONDS:  # files on disk catch up (UsdRecorder.save)
+                        flushed = time.perf_counter()
+                        for r in recorders:
+                            if callable(getattr(r, "save", None)):
+                                r.save()
+                if progress is not None and (it % progress_every == 0 or run.ctrl.done):
+                    progress(it, run.ctrl, stats)
+                if stop.signal_name:
+                    result.interrupted, result.interrupted_by = True, stop.signal_name
+                    break
+        except KeyboardInterrupt:
+            result.interrupted, result.interrupted_by, torn = True, "KeyboardInterrupt", True
+    if violation is None and stats is not None and last_good != it:
+        violation = run.checker.check(pad, inside=True)
+        last_good = it if violation is None else last_good
+    if violation is None and checkpoint is not None and not torn and not run.ctrl.done and it > run.iteration:
+        # before the closing sample below: that one is off the --every schedule, a resumed run must not log it
+        if (result.interrupted and checkpoint.on_interrupt) or (not result.interrupted and checkpoint.at_end):
+            run.save(checkpoint, it, mean_valence, time.perf_counter() - t0,
+                     "interrupt" if result.interrupted else "end")
+    if violation is None and stats is not None and (last is None or last.iteration != it):
+        last = run.snapshot(it, stats, run.ctrl.l0, run.ctrl.pad)
         _sample(result, recorders, last)
     result.iterations = it
-    result.converged = ctrl.done
-    result.phase = ctrl.phase.value
-    result.compressions = ctrl.compressions
+    result.converged = run.ctrl.done and violation is None
+    result.phase = run.ctrl.phase.value
+    result.compressions = run.ctrl.compressions
     result.final = last
-    result.counters = ctrl.counters.as_dict()
-    result.spring_buffer_regrowths = state.regrowths
+    result.counters = run.ctrl.counters.as_dict()
+    result.spring_buffer_regrowths = run.state.regrowths
     result.wall_time_s = time.perf_counter() - t0
+    result.invariants = {**run.checker.counts.as_dict(), "check_every": checks.every,
+                         "inside_every": checks.inside_every, "tolerance": run.checker.tolerance}
+    if violation is not None:
+        result.fault = _fault(violation, it, phase, last_good, last, checks, result)
     for r in recorders:
         r.end(result)
+    if result.fault:
+        raise InvariantError(result.fault["message"], result, result.fault)
     return result
+
+
+class _Run:
+    """The objects of one run: device state, stepper, controller, checker and the Result being built."""
+
+    def __init__(self, scene: Scene, device, envelope, saved: ck.Checkpoint | None):
+        p, sim = scene.params, scene.params.simulation
+        self.scene, self.envelope = scene, envelope
+        scale = run_scale(p, envelope.volume)
+        rng = np.random.default_rng(sim.seed)
+        capacity = int(np.ceil(sim.edge_capacity_per_node * sim.nodes))
+        if saved is None:
+            positions = sample_inside(envelope, sim.nodes, rng, device, sim.winding_accuracy, sim.sign_mode)
+            self.state = LatticeState(positions, device, edge_capacity=capacity)
+        else:  # the saved arrays replace every array, in slot order, before the stepper records its launches
+            self.state = LatticeState(saved.state_arrays["x"], device, edge_capacity=capacity)
+            ck.restore_state(self.state, saved.state_arrays, saved.state_plain)
+        self.stepper = Stepper(self.state, envelope, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping,
+                                                                   sim.min_mean_valence, sim.winding_accuracy,
+                                                                   scale.spacing, sim.sign_mode),
+                               force_pass=sim.force_pass, verlet_skin=sim.verlet_skin,
+                               reorder_every=sim.reorder_every)
+        lo, hi = envelope.bounds
+        top, bottom = float(hi[2]), float(lo[2])
+        self.ctrl = Controller(p.controller, p.compression, scale, pad_top=top,
+                               pad_bottom=bottom + p.compression.depth * (top - bottom), rng=rng)
+        self.checker = InvariantChecker(self.state, envelope, scale.L, sim.winding_accuracy)
+        self.result = Result(scene.name, sim.nodes, sim.seed, str(device), scale)
+        self.iteration, self.mean_valence = 0, 0.0
+        if saved is not None:
+            ck.restore_stepper(self.stepper, saved.stepper_plain, rerecord=False)
+            ck.restore_controller(self.ctrl, saved.controller)
+            self.iteration, self.mean_valence = saved.iteration, saved.mean_valence
+            self.result.resumed_from = saved.iteration
+            self.result.log = list(saved.log)
+            for name, snap in saved.snapshots.items():
+                self.result.states[name] = Snapshot(int(snap["iteration"]), snap["phase"], float(snap["l0"]),
+                                                    float(snap["pad_height"]),
+                                                    Lattice(snap["positions"], snap["edges"], envelope),
+                                                    float(snap["max_speed"]))
+
+    def snapshot(self, it: int, stats, l0: float, pad: float) -> Snapshot:
+        """The lattice now (positions after the move, springs of this iteration), on the host."""
+        lat = Lattice(self.state.positions(), self.stepper.springs_now(), self.envelope)
+        self.checker.springs(stats.springs, lat.n_edges)
+        return Snapshot(it, self.ctrl.phase.value, l0, pad, lat, stats.max_speed)
+
+    def save(self, policy: CheckpointPolicy, it: int, mean_valence: float, wall: float, reason: str) -> None:
+        """Write the full state at the end of iteration ``it`` (atomically)."""
+        arrays, plain = ck.capture_state(self.state)
+        snapshots = {name: {"iteration": s.iteration, "phase": s.phase, "l0": s.l0, "pad_height": s.pad_height,
+                            "max_speed": s.max_speed, "positions": s.lattice.positions, "edges": s.lattice.edges}
+                     for name, s in self.result.states.items()}
+        sim = self.scene.params.simulation
+        data = ck.Checkpoint(
+            iteration=it, mean_valence=mean_valence, state_arrays=arrays, state_plain=plain,
+            stepper_plain=ck.capture_stepper(self.stepper), controller=ck.capture_controller(self.ctrl),
+            log=self.result.log, snapshots=snapshots, wall_time_s=wall, scene=self.scene.name,
+            params=self.scene.params.to_dict(), envelope_digest=ck.envelope_digest(self.envelope), nodes=sim.nodes,
+            seed=sim.seed, device=self.result.device, reason=reason,
+            outputs={k: str(v) for k, v in policy.outputs.items()})
+        ck.write_checkpoint(policy.path, data)
+        self.result.checkpoint, self.result.checkpoint_iteration = str(policy.path), it
+
+
+def _load_resume(resume, scene: Scene) -> ck.Checkpoint | None:
+    if resume is None:
+        return None
+    saved = resume if isinstance(resume, ck.Checkpoint) else ck.read_checkpoint(resume)
+    ck.check_resumable(saved, scene, "" if isinstance(resume, ck.Checkpoint) else resume)
+    return saved
+
+
+def _fault(v: Violation, it: int, phase: str, last_good: int, last: Snapshot | None, checks: Checks,
+           result: Result) -> dict:
+    """The report's ``fault`` entry and the one-line message of the InvariantError."""
+    kept = f"the outputs end with the sample of iteration {last.iteration}" if last else "no sample was kept"
+    saved = (f"; checkpoint {result.checkpoint!r} (iteration {result.checkpoint_iteration}) resumes the last good "
+             "state" if result.checkpoint else "")
+    message = (f"run stopped at iteration {it} (phase {phase}): {v.detail}; the last good check was at iteration "
+               f"{last_good} (finite every {checks.every}, inside every {checks.inside_every} iterations); "
+               f"{kept}{saved}")
+    return {"kind": v.kind, "iteration": it, "phase": phase, "nodes": v.nodes, "first_node": v.first,
+            "excess": v.excess, "last_good_iteration": last_good, "last_sample_iteration": last.iteration if last
+            else None, "checkpoint": result.checkpoint or None, "message": message}
 
 
 def _sample(result: Result, recorders: Sequence[Recorder], snap: Snapshot) -> None:

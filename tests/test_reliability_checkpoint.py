@@ -1,0 +1,221 @@
+"""Checkpoints and resume: the full state, written atomically; a resumed run on the CPU is bit-identical to an
+uninterrupted one; a checkpoint of another run is refused with one line."""
+
+import json
+import os
+import signal
+import threading
+
+import numpy as np
+import pytest
+
+from warp_lattice import load_scene, simulate
+from warp_lattice.checkpoint import (
+    capture_controller,
+    check_resumable,
+    read_checkpoint,
+    restore_controller,
+    write_checkpoint,
+)
+from warp_lattice.cli import main
+from warp_lattice.errors import CheckpointError
+from warp_lattice.record.usd import UsdRecorder
+from warp_lattice.simulate import CheckpointPolicy
+
+
+def cube(n=30, iterations=3000, every=250, **simulation):
+    return load_scene("cube").replace(simulation={"nodes": n, "max_iterations": iterations, **simulation},
+                                      output={"every": every})
+
+
+def same_result(a, b):
+    assert a.iterations == b.iterations and a.phase == b.phase and a.counters == b.counters
+    assert np.array_equal(a.final.lattice.positions, b.final.lattice.positions)
+    assert np.array_equal(a.final.lattice.edges, b.final.lattice.edges)
+    assert a.log == b.log and sorted(a.states) == sorted(b.states)
+    for name in a.states:
+        assert np.array_equal(a.states[name].lattice.positions, b.states[name].lattice.positions)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted():
+    return simulate(cube(), "cpu")
+
+
+def test_resume_is_bit_identical_on_cpu(tmp_path, uninterrupted):
+    path = tmp_path / "c.npz"
+    first = simulate(cube(iterations=1500), "cpu", checkpoint=CheckpointPolicy(path, every=1500))
+    assert first.checkpoint == str(path) and first.checkpoint_iteration == 1500
+    resumed = simulate(cube(), "cpu", resume=path)
+    assert resumed.resumed_from == 1500
+    same_result(uninterrupted, resumed)
+
+
+@pytest.mark.parametrize("scene,n,total,cut,simulation", [
+    ("cube", 8, 40015, 10003, {}),  # cut at the first equilibrium, then three compressions
+    ("tetrahedron", 20, 4000, 1999, {"force_pass": "scatter"}),
+    ("torus", 40, 2000, 999, {"verlet_skin": 0.0}),
+])
+def test_resume_across_phases_and_force_passes(tmp_path, scene, n, total, cut, simulation):
+    base = load_scene(scene).replace(simulation={"nodes": n, **simulation}, output={"every": 1000})
+    whole = simulate(base.replace(simulation={"max_iterations": total}), "cpu")
+    path = tmp_path / "c.npz"
+    simulate(base.replace(simulation={"max_iterations": cut}), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    resumed = simulate(base.replace(simulation={"max_iterations": total}), "cpu", resume=path)
+    same_result(whole, resumed)
+
+
+def test_resume_on_the_device(device, tmp_path):
+    """On CUDA (atomics in other orders) only closeness is promised; the run must continue from the saved state."""
+    path = tmp_path / "c.npz"
+    simulate(cube(n=20, iterations=400), device, checkpoint=CheckpointPolicy(path, at_end=True))
+    saved = read_checkpoint(path)
+    resumed = simulate(cube(n=20, iterations=800), device, resume=path)
+    assert saved.iteration == 400 and resumed.iterations == 800 and resumed.resumed_from == 400
+    assert np.isfinite(resumed.final.lattice.positions).all()
+
+
+def test_checkpoint_holds_the_full_state(tmp_path):
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=12000, every=4000), "cpu", checkpoint=CheckpointPolicy(path, every=12000))
+    c = read_checkpoint(path)
+    assert c.iteration == 12000 and c.nodes == 8 and c.reason == "periodic"
+    for name in ("x", "v", "clearance", "ids"):
+        assert len(c.state_arrays[name]) == 8, name
+    ctrl = c.controller
+    for name in ("phase", "l0", "pad", "compressions", "lowered", "l0_before", "iteration", "counters",
+                 "_window_raises", "_window_lowers", "_window_l0", "_kick_level", "rng"):
+        assert name in ctrl, name
+    assert ctrl["rng"]["bit_generator"] == "PCG64" and ctrl["phase"] != "grow"
+    assert "before_compression" in c.snapshots and c.snapshots["before_compression"]["positions"].shape == (8, 3)
+    assert [row["iteration"] for row in c.log] == [4000, 8000, 12000]
+    assert c.mean_valence > 0 and c.wall_time_s > 0
+
+
+def test_controller_round_trip_includes_the_generator():
+    from warp_lattice.controller import Controller
+    from warp_lattice.params import CompressionParams, ControllerParams, Params
+    from warp_lattice.scale import run_scale
+
+    scale = run_scale(Params(), 1e9)
+    a = Controller(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, np.random.default_rng(5))
+    a.rng.random(17)
+    a.l0, a._window_raises = 123.5, 7
+    saved = json.loads(json.dumps(capture_controller(a)))
+    b = Controller(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, np.random.default_rng(0))
+    restore_controller(b, saved)
+    assert b.l0 == 123.5 and b._window_raises == 7 and b.rng.random() == a.rng.random()
+
+
+def test_write_is_atomic(tmp_path, monkeypatch):
+    """A failure half-way leaves the previous checkpoint intact and no temporary file behind."""
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    before = path.read_bytes()
+    c = read_checkpoint(path)
+
+    def broken_savez(fh, **arrays):
+        fh.write(b"PK half a zip")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez", broken_savez)
+    with pytest.raises(OSError, match="disk full"):
+        write_checkpoint(path, c)
+    assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["c.npz"]
+
+
+def test_another_run_is_refused(tmp_path):
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    c = read_checkpoint(path)
+    check_resumable(c, cube(n=8, iterations=5000, every=7))  # max_iterations and every may change
+    with pytest.raises(CheckpointError, match=r"simulation.nodes = 8, this run has 9"):
+        check_resumable(c, cube(n=9), path)
+    with pytest.raises(CheckpointError, match="envelope.primitive = 'box', this run has 'sphere'"):
+        check_resumable(c, load_scene("sphere").replace(simulation={"nodes": 8}, output={"every": 250}))
+    c.envelope_digest = "0" * 64  # the same parameters, another mesh file
+    with pytest.raises(CheckpointError, match="another envelope"):
+        check_resumable(c, cube(n=8))
+
+
+def test_cli_refuses_a_mismatched_resume(tmp_path, capsys):
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    code = main(["run", "cube", "--nodes", "9", "--resume", str(path), "--quiet"])
+    err = capsys.readouterr().err.splitlines()
+    assert code == 2 and len(err) == 1 and "simulation.nodes = 8, this run has 9" in err[0]
+
+
+def test_a_finished_run_cannot_be_resumed(tmp_path):
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    c = read_checkpoint(path)
+    c.controller["phase"] = "done"
+    write_checkpoint(path, c)
+    with pytest.raises(CheckpointError, match="finished run"):
+        simulate(cube(n=8), "cpu", resume=path)
+
+
+# --- interrupts ----------------------------------------------------------------------------------------------------
+
+
+def signal_at(iteration: int, *signums):
+    def progress(it, ctrl, stats):
+        if it == iteration:
+            for s in signums:
+                os.kill(os.getpid(), s)
+
+    return progress
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_finishes_the_iteration_and_saves(tmp_path, signum):
+    previous = signal.getsignal(signum)
+    path = tmp_path / "c.npz"
+    r = simulate(cube(n=20, iterations=5000), "cpu", progress=signal_at(600, signum), progress_every=200,
+                 checkpoint=CheckpointPolicy(path))
+    assert r.interrupted and r.interrupted_by == signal.Signals(signum).name and r.iterations == 600
+    assert r.final.iteration == 600 and r.checkpoint_iteration == 600 and read_checkpoint(path).reason == "interrupt"
+    assert signal.getsignal(signum) is previous  # handlers restored
+
+
+def test_interrupted_then_resumed_equals_uninterrupted(tmp_path, uninterrupted):
+    path = tmp_path / "c.npz"
+    simulate(cube(), "cpu", progress=signal_at(1800, signal.SIGINT), checkpoint=CheckpointPolicy(path))
+    same_result(uninterrupted, simulate(cube(), "cpu", resume=path))
+
+
+def test_a_second_signal_stops_at_once(tmp_path):
+    """The second Ctrl-C raises KeyboardInterrupt inside the iteration: no checkpoint of a torn state."""
+    path = tmp_path / "c.npz"
+    r = simulate(cube(n=20, iterations=5000), "cpu", progress=signal_at(400, signal.SIGINT, signal.SIGINT),
+                 checkpoint=CheckpointPolicy(path))
+    assert r.interrupted and r.interrupted_by == "KeyboardInterrupt" and not path.exists()
+
+
+def test_outside_the_main_thread_no_handler_is_installed():
+    box = {}
+    before = signal.getsignal(signal.SIGINT)
+    worker = threading.Thread(target=lambda: box.update(r=simulate(cube(n=8, iterations=200), "cpu")))
+    worker.start()
+    worker.join()
+    assert box["r"].iterations == 200 and signal.getsignal(signal.SIGINT) is before
+
+
+def test_resumed_usd_continues_the_file(tmp_path, uninterrupted):
+    """Samples up to the checkpoint are kept from the interrupted run's USD, the rest appended: one timeline."""
+    from pxr import Usd
+
+    from warp_lattice.usd_resume import AppendingUsdRecorder
+
+    usd, path = tmp_path / "a.usda", tmp_path / "c.npz"
+    simulate(cube(), "cpu", [UsdRecorder(usd)], progress=signal_at(1600, signal.SIGTERM),
+             checkpoint=CheckpointPolicy(path))
+    resumed = simulate(cube(), "cpu", [AppendingUsdRecorder.for_checkpoint(usd, read_checkpoint(path))], resume=path)
+    stage = Usd.Stage.Open(str(usd))
+    its = stage.GetPrimAtPath("/Lattice").GetAttribute("warp_lattice:iteration")
+    times = its.GetTimeSamples()
+    assert [its.Get(t) for t in times] == [row["iteration"] for row in uninterrupted.log]
+    assert times == [float(k) for k in range(len(times))] and stage.GetEndTimeCode() == times[-1]
+    points = np.array(stage.GetPrimAtPath("/Lattice/Nodes").GetAttribute("points").Get(times[-1]))
+    assert np.array_equal(points, resumed.final.lattice.positions.astype(np.float32))

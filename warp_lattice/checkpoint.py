@@ -1,0 +1,310 @@
+"""Checkpoints: the full state of a run in one ``.npz`` file, written atomically, read back to resume.
+
+What a checkpoint holds, so that a resumed run on the CPU is bit-identical to an uninterrupted one:
+
+- every Warp array of the :class:`~warp_lattice.state.LatticeState` (positions, velocities,
+  clearance, slot order ``ids``, Verlet candidate list, spring buffer...) in slot order, as
+  stored on the device, and its plain counters (``regrowths``, ``candidate_slots``);
+- the plain attributes of the :class:`~warp_lattice.iteration.Stepper` (candidate-list
+  bookkeeping, the last statistics); the hash grid is not saved (it is rebuilt from the
+  temporary positions before every use);
+- every field of the :class:`~warp_lattice.controller.Controller` (phase, l0, pad, counters,
+  jam-window counters) and its NumPy Generator's ``bit_generator.state``;
+- the loop's own numbers (iteration, mean valence of the last iteration, wall time so far), the
+  log and the before/after states reached so far;
+- the parameters, the scene's name and a digest of the envelope, checked on resume.
+
+Arrays and state are captured generically (every ``wp.array`` attribute, every attribute that is a
+number, a bool, a string, a tuple of those or a dataclass of those), so a field the kernels'
+owners add is saved without a change here; a Stepper or LatticeState with ``state_dict()`` and
+``load_state_dict(d)`` methods would be used instead.
+
+Layout of the file: arrays under ``state/NAME`` and ``snapshot/STATE/positions|edges``, and one
+JSON document (``meta``, UTF-8 bytes as a uint8 array) with everything else. The file is written
+to a temporary name beside the target, flushed to disk and renamed over it (``os.replace``), so
+a reader (or a crash) never sees half a checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import CheckpointError
+
+FORMAT = "warp_lattice.checkpoint"
+VERSION = 1
+RESUMABLE_CHANGES = ("simulation.max_iterations", "output.every")
+"""Parameters a resumed run may change; every other one must equal the checkpoint's."""
+_CONTROLLER_SKIP = ("params", "compression", "scale", "rng")
+
+
+@dataclass
+class Checkpoint:
+    """A run's state at the end of one iteration (see the module docstring)."""
+
+    iteration: int
+    mean_valence: float
+    state_arrays: dict[str, np.ndarray]
+    state_plain: dict[str, Any]
+    stepper_plain: dict[str, Any]
+    controller: dict[str, Any]
+    log: list[dict] = field(default_factory=list)
+    snapshots: dict[str, dict] = field(default_factory=dict)
+    """name -> {iteration, phase, l0, pad_height, max_speed, positions (N, 3) float64, edges (E, 2) int32}."""
+    wall_time_s: float = 0.0
+    scene: str = ""
+    params: dict = field(default_factory=dict)
+    envelope_digest: str = ""
+    nodes: int = 0
+    seed: int = 0
+    device: str = ""
+    reason: str = "periodic"
+    """Why it was written: periodic, interrupt (SIGINT/SIGTERM) or end."""
+    outputs: dict = field(default_factory=dict)
+    """Paths of the run's outputs when it was written (informational)."""
+
+
+def envelope_digest(envelope) -> str:
+    """SHA-256 of the envelope's vertices and faces (the simulation frame)."""
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(envelope.vertices, np.float64).tobytes())
+    h.update(np.ascontiguousarray(envelope.faces, np.int64).tobytes())
+    return h.hexdigest()
+
+
+# --- capture and restore -------------------------------------------------------------------------------------------
+
+
+def capture_state(state) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """(arrays, plain attributes) of a LatticeState, every array copied to the host as stored (slot order)."""
+    if hasattr(state, "state_dict"):
+        d = state.state_dict()
+        return dict(d.get("arrays", {})), dict(d.get("plain", {}))
+    import warp as wp
+
+    arrays, plain = {}, {}
+    for name, value in vars(state).items():
+        if isinstance(value, wp.array):
+            arrays[name] = value.numpy().copy()
+        elif _is_plain(value):
+            plain[name] = _to_json(value)
+    return arrays, plain
+
+
+def restore_state(state, arrays: dict[str, np.ndarray], plain: dict[str, Any]) -> bool:
+    """Write saved arrays and counters into a freshly built LatticeState of the same N.
+
+    Arrays of another size (a grown spring buffer or candidate list) are reallocated; returns
+    whether any was, in which case the Stepper's recorded launches must be recorded again.
+    """
+    if hasattr(state, "load_state_dict"):
+        return bool(state.load_state_dict({"arrays": arrays, "plain": plain}))
+    import warp as wp
+
+    reallocated = False
+    for name, data in arrays.items():
+        current = getattr(state, name, None)
+        if not isinstance(current, wp.array):
+            continue
+        if tuple(current.numpy().shape) == tuple(data.shape):
+            current.assign(data)
+        else:
+            setattr(state, name, wp.array(data, dtype=current.dtype, device=current.device))
+            reallocated = True
+    for name, value in plain.items():
+        if hasattr(state, name) and _is_plain(getattr(state, name)):
+            setattr(state, name, _from_json(value, getattr(state, name)))
+    return reallocated
+
+
+def capture_stepper(stepper) -> dict[str, Any]:
+    """The Stepper's plain attributes (numbers, bools, strings, tuples and dataclasses of those)."""
+    if hasattr(stepper, "state_dict"):
+        return dict(stepper.state_dict())
+    return {name: _to_json(value) for name, value in vars(stepper).items() if _is_plain(value)}
+
+
+def restore_stepper(stepper, plain: dict[str, Any], rerecord: bool) -> None:
+    """Set the saved plain attributes on a fresh Stepper; record its launches again if arrays were reallocated."""
+    if hasattr(stepper, "load_state_dict"):
+        stepper.load_state_dict(plain)
+    else:
+        for name, value in plain.items():
+            if hasattr(stepper, name) and _is_plain(getattr(stepper, name)):
+                setattr(stepper, name, _from_json(value, getattr(stepper, name)))
+    if rerecord and hasattr(stepper, "_record"):
+        stepper._record()
+
+
+def capture_controller(ctrl) -> dict[str, Any]:
+    """Every field of a Controller (enums by value, dataclasses as dicts) and ``rng`` as its bit-generator state."""
+    out = {}
+    for f in dataclasses.fields(ctrl):
+        if f.name in _CONTROLLER_SKIP:
+            continue
+        out[f.name] = _to_json(getattr(ctrl, f.name))
+    out["rng"] = ctrl.rng.bit_generator.state
+    return out
+
+
+def restore_controller(ctrl, saved: dict[str, Any]) -> None:
+    """Put a Controller (built with the same parameters) into the saved state, its Generator included."""
+    for f in dataclasses.fields(ctrl):
+        if f.name in _CONTROLLER_SKIP or f.name not in saved:
+            continue
+        setattr(ctrl, f.name, _from_json(saved[f.name], getattr(ctrl, f.name)))
+    ctrl.rng.bit_generator.state = saved["rng"]
+
+
+def _is_plain(value) -> bool:
+    if isinstance(value, (bool, int, float, str, Enum)) or value is None:
+        return True
+    if isinstance(value, np.generic):
+        return True
+    if isinstance(value, tuple):
+        return all(isinstance(v, (bool, int, float, str, np.generic)) for v in value)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return all(_is_plain(getattr(value, f.name)) for f in dataclasses.fields(value))
+    return False
+
+
+def _to_json(value):
+    if isinstance(value, Enum):
+        return value.value
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, tuple):
+        return [_to_json(v) for v in value]
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _to_json(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    return value
+
+
+def _from_json(value, like):
+    """``value`` (from JSON) in the type of ``like`` (the fresh object's attribute)."""
+    if isinstance(like, Enum):
+        return type(like)(value)
+    if isinstance(like, tuple):
+        return tuple(value)
+    if dataclasses.is_dataclass(like) and not isinstance(like, type):
+        return type(like)(**{k: _from_json(v, getattr(like, k)) for k, v in value.items()})
+    return value
+
+
+# --- files ---------------------------------------------------------------------------------------------------------
+
+
+def write_checkpoint(path: str | Path, ckpt: Checkpoint) -> Path:
+    """Write ``ckpt`` to ``path`` atomically (temporary file beside it, fsync, rename)."""
+    path = Path(path)
+    arrays = {f"state/{k}": v for k, v in ckpt.state_arrays.items()}
+    snaps = {}
+    for name, snap in ckpt.snapshots.items():
+        arrays[f"snapshot/{name}/positions"] = np.asarray(snap["positions"], np.float64)
+        arrays[f"snapshot/{name}/edges"] = np.asarray(snap["edges"], np.int32).reshape(-1, 2)
+        snaps[name] = {k: v for k, v in snap.items() if k not in ("positions", "edges")}
+    meta = {
+        "format": FORMAT, "version": VERSION, "iteration": ckpt.iteration, "mean_valence": ckpt.mean_valence,
+        "state_plain": ckpt.state_plain, "stepper_plain": ckpt.stepper_plain, "controller": ckpt.controller,
+        "log": ckpt.log, "snapshots": snaps, "wall_time_s": ckpt.wall_time_s, "scene": ckpt.scene,
+        "params": ckpt.params, "envelope_digest": ckpt.envelope_digest, "nodes": ckpt.nodes, "seed": ckpt.seed,
+        "device": ckpt.device, "reason": ckpt.reason, "outputs": ckpt.outputs,
+    }
+    arrays["meta"] = np.frombuffer(json.dumps(meta, default=_json_default, separators=(",", ":")).encode(), np.uint8)
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a checkpoint is an ordinary output file
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_checkpoint(path: str | Path) -> Checkpoint:
+    """Read a checkpoint; any problem (missing, not a checkpoint, truncated, another version) is one line."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if "meta" not in data.files:
+                raise CheckpointError(f"{str(path)!r} is not a warp_lattice checkpoint (no meta entry)")
+            meta = json.loads(data["meta"].tobytes().decode())
+            arrays = {k: data[k] for k in data.files if k != "meta"}
+    except CheckpointError:
+        raise
+    except (OSError, ValueError, KeyError, UnicodeDecodeError, zipfile.BadZipFile, EOFError) as exc:
+        raise CheckpointError(f"checkpoint {str(path)!r} cannot be read: {exc}") from None
+    if meta.get("format") != FORMAT:
+        raise CheckpointError(f"{str(path)!r} is not a warp_lattice checkpoint")
+    if meta.get("version") != VERSION:
+        raise CheckpointError(f"checkpoint {str(path)!r} has version {meta.get('version')}; this warp_lattice reads "
+                              f"version {VERSION}")
+    snapshots = {}
+    for name, info in meta["snapshots"].items():
+        snapshots[name] = {**info, "positions": arrays[f"snapshot/{name}/positions"],
+                           "edges": arrays[f"snapshot/{name}/edges"]}
+    state_arrays = {k.removeprefix("state/"): v for k, v in arrays.items() if k.startswith("state/")}
+    return Checkpoint(
+        iteration=int(meta["iteration"]), mean_valence=float(meta["mean_valence"]), state_arrays=state_arrays,
+        state_plain=meta["state_plain"], stepper_plain=meta["stepper_plain"], controller=meta["controller"],
+        log=meta["log"], snapshots=snapshots, wall_time_s=float(meta["wall_time_s"]), scene=meta["scene"],
+        params=meta["params"], envelope_digest=meta["envelope_digest"], nodes=int(meta["nodes"]),
+        seed=int(meta["seed"]), device=meta["device"], reason=meta.get("reason", ""), outputs=meta.get("outputs", {}),
+    )
+
+
+def check_resumable(ckpt: Checkpoint, scene, path: str | Path = "") -> None:
+    """Raise :class:`CheckpointError` unless ``ckpt`` was written by a run of this scene with these parameters
+    (only those in ``RESUMABLE_CHANGES`` may differ) and this envelope."""
+    where = f"checkpoint {str(path)!r}" if path else "the checkpoint"
+    ours = scene.params.to_dict()
+    for section, values in ckpt.params.items():
+        for key, saved in values.items():
+            name = f"{section}.{key}"
+            current = ours.get(section, {}).get(key, saved)
+            if name not in RESUMABLE_CHANGES and current != saved:
+                raise CheckpointError(f"{where} was written with {name} = {saved!r}, this run has {current!r}: "
+                                      "resume with the parameters of the run that wrote it")
+    for section, values in ours.items():
+        for key in values:
+            if key not in ckpt.params.get(section, {}) and f"{section}.{key}" not in RESUMABLE_CHANGES:
+                raise CheckpointError(f"{where} predates the parameter {section}.{key}: it cannot be resumed exactly")
+    if ckpt.envelope_digest != envelope_digest(scene.envelope):
+        raise CheckpointError(f"{where} was written for another envelope (scene {ckpt.scene!r}); this run's envelope "
+                              "differs")
+    if ckpt.controller.get("phase") == "done":
+        raise CheckpointError(f"{where} is of a finished run (iteration {ckpt.iteration}): nothing to resume")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")

@@ -1,0 +1,106 @@
+"""Memory: what a run of N nodes needs, what the device has, checked before anything is allocated.
+
+Bytes per node on the device (scene: :class:`~warp_lattice.state.LatticeState`, hash grid, sampling):
+
+    x, v, t, f, t_build (vec3f)                          5 x 12 = 60
+    valence, clearance, ids, candidate_count (32 bit)     4 x 4 = 16
+    spring buffer (vec2i), C = max(capacity, valence_max / 2) springs a node, 25% headroom   10 C
+    Verlet candidate list (int32), about 2.5 valence_max slots a node                      10 valence_max
+    hash grid: point ids, cells, sort scratch (4 x int32) + at most 4 cells a node x 2 int32   48
+    initial sampling: 1.2 / fill candidates a node (vec3f + int32), fill = volume / box volume 19.2 / fill
+
+Host, per node: positions and snapshots (float64 positions, sorted springs, a Lattice) and a USD
+sample (float32 points, strut segments, colours, indices): about 500 + 100 x valence_max / 2 bytes.
+On the CPU device both come from the same memory. The estimate is deliberately generous (the
+spring buffer at valence_max, headroom everywhere); the run is refused above 90% of what is free.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from .errors import MemoryLimitError
+from .params import Params
+
+USABLE_FRACTION = 0.9
+"""Share of the free memory a run may plan to use."""
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """Bytes per node a run needs, on its device and on the host."""
+
+    device_per_node: float
+    host_per_node: float
+
+    def total(self, nodes: int, cpu: bool) -> tuple[float, float]:
+        """(device bytes, host bytes) for ``nodes``; on the CPU the device's share is host memory too."""
+        dev, host = self.device_per_node * nodes, self.host_per_node * nodes
+        return (0.0, dev + host) if cpu else (dev, host)
+
+
+def estimate(params: Params, fill: float) -> MemoryEstimate:
+    """Bytes per node of a run with these parameters in an envelope filling ``fill`` of its bounding box."""
+    sim, vmax = params.simulation, params.controller.valence_max
+    springs = max(sim.edge_capacity_per_node, vmax / 2.0)
+    device = 60 + 16 + 10 * springs + 10 * vmax + 48 + 19.2 / max(fill, 1e-6)
+    host = 500 + 100 * vmax / 2.0 + 48 / max(fill, 1e-6)
+    return MemoryEstimate(device, host)
+
+
+def host_available() -> float | None:
+    """Bytes of host memory available now (Linux MemAvailable, else free physical pages); None if unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES")) * float(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def device_available(device) -> float | None:
+    """Free bytes on a CUDA device (Warp's ``free_memory``); None for the CPU or when Warp cannot tell."""
+    if not getattr(device, "is_cuda", False):
+        return None
+    free = getattr(device, "free_memory", None)
+    return float(free) if free else None
+
+
+def check_memory(params: Params, fill: float, device, host_free: float | None = None,
+                 device_free: float | None = None) -> MemoryEstimate:
+    """Raise :class:`MemoryLimitError` (one line: need, have, the largest N that fits) when the run cannot fit.
+
+    ``host_free`` and ``device_free`` default to what the machine reports now.
+    """
+    est = estimate(params, fill)
+    n = params.simulation.nodes
+    cpu = not getattr(device, "is_cuda", False)
+    need_dev, need_host = est.total(n, cpu)
+    host_free = host_available() if host_free is None else host_free
+    device_free = device_available(device) if device_free is None else device_free
+    per_host = est.host_per_node + (est.device_per_node if cpu else 0.0)
+    checks = [("host memory" if not cpu else f"memory on {device}", need_host, host_free, per_host)]
+    if not cpu:
+        checks.insert(0, (f"memory on {device}", need_dev, device_free, est.device_per_node))
+    for what, need, free, per_node in checks:
+        if free is None or need <= USABLE_FRACTION * free:
+            continue
+        fits = int(USABLE_FRACTION * free / per_node)
+        raise MemoryLimitError(f"simulation.nodes = {n} needs about {_size(need)} of {what} (about "
+                               f"{per_node:,.0f} bytes a node), but {_size(free)} is free: at most about {fits:,} "
+                               "nodes fit")
+    return est
+
+
+def _size(b: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if b < 1024 or unit == "PiB":
+            return f"{b:.1f} {unit}" if unit != "B" else f"{b:.0f} B"
+        b /= 1024.0
+    return f"{b:.1f} PiB"

@@ -1,0 +1,41 @@
+"""The validation layer: everything about a run's inputs is checked here, before any kernel runs.
+
+:func:`preflight` is called by :func:`~warp_lattice.simulate.simulate` (and by the CLI, after its
+output-path checks): the device exists, the envelope is valid (:mod:`warp_lattice.envelope`; the
+parameters were validated when the scene was built, :mod:`warp_lattice.params`), float32 can
+resolve the equilibrium speed where the envelope lies, and the run fits in memory
+(:mod:`warp_lattice.memory`). Each problem is one :class:`~warp_lattice.errors.LatticeError` line.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .devices import resolve_device
+from .envelope import FLOAT32_EPS
+from .errors import EnvelopeError
+from .memory import check_memory
+from .scale import run_scale
+
+
+def preflight(scene, device):
+    """(the Warp device, the validated envelope) of a run of ``scene`` on ``device``, or one clear error."""
+    dev = resolve_device(device)
+    envelope = scene.envelope
+    check_precision(scene, envelope)
+    lo, hi = envelope.bounds
+    fill = envelope.volume / float(np.prod(np.maximum(hi - lo, 1e-300)))
+    check_memory(scene.params, fill, dev)
+    return dev, envelope
+
+
+def check_precision(scene, envelope) -> None:
+    """float32 positions must resolve the equilibrium speed v_eps where the envelope lies."""
+    scale = run_scale(scene.params, envelope.volume)
+    reach = float(np.abs(envelope.vertices).max())
+    resolution = reach * FLOAT32_EPS
+    if resolution > scale.v_eps:
+        raise EnvelopeError(
+            f"envelope {envelope.source!r}: float32 positions resolve {resolution:.3g} at coordinates up to "
+            f"{reach:.3g}, coarser than the equilibrium speed v_eps = {scale.v_eps:.3g} of "
+            f"{scene.params.simulation.nodes} nodes; centre the mesh on the origin or use fewer nodes")
