@@ -297,3 +297,13 @@ def test_small_lattices_keep_the_thesis_rule_exactly():
     c = make()
     assert c.outlier_allowance == 0
     assert c.update(Stats(2, 10, 1.0, below=1, above=0, band=(3, 12))).rule == "raise"
+
+
+def test_no_jam_is_judged_while_the_pad_travels():
+    jam = {"jam_window": 10, "jam_min_flips": 3, "jam_max_net_steps": 2.0}
+    for during, kicked in ((False, False), (True, True)):
+        c = make(pad_step=0.01, controller={**jam, "jam_during_pad_travel": during})
+        to_phase(c, Phase.PAD_DOWN)
+        sigmas = [c.update(BOTH).kick_sigma for _ in range(20)]
+        assert c.phase is Phase.PAD_DOWN
+        assert (max(sigmas) > 0) is kicked and (c.counters.jam_kicks > 0) is kicked

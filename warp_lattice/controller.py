@@ -31,7 +31,8 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
 - the jam detector: a window of ``jam_window`` iterations with at least ``jam_min_flips``
   raises and as many lowerings and a net l0 change of at most ``jam_max_net_steps`` steps
   (alternation), or with at least ``jam_min_flips`` firings of the thesis's breaker (both at
-  once, persisting), is a jam; every node then gets a Gaussian velocity kick of
+  once, persisting), is a jam (judged while the lattice waits for an equilibrium, not while the
+  pad travels: ``jam_during_pad_travel``); every node then gets a Gaussian velocity kick of
   ``kick_fraction`` l0, growing by ``kick_growth`` for each consecutive jammed window up to
   ``kick_max_fraction`` l0; each window without a jam steps the kick back down one level (a jam
   that pauses for a window does not restart from the smallest kick).
@@ -258,6 +259,11 @@ class Controller:
         if self.iteration % p.jam_window:
             return 0.0, 0
         net = abs(self.l0 - self._window_l0)
+        if self.phase in (Phase.PAD_DOWN, Phase.PAD_UP) and not self.params.jam_during_pad_travel:
+            # the pad drives the lattice: flips while it travels are its doing, and end when it stops
+            self._window_raises = self._window_lowers = self._window_breakers = 0
+            self._window_l0 = self.l0
+            return 0.0, 0
         alternating = (
             self._window_raises >= p.jam_min_flips
             and self._window_lowers >= p.jam_min_flips

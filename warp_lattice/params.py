@@ -153,6 +153,8 @@ class ControllerParams:
     """A window with at least this many raises (valence < band) and as many lowerings (valence > band)..."""
     jam_max_net_steps: float = 20.0
     """...and a net l0 change of at most this many steps is a jam: every node gets a velocity kick."""
+    jam_during_pad_travel: bool = False
+    """Judge jams also while the pad moves (it drives the lattice then, and its flips end when it stops)."""
     kick_fraction: float = 0.02
     """Standard deviation of the first kick per axis, as a fraction of l0."""
     kick_growth: float = 2.0
