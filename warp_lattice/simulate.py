@@ -182,7 +182,7 @@ def simulate(
                 l0, pad = run.ctrl.l0, run.ctrl.pad
                 stats = run.stepper.step(l0, pad, mean_valence)
                 mean_valence = 2.0 * stats.springs / sim.nodes
-                d = run.ctrl.update(Stats(stats.min_valence, stats.max_valence, stats.max_speed))
+                d = run.ctrl.update(Stats.of(stats))
                 if d.kick_sigma > 0:
                     run.stepper.kick(d.kick_sigma, d.kick_seed)
                 states = [name for name in ("before_compression", "after_compression") if name in d.events]
@@ -266,7 +266,8 @@ class _Run:
                                                                    sim.min_mean_valence, sim.winding_accuracy,
                                                                    scale.spacing, sim.sign_mode),
                                force_pass=sim.force_pass, verlet_skin=sim.verlet_skin,
-                               reorder_every=sim.reorder_every)
+                               reorder_every=sim.reorder_every,
+                               valence_band=(p.controller.valence_min, p.controller.valence_max))
         lo, hi = envelope.bounds
         top, bottom = float(hi[2]), float(lo[2])
         self.ctrl = Controller(p.controller, p.compression, scale, pad_top=top,
