@@ -11,7 +11,7 @@ snapshot's springs against the iteration's count (a truncated spring buffer woul
 A failed invariant stops that scene's run (as in production); the table then shows it.
 
 Columns: iterations done, the phase and compressions reached, checks done, NaN (nodes with a
-non-finite position or velocity), escaped (nodes outside by more than the tolerance, 1e-5 L),
+non-finite position or velocity), escaped (nodes outside by more than the tolerance, 1e-5 max(L, diagonal)),
 the largest distance outside among those, overflows (snapshots whose springs were truncated),
 spring-buffer regrowths (normal: the buffer grows instead of truncating), wall time, iterations
 per second. All of NaN, escaped and overflows must be 0.
@@ -89,7 +89,7 @@ def main(argv=None) -> int:
         print(f"{name}: {row['iterations']} iterations in {row['wall_s']} s"
               + (f"; FAULT: {row['fault']}" if row["fault"] else ""), file=sys.stderr, flush=True)
     print(f"soak: device {args.device}, {args.iterations} iterations a scene, NaN check every {args.check_every}, "
-          f"inside check every {args.inside_every} (tolerance 1e-5 L)")
+          f"inside check every {args.inside_every} (tolerance 1e-5 max(L, diagonal))")
     print(table(rows))
     if args.json:
         args.json.write_text(json.dumps({"device": args.device, "iterations": args.iterations, "rows": rows},

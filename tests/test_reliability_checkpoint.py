@@ -219,3 +219,18 @@ def test_resumed_usd_continues_the_file(tmp_path, uninterrupted):
     assert times == [float(k) for k in range(len(times))] and stage.GetEndTimeCode() == times[-1]
     points = np.array(stage.GetPrimAtPath("/Lattice/Nodes").GetAttribute("points").Get(times[-1]))
     assert np.array_equal(points, resumed.final.lattice.positions.astype(np.float32))
+
+
+def test_resume_does_not_sample_initial_positions(tmp_path, monkeypatch):
+    import sys
+
+    sim_module = sys.modules["warp_lattice.simulate"]  # the package's ``simulate`` attribute is the function
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+
+    def no_sampling(*args, **kwargs):
+        raise AssertionError("a resumed run must not sample initial positions")
+
+    monkeypatch.setattr(sim_module, "sample_inside", no_sampling)
+    resumed = simulate(cube(n=8, iterations=200), "cpu", resume=path)
+    assert resumed.resumed_from == 100 and resumed.iterations == 200

@@ -2,8 +2,8 @@
 
 1. *Finite*: no NaN or Inf in any position or velocity (checked every ``check_every`` iterations,
    before every sample, state and checkpoint: one N-thread kernel and one small read-back).
-2. *Inside*: every node within ``ESCAPE_TOLERANCE`` x L of the envelope (outside it by no more)
-   and of the pad plane; the winding number decides the side (checked every ``inside_every``
+2. *Inside*: every node within ``ESCAPE_TOLERANCE`` x max(L, diagonal) of the envelope (outside it
+   by no more) and of the pad plane; the winding number decides the side (checked every ``inside_every``
    iterations and before every sample, state and checkpoint).
 3. *Springs never truncated*: a snapshot's springs number what the iteration counted
    (:meth:`InvariantChecker.springs`; the spring buffer regrows on overflow, so this holds by
@@ -24,8 +24,10 @@ import warp as wp
 from .kernels import invariants as k
 
 ESCAPE_TOLERANCE = 1e-5
-"""A node may lie outside the envelope (or above the pad) by this fraction of L: 0.01 in the 1000-cube, the thesis's
-v_eps, about 100 times float32 rounding at the surface."""
+"""A node may lie outside the envelope (or above the pad) by this fraction of max(L, bounding-box diagonal): 0.017 in
+the 1000-cube. Ten times the boundary kernel's own pad tolerance (1e-6 diagonal, where its alternating projections
+stop), about 100 times float32 rounding at the surface. Soak runs of the built-in scenes with no tolerance at all saw
+nodes at most 2.5e-6 L outside (the tetrahedron, at the pad), 1e-7 to 2.4e-7 L elsewhere."""
 INT32_MAX = 2**31 - 1
 
 
@@ -64,7 +66,8 @@ class InvariantCounts:
 
 
 class InvariantChecker:
-    """Checks a :class:`~warp_lattice.state.LatticeState` against its envelope (scene units; L the scale)."""
+    """Checks a :class:`~warp_lattice.state.LatticeState` against its envelope (scene units; L the scale; the
+    escape tolerance is ``tolerance`` x max(L, the bounding box's diagonal))."""
 
     def __init__(self, state, envelope, L: float, winding_accuracy: float = 2.0,
                  tolerance: float = ESCAPE_TOLERANCE):
@@ -72,8 +75,9 @@ class InvariantChecker:
         self.device = state.device
         self.mesh = envelope.warp_mesh(self.device)
         lo, hi = envelope.bounds
-        self.max_dist = float(4.0 * np.linalg.norm(hi - lo) + 1.0)
-        self.tolerance = float(tolerance * L)
+        diagonal = float(np.linalg.norm(hi - lo))
+        self.max_dist = 4.0 * diagonal + 1.0
+        self.tolerance = float(tolerance * max(L, diagonal))
         self.winding_accuracy = float(winding_accuracy)
         self.counts = InvariantCounts()
         d = self.device
