@@ -13,6 +13,7 @@ import numpy as np
 import warp as wp
 
 from .envelope import Envelope
+from .errors import EnvelopeError
 from .kernels import boundary, forces, integrate, reduce, reorder, springs
 from .state import (
     STAT_ABOVE,
@@ -363,10 +364,14 @@ def sample_inside(envelope: Envelope, n: int, rng: np.random.Generator, device, 
     mesh = envelope.warp_mesh(device)
     max_dist = float(4.0 * np.linalg.norm(hi - lo) + 1.0)
     out: list[np.ndarray] = []
-    have = 0
+    have, drawn = 0, 0
     while have < n:
+        if drawn > 1000 * (n + 16) / fill:
+            raise EnvelopeError(f"envelope {envelope.source!r}: no point of the bounding box tests inside it "
+                                f"({drawn} drawn, {have} inside)")
         batch = int(math.ceil((n - have) / fill * 1.2)) + 16
         pts = (lo + rng.random((batch, 3)) * (hi - lo)).astype(np.float32).astype(np.float64)
+        drawn += batch
         inside = wp.zeros(batch, dtype=wp.int32, device=device)
         wp.launch(boundary.classify_inside, batch,
                   inputs=[mesh.id, wp.array(pts.astype(np.float32), dtype=wp.vec3, device=device),
