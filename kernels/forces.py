@@ -22,6 +22,15 @@ def spring_magnitude(d: float, l0: float, threshold: float, k: float, k_a: float
     return s
 
 
+@wp.func
+def spring_force(delta: wp.vec3, l0: float, threshold: float, k: float, k_a: float):
+    """The force on a spring's end at +delta from its partner (delta = its position minus the partner's)."""
+    d = wp.length(delta)
+    if d > 0.0:
+        return (spring_magnitude(d, l0, threshold, k, k_a) / d) * delta
+    return wp.vec3(0.0, 0.0, 0.0)
+
+
 @wp.kernel
 def accumulate_spring_forces(
     t: wp.array(dtype=wp.vec3),
@@ -37,13 +46,9 @@ def accumulate_spring_forces(
     ij = edges[e]
     i = ij[0]
     j = ij[1]
-    delta = t[i] - t[j]
-    d = wp.length(delta)
-    if d > 0.0:
-        u = delta / d
-        fi = spring_magnitude(d, l0, threshold, k, k_a) * u
-        wp.atomic_add(f, i, fi)
-        wp.atomic_sub(f, j, fi)
+    fi = spring_force(t[i] - t[j], l0, threshold, k, k_a)
+    wp.atomic_add(f, i, fi)
+    wp.atomic_sub(f, j, fi)
 
 
 @wp.kernel
@@ -81,12 +86,9 @@ def gather_spring_forces(
     while wp.hash_grid_query_next(query, j):
         if j != i:
             delta = p - t[j]
-            d2 = wp.dot(delta, delta)
-            if d2 <= r2:
+            if wp.dot(delta, delta) <= r2:
                 deg += 1
-                d = wp.sqrt(d2)
-                if d > 0.0:
-                    f = f + (spring_magnitude(d, l0, threshold, k, k_a) / d) * delta
+                f = f + spring_force(delta, l0, threshold, k, k_a)
     valence[i] = deg
     v[i] = v[i] + f
 
@@ -112,11 +114,8 @@ def gather_spring_forces_from_candidates(
     f = wp.vec3(0.0, 0.0, 0.0)
     for c in range(candidate_count[i]):
         delta = p - t[candidates[c * n + i]]
-        d2 = wp.dot(delta, delta)
-        if d2 <= r2:
+        if wp.dot(delta, delta) <= r2:
             deg += 1
-            d = wp.sqrt(d2)
-            if d > 0.0:
-                f = f + (spring_magnitude(d, l0, threshold, k, k_a) / d) * delta
+            f = f + spring_force(delta, l0, threshold, k, k_a)
     valence[i] = deg
     v[i] = v[i] + f
