@@ -143,3 +143,16 @@ def test_deviation_colors():
     assert c[2, 0] > 0.8 and c[2, 0] > c[2, 2]  # longer: red
     assert c[3, 2] > 0.8 and c[3, 2] > c[3, 0]  # shorter: blue
     assert deviation_colors(np.zeros(0)).shape == (0, 3)
+
+
+def test_states_scope_is_typed(tmp_path):
+    from pxr import Usd
+
+    from warp_lattice import load_scene, simulate
+    from warp_lattice.record.usd import UsdRecorder
+
+    path = tmp_path / "s.usda"
+    simulate(load_scene("cube").replace(simulation={"nodes": 8}, output={"every": 10**6}), "cpu",
+             recorders=[UsdRecorder(path)])
+    stage = Usd.Stage.Open(str(path))
+    assert stage.GetPrimAtPath("/Lattice/States").GetTypeName() == "Scope"

@@ -169,6 +169,7 @@ class UsdRecorder(Recorder):
 
     def state(self, name: str, snapshot: Snapshot) -> None:
         out = self.out
+        out._UsdGeom.Scope.Define(out.stage, "/Lattice/States")
         path = f"/Lattice/States/{name}"
         xf = out._UsdGeom.Xform.Define(out.stage, path).GetPrim()
         out.attribute(xf, "warp_lattice:iteration", "Int").Set(snapshot.iteration)
