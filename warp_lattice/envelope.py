@@ -152,11 +152,6 @@ def load_envelope(path: str | Path, up_axis: str = "z", repair: bool = False) ->
     return validated_envelope(merge_vertices(loaded), str(path), up_axis=up_axis, repair=repair)
 
 
-def open_edge_count(mesh: trimesh.Trimesh) -> int:
-    """Number of edges used by exactly one face (0 for a watertight mesh)."""
-    return edge_defects(mesh)[0]
-
-
 FLOAT32_EPS = 2.0**-23
 """Relative spacing of float32 numbers: the kernels' positions resolve |x| * FLOAT32_EPS."""
 MIN_SCALE, MAX_REACH = 1e-9, 1e9
