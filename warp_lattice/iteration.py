@@ -160,7 +160,11 @@ class Stepper:
     def build_grid(self, threshold: float) -> None:
         """Bucket the temporary positions for queries of radius ``threshold``."""
         self.threshold = threshold
-        self.grid.build(self.state.t, max(threshold, 0.5 * self.const.spacing))
+        self.grid.build(self.state.t, self._cell(threshold))
+
+    def _cell(self, radius: float) -> float:
+        """Hash-grid cell width for queries of ``radius``: never below half the node spacing (l0 starts at 0)."""
+        return max(radius, 0.5 * self.const.spacing)
 
     def rebuild_springs(self, threshold: float) -> int:
         """Springs between temporary positions within ``threshold`` into the buffer (grown on overflow)."""
@@ -208,11 +212,10 @@ class Stepper:
         if self._list_valid and 2.0 * drift + (threshold - self._list_threshold) <= self._list_skin:
             return
         s = self.state
-        base = max(threshold, 0.5 * self.const.spacing)
-        skin = self.verlet_skin * base
+        skin = self.verlet_skin * self._cell(threshold)
         radius = threshold + skin
         self.threshold = threshold
-        cell = max(radius, 0.5 * self.const.spacing)
+        cell = self._cell(radius)
         if self.reorder_every and self.list_builds % self.reorder_every == 0:
             self.reorder(cell)
         self.grid.build(s.t, cell)
@@ -271,30 +274,30 @@ class Stepper:
             count = self.last.springs
         return self.state.spring_pairs(count)
 
-    def _force_constants(self, mean_valence: float) -> tuple[float, float]:
+    def _set_force_params(self, launch, first: int, l0: float, threshold: float, mean_valence: float) -> None:
+        """Put l0, D, k = 1 / max(mean valence, guard) and k_a = ratio k at ``launch``'s arguments first..first+3."""
         k = 1.0 / max(mean_valence, self.const.min_mean_valence)
-        return k, self.const.attraction_ratio * k
+        for index, value in enumerate((l0, threshold, k, self.const.attraction_ratio * k), start=first):
+            launch.set_param_at_index(index, value)
 
     def apply_spring_forces(self, count: int, l0: float, threshold: float, mean_valence: float) -> None:
         """Scatter pass: f = sum over the buffer's springs (atomics); v += f."""
-        s = self.state
-        k, k_a = self._force_constants(mean_valence)
-        s.f.zero_()
+        self.state.f.zero_()
         if count:
-            launch = self._forces
-            launch.set_dim(count)
-            for index, value in ((2, l0), (3, threshold), (4, k), (5, k_a)):
-                launch.set_param_at_index(index, value)
-            launch.launch()
+            self._forces.set_dim(count)
+            self._set_force_params(self._forces, 2, l0, threshold, mean_valence)
+            self._forces.launch()
         self._add_forces.launch()
 
     def gather_spring_forces(self, l0: float, threshold: float, mean_valence: float) -> None:
         """Gather pass: each node sums the forces of its springs into v (grid built on t)."""
-        k, k_a = self._force_constants(mean_valence)
-        launch = self._gather
-        for index, value in ((2, l0), (3, threshold), (4, k), (5, k_a)):
-            launch.set_param_at_index(index, value)
-        launch.launch()
+        self._set_force_params(self._gather, 2, l0, threshold, mean_valence)
+        self._gather.launch()
+
+    def gather_from_list(self, l0: float, threshold: float, mean_valence: float) -> None:
+        """Gather pass over the Verlet candidate list (built on t by :meth:`_ensure_list`)."""
+        self._set_force_params(self._list_gather, 4, l0, threshold, mean_valence)
+        self._list_gather.launch()
 
     def apply_boundary(self, pad_height: float) -> None:
         self._boundary.set_param_at_index(BOUNDARY_PAD_INDEX, pad_height)
@@ -329,10 +332,7 @@ class Stepper:
             self._ensure_list(threshold)
             self.threshold = threshold
             wp.copy(self.state.stats, self._stats_init)
-            k, k_a = self._force_constants(mean_valence)
-            for index, value in ((4, l0), (5, threshold), (6, k), (7, k_a)):
-                self._list_gather.set_param_at_index(index, value)
-            self._list_gather.launch()
+            self.gather_from_list(l0, threshold, mean_valence)
         elif self.force_pass == "gather":
             self.build_grid(threshold)
             wp.copy(self.state.stats, self._stats_init)

@@ -15,8 +15,7 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
     sc = result.scale
     states = {}
     for name, snap in result.states.items():
-        states[name] = {"iteration": snap.iteration, "l0": snap.l0, **snap.measurements()}
-        states[name]["l0"] = snap.l0
+        states[name] = snap.measurements()  # iteration, l0, phase and the measurements
         if extra_states and name in extra_states:
             states[name]["analysis"] = extra_states[name]
     return {
