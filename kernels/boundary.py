@@ -44,6 +44,32 @@ def closest_signed(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: fl
     return wp.vec4(cp[0], cp[1], cp[2], side)
 
 
+@wp.func
+def boundary_response(mesh: wp.uint64, xi: wp.vec3, vi: wp.vec3, c: float, up: wp.vec3, pad_height: float,
+                      max_dist: float, feature_eps: float, winding_accuracy: float, sign_mode: int, rounds: int,
+                      pad_tolerance: float):
+    """(the velocity that brings xi + vi into the envelope and below the pad, the new clearance); see
+    ``respond_to_boundary``."""
+    p = clamp_below(xi + vi, up, pad_height)
+    step = wp.length(p - xi)
+    clearance = c - step
+    if step >= c:
+        for _r in range(rounds):
+            q = closest_signed(mesh, p, max_dist, feature_eps, winding_accuracy, sign_mode)
+            cp = wp.vec3(q[0], q[1], q[2])
+            if q[3] > 0.0:
+                p = cp
+                clearance = 0.0
+            elif q[3] < 0.0:
+                clearance = wp.length(cp - p)
+            else:
+                clearance = 0.0
+            if wp.dot(p, up) <= pad_height + pad_tolerance:
+                break
+            p = clamp_below(p, up, pad_height)
+    return p - xi, clearance
+
+
 @wp.kernel
 def respond_to_boundary(
     mesh: wp.uint64,
@@ -69,27 +95,10 @@ def respond_to_boundary(
     (0 where it was projected onto it).
     """
     i = wp.tid()
-    xi = x[i]
-    p = clamp_below(xi + v[i], up, pad_height)
-    step = wp.length(p - xi)
-    c = clearance[i]
-    if step < c:
-        clearance[i] = c - step
-    else:
-        for _r in range(rounds):
-            q = closest_signed(mesh, p, max_dist, feature_eps, winding_accuracy, sign_mode)
-            cp = wp.vec3(q[0], q[1], q[2])
-            if q[3] > 0.0:
-                p = cp
-                clearance[i] = 0.0
-            elif q[3] < 0.0:
-                clearance[i] = wp.length(cp - p)
-            else:
-                clearance[i] = 0.0
-            if wp.dot(p, up) <= pad_height + pad_tolerance:
-                break
-            p = clamp_below(p, up, pad_height)
-    v[i] = p - xi
+    vn, c = boundary_response(mesh, x[i], v[i], clearance[i], up, pad_height, max_dist, feature_eps,
+                              winding_accuracy, sign_mode, rounds, pad_tolerance)
+    v[i] = vn
+    clearance[i] = c
 
 
 @wp.kernel

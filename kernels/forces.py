@@ -1,4 +1,9 @@
-"""Spring forces (thesis section 3.2, Appendix I.4) summed per node with atomics."""
+"""Spring forces (thesis section 3.2, Appendix I.4): per spring (scatter, atomics) or per node (gather).
+
+The gather passes sum a node's spring forces in 64-bit fixed point (``force_scale`` units per scene
+unit, a power of two): integer sums do not depend on the order of the springs, so a node's force is
+the same whatever the order of its candidate list, the slot order or the other worlds of a batch.
+"""
 
 import warp as wp
 
@@ -29,6 +34,19 @@ def spring_force(delta: wp.vec3, l0: float, threshold: float, k: float, k_a: flo
     if d > 0.0:
         return (spring_magnitude(d, l0, threshold, k, k_a) / d) * delta
     return wp.vec3(0.0, 0.0, 0.0)
+
+
+@wp.func
+def to_fixed(x: float, force_scale: wp.float64):
+    """``x`` in fixed point: round(x * force_scale) (exact scaling: force_scale is a power of two)."""
+    return wp.int64(wp.round(wp.float64(x) * force_scale))
+
+
+@wp.func
+def from_fixed(sx: wp.int64, sy: wp.int64, sz: wp.int64, force_scale: wp.float64):
+    """The vec3 of a fixed-point sum."""
+    return wp.vec3(wp.float32(wp.float64(sx) / force_scale), wp.float32(wp.float64(sy) / force_scale),
+                   wp.float32(wp.float64(sz) / force_scale))
 
 
 @wp.kernel
@@ -68,19 +86,23 @@ def gather_spring_forces(
     k_a: float,
     v: wp.array(dtype=wp.vec3),
     valence: wp.array(dtype=wp.int32),
+    force_scale: wp.float64,
 ):
     """One thread per node: find its springs (partners within ``threshold``), sum their forces, add to v.
 
     The same spring set and force law as ``build_springs`` + ``accumulate_spring_forces``: node j
     computes the contribution of spring (i, j) from t[j] - t[i], the exact negative of what node i
     computes, so both ends get equal and opposite forces; each node sums all of its springs before
-    adding the total to its velocity. No atomics, no spring buffer: the sum is deterministic.
+    adding the total to its velocity. No atomics, no spring buffer; the fixed-point sum is
+    independent of the order of the springs.
     """
     i = wp.tid()
     p = t[i]
     r2 = threshold * threshold
     deg = int(0)
-    f = wp.vec3(0.0, 0.0, 0.0)
+    fx = wp.int64(0)
+    fy = wp.int64(0)
+    fz = wp.int64(0)
     query = wp.hash_grid_query(grid, p, threshold)
     j = int(0)
     while wp.hash_grid_query_next(query, j):
@@ -88,9 +110,12 @@ def gather_spring_forces(
             delta = p - t[j]
             if wp.dot(delta, delta) <= r2:
                 deg += 1
-                f = f + spring_force(delta, l0, threshold, k, k_a)
+                fs = spring_force(delta, l0, threshold, k, k_a)
+                fx += to_fixed(fs[0], force_scale)
+                fy += to_fixed(fs[1], force_scale)
+                fz += to_fixed(fs[2], force_scale)
     valence[i] = deg
-    v[i] = v[i] + f
+    v[i] = v[i] + from_fixed(fx, fy, fz, force_scale)
 
 
 @wp.kernel
@@ -105,17 +130,23 @@ def gather_spring_forces_from_candidates(
     k_a: float,
     v: wp.array(dtype=wp.vec3),
     valence: wp.array(dtype=wp.int32),
+    force_scale: wp.float64,
 ):
     """``gather_spring_forces`` over a Verlet candidate list (column-major, see ``build_candidates``)."""
     i = wp.tid()
     p = t[i]
     r2 = threshold * threshold
     deg = int(0)
-    f = wp.vec3(0.0, 0.0, 0.0)
+    fx = wp.int64(0)
+    fy = wp.int64(0)
+    fz = wp.int64(0)
     for c in range(candidate_count[i]):
         delta = p - t[candidates[c * n + i]]
         if wp.dot(delta, delta) <= r2:
             deg += 1
-            f = f + spring_force(delta, l0, threshold, k, k_a)
+            fs = spring_force(delta, l0, threshold, k, k_a)
+            fx += to_fixed(fs[0], force_scale)
+            fy += to_fixed(fs[1], force_scale)
+            fz += to_fixed(fs[2], force_scale)
     valence[i] = deg
-    v[i] = v[i] + f
+    v[i] = v[i] + from_fixed(fx, fy, fz, force_scale)

@@ -52,9 +52,12 @@ def move_and_damp(
 
 
 @wp.kernel
-def gaussian_kick(v: wp.array(dtype=wp.vec3), sigma: float, seed: int):
-    """Add an isotropic Gaussian velocity of standard deviation ``sigma`` per axis."""
+def gaussian_kick(v: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32), sigma: float, seed: int):
+    """Add an isotropic Gaussian velocity of standard deviation ``sigma`` per axis.
+
+    The random stream of a node follows its id (``ids``: the node in each slot), not its slot.
+    """
     i = wp.tid()
-    state = wp.rand_init(seed, i)
+    state = wp.rand_init(seed, ids[i])
     g = wp.vec3(wp.randn(state), wp.randn(state), wp.randn(state))
     v[i] = v[i] + sigma * g

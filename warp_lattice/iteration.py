@@ -75,6 +75,14 @@ def grid_dimensions(extent: np.ndarray, cell: float, n: int) -> tuple[int, int, 
     return int(dims[0]), int(dims[1]), int(dims[2])
 
 
+def force_scale(envelope: Envelope) -> float:
+    """Fixed-point units per scene unit of the gather passes' force sums: 2^50 / (the bounding-box diagonal
+    rounded up to a power of two). Sums up to 2^13 diagonals fit an int64, at a resolution of 2^-50 diagonals."""
+    lo, hi = envelope.bounds
+    diagonal = max(float(np.linalg.norm(np.asarray(hi) - np.asarray(lo))), 1e-30)
+    return float(2.0 ** (50 - math.ceil(math.log2(diagonal))))
+
+
 REDUCE_THREADS = 65536
 """Threads of the grid-stride valence reduction (at most N)."""
 
@@ -117,6 +125,7 @@ class Stepper:
         self.origin, self.extent = lo, hi - lo
         self.up = wp.vec3(0.0, 0.0, 1.0)
         self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
+        self.force_scale = wp.float64(force_scale(envelope))
         big = np.iinfo(np.int32).max
         self._stats_init = wp.array(np.array([0, big, 0, 0, 0, 0], dtype=np.int32), dtype=wp.int32,
                                     device=self.device)
@@ -136,7 +145,8 @@ class Stepper:
         self._predict = rec(integrate.predict_positions, s.n, [s.x, s.v, s.t])
         self._predict_drift = rec(integrate.predict_positions_with_drift, s.n, [s.x, s.v, s.t_build, s.t, s.motion])
         self._springs = rec(springs.build_springs, s.n, [self.grid.id, s.t, 0.0, s.edges, s.stats, s.valence])
-        self._gather = rec(forces.gather_spring_forces, s.n, [self.grid.id, s.t, 0.0, 0.0, 0.0, 0.0, s.v, s.valence])
+        self._gather = rec(forces.gather_spring_forces, s.n, [self.grid.id, s.t, 0.0, 0.0, 0.0, 0.0, s.v, s.valence,
+                                                            self.force_scale])
         self._forces = rec(forces.accumulate_spring_forces, 1, [s.t, s.edges, 0.0, 0.0, 0.0, 0.0, s.f])
         self._add_forces = rec(forces.add_forces_to_velocity, s.n, [s.f, s.v])
         self._boundary = rec(boundary.respond_to_boundary, s.n,
@@ -151,7 +161,8 @@ class Stepper:
         self._list_springs = rec(springs.springs_from_candidates, s.n,
                                  [s.t, s.candidates, s.candidate_count, s.n, 0.0, s.edges, s.stats])
         self._list_gather = rec(forces.gather_spring_forces_from_candidates, s.n,
-                                [s.t, s.candidates, s.candidate_count, s.n, 0.0, 0.0, 0.0, 0.0, s.v, s.valence])
+                                [s.t, s.candidates, s.candidate_count, s.n, 0.0, 0.0, 0.0, 0.0, s.v, s.valence,
+                                  self.force_scale])
 
     def predict(self) -> None:
         self.state.motion.zero_()
@@ -321,7 +332,7 @@ class Stepper:
     def kick(self, sigma: float, seed: int) -> None:
         """Add a Gaussian velocity (std ``sigma`` per axis) to every node."""
         s = self.state
-        wp.launch(integrate.gaussian_kick, s.n, inputs=[s.v, sigma, seed], device=self.device)
+        wp.launch(integrate.gaussian_kick, s.n, inputs=[s.v, s.ids, sigma, seed], device=self.device)
         self.invalidate_list()
 
     def step(self, l0: float, pad_height: float, mean_valence: float) -> IterationStats:

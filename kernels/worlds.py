@@ -1,0 +1,312 @@
+"""Many independent lattices ("worlds") in one launch.
+
+Every node slot belongs to one world (``world``: (N,) int32, constant: the slots of world w are the
+contiguous range ``start[w] .. start[w + 1]``). Per-world numbers live in small arrays indexed by
+the world: ``wf`` (B, WF_COLUMNS) float32 with l0, the threshold D, k, k_a, the pad height and the
+damping of the iteration; ``active`` (B,) int32 (0: the world is finished and its nodes stay put).
+Worlds never interact: the hash grid is grouped by world and every query names its world.
+
+The force law, the boundary response and the integration are the single-world functions of
+``forces``, ``boundary`` and ``integrate``; with the fixed-point force sums a world's lattice is
+bit-identical to the same lattice run alone.
+"""
+
+import warp as wp
+
+from .boundary import boundary_response
+from .forces import from_fixed, spring_force, to_fixed
+
+WF_L0 = wp.constant(0)
+WF_THRESHOLD = wp.constant(1)
+WF_K = wp.constant(2)
+WF_KA = wp.constant(3)
+WF_PAD = wp.constant(4)
+WF_DAMPING = wp.constant(5)
+WF_COLUMNS = 6
+
+WS_MIN, WS_MAX, WS_DEGREE_SUM, WS_BELOW, WS_ABOVE = 0, 1, 2, 3, 4
+WS_COLUMNS = 5
+
+
+@wp.kernel
+def predict_worlds(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    world: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    t_build: wp.array(dtype=wp.vec3),
+    t: wp.array(dtype=wp.vec3),
+    drift: wp.array(dtype=wp.float32),
+):
+    """t = x + v for the nodes of active worlds; drift[0] = the largest |t - t_build| over all nodes."""
+    i = wp.tid()
+    if active[world[i]] == 0:
+        return
+    ti = x[i] + v[i]
+    t[i] = ti
+    d = wp.length(ti - t_build[i])
+    if d > drift[0]:
+        wp.atomic_max(drift, 0, d)
+
+
+@wp.kernel
+def build_candidates_worlds(
+    grid: wp.uint64,
+    t: wp.array(dtype=wp.vec3),
+    world: wp.array(dtype=wp.int32),
+    radius: wp.array(dtype=wp.float32),
+    n: int,
+    slots: int,
+    candidates: wp.array(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    overflow: wp.array(dtype=wp.int32),
+):
+    """Verlet candidates of each node among its own world's nodes within that world's ``radius``.
+
+    Layout and overflow counting as ``springs.build_candidates`` (candidate c of slot i at c * n + i;
+    the true count is kept past ``slots``).
+    """
+    i = wp.tid()
+    w = world[i]
+    p = t[i]
+    r = radius[w]
+    r2 = r * r
+    c = int(0)
+    query = wp.hash_grid_query(grid, p, r, w)
+    j = int(0)
+    while wp.hash_grid_query_next(query, j):
+        if j != i:
+            d = t[j] - p
+            if wp.dot(d, d) <= r2:
+                if c < slots:
+                    candidates[c * n + i] = j
+                c += 1
+    candidate_count[i] = c
+    if c > slots:
+        wp.atomic_max(overflow, 0, c)
+
+
+@wp.kernel
+def gather_worlds(
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    n: int,
+    world: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    force_scale: wp.array(dtype=wp.float64),
+    v: wp.array(dtype=wp.vec3),
+    valence: wp.array(dtype=wp.int32),
+):
+    """Each node's springs (candidates within its world's D) and their force sum (fixed point) into v."""
+    i = wp.tid()
+    w = world[i]
+    if active[w] == 0:
+        return
+    l0 = wf[w, WF_L0]
+    threshold = wf[w, WF_THRESHOLD]
+    k = wf[w, WF_K]
+    k_a = wf[w, WF_KA]
+    scale = force_scale[w]
+    p = t[i]
+    r2 = threshold * threshold
+    deg = int(0)
+    fx = wp.int64(0)
+    fy = wp.int64(0)
+    fz = wp.int64(0)
+    for c in range(candidate_count[i]):
+        delta = p - t[candidates[c * n + i]]
+        if wp.dot(delta, delta) <= r2:
+            deg += 1
+            fs = spring_force(delta, l0, threshold, k, k_a)
+            fx += to_fixed(fs[0], scale)
+            fy += to_fixed(fs[1], scale)
+            fz += to_fixed(fs[2], scale)
+    valence[i] = deg
+    v[i] = v[i] + from_fixed(fx, fy, fz, scale)
+
+
+@wp.kernel
+def springs_from_candidates_worlds(
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    n: int,
+    world: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    edges: wp.array(dtype=wp.vec2i),
+    edge_count: wp.array(dtype=wp.int32),
+):
+    """The springs (slot i < j within the world's D) among the candidates into the spring buffer.
+
+    ``edge_count[0]`` advances for every spring, also past the buffer's capacity.
+    """
+    i = wp.tid()
+    threshold = wf[world[i], WF_THRESHOLD]
+    p = t[i]
+    r2 = threshold * threshold
+    for c in range(candidate_count[i]):
+        j = candidates[c * n + i]
+        if i < j:
+            d = t[j] - p
+            if wp.dot(d, d) <= r2:
+                slot = wp.atomic_add(edge_count, 0, 1)
+                if slot < edges.shape[0]:
+                    edges[slot] = wp.vec2i(i, j)
+
+
+@wp.kernel
+def respond_to_boundary_worlds(
+    meshes: wp.array(dtype=wp.uint64),
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    clearance: wp.array(dtype=wp.float32),
+    world: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    max_dist: wp.array(dtype=wp.float32),
+    pad_tolerance: wp.array(dtype=wp.float32),
+    up: wp.vec3,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
+    rounds: int,
+):
+    """``boundary.respond_to_boundary`` with each world's mesh, pad height and tolerances."""
+    i = wp.tid()
+    w = world[i]
+    if active[w] == 0:
+        return
+    vn, c = boundary_response(meshes[w], x[i], v[i], clearance[i], up, wf[w, WF_PAD], max_dist[w], feature_eps,
+                              winding_accuracy, sign_mode, rounds, pad_tolerance[w])
+    v[i] = vn
+    clearance[i] = c
+
+
+@wp.kernel
+def move_and_damp_worlds(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    world: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
+):
+    """x += v, speed[w] = the largest |v| of world w's move (atomic max), v *= the world's damping."""
+    i = wp.tid()
+    w = world[i]
+    if active[w] == 0:
+        return
+    vi = v[i]
+    x[i] = x[i] + vi
+    s = wp.length(vi)
+    if s > speed[w]:
+        wp.atomic_max(speed, w, s)
+    v[i] = vi * wf[w, WF_DAMPING]
+
+
+@wp.func
+def flush_valence(stats: wp.array2d(dtype=wp.int32), w: int, s: int, lo: int, hi: int, below: int, above: int):
+    wp.atomic_add(stats, w, WS_DEGREE_SUM, s)
+    if below > 0:
+        wp.atomic_add(stats, w, WS_BELOW, below)
+    if above > 0:
+        wp.atomic_add(stats, w, WS_ABOVE, above)
+    if lo < stats[w, WS_MIN]:
+        wp.atomic_min(stats, w, WS_MIN, lo)
+    if hi > stats[w, WS_MAX]:
+        wp.atomic_max(stats, w, WS_MAX, hi)
+    return 0
+
+
+@wp.kernel
+def valence_stats_worlds(
+    valence: wp.array(dtype=wp.int32),
+    world: wp.array(dtype=wp.int32),
+    band: wp.array2d(dtype=wp.int32),
+    n: int,
+    stride: int,
+    stats: wp.array2d(dtype=wp.int32),
+):
+    """Per world: min and max valence, valence sum, nodes below / above its band (``band[w]`` = min, max).
+
+    Grid-stride as ``reduce.valence_stats``; a thread folds its nodes while they belong to one world
+    and adds the partial result with atomics when the world changes, so one world of N nodes costs
+    what the single-world reduction costs. The host seeds min and max.
+    """
+    b = wp.tid()
+    i = b
+    w = int(-1)
+    s = int(0)
+    lo = int(2147483647)
+    hi = int(0)
+    below = int(0)
+    above = int(0)
+    band_min = int(0)
+    band_max = int(0)
+    while i < n:
+        wi = world[i]
+        if wi != w:
+            if w >= 0:
+                flush_valence(stats, w, s, lo, hi, below, above)
+            w = wi
+            s = int(0)
+            lo = int(2147483647)
+            hi = int(0)
+            below = int(0)
+            above = int(0)
+            band_min = band[w, 0]
+            band_max = band[w, 1]
+        k = valence[i]
+        s += k
+        lo = wp.min(lo, k)
+        hi = wp.max(hi, k)
+        if k < band_min:
+            below += 1
+        if k > band_max:
+            above += 1
+        i += stride
+    if w >= 0:
+        flush_valence(stats, w, s, lo, hi, below, above)
+
+
+@wp.kernel
+def gaussian_kick_worlds(
+    v: wp.array(dtype=wp.vec3),
+    ids: wp.array(dtype=wp.int32),
+    world: wp.array(dtype=wp.int32),
+    start: wp.array(dtype=wp.int32),
+    sigma: wp.array(dtype=wp.float32),
+    seed: wp.array(dtype=wp.int32),
+):
+    """``integrate.gaussian_kick`` per world (sigma[w] = 0: no kick), the stream following the world's node id."""
+    i = wp.tid()
+    w = world[i]
+    s = sigma[w]
+    if s > 0.0:
+        state = wp.rand_init(seed[w], ids[i] - start[w])
+        g = wp.vec3(wp.randn(state), wp.randn(state), wp.randn(state))
+        v[i] = v[i] + s * g
+
+
+@wp.kernel
+def cell_keys_worlds(
+    p: wp.array(dtype=wp.vec3),
+    world: wp.array(dtype=wp.int32),
+    origin: wp.vec3,
+    inv_cell: float,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    keys: wp.array(dtype=wp.int32),
+    slots: wp.array(dtype=wp.int32),
+):
+    """keys[i] = world-major cell index of p[i] (the slots of a world stay one contiguous range); slots[i] = i."""
+    i = wp.tid()
+    q = (p[i] - origin) * inv_cell
+    cx = wp.clamp(int(wp.floor(q[0])), 0, dim_x - 1)
+    cy = wp.clamp(int(wp.floor(q[1])), 0, dim_y - 1)
+    cz = wp.clamp(int(wp.floor(q[2])), 0, dim_z - 1)
+    keys[i] = ((world[i] * dim_z + cz) * dim_y + cy) * dim_x + cx
+    slots[i] = i

@@ -1,0 +1,127 @@
+"""Many worlds in one launch: a world's iteration is bit-identical to the same lattice alone; worlds never interact."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warp_lattice.envelope import primitive_envelope
+from warp_lattice.errors import ParamError
+from warp_lattice.iteration import StepConstants, Stepper, sample_inside
+from warp_lattice.state import LatticeState
+from warp_lattice.worlds import WorldSpec, WorldsStepper
+
+BOX = primitive_envelope("box", 1000.0)
+SPHERE = primitive_envelope("sphere", 500.0)
+
+
+def _constants(n: int, envelope) -> StepConstants:
+    return StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, envelope.volume ** (1 / 3) / n ** (1 / 3))
+
+
+def _schedule(it: int, n: int, scale: float) -> tuple[float, float]:
+    """(l0, pad height): l0 grows, then the pad comes down from 500 (the box's top)."""
+    l0 = scale * min(2.0 + 0.8 * it, 900.0 / n ** (1 / 3))
+    return l0, 500.0 - max(0, it - 180) * 1.5
+
+
+def _alone(device, positions, envelope, n, scale, iterations, kick_at, kick):
+    st = Stepper(LatticeState(positions, device, 8 * n), envelope, _constants(n, envelope))
+    mv, stats = 0.0, []
+    for it in range(iterations):
+        l0, pad = _schedule(it, n, scale)
+        s = st.step(l0, pad, mv)
+        mv = 2.0 * s.springs / n
+        stats.append((s.springs, s.min_valence, s.max_valence, s.below, s.above, np.float32(s.max_speed)))
+        if it == kick_at and kick[0] > 0:
+            st.kick(*kick)
+    return st.state.positions(), st.springs_now(), stats
+
+
+def test_world_is_bit_identical_to_the_same_lattice_alone(device):
+    """Three worlds (two envelopes, different N, l0, kicks): each equals its single-world run, every iteration."""
+    worlds = [(BOX, 90, 1.0, (3.0, 77)), (SPHERE, 50, 0.8, (0.0, 0)), (BOX, 120, 0.9, (1.5, 5))]
+    positions = [sample_inside(env, n, np.random.default_rng(10 + k), device) for k, (env, n, _, _) in
+                 enumerate(worlds)]
+    specs = [WorldSpec(p, env, _constants(n, env)) for p, (env, n, _, _) in zip(positions, worlds, strict=True)]
+    ws = WorldsStepper(specs, device, edge_capacity=2000, reorder_every=3)
+    sizes = np.array([n for _, n, _, _ in worlds])
+    mv = np.zeros(3)
+    iterations, kick_at = 260, 120
+    batch_stats = []
+    for it in range(iterations):
+        sched = [_schedule(it, n, sc) for _, n, sc, _ in worlds]
+        s = ws.step(np.array([a for a, _ in sched]), np.array([b for _, b in sched]), mv)
+        mv = 2.0 * s.springs / sizes
+        batch_stats.append(s)
+        if it == kick_at:
+            ws.kick(np.array([k[0] for *_, k in worlds]), np.array([k[1] for *_, k in worlds]))
+    xs, es = ws.positions(), ws.springs_now()
+    assert ws.list_builds > 5 and ws.reorders > 1
+    for w, (env, n, scale, kick) in enumerate(worlds):
+        x, e, stats = _alone(device, positions[w], env, n, scale, iterations, kick_at, kick)
+        assert np.array_equal(xs[w], x), f"world {w}: positions differ by {np.abs(xs[w] - x).max()}"
+        assert np.array_equal(es[w], e) and len(e) > n
+        for it, ref in enumerate(stats):
+            s = batch_stats[it]
+            got = (s.springs[w], s.min_valence[w], s.max_valence[w], s.below[w], s.above[w], np.float32(s.max_speed[w]))
+            assert got == ref, (w, it)
+
+
+def test_finished_world_stops_while_the_others_go_on(device):
+    specs = [WorldSpec(sample_inside(BOX, n, np.random.default_rng(n), device), BOX, _constants(n, BOX))
+             for n in (40, 60)]
+    ws = WorldsStepper(specs, device, edge_capacity=1000)
+    mv = np.zeros(2)
+    for it in range(60):
+        mv = 2.0 * ws.step(np.full(2, 2.0 + 3 * it), np.full(2, 500.0), mv).springs / np.array([40, 60])
+    ws.finish(0)
+    before = ws.positions()
+    for it in range(60, 120):
+        s = ws.step(np.full(2, 2.0 + 3 * it), np.full(2, 500.0), mv)
+        mv = 2.0 * s.springs / np.array([40, 60])
+    after = ws.positions()
+    assert np.array_equal(before[0], after[0])
+    assert not np.array_equal(before[1], after[1])
+    assert s.max_speed[0] == 0.0 and s.max_speed[1] > 0.0
+
+
+def test_gather_force_sum_does_not_depend_on_candidate_order(device):
+    """Fixed-point sums: reversing every node's candidate list leaves the velocities bit-identical."""
+    n = 300
+    x = sample_inside(BOX, n, np.random.default_rng(3), device)
+    st = Stepper(LatticeState(x, device, 4 * n), BOX, _constants(n, BOX))
+    l0 = 160.0
+    st.predict()
+    st._ensure_list(1.15 * l0)
+    v0 = st.state.v.numpy().copy()
+    st.gather_from_list(l0, 1.15 * l0, 7.0)
+    v_ref = st.state.v.numpy().copy()
+    counts = st.state.candidate_count.numpy()
+    cand = st.state.candidates.numpy().reshape(st.state.candidate_slots, n).copy()
+    assert counts.max() > 4
+    for i in range(n):
+        cand[:counts[i], i] = cand[:counts[i], i][::-1]
+    st.state.candidates.assign(cand.reshape(-1))
+    st.state.v.assign(v0)
+    st.gather_from_list(l0, 1.15 * l0, 7.0)
+    assert np.array_equal(st.state.v.numpy(), v_ref)
+
+
+def test_worlds_must_share_the_inside_test():
+    a = WorldSpec(np.zeros((2, 3)), BOX, StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, 100.0, sign_mode=0))
+    b = WorldSpec(np.zeros((2, 3)), BOX, StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, 100.0, sign_mode=1))
+    with pytest.raises(ParamError, match="sign_mode"):
+        WorldsStepper([a, b], "cpu", 10)
+    with pytest.raises(ParamError, match="at least one world"):
+        WorldsStepper([], "cpu", 10)
+
+
+def test_grouped_grid_isolates_worlds(device):
+    """Two worlds with the same positions: no spring between them (each has exactly the single world's springs)."""
+    x = sample_inside(BOX, 80, np.random.default_rng(4), device)
+    specs = [WorldSpec(x, BOX, _constants(80, BOX))] * 2
+    ws = WorldsStepper(specs, device, edge_capacity=2000)
+    s = ws.step(np.full(2, 200.0), np.full(2, 500.0), np.zeros(2))
+    e = ws.springs_now()
+    assert np.array_equal(e[0], e[1]) and len(e[0]) == s.springs[0] == s.springs[1]
+    assert wp.get_device(device) == ws.device

@@ -1,0 +1,303 @@
+"""Many lattices stepped by the same launches: the worlds' state and their iteration.
+
+Each world has its own nodes, envelope (shared where the same), l0, pad, mean valence, valence
+band and constants; the launches and the hash grid (grouped by world) are shared. The iteration is
+the single-world one (:mod:`warp_lattice.iteration`, Verlet gather pass) with every per-run scalar
+read per world, and a finished world's nodes stop moving. Force sums are fixed point, so a world's
+lattice is bit-identical to the same scene run alone by :func:`~warp_lattice.simulate.simulate`
+on the same device, whatever the other worlds do.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .envelope import Envelope
+from .errors import ParamError
+from .iteration import BOUNDARY_ROUNDS, FEATURE_EPS, REDUCE_THREADS, StepConstants, force_scale, grid_dimensions
+from .kernels import reorder, worlds
+from .state import LatticeState
+
+_BIG = np.iinfo(np.int32).max
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """One world: its initial positions and what its iteration uses."""
+
+    positions: np.ndarray
+    """(n, 3) initial positions, scene units."""
+    envelope: Envelope
+    constants: StepConstants
+    valence_band: tuple[int, int] = (3, 12)
+
+
+@dataclass(frozen=True)
+class WorldStats:
+    """What one iteration reports, per world: (B,) arrays."""
+
+    springs: np.ndarray
+    """int64, springs (half the valence sum)."""
+    min_valence: np.ndarray
+    max_valence: np.ndarray
+    below: np.ndarray
+    above: np.ndarray
+    max_speed: np.ndarray
+    """float64, the largest |v| of the world's move."""
+
+
+class WorldsStepper:
+    """The device state of B worlds (one :class:`LatticeState` of all their nodes) and their iteration.
+
+    Attributes:
+        state: the nodes of every world, world w in slots ``start[w]:start[w + 1]`` (ids: global node index).
+        start: (B + 1,) int64 host array of slot offsets.
+        world: (N,) int32 device array, the world of each slot.
+        active: (B,) int32 device array; 0 once :meth:`finish` was called for the world.
+    """
+
+    def __init__(self, specs: Sequence[WorldSpec], device, edge_capacity: int, verlet_skin: float = 0.25,
+                 reorder_every: int = 8):
+        if not specs:
+            raise ParamError("a batch needs at least one world")
+        if verlet_skin <= 0:
+            raise ParamError("batched runs use the Verlet gather pass: simulation.verlet_skin must be positive")
+        shared = {(s.constants.winding_accuracy, s.constants.sign_mode) for s in specs}
+        if len(shared) > 1:
+            raise ParamError("the worlds of a batch must share simulation.winding_accuracy and simulation.sign_mode")
+        self.specs = list(specs)
+        self.b = b = len(specs)
+        self.device = wp.get_device(device)
+        sizes = np.array([len(s.positions) for s in specs], dtype=np.int64)
+        self.start = np.concatenate([[0], np.cumsum(sizes)])
+        self.state = st = LatticeState(np.concatenate([np.asarray(s.positions) for s in specs]), device,
+                                       edge_capacity)
+        d = self.device
+        self.world = wp.array(np.repeat(np.arange(b, dtype=np.int32), sizes), dtype=wp.int32, device=d)
+        self._active = np.ones(b, dtype=np.int32)
+        self.active = wp.array(self._active, dtype=wp.int32, device=d)
+        self.verlet_skin, self.reorder_every = verlet_skin, reorder_every
+        c = [s.constants for s in specs]
+        self.c_D = np.array([k.c_D for k in c])
+        self.ratio = np.array([k.attraction_ratio for k in c])
+        self.min_mean_valence = np.array([k.min_mean_valence for k in c])
+        self.damping = np.array([k.damping for k in c])
+        self.spacing = np.array([k.spacing for k in c])
+        self.winding_accuracy, self.sign_mode = c[0].winding_accuracy, c[0].sign_mode
+        meshes: dict[int, wp.Mesh] = {}
+        for s in specs:
+            meshes.setdefault(id(s.envelope), s.envelope.warp_mesh(d))
+        self._meshes = meshes
+        self.meshes = wp.array(np.array([meshes[id(s.envelope)].id for s in specs], dtype=np.uint64),
+                               dtype=wp.uint64, device=d)
+        bounds = np.array([np.concatenate(s.envelope.bounds) for s in specs], dtype=np.float64)
+        diag = np.linalg.norm(bounds[:, 3:] - bounds[:, :3], axis=1)
+        self.max_dist = wp.array((4.0 * diag + 1.0).astype(np.float32), dtype=wp.float32, device=d)
+        self.pad_tolerance = wp.array((1e-6 * diag).astype(np.float32), dtype=wp.float32, device=d)
+        self.force_scale = wp.array(np.array([force_scale(s.envelope) for s in specs]), dtype=wp.float64, device=d)
+        self.band = wp.array(np.array([s.valence_band for s in specs], dtype=np.int32), dtype=wp.int32, device=d)
+        self.origin, hi = bounds[:, :3].min(axis=0), bounds[:, 3:].max(axis=0)
+        self.extent = hi - self.origin
+        self.grid = wp.HashGrid(*grid_dimensions(self.extent, float(self.spacing.min()), st.n), device=d)
+        pinned = d.is_cuda
+        self._wf_host = wp.zeros((b, worlds.WF_COLUMNS), dtype=wp.float32, device="cpu", pinned=pinned)
+        self.wf = wp.zeros((b, worlds.WF_COLUMNS), dtype=wp.float32, device=d)
+        self._radius_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
+        self.radius = wp.zeros(b, dtype=wp.float32, device=d)
+        init = np.zeros((b, worlds.WS_COLUMNS), dtype=np.int32)
+        init[:, worlds.WS_MIN] = _BIG
+        self._stats_init = wp.array(init, dtype=wp.int32, device=d)
+        self.stats = wp.zeros((b, worlds.WS_COLUMNS), dtype=wp.int32, device=d)
+        self.speed = wp.zeros(b, dtype=wp.float32, device=d)
+        self.drift = wp.zeros(1, dtype=wp.float32, device=d)
+        self._stats_host = wp.zeros((b, worlds.WS_COLUMNS), dtype=wp.int32, device="cpu", pinned=pinned)
+        self._speed_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
+        self._drift_host = wp.zeros(1, dtype=wp.float32, device="cpu", pinned=pinned)
+        self._kick_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
+        self._seed_host = wp.zeros(b, dtype=wp.int32, device="cpu", pinned=pinned)
+        self.kick_sigma = wp.zeros(b, dtype=wp.float32, device=d)
+        self.kick_seed = wp.zeros(b, dtype=wp.int32, device=d)
+        self.start_dev = wp.array(self.start[:-1].astype(np.int32), dtype=wp.int32, device=d)
+        self.threshold = np.zeros(b)
+        self._list_valid = False
+        self._list_threshold = np.zeros(b)
+        self._list_skin = np.zeros(b)
+        self._drift = 0.0
+        self._speeds = (0.0, 0.0)
+        self.list_builds = 0
+        self.reorders = 0
+        self._scratch = None
+        self.last: WorldStats | None = None
+
+    # -- per-iteration inputs ------------------------------------------------------------------
+    def _cell(self, radius: np.ndarray) -> np.ndarray:
+        """Per-world hash-grid cell width for ``radius`` (never below half the spacing, as a single world)."""
+        return np.maximum(radius, 0.5 * self.spacing)
+
+    def _set_inputs(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray) -> None:
+        """Write the iteration's per-world floats (the same float64 expressions as a single world's)."""
+        threshold = self.c_D * l0
+        k = 1.0 / np.maximum(mean_valence, self.min_mean_valence)
+        h = self._wf_host.numpy()
+        h[:, worlds.WF_L0] = l0
+        h[:, worlds.WF_THRESHOLD] = threshold
+        h[:, worlds.WF_K] = k
+        h[:, worlds.WF_KA] = self.ratio * k
+        h[:, worlds.WF_PAD] = pad
+        h[:, worlds.WF_DAMPING] = self.damping
+        wp.copy(self.wf, self._wf_host)
+        self.threshold = threshold
+
+    def finish(self, w: int) -> None:
+        """World ``w`` stops moving (its arrays keep its last state)."""
+        self._active[w] = 0
+        wp.copy(self.active, wp.array(self._active, dtype=wp.int32, device="cpu"))
+
+    @property
+    def active_mask(self) -> np.ndarray:
+        return self._active.astype(bool)
+
+    # -- the Verlet candidate list -------------------------------------------------------------
+    def invalidate_list(self) -> None:
+        self._list_valid = False
+
+    def _ensure_list(self) -> None:
+        """Rebuild the candidate list when a pair within some active world's D might be missing.
+
+        The single-world rule (:meth:`warp_lattice.iteration.Stepper._ensure_list`) with the largest
+        drift and move over all worlds: conservative for each world, so still exact.
+        """
+        s_last, s_prev = self._speeds
+        damping = float(self.damping.max())
+        drift = self._drift + (1.0 + damping) * s_last + damping * s_prev
+        act = self.active_mask
+        if self._list_valid and np.all((2.0 * drift + (self.threshold - self._list_threshold) <= self._list_skin)[act]):
+            return
+        s = self.state
+        skin = self.verlet_skin * self._cell(self.threshold)
+        radius = self.threshold + skin
+        self._radius_host.numpy()[:] = radius
+        wp.copy(self.radius, self._radius_host)
+        cell = float(self._cell(radius)[act].max()) if act.any() else float(self._cell(radius).max())
+        if self.reorder_every and self.list_builds % self.reorder_every == 0:
+            self.reorder(cell)
+        self.grid.build(s.t, cell, groups=self.world)
+        while True:
+            if s.candidate_slots == 0:
+                s.grow_candidates(32)
+            s.candidate_overflow.zero_()
+            wp.launch(worlds.build_candidates_worlds, s.n,
+                      inputs=[self.grid.id, s.t, self.world, self.radius, s.n, s.candidate_slots, s.candidates,
+                              s.candidate_count, s.candidate_overflow], device=self.device)
+            needed = int(s.candidate_overflow.numpy()[0])
+            if needed == 0:
+                break
+            s.grow_candidates(int(needed * 1.25) + 4)
+        wp.copy(s.t_build, s.t)
+        self.drift.zero_()
+        self._list_valid = True
+        self._list_threshold = self.threshold.copy()
+        self._list_skin = skin
+        self._drift = 0.0
+        self.list_builds += 1
+
+    def reorder(self, cell: float) -> None:
+        """Sort the slots of each world by hash cell (world-major keys: each world keeps its slot range)."""
+        s, d, n = self.state, self.device, self.state.n
+        if self._scratch is None:
+            self._scratch = {
+                "keys": wp.zeros(2 * n, dtype=wp.int32, device=d),
+                "order": wp.zeros(2 * n, dtype=wp.int32, device=d),
+                "x": wp.zeros_like(s.x), "v": wp.zeros_like(s.v), "t": wp.zeros_like(s.t),
+                "clearance": wp.zeros_like(s.clearance), "ids": wp.zeros_like(s.ids),
+            }
+        sc = self._scratch
+        dims = [max(int(np.ceil(e / cell)), 1) for e in self.extent]
+        while self.b * dims[0] * dims[1] * dims[2] >= 2**31 - 1:
+            dims = [max(k // 2, 1) for k in dims]
+        wp.launch(worlds.cell_keys_worlds, n, inputs=[s.t, self.world, wp.vec3(*self.origin), 1.0 / cell, *dims],
+                  outputs=[sc["keys"], sc["order"]], device=d)
+        wp.utils.radix_sort_pairs(sc["keys"], sc["order"], n)
+        wp.launch(reorder.permute_nodes, n, inputs=[sc["order"], s.x, s.v, s.t, s.clearance, s.ids],
+                  outputs=[sc["x"], sc["v"], sc["t"], sc["clearance"], sc["ids"]], device=d)
+        for name in ("x", "v", "t", "clearance", "ids"):
+            wp.copy(getattr(s, name), sc[name])
+        self.reorders += 1
+
+    # -- the iteration -------------------------------------------------------------------------
+    def step(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray) -> WorldStats:
+        """One iteration of every active world at its rest length, pad height and last mean valence ((B,) each)."""
+        s, d = self.state, self.device
+        self._set_inputs(np.asarray(l0, dtype=np.float64), np.asarray(pad, dtype=np.float64),
+                         np.asarray(mean_valence, dtype=np.float64))
+        self.speed.zero_()
+        wp.launch(worlds.predict_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, s.t_build, s.t, self.drift],
+                  device=d)
+        self._ensure_list()
+        wp.copy(self.stats, self._stats_init)
+        wp.launch(worlds.gather_worlds, s.n,
+                  inputs=[s.t, s.candidates, s.candidate_count, s.n, self.world, self.active, self.wf,
+                          self.force_scale, s.v, s.valence], device=d)
+        wp.launch(worlds.respond_to_boundary_worlds, s.n,
+                  inputs=[self.meshes, s.x, s.v, s.clearance, self.world, self.active, self.wf, self.max_dist,
+                          self.pad_tolerance, wp.vec3(0.0, 0.0, 1.0), FEATURE_EPS, self.winding_accuracy,
+                          self.sign_mode, BOUNDARY_ROUNDS], device=d)
+        wp.launch(worlds.move_and_damp_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, self.wf, self.speed],
+                  device=d)
+        threads = min(s.n, REDUCE_THREADS)
+        wp.launch(worlds.valence_stats_worlds, threads, inputs=[s.valence, self.world, self.band, s.n, threads,
+                                                                self.stats], device=d)
+        wp.copy(self._stats_host, self.stats)
+        wp.copy(self._speed_host, self.speed)
+        wp.copy(self._drift_host, self.drift)
+        wp.synchronize_device(d)
+        st = self._stats_host.numpy()
+        speed = self._speed_host.numpy().astype(np.float64)
+        self._drift = float(self._drift_host.numpy()[0])
+        act = self.active_mask
+        self._speeds = (float(speed[act].max()) if act.any() else 0.0, self._speeds[0])
+        self.last = WorldStats(st[:, worlds.WS_DEGREE_SUM].astype(np.int64) // 2, st[:, worlds.WS_MIN].copy(),
+                               st[:, worlds.WS_MAX].copy(), st[:, worlds.WS_BELOW].copy(),
+                               st[:, worlds.WS_ABOVE].copy(), speed)
+        return self.last
+
+    def kick(self, sigma: np.ndarray, seed: np.ndarray) -> None:
+        """Gaussian velocity kicks: world w gets std ``sigma[w]`` per axis (0: none) from stream ``seed[w]``."""
+        self._kick_host.numpy()[:] = sigma
+        self._seed_host.numpy()[:] = seed
+        wp.copy(self.kick_sigma, self._kick_host)
+        wp.copy(self.kick_seed, self._seed_host)
+        s = self.state
+        wp.launch(worlds.gaussian_kick_worlds, s.n, inputs=[s.v, s.ids, self.world, self.start_dev, self.kick_sigma,
+                                                            self.kick_seed], device=self.device)
+        self.invalidate_list()
+
+    # -- host views ------------------------------------------------------------------------------
+    def positions(self) -> list[np.ndarray]:
+        """Per world, (n_w, 3) float64 positions in node order."""
+        x = self.state.positions()
+        return [x[self.start[w]:self.start[w + 1]] for w in range(self.b)]
+
+    def springs_now(self) -> list[np.ndarray]:
+        """Per world, the (E_w, 2) int32 springs of the last iteration in its node indices, sorted."""
+        s = self.state
+        while True:
+            s.stats.zero_()
+            wp.launch(worlds.springs_from_candidates_worlds, s.n,
+                      inputs=[s.t, s.candidates, s.candidate_count, s.n, self.world, self.wf, s.edges, s.stats],
+                      device=self.device)
+            count = int(s.stats.numpy()[0])
+            if count <= s.edge_capacity:
+                break
+            s.grow_edges(count)
+        e = s.spring_pairs(count)
+        owner = np.searchsorted(self.start, e[:, 0], side="right") - 1 if len(e) else np.zeros(0, dtype=np.int64)
+        out = []
+        for w in range(self.b):
+            ew = e[owner == w] - self.start[w]
+            out.append(ew.astype(np.int32).reshape(-1, 2))
+        return out
