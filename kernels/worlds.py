@@ -54,6 +54,7 @@ def build_candidates_worlds(
     grid: wp.uint64,
     t: wp.array(dtype=wp.vec3),
     world: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
     radius: wp.array(dtype=wp.float32),
     n: int,
     slots: int,
@@ -64,10 +65,12 @@ def build_candidates_worlds(
     """Verlet candidates of each node among its own world's nodes within that world's ``radius``.
 
     Layout and overflow counting as ``springs.build_candidates`` (candidate c of slot i at c * n + i;
-    the true count is kept past ``slots``).
+    the true count is kept past ``slots``). A finished world's list is left as it is.
     """
     i = wp.tid()
     w = world[i]
+    if active[w] == 0:
+        return
     p = t[i]
     r = radius[w]
     r2 = r * r
@@ -134,16 +137,20 @@ def springs_from_candidates_worlds(
     candidate_count: wp.array(dtype=wp.int32),
     n: int,
     world: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
     wf: wp.array2d(dtype=wp.float32),
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
 ):
-    """The springs (slot i < j within the world's D) among the candidates into the spring buffer.
+    """The springs (slot i < j within the world's D) among the candidates of active worlds into the spring buffer.
 
     ``edge_count[0]`` advances for every spring, also past the buffer's capacity.
     """
     i = wp.tid()
-    threshold = wf[world[i], WF_THRESHOLD]
+    w = world[i]
+    if active[w] == 0:
+        return
+    threshold = wf[w, WF_THRESHOLD]
     p = t[i]
     r2 = threshold * threshold
     for c in range(candidate_count[i]):

@@ -8,7 +8,7 @@ import pytest
 
 from warp_lattice.errors import OutputError, ParamError
 from warp_lattice.experiment.aggregate import mean_rows, write_table
-from warp_lattice.experiment.batch import load_batch_fn, make_batches, simulate_each
+from warp_lattice.experiment.batch import load_batch_fn, make_batches, simulate_each, simulate_worlds
 from warp_lattice.experiment.cluster import local_devices, worker_device
 from warp_lattice.experiment.counts import NAMED_COUNTS, THESIS_COUNTS, parse_counts, parse_seeds
 from warp_lattice.experiment.dataset import Dataset
@@ -50,8 +50,16 @@ def test_batches_group_one_node_count_largest_first():
         make_batches(tasks, 0)
 
 
+def test_mixed_batches_take_similar_sizes_largest_first():
+    tasks = ExperimentConfig(counts=(4, 8, 20), seeds=(1, 2)).tasks()
+    batches = make_batches(tasks, 4, mix_counts=True)
+    assert [[(t.nodes, t.seed) for t in b] for b in batches] == [
+        [(20, 1), (20, 2), (8, 1), (8, 2)], [(4, 1), (4, 2)]]
+
+
 def test_batch_fn_is_pluggable_by_name():
-    assert load_batch_fn(None) is simulate_each
+    assert load_batch_fn(None) is simulate_worlds
+    assert load_batch_fn("worlds") is simulate_worlds and load_batch_fn("each") is simulate_each
     assert load_batch_fn("warp_lattice.experiment.batch:simulate_each") is simulate_each
     for bad in ("nomodule", "warp_lattice.experiment.batch:nothing", "no.such.module:f"):
         with pytest.raises(ParamError):

@@ -37,13 +37,15 @@ def _alone(device, positions, envelope, n, scale, iterations, kick_at, kick):
     return st.state.positions(), st.springs_now(), stats
 
 
-def test_world_is_bit_identical_to_the_same_lattice_alone(device):
-    """Three worlds (two envelopes, different N, l0, kicks): each equals its single-world run, every iteration."""
+@pytest.mark.parametrize("graph", [True, False], ids=["graph", "launches"])
+def test_world_is_bit_identical_to_the_same_lattice_alone(device, graph):
+    """Three worlds (two envelopes, different N, l0, kicks): each equals its single-world run, every iteration,
+    with the iteration replayed from captured graphs or launched one kernel at a time."""
     worlds = [(BOX, 90, 1.0, (3.0, 77)), (SPHERE, 50, 0.8, (0.0, 0)), (BOX, 120, 0.9, (1.5, 5))]
     positions = [sample_inside(env, n, np.random.default_rng(10 + k), device) for k, (env, n, _, _) in
                  enumerate(worlds)]
     specs = [WorldSpec(p, env, _constants(n, env)) for p, (env, n, _, _) in zip(positions, worlds, strict=True)]
-    ws = WorldsStepper(specs, device, edge_capacity=2000, reorder_every=3)
+    ws = WorldsStepper(specs, device, edge_capacity=2000, reorder_every=3, graph=graph)
     sizes = np.array([n for _, n, _, _ in worlds])
     mv = np.zeros(3)
     iterations, kick_at = 260, 120

@@ -61,7 +61,7 @@ class WorldsStepper:
     """
 
     def __init__(self, specs: Sequence[WorldSpec], device, edge_capacity: int, verlet_skin: float = 0.25,
-                 reorder_every: int = 8):
+                 reorder_every: int = 8, graph: bool = True):
         if not specs:
             raise ParamError("a batch needs at least one world")
         if verlet_skin <= 0:
@@ -132,6 +132,10 @@ class WorldsStepper:
         self.reorders = 0
         self._scratch = None
         self.last: WorldStats | None = None
+        self.graph = graph
+        """Replay the iteration's launches as two captured graphs (CUDA graphs; APIC streams on the CPU)."""
+        self._graphs: dict[str, object] = {}
+        self._graph_key = None
 
     # -- per-iteration inputs ------------------------------------------------------------------
     def _cell(self, radius: np.ndarray) -> np.ndarray:
@@ -149,7 +153,6 @@ class WorldsStepper:
         h[:, worlds.WF_KA] = self.ratio * k
         h[:, worlds.WF_PAD] = pad
         h[:, worlds.WF_DAMPING] = self.damping
-        wp.copy(self.wf, self._wf_host)
         self.threshold = threshold
 
     def finish(self, w: int) -> None:
@@ -191,8 +194,8 @@ class WorldsStepper:
                 s.grow_candidates(32)
             s.candidate_overflow.zero_()
             wp.launch(worlds.build_candidates_worlds, s.n,
-                      inputs=[self.grid.id, s.t, self.world, self.radius, s.n, s.candidate_slots, s.candidates,
-                              s.candidate_count, s.candidate_overflow], device=self.device)
+                      inputs=[self.grid.id, s.t, self.world, self.active, self.radius, s.n, s.candidate_slots,
+                              s.candidates, s.candidate_count, s.candidate_overflow], device=self.device)
             needed = int(s.candidate_overflow.numpy()[0])
             if needed == 0:
                 break
@@ -229,15 +232,17 @@ class WorldsStepper:
         self.reorders += 1
 
     # -- the iteration -------------------------------------------------------------------------
-    def step(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray) -> WorldStats:
-        """One iteration of every active world at its rest length, pad height and last mean valence ((B,) each)."""
-        s, d = self.state, self.device
-        self._set_inputs(np.asarray(l0, dtype=np.float64), np.asarray(pad, dtype=np.float64),
-                         np.asarray(mean_valence, dtype=np.float64))
+    def _predict(self) -> None:
+        """Per-world inputs to the device, then the temporary positions."""
+        s = self.state
+        wp.copy(self.wf, self._wf_host)
         self.speed.zero_()
         wp.launch(worlds.predict_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, s.t_build, s.t, self.drift],
-                  device=d)
-        self._ensure_list()
+                  device=self.device)
+
+    def _forces_to_stats(self) -> None:
+        """Springs and forces, boundary, move, the reductions and their copies to the host (no synchronisation)."""
+        s, d = self.state, self.device
         wp.copy(self.stats, self._stats_init)
         wp.launch(worlds.gather_worlds, s.n,
                   inputs=[s.t, s.candidates, s.candidate_count, s.n, self.world, self.active, self.wf,
@@ -254,7 +259,37 @@ class WorldsStepper:
         wp.copy(self._stats_host, self.stats)
         wp.copy(self._speed_host, self.speed)
         wp.copy(self._drift_host, self.drift)
-        wp.synchronize_device(d)
+
+    def _run(self, name: str, part) -> None:
+        """Run ``part`` (a method issuing launches), from its captured graph when ``graph`` is on.
+
+        Graphs hold array addresses: they are captured again after the candidate list is reallocated.
+        """
+        if not self.graph:
+            part()
+            return
+        key = (self.state.candidates.ptr, self.state.candidate_slots)
+        if key != self._graph_key:
+            self._graphs.clear()
+            self._graph_key = key
+        g = self._graphs.get(name)
+        if g is None:
+            wp.capture_begin(self.device)
+            try:
+                part()
+            finally:
+                g = wp.capture_end(self.device)
+            self._graphs[name] = g
+        wp.capture_launch(g)
+
+    def step(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray) -> WorldStats:
+        """One iteration of every active world at its rest length, pad height and last mean valence ((B,) each)."""
+        self._set_inputs(np.asarray(l0, dtype=np.float64), np.asarray(pad, dtype=np.float64),
+                         np.asarray(mean_valence, dtype=np.float64))
+        self._run("predict", self._predict)
+        self._ensure_list()
+        self._run("forces", self._forces_to_stats)
+        wp.synchronize_device(self.device)
         st = self._stats_host.numpy()
         speed = self._speed_host.numpy().astype(np.float64)
         self._drift = float(self._drift_host.numpy()[0])
@@ -283,12 +318,14 @@ class WorldsStepper:
         return [x[self.start[w]:self.start[w + 1]] for w in range(self.b)]
 
     def springs_now(self) -> list[np.ndarray]:
-        """Per world, the (E_w, 2) int32 springs of the last iteration in its node indices, sorted."""
+        """Per world, the (E_w, 2) int32 springs of the last iteration in its node indices, sorted (empty for a
+        finished world)."""
         s = self.state
         while True:
             s.stats.zero_()
             wp.launch(worlds.springs_from_candidates_worlds, s.n,
-                      inputs=[s.t, s.candidates, s.candidate_count, s.n, self.world, self.wf, s.edges, s.stats],
+                      inputs=[s.t, s.candidates, s.candidate_count, s.n, self.world, self.active, self.wf, s.edges,
+                              s.stats],
                       device=self.device)
             count = int(s.stats.numpy()[0])
             if count <= s.edge_capacity:

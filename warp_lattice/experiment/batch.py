@@ -1,11 +1,11 @@
-"""The pluggable step "simulate a batch of tasks": one ``simulate`` per task today.
+"""The pluggable step "simulate a batch of tasks".
 
 A batch function takes ``(tasks, device)`` and returns one :class:`~warp_lattice.simulate.Result`
 per task, in the same order. It runs on a Dask worker, so it must be importable there by name
-(a module-level function). A batched implementation ("many worlds in one launch") drops in
-unchanged: ``run_experiment(..., batch_fn=my_batched_simulate, batch_size=5)`` or on the
-command line ``--batch-fn package.module:function --batch-size 5``. Batches are formed from
-tasks of one node count (seeds of the same N), so worlds of a batch have equal sizes.
+(a module-level function). Two are built in: ``worlds`` (the default, :func:`simulate_worlds`: the
+whole batch as many worlds stepped by the same launches) and ``each`` (:func:`simulate_each`: one
+``simulate`` per task, in turn); both give the same lattices. Another drops in with
+``--batch-fn package.module:function``.
 """
 
 from __future__ import annotations
@@ -22,16 +22,29 @@ BatchFn = Callable[[Sequence[Task], str], Sequence[Result]]
 
 
 def simulate_each(tasks: Sequence[Task], device: str) -> list[Result]:
-    """The default batch function: :func:`~warp_lattice.simulate.simulate` once per task, in turn."""
+    """:func:`~warp_lattice.simulate.simulate` once per task, in turn."""
     return [simulate(task.build_scene(), device) for task in tasks]
 
 
+def simulate_worlds(tasks: Sequence[Task], device: str) -> list[Result]:
+    """The default batch function: every task a world of one :func:`~warp_lattice.simulate_batch.simulate_batch`."""
+    from ..simulate_batch import simulate_batch
+
+    return simulate_batch([task.build_scene() for task in tasks], device, handle_signals=False)
+
+
+BUILTIN = {"worlds": simulate_worlds, "each": simulate_each}
+"""Batch functions by name (``--batch-fn worlds|each``)."""
+
+
 def load_batch_fn(spec: str | BatchFn | None) -> BatchFn:
-    """A batch function from ``None`` (the default), a callable, or ``"package.module:function"``."""
+    """A batch function from ``None`` (``worlds``), a built-in name, a callable, or ``"package.module:function"``."""
     if spec is None or spec == "":
-        return simulate_each
+        return simulate_worlds
     if callable(spec):
         return spec
+    if spec in BUILTIN:
+        return BUILTIN[spec]
     module, _, name = str(spec).partition(":")
     if not module or not name:
         raise ParamError(f"--batch-fn {spec!r}: write package.module:function")
@@ -44,14 +57,19 @@ def load_batch_fn(spec: str | BatchFn | None) -> BatchFn:
     return fn
 
 
-def make_batches(tasks: Sequence[Task], batch_size: int) -> list[list[Task]]:
-    """Tasks grouped by node count, in chunks of at most ``batch_size``; largest node count first.
+def make_batches(tasks: Sequence[Task], batch_size: int, mix_counts: bool = False) -> list[list[Task]]:
+    """Tasks in chunks of at most ``batch_size``, largest node count first.
 
-    Largest first is the longest-processing-time rule: the longest runs start early, so the
-    workers finish close together.
+    Without ``mix_counts`` a chunk holds one node count (seeds of the same N); with it, chunks
+    take consecutive tasks in descending (nodes, seed) order, so the worlds of a batch have
+    similar sizes and similar run lengths. Largest first is the longest-processing-time rule:
+    the longest runs start early, so the workers finish close together.
     """
     if batch_size < 1:
         raise ParamError(f"--batch-size must be at least 1 (got {batch_size})")
+    if mix_counts:
+        ordered = sorted(tasks, key=lambda t: (-t.nodes, t.seed))
+        return [ordered[i:i + batch_size] for i in range(0, len(ordered), batch_size)]
     by_nodes: dict[int, list[Task]] = {}
     for t in tasks:
         by_nodes.setdefault(t.nodes, []).append(t)

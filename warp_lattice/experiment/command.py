@@ -23,9 +23,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--every", type=int, help="iterations between log rows (default: the scene's, 500)")
     p.add_argument("--max-iterations", type=int, help="stop a run (converged: false) after this many iterations")
     p.add_argument("--compressions", type=int, help="compressions per run (thesis: 3)")
-    p.add_argument("--batch-size", type=int, default=1, help="runs of one node count per Dask task (default 1)")
-    p.add_argument("--batch-fn", metavar="MODULE:FUNCTION", help="batch simulation function (default: one "
-                                                                  "simulate per run)")
+    p.add_argument("--batch-size", type=int, default=0, help="runs per Dask task (default 0: one batch per worker "
+                                                              "for worlds, 1 for each)")
+    p.add_argument("--batch-fn", metavar="NAME|MODULE:FUNCTION", help="worlds (default: a batch's runs share "
+                   "the launches), each (one simulate per run) or a function")
     p.add_argument("--no-truss", action="store_true", help="skip the truss solve of each state")
     p.add_argument("--no-rigidity", action="store_true", help="skip the rigidity rank of each state")
 

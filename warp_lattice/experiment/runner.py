@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .batch import BatchFn, load_batch_fn, make_batches
+from .batch import BatchFn, load_batch_fn, make_batches, simulate_worlds
 from .cluster import local_devices, open_client
 from .record import execute_batch
 from .store import ResultsStore
@@ -48,7 +48,7 @@ def run_experiment(
     workers: int | None = None,
     processes: bool = True,
     batch_fn: BatchFn | str | None = None,
-    batch_size: int = 1,
+    batch_size: int = 0,
     outputs: bool = True,
     progress: Callable[[str], None] | None = print,
     client=None,
@@ -63,8 +63,10 @@ def run_experiment(
             (:func:`.cluster.start_local_cluster`: one worker per device).
         workers: local workers on ``cpu`` (default 1), or at most this many GPUs for ``cuda``.
         processes: local workers as processes (False: threads of this process; for tests).
-        batch_fn: the batch function or ``"module:function"`` (default: one ``simulate`` per task).
-        batch_size: tasks per batch (of one node count).
+        batch_fn: the batch function, ``"worlds"`` (default: a batch is many worlds of one loop), ``"each"``
+            (one ``simulate`` per task) or ``"module:function"``.
+        batch_size: tasks per batch; 0 (default): one batch per worker for ``worlds`` (at most
+            :data:`MAX_AUTO_BATCH`; its batches mix node counts), else 1 (batches of one node count).
         outputs: aggregate, draw and report afterwards (:func:`.outputs.write_outputs`).
         progress: called with one line per finished run or failed batch (None: silent).
         client: an existing ``distributed.Client`` to use (not closed here).
@@ -92,7 +94,6 @@ def run_experiment(
 def _execute(config, store, fingerprint, pending, fn, batch_size, scheduler, workers, processes, client, run, say):
     from distributed import as_completed
 
-    batches = make_batches(pending, batch_size)
     own = client is None
     cluster = None
     if own:
@@ -100,6 +101,8 @@ def _execute(config, store, fingerprint, pending, fn, batch_size, scheduler, wor
         if devices and processes:
             warm_kernel_cache(devices[0])
         client, cluster = open_client(scheduler, devices, processes=processes)
+    batches = make_batches(pending, batch_size or _auto_batch_size(fn, len(pending), client),
+                           mix_counts=fn is simulate_worlds)
     done = run.skipped
     try:
         futures = {client.submit(execute_batch, b, config, fn, fingerprint, pure=False): b for b in batches}
@@ -130,12 +133,30 @@ def _execute(config, store, fingerprint, pending, fn, batch_size, scheduler, wor
                 cluster.close()
 
 
+MAX_AUTO_BATCH = 512
+"""Largest automatic batch: bounds the runs redone when an interrupted batch is retried."""
+
+
+def _auto_batch_size(fn, pending: int, client) -> int:
+    """One batch per worker for ``worlds`` (the most worlds per launch), else 1."""
+    if fn is not simulate_worlds:
+        return 1
+    try:
+        workers = max(len(client.scheduler_info().get("workers", {})), 1)
+    except Exception:  # an unusual client: be conservative
+        workers = 1
+    return max(1, min(-(-pending // workers), MAX_AUTO_BATCH))
+
+
 def warm_kernel_cache(device: str) -> None:
     """Compile the simulation and gravity-test kernels once here, so new worker processes only load them."""
     from ..analysis.structure import dynamic_gravity_test
     from ..references import reference_lattice
     from ..scene import load_scene
     from ..simulate import simulate
+    from ..simulate_batch import simulate_batch
 
-    simulate(load_scene("cube").replace(simulation={"nodes": 8, "max_iterations": 3}), device)
+    scene = load_scene("cube").replace(simulation={"nodes": 8, "max_iterations": 3})
+    simulate(scene, device)
+    simulate_batch([scene], device, handle_signals=False)
     dynamic_gravity_test(reference_lattice("scp", 1000.0, per_side=2), device=device, iterations=2)

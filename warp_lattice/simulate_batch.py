@@ -1,0 +1,188 @@
+"""Many runs in one loop: B scenes stepped by the same launches (:mod:`warp_lattice.worlds`).
+
+Each world keeps its own controller, phase, compression count and iteration limit and stops moving
+when it is done, while the others go on. A world's result equals :func:`~warp_lattice.simulate.simulate`
+of its scene on the same device (positions, springs, iterations, every logged measurement), so a
+batch is only a faster way to run many scenes.
+
+What the batch loop does not do that ``simulate`` does: checkpoints and resume (a batch is the unit
+that is redone), the inside-the-envelope runtime check and recorders. Positions and velocities are
+checked for NaN/Inf every ``check_every`` iterations; a world that fails stops with ``fault`` set
+(the others go on), and no exception is raised.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from .checkpoint import envelope_digest
+from .controller import Controller
+from .controller_batch import PHASES, BatchController
+from .errors import ParamError
+from .interrupts import StopOnSignals
+from .iteration import StepConstants, sample_inside
+from .lattice import Lattice
+from .scale import run_scale
+from .scene import Scene
+from .simulate import Result, Snapshot
+from .validate import preflight
+from .worlds import WorldSpec, WorldsStepper
+
+ResultFn = Callable[[int, Result], None]
+"""Called with (world index, its Result) as soon as a world ends (done, its iteration limit, or a fault)."""
+
+
+def simulate_batch(
+    scenes: Sequence[Scene],
+    device: str = "cpu",
+    *,
+    on_result: ResultFn | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    progress_every: int = 1000,
+    check_every: int = 100,
+    handle_signals: bool = True,
+) -> list[Result]:
+    """Run every scene to the end of its last compression (or its ``max_iterations``), all in lock-step.
+
+    ``progress(iteration, worlds still running)`` is called every ``progress_every`` iterations.
+    SIGINT/SIGTERM end the loop after the iteration in progress: unfinished worlds come back with
+    ``interrupted`` set and their last sample.
+    """
+    if not scenes:
+        raise ParamError("simulate_batch needs at least one scene")
+    t0 = time.perf_counter()
+    envelopes: dict[str, object] = {}
+    dev = None
+    specs, ctrls, results = [], [], []
+    for scene in scenes:
+        d, env = preflight(scene, device)
+        if dev is not None and d != dev:
+            raise ParamError("every scene of a batch runs on one device")
+        dev = d
+        env = envelopes.setdefault(envelope_digest(env), env)
+        p, sim = scene.params, scene.params.simulation
+        if sim.force_pass != "gather":
+            raise ParamError(f"scene {scene.name!r}: batched runs use the gather pass (simulation.force_pass)")
+        scale = run_scale(p, env.volume)
+        rng = np.random.default_rng(sim.seed)
+        positions = sample_inside(env, sim.nodes, rng, d, sim.winding_accuracy, sim.sign_mode)
+        specs.append(WorldSpec(positions, env, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping,
+                                                             sim.min_mean_valence, sim.winding_accuracy,
+                                                             scale.spacing, sim.sign_mode),
+                               (p.controller.valence_min, p.controller.valence_max)))
+        lo, hi = env.bounds
+        top, bottom = float(hi[2]), float(lo[2])
+        ctrls.append(Controller(p.controller, p.compression, scale, pad_top=top,
+                                pad_bottom=bottom + p.compression.depth * (top - bottom), rng=rng))
+        results.append(Result(scene.name, sim.nodes, sim.seed, str(d), scale))
+    skins = {s.params.simulation.verlet_skin for s in scenes}
+    reorders = {s.params.simulation.reorder_every for s in scenes}
+    if len(skins) > 1 or len(reorders) > 1:
+        raise ParamError("the scenes of a batch must share simulation.verlet_skin and simulation.reorder_every")
+    capacity = int(sum(np.ceil(s.params.simulation.edge_capacity_per_node * s.params.simulation.nodes)
+                       for s in scenes))
+    stepper = WorldsStepper(specs, dev, capacity, verlet_skin=skins.pop(), reorder_every=reorders.pop())
+    batch = BatchController(ctrls)
+    b = len(scenes)
+    nodes = np.array([s.params.simulation.nodes for s in scenes], dtype=np.int64)
+    every = np.array([s.params.output.every for s in scenes], dtype=np.int64)
+    limit = np.array([s.params.simulation.max_iterations for s in scenes], dtype=np.int64)
+    mean_valence = np.zeros(b)
+    running = np.ones(b, dtype=bool)
+    iterations = np.zeros(b, dtype=np.int64)
+    last_snap: list[Snapshot | None] = [None] * b
+    it = 0
+
+    def finish(w: int, stats) -> None:
+        running[w] = False
+        stepper.finish(w)
+        r = results[w]
+        c = ctrls[w]
+        r.iterations = int(iterations[w])
+        r.converged = c.done and r.fault is None
+        r.phase, r.compressions = c.phase.value, c.compressions
+        r.final = last_snap[w]
+        r.counters = c.counters.as_dict()
+        r.spring_buffer_regrowths = stepper.state.regrowths
+        r.wall_time_s = time.perf_counter() - t0
+        if on_result is not None:
+            on_result(w, r)
+
+    with StopOnSignals(handle_signals) as stop:
+        while running.any():
+            it += 1
+            act = running.copy()
+            l0, pad = batch.l0.copy(), batch.pad.copy()
+            phase_before = _phase_names(batch)
+            stats = stepper.step(l0, pad, mean_valence)
+            iterations[act] = it
+            mean_valence = np.where(act, 2.0 * stats.springs / nodes, mean_valence)
+            d = batch.update(stats.min_valence, stats.max_valence, stats.max_speed, stats.below, stats.above)
+            if np.any(d.kick_sigma[act] > 0):
+                stepper.kick(np.where(act, d.kick_sigma, 0.0), np.where(act, d.kick_seed, 0))
+            states: dict[int, list[str]] = {}
+            for w, event in d.events:
+                if act[w] and event in ("before_compression", "after_compression"):
+                    states.setdefault(w, []).append(event)
+            done = act & batch.done
+            sampled = act & ((it % every == 0) | done | (iterations >= limit))
+            want = sorted(set(states) | set(np.flatnonzero(sampled)))
+            faulty = set()
+            if it % check_every == 0 or want:
+                faulty = _non_finite(stepper, act)
+            want = [w for w in want if w not in faulty]
+            if want:
+                xs, es = stepper.positions(), stepper.springs_now()
+                phases = _phase_names(batch)
+                for w in want:
+                    lat = Lattice(xs[w], es[w], specs[w].envelope)
+                    snap = Snapshot(it, phases[w], float(l0[w]), float(pad[w]), lat, float(stats.max_speed[w]))
+                    for name in states.get(w, []):
+                        results[w].states[name] = snap
+                    if sampled[w]:
+                        results[w].log.append(snap.measurements())
+                        last_snap[w] = snap
+            for w in faulty:
+                batch.sync_to()
+                results[w].fault = {"kind": "non_finite", "iteration": it, "phase": phase_before[w],
+                                    "message": f"world {w} ({scenes[w].name}, {nodes[w]} nodes, seed "
+                                               f"{scenes[w].params.simulation.seed}): non-finite positions or "
+                                               f"velocities at iteration {it}"}
+                finish(w, stats)
+            ended = np.flatnonzero(running & (done | (iterations >= limit)))
+            if len(ended) or stop.signal_name:
+                batch.sync_to()
+            for w in ended:
+                finish(w, stats)
+            if progress is not None and it % progress_every == 0:
+                progress(it, int(running.sum()))
+            if stop.signal_name and running.any():
+                xs, es = stepper.positions(), stepper.springs_now()
+                phases = _phase_names(batch)
+                for w in np.flatnonzero(running):
+                    results[w].interrupted, results[w].interrupted_by = True, stop.signal_name
+                    lat = Lattice(xs[w], es[w], specs[w].envelope)
+                    snap = Snapshot(it, phases[w], float(l0[w]), float(pad[w]), lat, float(stats.max_speed[w]))
+                    if last_snap[w] is None or last_snap[w].iteration != it:
+                        results[w].log.append(snap.measurements())
+                        last_snap[w] = snap
+                    finish(w, stats)
+    return results
+
+
+def _phase_names(batch: BatchController) -> list[str]:
+    return [PHASES[c].value for c in batch.phase.tolist()]
+
+
+def _non_finite(stepper: WorldsStepper, act: np.ndarray) -> set[int]:
+    """Active worlds with a non-finite position or velocity."""
+    s = stepper.state
+    bad = ~(np.isfinite(s.x.numpy()).all(axis=1) & np.isfinite(s.v.numpy()).all(axis=1))
+    if not bad.any():
+        return set()
+    worlds = np.searchsorted(stepper.start, np.flatnonzero(bad), side="right") - 1
+    return {int(w) for w in np.unique(worlds) if act[w]}
+
