@@ -2,6 +2,7 @@
 
     python bench/converge.py --device cuda --sizes 1000,100000,1000000 --json converge.json
     python bench/converge.py --device cpu --sizes 240
+    python bench/converge.py --device cuda --sizes 1000000 --batch   # one world of simulate_batch (graphs)
 
 Each row: nodes, iterations, converged, the phase it ended in, wall time, iterations per
 second, and the after-compression springs and average valence. Kernels are compiled before
@@ -24,12 +25,18 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--max-iterations", type=int, default=0, help="0: the scene's guard")
     ap.add_argument("--json", default="")
+    ap.add_argument("--batch", action="store_true", help="run each size as one world of simulate_batch (the same "
+                                                         "lattice; the iteration replayed from captured graphs)")
     args = ap.parse_args()
     import warp as wp
 
     from warp_lattice import load_scene, simulate
+    from warp_lattice.simulate_batch import simulate_batch
 
-    simulate(load_scene(args.scene).replace(simulation={"nodes": 8, "max_iterations": 3}), args.device)
+    def run(scene):
+        return simulate_batch([scene], args.device)[0] if args.batch else simulate(scene, args.device)
+
+    run(load_scene(args.scene).replace(simulation={"nodes": 8, "max_iterations": 3}))
     name = wp.get_device(args.device).name
     rows = []
     print(f"{'scene':<8} {'device':<22} {'N':>9} {'iterations':>10} {'conv':>5} {'phase':<9} {'wall s':>8} "
@@ -40,13 +47,14 @@ def main() -> int:
             sim["max_iterations"] = args.max_iterations
         scene = load_scene(args.scene).replace(simulation=sim, output={"every": 10**9})
         t = time.perf_counter()
-        r = simulate(scene, args.device)
+        r = run(scene)
         wall = time.perf_counter() - t
         after = r.states.get("after_compression")
         m = after.measurements() if after else {}
         row = {"scene": args.scene, "device": args.device, "device_name": name, "nodes": n, "seed": args.seed,
                "iterations": r.iterations, "converged": r.converged, "phase": r.phase, "wall_s": wall,
-               "iterations_per_s": r.iterations / wall, "springs": m.get("springs"),
+               "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate",
+               "springs": m.get("springs"),
                "average_valence": m.get("average_valence"), "l0_step": r.scale.l0_step, "rules": r.counters}
         rows.append(row)
         print(f"{args.scene:<8} {name:<22} {n:>9} {r.iterations:>10} {str(r.converged):>5} {r.phase:<9} "
