@@ -50,11 +50,12 @@ def test_batches_group_one_node_count_largest_first():
         make_batches(tasks, 0)
 
 
-def test_mixed_batches_take_similar_sizes_largest_first():
+def test_mixed_batches_share_the_nodes_evenly():
     tasks = ExperimentConfig(counts=(4, 8, 20), seeds=(1, 2)).tasks()
-    batches = make_batches(tasks, 4, mix_counts=True)
+    batches = make_batches(tasks, 3, mix_counts=True)
     assert [[(t.nodes, t.seed) for t in b] for b in batches] == [
-        [(20, 1), (20, 2), (8, 1), (8, 2)], [(4, 1), (4, 2)]]
+        [(20, 1), (8, 1), (4, 1)], [(20, 2), (8, 2), (4, 2)]]
+    assert [len(b) for b in make_batches(tasks, 4, mix_counts=True)] == [3, 3]
 
 
 def test_batch_fn_is_pluggable_by_name():

@@ -58,18 +58,20 @@ def load_batch_fn(spec: str | BatchFn | None) -> BatchFn:
 
 
 def make_batches(tasks: Sequence[Task], batch_size: int, mix_counts: bool = False) -> list[list[Task]]:
-    """Tasks in chunks of at most ``batch_size``, largest node count first.
+    """Tasks in batches of at most ``batch_size``, largest node count first.
 
-    Without ``mix_counts`` a chunk holds one node count (seeds of the same N); with it, chunks
-    take consecutive tasks in descending (nodes, seed) order, so the worlds of a batch have
-    similar sizes and similar run lengths. Largest first is the longest-processing-time rule:
-    the longest runs start early, so the workers finish close together.
+    Without ``mix_counts`` a batch holds one node count (seeds of the same N), largest first: the
+    longest-processing-time rule, so the longest runs start early and the workers finish close
+    together. With it, the tasks in descending (nodes, seed) order are dealt round-robin into
+    ceil(len / batch_size) batches, so every batch holds about the same number of nodes (a batch of
+    worlds costs its total node count per iteration, for about as many iterations at any N).
     """
     if batch_size < 1:
         raise ParamError(f"--batch-size must be at least 1 (got {batch_size})")
     if mix_counts:
         ordered = sorted(tasks, key=lambda t: (-t.nodes, t.seed))
-        return [ordered[i:i + batch_size] for i in range(0, len(ordered), batch_size)]
+        count = -(-len(ordered) // batch_size)
+        return [ordered[k::count] for k in range(count)]
     by_nodes: dict[int, list[Task]] = {}
     for t in tasks:
         by_nodes.setdefault(t.nodes, []).append(t)
