@@ -153,3 +153,22 @@ def test_worker_devices(monkeypatch):
     assert worker_device("cuda") == "cuda"
     assert local_devices("cpu", None) == ["cpu"]  # one worker per device by default
     assert local_devices("cpu", 3) == ["cpu"] * 3
+
+
+def test_a_failed_analysis_keeps_the_run(monkeypatch):
+    """A lattice the analysis cannot take gives a record with the error, not a lost batch."""
+    from warp_lattice.experiment import record
+    from warp_lattice.experiment.tasks import Task
+    from warp_lattice.simulate import simulate
+
+    task = Task("cube", 8, 1, {"compression": {"count": 0}})
+    result = simulate(task.build_scene(), "cpu", handle_signals=False)
+    assert result.states
+
+    def broken(*_a, **_k):
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
+
+    monkeypatch.setattr(record, "analyze_lattice", broken)
+    rec = record.run_record(task, result, ExperimentConfig(counts=(8,), seeds=(1,)), "cpu", "f")
+    assert rec["converged"] and set(rec["analysis_errors"]) == set(result.states)
+    assert "LinAlgError" in rec["analysis_errors"]["before_compression"]

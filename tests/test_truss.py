@@ -184,3 +184,17 @@ def test_supports_grow_to_a_triangle_when_the_floor_holds_one_node():
     e = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3], [1, 4], [2, 4], [3, 4]])
     sup = floor_supports(Lattice(v, e))
     assert sup.tolist() == [True, True, True, False, False]
+
+
+def test_zero_length_strut_adds_nothing_and_is_counted():
+    """Two nodes stopped on one point (a corner of the pad and two walls): their strut has no axis."""
+    lat = tetrahedron(1000.0)
+    p = np.vstack([lat.positions, lat.positions[3]])  # node 4 on the apex
+    edges = np.vstack([lat.edges, [[3, 4], [0, 4], [1, 4], [2, 4]]])
+    r = solve_truss(Lattice(p, edges))
+    assert r["zero_length_struts"] == 1 and not r["mechanism"]
+    sw = r["self_weight"]
+    assert np.all(np.isfinite(sw["axial_forces"])) and sw["axial_forces"][lat.n_edges] == 0.0
+    assert sw["residual"] < 1e-9
+    k = assemble_stiffness(p * 1e-3, edges, EA)
+    assert np.all(np.isfinite(k.toarray()))

@@ -32,7 +32,8 @@ from .validate import preflight
 from .worlds import WorldSpec, WorldsStepper
 
 ResultFn = Callable[[int, Result], None]
-"""Called with (world index, its Result) as soon as a world ends (done, its iteration limit, or a fault)."""
+"""Called with (world index, its Result) as soon as a world ends (done, its iteration limit, or a fault); its
+``wall_time_s`` is then the time since the batch started."""
 
 
 def simulate_batch(
@@ -47,7 +48,9 @@ def simulate_batch(
 ) -> list[Result]:
     """Run every scene to the end of its last compression (or its ``max_iterations``), all in lock-step.
 
-    ``progress(iteration, worlds still running)`` is called every ``progress_every`` iterations.
+    ``progress(iteration, worlds still running)`` is called every ``progress_every`` iterations. In the
+    returned results ``wall_time_s`` is each world's share of the batch's wall time, in proportion to
+    its node-iterations (the shares sum to the batch's wall time).
     SIGINT/SIGTERM end the loop after the iteration in progress: unfinished worlds come back with
     ``interrupted`` set and their last sample.
     """
@@ -170,6 +173,10 @@ def simulate_batch(
                         results[w].log.append(snap.measurements())
                         last_snap[w] = snap
                     finish(w, stats)
+    wall = time.perf_counter() - t0
+    work = nodes * iterations
+    for w, r in enumerate(results):  # shares of the batch's wall time, in proportion to node-iterations
+        r.wall_time_s = wall * float(work[w]) / max(float(work.sum()), 1.0)
     return results
 
 

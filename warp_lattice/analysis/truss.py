@@ -58,15 +58,14 @@ DENSE_RANK_LIMIT = 1500
 def assemble_stiffness(positions: np.ndarray, edges: np.ndarray, ea: np.ndarray | float) -> sp.csr_matrix:
     """The (3N, 3N) global stiffness: ``EA/L (u u^T)`` blocks of every bar, COO-assembled.
 
-    ``positions`` in metres, ``ea`` (E,) or scalar in newtons.
+    ``positions`` in metres, ``ea`` (E,) or scalar in newtons. A bar of zero length (two nodes at
+    one point: the pad and two walls can stop two nodes on the same corner) has no axis: it adds
+    no stiffness (see :func:`bar_axes`).
     """
     n = len(positions)
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     i, j = edges[:, 0], edges[:, 1]
-    d = positions[j] - positions[i]
-    length = np.linalg.norm(d, axis=1)
-    u = d / length[:, None]
-    kk = np.broadcast_to(np.asarray(ea, dtype=np.float64), length.shape) / length
+    u, kk = bar_axes(positions, edges, ea)
     b = kk[:, None, None] * u[:, :, None] * u[:, None, :]  # (E, 3, 3)
     ax = np.arange(3)
     di, dj = 3 * i[:, None] + ax, 3 * j[:, None] + ax  # (E, 3)
@@ -77,6 +76,17 @@ def assemble_stiffness(positions: np.ndarray, edges: np.ndarray, ea: np.ndarray 
         data.append((sign * b).ravel())
     k = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
     return k.tocsr()
+
+
+def bar_axes(positions: np.ndarray, edges: np.ndarray, ea: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """(unit vectors (E, 3) from end 0 to end 1, axial stiffnesses EA/L (E,) N/m); both 0 for a zero-length bar."""
+    d = positions[edges[:, 1]] - positions[edges[:, 0]]
+    length = np.linalg.norm(d, axis=1)
+    ok = length > 0
+    u = np.divide(d, length[:, None], out=np.zeros_like(d), where=ok[:, None])
+    ea = np.broadcast_to(np.asarray(ea, dtype=np.float64), length.shape)
+    kk = np.divide(ea, length, out=np.zeros_like(length), where=ok)
+    return u, kk
 
 
 def _scaled(k_ff: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -151,10 +161,7 @@ def solve_pin_jointed(
     modes, lu = zero_energy_modes(s_ff, tolerance, dense_limit)
     mechanism = lu is None and s_ff.shape[0] > 0
     out: dict = {"mechanism": mechanism, "zero_energy_modes": modes, "free_dofs": int(free.sum())}
-    d = positions[edges[:, 1]] - positions[edges[:, 0]]
-    length = np.linalg.norm(d, axis=1)
-    u_bar = d / length[:, None]
-    kk = np.broadcast_to(np.asarray(ea, dtype=np.float64), length.shape) / length
+    u_bar, kk = bar_axes(positions, edges, ea)
     for name, f in loads.items():
         f = np.asarray(f, dtype=np.float64).reshape(-1)
         if mechanism:
@@ -267,6 +274,7 @@ def solve_truss(
         "meters_per_unit": float(meters_per_unit),
         "lateral_load_ratio": float(lateral_load),
         "supports": int(supported.sum()),
+        "zero_length_struts": int(np.count_nonzero(length_m <= 0)),
         "free_dofs": res["free_dofs"],
         "mechanism": res["mechanism"],
         "zero_energy_modes": res["zero_energy_modes"],

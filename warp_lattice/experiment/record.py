@@ -28,11 +28,17 @@ def run_record(task: Task, result: Result, config: ExperimentConfig, device: str
     """The record of ``task`` from its simulation ``result``: report, lattices and their analyses."""
     scene = task.build_scene()
     t0 = time.perf_counter()
-    analyses = {name: analyze_lattice(snap.lattice, l0=snap.l0, device=device, seed=task.seed,
-                                      truss=config.truss, rigidity=config.rigidity)
-                for name, snap in result.states.items()}
+    analyses, errors = {}, {}
+    for name, snap in result.states.items():
+        try:
+            analyses[name] = analyze_lattice(snap.lattice, l0=snap.l0, device=device, seed=task.seed,
+                                             truss=config.truss, rigidity=config.rigidity)
+        except Exception as exc:  # one lattice the analysis cannot take must not lose the batch's runs
+            errors[name] = f"{type(exc).__name__}: {exc}"
     analysis_s = time.perf_counter() - t0
     rec = report_dict(result, scene, analyses)
+    if errors:
+        rec["analysis_errors"] = errors
     for name, snap in result.states.items():
         rec["states"][name]["lattice"] = lattice_dict(snap.lattice)
     rec.update({"schema": SCHEMA, "complete": True, "fingerprint": fingerprint, "task": task.as_dict(),

@@ -55,6 +55,11 @@ def _population_lines(ds: Dataset, run_info: dict) -> list[str]:
     if cfg.get("overrides"):
         lines.append(f"- Parameters changed from the scene's defaults for every run: `{cfg['overrides']}`"
                      " (the thesis's experiment uses the defaults).")
+    failed = [f"{r['task']['nodes']} nodes seed {r['task']['seed']} {name} ({err})"
+              for r in recs for name, err in (r.get("analysis_errors") or {}).items()]
+    if failed:
+        lines.append(f"- States the analysis could not take ({len(failed)}; their measurements are left out): "
+                     + "; ".join(failed) + ".")
     sim_s = sum(r.get("wall_time_s") or 0 for r in recs)
     ana_s = sum(r.get("analysis_time_s") or 0 for r in recs)
     devices = Counter(str(r.get("device")) for r in recs)
