@@ -38,15 +38,16 @@ def predict_worlds(
     t: wp.array(dtype=wp.vec3),
     drift: wp.array(dtype=wp.float32),
 ):
-    """t = x + v for the nodes of active worlds; drift[0] = the largest |t - t_build| over all nodes."""
+    """t = x + v for the nodes of active worlds; drift[w] = the largest |t - t_build| over world w's nodes."""
     i = wp.tid()
-    if active[world[i]] == 0:
+    w = world[i]
+    if active[w] == 0:
         return
     ti = x[i] + v[i]
     t[i] = ti
     d = wp.length(ti - t_build[i])
-    if d > drift[0]:
-        wp.atomic_max(drift, 0, d)
+    if d > drift[w]:
+        wp.atomic_max(drift, w, d)
 
 
 @wp.kernel
@@ -54,7 +55,8 @@ def build_candidates_worlds(
     grid: wp.uint64,
     t: wp.array(dtype=wp.vec3),
     world: wp.array(dtype=wp.int32),
-    active: wp.array(dtype=wp.int32),
+    rebuild: wp.array(dtype=wp.int32),
+    t_build: wp.array(dtype=wp.vec3),
     radius: wp.array(dtype=wp.float32),
     n: int,
     slots: int,
@@ -62,15 +64,17 @@ def build_candidates_worlds(
     candidate_count: wp.array(dtype=wp.int32),
     overflow: wp.array(dtype=wp.int32),
 ):
-    """Verlet candidates of each node among its own world's nodes within that world's ``radius``.
+    """Verlet candidates of each node among its own world's nodes within that world's ``radius``, for the
+    worlds with ``rebuild[w]`` set (the others keep their lists); t_build = t for the nodes rebuilt.
 
     Layout and overflow counting as ``springs.build_candidates`` (candidate c of slot i at c * n + i;
-    the true count is kept past ``slots``). A finished world's list is left as it is.
+    the true count is kept past ``slots``).
     """
     i = wp.tid()
     w = world[i]
-    if active[w] == 0:
+    if rebuild[w] == 0:
         return
+    t_build[i] = t[i]
     p = t[i]
     r = radius[w]
     r2 = r * r

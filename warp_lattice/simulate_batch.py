@@ -180,8 +180,11 @@ def simulate_batch(
     return results
 
 
+_PHASE_NAMES = tuple(p.value for p in PHASES)
+
+
 def _phase_names(batch: BatchController) -> list[str]:
-    return [PHASES[c].value for c in batch.phase.tolist()]
+    return [_PHASE_NAMES[c] for c in batch.phase.tolist()]
 
 
 def _non_finite(stepper: WorldsStepper, act: np.ndarray) -> set[int]:

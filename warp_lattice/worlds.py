@@ -113,21 +113,23 @@ class WorldsStepper:
         self._stats_init = wp.array(init, dtype=wp.int32, device=d)
         self.stats = wp.zeros((b, worlds.WS_COLUMNS), dtype=wp.int32, device=d)
         self.speed = wp.zeros(b, dtype=wp.float32, device=d)
-        self.drift = wp.zeros(1, dtype=wp.float32, device=d)
+        self.drift = wp.zeros(b, dtype=wp.float32, device=d)
         self._stats_host = wp.zeros((b, worlds.WS_COLUMNS), dtype=wp.int32, device="cpu", pinned=pinned)
         self._speed_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
-        self._drift_host = wp.zeros(1, dtype=wp.float32, device="cpu", pinned=pinned)
+        self._drift_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
+        self._rebuild_host = wp.zeros(b, dtype=wp.int32, device="cpu", pinned=pinned)
+        self.rebuild = wp.zeros(b, dtype=wp.int32, device=d)
         self._kick_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
         self._seed_host = wp.zeros(b, dtype=wp.int32, device="cpu", pinned=pinned)
         self.kick_sigma = wp.zeros(b, dtype=wp.float32, device=d)
         self.kick_seed = wp.zeros(b, dtype=wp.int32, device=d)
         self.start_dev = wp.array(self.start[:-1].astype(np.int32), dtype=wp.int32, device=d)
         self.threshold = np.zeros(b)
-        self._list_valid = False
+        self._list_valid = np.zeros(b, dtype=bool)
         self._list_threshold = np.zeros(b)
         self._list_skin = np.zeros(b)
-        self._drift = 0.0
-        self._speeds = (0.0, 0.0)
+        self._drift = np.zeros(b)
+        self._speeds = (np.zeros(b), np.zeros(b))
         self.list_builds = 0
         self.reorders = 0
         self._scratch = None
@@ -166,46 +168,54 @@ class WorldsStepper:
 
     # -- the Verlet candidate list -------------------------------------------------------------
     def invalidate_list(self) -> None:
-        self._list_valid = False
+        """Every world rebuilds its candidate list at the next iteration (after a kick: moves are unbounded)."""
+        self._list_valid[:] = False
 
     def _ensure_list(self) -> None:
-        """Rebuild the candidate list when a pair within some active world's D might be missing.
+        """Rebuild the candidate lists of the active worlds where a pair within D might be missing.
 
-        The single-world rule (:meth:`warp_lattice.iteration.Stepper._ensure_list`) with the largest
-        drift and move over all worlds: conservative for each world, so still exact.
+        The single-world rule (:meth:`warp_lattice.iteration.Stepper._ensure_list`) per world: the
+        world's measured drift of the last iteration plus the most one iteration can add, against its
+        skin. The hash grid (all worlds, grouped) is rebuilt whenever some world rebuilds; only those
+        worlds' candidates are searched. A reorder moves every slot, so it comes with a rebuild of all.
         """
         s_last, s_prev = self._speeds
-        damping = float(self.damping.max())
-        drift = self._drift + (1.0 + damping) * s_last + damping * s_prev
+        drift = self._drift + (1.0 + self.damping) * s_last + self.damping * s_prev
         act = self.active_mask
-        if self._list_valid and np.all((2.0 * drift + (self.threshold - self._list_threshold) <= self._list_skin)[act]):
+        ok = self._list_valid & (2.0 * drift + (self.threshold - self._list_threshold) <= self._list_skin)
+        need = act & ~ok
+        if not need.any():
             return
         s = self.state
         skin = self.verlet_skin * self._cell(self.threshold)
         radius = self.threshold + skin
+        cell = float(self._cell(radius)[act].max())
+        if self.reorder_every and need.sum() == act.sum() and self.list_builds % self.reorder_every == 0:
+            self.reorder(cell)
         self._radius_host.numpy()[:] = radius
         wp.copy(self.radius, self._radius_host)
-        cell = float(self._cell(radius)[act].max()) if act.any() else float(self._cell(radius).max())
-        if self.reorder_every and self.list_builds % self.reorder_every == 0:
-            self.reorder(cell)
+        self._rebuild_host.numpy()[:] = need
+        wp.copy(self.rebuild, self._rebuild_host)
         self.grid.build(s.t, cell, groups=self.world)
         while True:
             if s.candidate_slots == 0:
                 s.grow_candidates(32)
             s.candidate_overflow.zero_()
             wp.launch(worlds.build_candidates_worlds, s.n,
-                      inputs=[self.grid.id, s.t, self.world, self.active, self.radius, s.n, s.candidate_slots,
-                              s.candidates, s.candidate_count, s.candidate_overflow], device=self.device)
+                      inputs=[self.grid.id, s.t, self.world, self.rebuild, s.t_build, self.radius, s.n,
+                              s.candidate_slots, s.candidates, s.candidate_count, s.candidate_overflow],
+                      device=self.device)
             needed = int(s.candidate_overflow.numpy()[0])
             if needed == 0:
                 break
-            s.grow_candidates(int(needed * 1.25) + 4)
-        wp.copy(s.t_build, s.t)
-        self.drift.zero_()
-        self._list_valid = True
-        self._list_threshold = self.threshold.copy()
-        self._list_skin = skin
-        self._drift = 0.0
+            s.grow_candidates(int(needed * 1.25) + 4)  # a new list: every active world builds again
+            need = act.copy()
+            self._rebuild_host.numpy()[:] = need
+            wp.copy(self.rebuild, self._rebuild_host)
+        self._list_valid[need] = True
+        self._list_threshold[need] = self.threshold[need]
+        self._list_skin[need] = skin[need]
+        self._drift[need] = 0.0
         self.list_builds += 1
 
     def reorder(self, cell: float) -> None:
@@ -233,10 +243,11 @@ class WorldsStepper:
 
     # -- the iteration -------------------------------------------------------------------------
     def _predict(self) -> None:
-        """Per-world inputs to the device, then the temporary positions."""
+        """Per-world inputs to the device, then the temporary positions and each world's drift."""
         s = self.state
         wp.copy(self.wf, self._wf_host)
         self.speed.zero_()
+        self.drift.zero_()
         wp.launch(worlds.predict_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, s.t_build, s.t, self.drift],
                   device=self.device)
 
@@ -292,9 +303,8 @@ class WorldsStepper:
         wp.synchronize_device(self.device)
         st = self._stats_host.numpy()
         speed = self._speed_host.numpy().astype(np.float64)
-        self._drift = float(self._drift_host.numpy()[0])
-        act = self.active_mask
-        self._speeds = (float(speed[act].max()) if act.any() else 0.0, self._speeds[0])
+        self._drift = self._drift_host.numpy().astype(np.float64)
+        self._speeds = (speed, self._speeds[0])
         self.last = WorldStats(st[:, worlds.WS_DEGREE_SUM].astype(np.int64) // 2, st[:, worlds.WS_MIN].copy(),
                                st[:, worlds.WS_MAX].copy(), st[:, worlds.WS_BELOW].copy(),
                                st[:, worlds.WS_ABOVE].copy(), speed)
