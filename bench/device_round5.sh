@@ -20,6 +20,10 @@ case "${1:-check}" in
       tests/test_device_agreement.py tests/test_controller_batch.py 2>&1 | tail -6
     python bench/step.py --device cuda --sizes 100000,1000000,10000000 --scenes cube,torus --variants gather-verlet \
       --settle 600 --iterations 40 --json $OUT/step_v3.json 2>&1 | tail -8
+    for det in off run-to-run; do
+      python bench/step.py --device cuda --sizes 1000000 --scenes cube --variants scatter,gather-verlet --settle 200 \
+        --iterations 20 --deterministic $det --json $OUT/step_det_$det.json 2>&1 | tail -2
+    done
     timeout 150 python bench/agreement.py --nodes 100 --seeds 1:6 --json $OUT/agreement.json 2>&1 | tail -12 ;;
   experiment)
     timeout 560 python bench/experiment.py --device cuda --json $OUT/experiment_cuda.json --out /tmp/exp --keep \

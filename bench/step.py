@@ -89,10 +89,15 @@ def main() -> int:
     ap.add_argument("--iterations", type=int, default=50)
     ap.add_argument("--settle", type=int, default=300)
     ap.add_argument("--json", default="")
+    ap.add_argument("--deterministic", default="off", help="Warp's deterministic mode: off, run-to-run, gpu-to-gpu")
     args = ap.parse_args()
     from warp_lattice.devices import resolve_device
 
     resolve_device(args.device)
+    if args.deterministic != "off":
+        from warp_lattice.devices import set_deterministic
+
+        set_deterministic(args.deterministic)
     rows = []
     print(f"{'scene':<8} {'variant':<14} {'device':<22} {'N':>10} {'ms/it':>9} {'node-it/s':>10} {'val':>5} "
           f"{'builds':>6} {'B/node':>7}")

@@ -19,6 +19,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--nodes", "-n", type=int, help="number of nodes N (overrides the scene)")
     run.add_argument("--seed", type=int, help="random seed (overrides the scene)")
     run.add_argument("--device", default="cpu", help="Warp device: cpu, cuda or cuda:N (default cpu)")
+    run.add_argument("--deterministic", choices=("off", "run-to-run", "gpu-to-gpu"), default="off",
+                     help="Warp's deterministic mode for float atomics (the scatter pass on CUDA; default off)")
     run.add_argument("--out", "-o", type=Path, help="USD output (.usda text, .usdc/.usd binary)")
     run.add_argument("--report", type=Path, help="report JSON output")
     run.add_argument("--export", type=Path, metavar="DIR", help="write nodes.csv, edges.csv, lattice.json, lattice.obj")
@@ -161,6 +163,10 @@ def _run(args) -> int:
         check_writable_dir(args.figures)
     policy, checks, saved = _reliability_options(args, scene)
     resolve_device(args.device)
+    if args.deterministic != "off":
+        from .devices import set_deterministic
+
+        set_deterministic(args.deterministic)
     _ = scene.envelope  # validate the mesh before anything is allocated
     from .validate import preflight
 

@@ -54,3 +54,28 @@ def _init_warp() -> None:
         for line in tmp.read().decode(errors="replace").splitlines(keepends=True):
             if _NO_DRIVER not in line:
                 sys.stderr.write(line)
+
+
+DETERMINISTIC_MODES = ("off", "run-to-run", "gpu-to-gpu")
+
+
+def set_deterministic(mode: str) -> None:
+    """Warp's deterministic mode for every kernel module of the package: ``off``, ``run-to-run`` or ``gpu-to-gpu``.
+
+    It applies to the modules with order-dependent atomics: ``forces`` (the scatter pass's float
+    atomic adds) and ``springs`` (the spring buffer's slot counter). The other kernels' atomics are
+    integer sums and min/max, exact in any order (and written as read-then-atomic, which Warp's
+    deterministic mode does not compile). The default gather pass needs no float atomics (its force
+    sums are fixed point), and the CPU runs kernels serially, so neither changes. Modules are
+    recompiled with the option (cached per option).
+    """
+    import warp as wp
+
+    from .kernels import forces, springs
+
+    if mode not in DETERMINISTIC_MODES:
+        raise DeviceError(f"unknown deterministic mode {mode!r}: use one of {', '.join(DETERMINISTIC_MODES)}")
+    value = {"off": wp.DeterministicMode.NOT_GUARANTEED, "run-to-run": wp.DeterministicMode.RUN_TO_RUN,
+             "gpu-to-gpu": wp.DeterministicMode.GPU_TO_GPU}[mode]
+    for module in (forces, springs):
+        wp.set_module_options({"deterministic": value}, module=module)
