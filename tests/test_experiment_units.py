@@ -172,3 +172,15 @@ def test_a_failed_analysis_keeps_the_run(monkeypatch):
     rec = record.run_record(task, result, ExperimentConfig(counts=(8,), seeds=(1,)), "cpu", "f")
     assert rec["converged"] and set(rec["analysis_errors"]) == set(result.states)
     assert "LinAlgError" in rec["analysis_errors"]["before_compression"]
+
+
+def test_a_faulted_run_is_not_recorded_as_complete():
+    from warp_lattice.experiment import record
+    from warp_lattice.experiment.tasks import Task
+    from warp_lattice.simulate import simulate
+
+    task = Task("cube", 8, 1, {"simulation": {"max_iterations": 20}})
+    result = simulate(task.build_scene(), "cpu", handle_signals=False)
+    result.fault = {"kind": "non_finite", "iteration": 20, "message": "non-finite positions"}
+    rec = record.run_record(task, result, ExperimentConfig(counts=(8,), seeds=(1,)), "cpu", "f")
+    assert rec["complete"] is False and rec["fault"]["kind"] == "non_finite" and "states" not in rec

@@ -48,3 +48,58 @@ def test_batch_rejects_what_it_cannot_run():
         simulate_batch([cube, cube.replace(simulation={"force_pass": "scatter"})], "cpu")
     with pytest.raises(ParamError, match="verlet_skin"):
         simulate_batch([cube, cube.replace(simulation={"verlet_skin": 0.5})], "cpu")
+
+
+def test_limit_and_interrupt_end_like_single_runs():
+    """Off the --every schedule: the closing sample holds the l0 and pad the controller left, as in simulate."""
+    import signal
+
+    cube = load_scene("cube")
+    scenes = [cube.replace(simulation={"nodes": 12, "seed": 1, "max_iterations": 37}, output={"every": 10}),
+              cube.replace(simulation={"nodes": 20, "seed": 2, "max_iterations": 53}, output={"every": 10})]
+    for scene, b in zip(scenes, simulate_batch(scenes, "cpu", handle_signals=False), strict=True):
+        a = simulate(scene, "cpu", handle_signals=False)
+        assert a.log == b.log and a.final.l0 == b.final.l0 and a.iterations == b.iterations
+    scene = cube.replace(simulation={"nodes": 12, "seed": 3}, output={"every": 10})
+
+    def interrupt_at_41(it, *_):
+        if it == 41:
+            signal.raise_signal(signal.SIGINT)
+
+    a = simulate(scene, "cpu", progress=interrupt_at_41, progress_every=1)
+    (b,) = simulate_batch([scene], "cpu", progress=interrupt_at_41, progress_every=1)
+    assert a.interrupted and b.interrupted and a.interrupted_by == b.interrupted_by == "SIGINT"
+    assert a.iterations == b.iterations == 41 and a.log == b.log
+
+
+def test_a_world_that_goes_non_finite_stops_alone(monkeypatch):
+    from warp_lattice import simulate_batch as sb
+    from warp_lattice.experiment.batch import simulate_worlds
+    from warp_lattice.simulate_batch import batchable
+
+    original, calls = sb.WorldsStepper.step, []
+
+    def step(self, *args):
+        out = original(self, *args)
+        calls.append(1)
+        if len(calls) == 150:
+            x = self.state.x.numpy()
+            x[self.start[1]] = np.nan
+            self.state.x.assign(x)
+        return out
+
+    monkeypatch.setattr(sb.WorldsStepper, "step", step)
+    cube = load_scene("cube")
+    scenes = [cube.replace(simulation={"nodes": 12, "seed": 1, "max_iterations": 400}),
+              cube.replace(simulation={"nodes": 15, "seed": 2, "max_iterations": 400})]
+    a, b = simulate_batch(scenes, "cpu", check_every=100, handle_signals=False)
+    assert b.fault and b.fault["kind"] == "non_finite" and b.fault["iteration"] == 200 and not b.converged
+    assert b.iterations == 200 and a.fault is None and a.iterations == 400
+    monkeypatch.setattr(sb.WorldsStepper, "step", original)
+    assert a.log == simulate(scenes[0], "cpu", handle_signals=False).log
+    assert batchable(scenes) and not batchable([scenes[0], scenes[1].replace(simulation={"verlet_skin": 0.5})])
+    from warp_lattice.experiment.tasks import Task
+
+    tasks = [Task("cube", 10, 1, {"simulation": {"verlet_skin": 0.0, "max_iterations": 300}})]
+    (r,) = simulate_worlds(tasks, "cpu")  # a scene a batch cannot run falls back to simulate
+    assert r.iterations == 300 and r.log == simulate(tasks[0].build_scene(), "cpu", handle_signals=False).log

@@ -7,8 +7,9 @@ batch is only a faster way to run many scenes.
 
 What the batch loop does not do that ``simulate`` does: checkpoints and resume (a batch is the unit
 that is redone), the inside-the-envelope runtime check and recorders. Positions and velocities are
-checked for NaN/Inf every ``check_every`` iterations; a world that fails stops with ``fault`` set
-(the others go on), and no exception is raised.
+checked for NaN/Inf every ``check_every`` iterations and before every sample; a world that fails
+stops with ``fault`` set (the others go on), and no exception is raised. Two fields are the batch's,
+not the world's: ``spring_buffer_regrowths`` (one shared buffer) and ``invariants`` (left empty).
 """
 
 from __future__ import annotations
@@ -34,6 +35,14 @@ from .worlds import WorldSpec, WorldsStepper
 ResultFn = Callable[[int, Result], None]
 """Called with (world index, its Result) as soon as a world ends (done, its iteration limit, or a fault); its
 ``wall_time_s`` is then the time since the batch started."""
+
+
+def batchable(scenes: Sequence[Scene]) -> bool:
+    """Whether these scenes can be worlds of one batch: the Verlet gather pass, one skin, one reorder
+    interval, one inside test (the parameters the launches share)."""
+    sims = [s.params.simulation for s in scenes]
+    return bool(sims) and all(m.force_pass == "gather" and m.verlet_skin > 0 for m in sims) and len(
+        {(m.verlet_skin, m.reorder_every, m.winding_accuracy, m.sign_mode) for m in sims}) == 1
 
 
 def simulate_batch(
@@ -99,7 +108,7 @@ def simulate_batch(
     last_snap: list[Snapshot | None] = [None] * b
     it = 0
 
-    def finish(w: int, stats) -> None:
+    def finish(w: int, _stats) -> None:
         running[w] = False
         stepper.finish(w)
         r = results[w]
@@ -114,65 +123,82 @@ def simulate_batch(
         if on_result is not None:
             on_result(w, r)
 
+    def fault(w: int, phase: str) -> None:
+        results[w].fault = {"kind": "non_finite", "iteration": it, "phase": phase,
+                            "message": f"world {w} ({scenes[w].name}, {nodes[w]} nodes, seed "
+                                       f"{scenes[w].params.simulation.seed}): non-finite positions or "
+                                       f"velocities at iteration {it}"}
+        finish(w, None)
+
+    def closing_samples(worlds_: np.ndarray) -> None:
+        """A last sample off the ``every`` schedule, with the l0 and pad the controller left (as ``simulate``)."""
+        worlds_ = [w for w in worlds_ if last_snap[w] is None or last_snap[w].iteration != it]
+        if not worlds_:
+            return
+        xs, es = stepper.positions(), stepper.springs_now()
+        phases, l0_now, pad_now = _phase_names(batch), batch.l0, batch.pad
+        for w in worlds_:
+            lat = Lattice(xs[w], es[w], specs[w].envelope)
+            snap = Snapshot(it, phases[w], float(l0_now[w]), float(pad_now[w]), lat, float(stepper.last.max_speed[w]))
+            results[w].log.append(snap.measurements())
+            last_snap[w] = snap
+
     with StopOnSignals(handle_signals) as stop:
-        while running.any():
-            it += 1
-            act = running.copy()
-            l0, pad = batch.l0.copy(), batch.pad.copy()
-            phase_before = _phase_names(batch)
-            stats = stepper.step(l0, pad, mean_valence)
-            iterations[act] = it
-            mean_valence = np.where(act, 2.0 * stats.springs / nodes, mean_valence)
-            d = batch.update(stats.min_valence, stats.max_valence, stats.max_speed, stats.below, stats.above)
-            if np.any(d.kick_sigma[act] > 0):
-                stepper.kick(np.where(act, d.kick_sigma, 0.0), np.where(act, d.kick_seed, 0))
-            states: dict[int, list[str]] = {}
-            for w, event in d.events:
-                if act[w] and event in ("before_compression", "after_compression"):
-                    states.setdefault(w, []).append(event)
-            done = act & batch.done
-            sampled = act & ((it % every == 0) | done | (iterations >= limit))
-            want = sorted(set(states) | set(np.flatnonzero(sampled)))
-            faulty = set()
-            if it % check_every == 0 or want:
-                faulty = _non_finite(stepper, act)
-            want = [w for w in want if w not in faulty]
-            if want:
-                xs, es = stepper.positions(), stepper.springs_now()
-                phases = _phase_names(batch)
-                for w in want:
-                    lat = Lattice(xs[w], es[w], specs[w].envelope)
-                    snap = Snapshot(it, phases[w], float(l0[w]), float(pad[w]), lat, float(stats.max_speed[w]))
-                    for name in states.get(w, []):
-                        results[w].states[name] = snap
-                    if sampled[w]:
-                        results[w].log.append(snap.measurements())
-                        last_snap[w] = snap
-            for w in faulty:
-                batch.sync_to()
-                results[w].fault = {"kind": "non_finite", "iteration": it, "phase": phase_before[w],
-                                    "message": f"world {w} ({scenes[w].name}, {nodes[w]} nodes, seed "
-                                               f"{scenes[w].params.simulation.seed}): non-finite positions or "
-                                               f"velocities at iteration {it}"}
-                finish(w, stats)
-            ended = np.flatnonzero(running & (done | (iterations >= limit)))
-            if len(ended) or stop.signal_name:
-                batch.sync_to()
-            for w in ended:
-                finish(w, stats)
-            if progress is not None and it % progress_every == 0:
-                progress(it, int(running.sum()))
-            if stop.signal_name and running.any():
-                xs, es = stepper.positions(), stepper.springs_now()
-                phases = _phase_names(batch)
-                for w in np.flatnonzero(running):
-                    results[w].interrupted, results[w].interrupted_by = True, stop.signal_name
-                    lat = Lattice(xs[w], es[w], specs[w].envelope)
-                    snap = Snapshot(it, phases[w], float(l0[w]), float(pad[w]), lat, float(stats.max_speed[w]))
-                    if last_snap[w] is None or last_snap[w].iteration != it:
-                        results[w].log.append(snap.measurements())
-                        last_snap[w] = snap
+        try:
+            while running.any():
+                it += 1
+                act = running.copy()
+                l0, pad = batch.l0.copy(), batch.pad.copy()
+                phase_before = _phase_names(batch)
+                stats = stepper.step(l0, pad, mean_valence)
+                iterations[act] = it
+                mean_valence = np.where(act, 2.0 * stats.springs / nodes, mean_valence)
+                d = batch.update(stats.min_valence, stats.max_valence, stats.max_speed, stats.below, stats.above)
+                if np.any(d.kick_sigma[act] > 0):
+                    stepper.kick(np.where(act, d.kick_sigma, 0.0), np.where(act, d.kick_seed, 0))
+                states: dict[int, list[str]] = {}
+                for w, event in d.events:
+                    if act[w] and event in ("before_compression", "after_compression"):
+                        states.setdefault(w, []).append(event)
+                done = act & batch.done
+                sampled = act & ((it % every == 0) | done)
+                at_limit = act & ~done & (iterations >= limit)
+                want = sorted(set(states) | set(np.flatnonzero(sampled)))
+                faulty = set()
+                if it % check_every == 0 or want or at_limit.any() or stop.signal_name:
+                    faulty = _non_finite(stepper, act)
+                want = [w for w in want if w not in faulty]
+                if want:
+                    xs, es = stepper.positions(), stepper.springs_now()
+                    phases = _phase_names(batch)
+                    for w in want:
+                        lat = Lattice(xs[w], es[w], specs[w].envelope)
+                        snap = Snapshot(it, phases[w], float(l0[w]), float(pad[w]), lat, float(stats.max_speed[w]))
+                        for name in states.get(w, []):
+                            results[w].states[name] = snap
+                        if sampled[w]:
+                            results[w].log.append(snap.measurements())
+                            last_snap[w] = snap
+                if faulty or done.any() or at_limit.any() or stop.signal_name:
+                    batch.sync_to()
+                for w in faulty:
+                    fault(w, phase_before[w])
+                closing_samples(np.flatnonzero(running & at_limit))
+                for w in np.flatnonzero(running & (done | at_limit)):
                     finish(w, stats)
+                if progress is not None and it % progress_every == 0:
+                    progress(it, int(running.sum()))
+                if stop.signal_name and running.any():
+                    ends = np.flatnonzero(running)
+                    closing_samples(ends)
+                    for w in ends:
+                        results[w].interrupted, results[w].interrupted_by = True, stop.signal_name
+                        finish(w, stats)
+        except KeyboardInterrupt:  # mid-iteration: the state may be torn, keep each world's last sample
+            batch.sync_to()
+            for w in np.flatnonzero(running):
+                results[w].interrupted, results[w].interrupted_by = True, "KeyboardInterrupt"
+                finish(w, None)
     wall = time.perf_counter() - t0
     work = nodes * iterations
     for w, r in enumerate(results):  # shares of the batch's wall time, in proportion to node-iterations

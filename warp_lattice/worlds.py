@@ -133,6 +133,7 @@ class WorldsStepper:
         self.list_builds = 0
         self.reorders = 0
         self._scratch = None
+        self._rebuilt = np.zeros(b, dtype=bool)
         self.last: WorldStats | None = None
         self.graph = graph
         """Replay the iteration's launches as two captured graphs (CUDA graphs; APIC streams on the CPU)."""
@@ -212,6 +213,7 @@ class WorldsStepper:
             need = act.copy()
             self._rebuild_host.numpy()[:] = need
             wp.copy(self.rebuild, self._rebuild_host)
+        self._rebuilt = need
         self._list_valid[need] = True
         self._list_threshold[need] = self.threshold[need]
         self._list_skin[need] = skin[need]
@@ -298,12 +300,14 @@ class WorldsStepper:
         self._set_inputs(np.asarray(l0, dtype=np.float64), np.asarray(pad, dtype=np.float64),
                          np.asarray(mean_valence, dtype=np.float64))
         self._run("predict", self._predict)
+        self._rebuilt = np.zeros(self.b, dtype=bool)
         self._ensure_list()
         self._run("forces", self._forces_to_stats)
         wp.synchronize_device(self.device)
         st = self._stats_host.numpy()
         speed = self._speed_host.numpy().astype(np.float64)
         self._drift = self._drift_host.numpy().astype(np.float64)
+        self._drift[self._rebuilt] = 0.0  # measured against the old t_build; the new list starts at 0
         self._speeds = (speed, self._speeds[0])
         self.last = WorldStats(st[:, worlds.WS_DEGREE_SUM].astype(np.int64) // 2, st[:, worlds.WS_MIN].copy(),
                                st[:, worlds.WS_MAX].copy(), st[:, worlds.WS_BELOW].copy(),
@@ -311,7 +315,8 @@ class WorldsStepper:
         return self.last
 
     def kick(self, sigma: np.ndarray, seed: np.ndarray) -> None:
-        """Gaussian velocity kicks: world w gets std ``sigma[w]`` per axis (0: none) from stream ``seed[w]``."""
+        """Gaussian velocity kicks: world w gets std ``sigma[w]`` per axis (0: none) from stream ``seed[w]``; the
+        kicked worlds rebuild their candidate lists."""
         self._kick_host.numpy()[:] = sigma
         self._seed_host.numpy()[:] = seed
         wp.copy(self.kick_sigma, self._kick_host)
@@ -319,7 +324,7 @@ class WorldsStepper:
         s = self.state
         wp.launch(worlds.gaussian_kick_worlds, s.n, inputs=[s.v, s.ids, self.world, self.start_dev, self.kick_sigma,
                                                             self.kick_seed], device=self.device)
-        self.invalidate_list()
+        self._list_valid[np.asarray(sigma) > 0] = False
 
     # -- host views ------------------------------------------------------------------------------
     def positions(self) -> list[np.ndarray]:

@@ -27,10 +27,14 @@ def simulate_each(tasks: Sequence[Task], device: str) -> list[Result]:
 
 
 def simulate_worlds(tasks: Sequence[Task], device: str) -> list[Result]:
-    """The default batch function: every task a world of one :func:`~warp_lattice.simulate_batch.simulate_batch`."""
-    from ..simulate_batch import simulate_batch
+    """The default batch function: every task a world of one :func:`~warp_lattice.simulate_batch.simulate_batch`;
+    tasks whose parameters a batch cannot share (see :func:`~warp_lattice.simulate_batch.batchable`) run one by one."""
+    from ..simulate_batch import batchable, simulate_batch
 
-    return simulate_batch([task.build_scene() for task in tasks], device, handle_signals=False)
+    scenes = [task.build_scene() for task in tasks]
+    if not batchable(scenes):
+        return [simulate(scene, device, handle_signals=False) for scene in scenes]
+    return simulate_batch(scenes, device, handle_signals=False)
 
 
 BUILTIN = {"worlds": simulate_worlds, "each": simulate_each}

@@ -25,7 +25,13 @@ STATES = ("before_compression", "after_compression")
 
 
 def run_record(task: Task, result: Result, config: ExperimentConfig, device: str, fingerprint: str) -> dict:
-    """The record of ``task`` from its simulation ``result``: report, lattices and their analyses."""
+    """The record of ``task`` from its simulation ``result``: report, lattices and their analyses.
+
+    A run stopped by a failed runtime invariant (``result.fault``, e.g. NaN positions) gives only
+    ``{"task", "fault", "complete": False}``: the runner reports it and leaves the run pending.
+    """
+    if result.fault:
+        return {"schema": SCHEMA, "complete": False, "task": task.as_dict(), "fault": jsonable(result.fault)}
     scene = task.build_scene()
     t0 = time.perf_counter()
     analyses, errors = {}, {}

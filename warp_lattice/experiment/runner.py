@@ -116,6 +116,11 @@ def _execute(config, store, fingerprint, pending, fn, batch_size, scheduler, wor
                 say(f"FAILED {keys}: {type(exc).__name__}: {exc}")
                 continue
             for rec in records:
+                if rec.get("fault"):  # not stored: a later --resume runs it again
+                    msg = f"{rec['task']['nodes']} nodes seed {rec['task']['seed']}: {rec['fault'].get('message')}"
+                    run.failed.append(msg)
+                    say(f"FAILED {msg}")
+                    continue
                 store.write(rec)
                 done += 1
                 run.ran += 1
