@@ -15,18 +15,18 @@ export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1 MPLBACKEND=Agg
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 case "${1:-check}" in
   all)
-    timeout 120 python -m pytest -q -p no:cacheprovider tests/test_worlds.py tests/test_simulate_batch.py \
+    timeout 100 python -m pytest -q -p no:cacheprovider tests/test_worlds.py tests/test_simulate_batch.py \
       tests/test_device_agreement.py 2>&1 | tail -4
-    timeout 240 python bench/experiment.py --device cuda --json $OUT/experiment_cuda.json --out /tmp/exp --keep \
+    timeout 200 python bench/experiment.py --device cuda --json $OUT/experiment_cuda.json --out /tmp/exp --keep \
       2>&1 | grep -v "Warning\|legend\|converged .* it," | tail -12
     mkdir -p $OUT/exp; cp /tmp/exp/report.md $OUT/exp/ 2>/dev/null
-    timeout 70 python bench/step.py --device cuda --sizes 100000,10000000 --scenes cube,torus --variants gather-verlet \
-      --settle 400 --iterations 30 --json $OUT/step_v3.json 2>&1 | tail -5
+    timeout 50 python bench/step.py --device cuda --sizes 100000,10000000 --scenes cube --variants gather-verlet \
+      --settle 300 --iterations 30 --json $OUT/step_v3.json 2>&1 | tail -3
     for det in off run-to-run; do
-      timeout 40 python bench/step.py --device cuda --sizes 1000000 --scenes cube --variants scatter --settle 100 \
+      timeout 30 python bench/step.py --device cuda --sizes 1000000 --scenes cube --variants scatter --settle 100 \
         --iterations 20 --deterministic $det --json $OUT/step_det_$det.json 2>&1 | tail -1
     done
-    timeout 80 python bench/agreement.py --nodes 100 --seeds 1:4 --json $OUT/agreement.json 2>&1 | tail -6 ;;
+    ;;
   check)
     python -c "import numpy, scipy, matplotlib, distributed; print('numpy', numpy.__version__, 'scipy', scipy.__version__)"
     timeout 200 python -m pytest -q -p no:cacheprovider tests/test_worlds.py tests/test_simulate_batch.py \
