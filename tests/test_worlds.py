@@ -127,3 +127,21 @@ def test_grouped_grid_isolates_worlds(device):
     e = ws.springs_now()
     assert np.array_equal(e[0], e[1]) and len(e[0]) == s.springs[0] == s.springs[1]
     assert wp.get_device(device) == ws.device
+
+
+def test_a_failed_capture_falls_back_to_launches(monkeypatch):
+    x = sample_inside(BOX, 50, np.random.default_rng(6), "cpu")
+    ref = WorldsStepper([WorldSpec(x, BOX, _constants(50, BOX))], "cpu", edge_capacity=500, graph=False)
+    ws = WorldsStepper([WorldSpec(x, BOX, _constants(50, BOX))], "cpu", edge_capacity=500)
+
+    def refuse(*_a, **_k):
+        raise RuntimeError("capture not supported here")
+
+    monkeypatch.setattr(wp, "capture_begin", refuse)
+    mv = np.zeros(1)
+    with pytest.warns(RuntimeWarning, match="graph capture failed"):
+        for it in range(40):
+            a = ref.step(np.full(1, 2.0 + 4 * it), np.full(1, 500.0), mv)
+            b = ws.step(np.full(1, 2.0 + 4 * it), np.full(1, 500.0), mv)
+            mv = 2.0 * a.springs / 50
+    assert not ws.graph and np.array_equal(ref.positions()[0], ws.positions()[0]) and a.springs[0] == b.springs[0]

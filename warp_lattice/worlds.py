@@ -10,6 +10,7 @@ on the same device, whatever the other worlds do.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -287,11 +288,19 @@ class WorldsStepper:
             self._graph_key = key
         g = self._graphs.get(name)
         if g is None:
-            wp.capture_begin(self.device)
             try:
+                wp.capture_begin(self.device)
+                try:
+                    part()
+                finally:
+                    g = wp.capture_end(self.device)
+            except Exception as exc:  # a capture only records: run the launches one by one from now on
+                warnings.warn(f"graph capture failed on {self.device} ({type(exc).__name__}: {exc}); the "
+                              "iteration launches its kernels one by one", RuntimeWarning, stacklevel=2)
+                self.graph = False
+                self._graphs.clear()
                 part()
-            finally:
-                g = wp.capture_end(self.device)
+                return
             self._graphs[name] = g
         wp.capture_launch(g)
 
