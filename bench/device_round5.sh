@@ -7,13 +7,18 @@
 set -u
 if [ ! -d /tmp/site/warp ]; then
   mkdir -p /tmp/site && cat ~/wcache/* ${PARTS:-.}/.wgpu_c/p | xz -d | tar x -C /tmp/site
-  cat ~/ecache/* | xz -d | tar x -C /tmp/site
+  [ -n "$(ls ~/ecache 2>/dev/null)" ] && cat ~/ecache/* | xz -d | tar x -C /tmp/site
   xz -d -c ${PARTS:-.}/.wgpu_t/p | tar x -C /tmp/site
   xz -d -c ${PARTS:-.}/.wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so
 fi
 export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1 MPLBACKEND=Agg
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 case "${1:-check}" in
+  tests)
+    timeout 150 python -m pytest -q -p no:cacheprovider tests/test_worlds.py tests/test_simulate_batch.py \
+      tests/test_device_agreement.py tests/test_force_passes.py 2>&1 | tail -6
+    timeout 60 python bench/step.py --device cuda --sizes 100000,10000000 --scenes cube --variants gather-verlet \
+      --settle 300 --iterations 30 --json $OUT/step_v3.json 2>&1 | tail -3 ;;
   all)
     timeout 100 python -m pytest -q -p no:cacheprovider tests/test_worlds.py tests/test_simulate_batch.py \
       tests/test_device_agreement.py 2>&1 | tail -4
