@@ -103,3 +103,25 @@ def test_a_world_that_goes_non_finite_stops_alone(monkeypatch):
     tasks = [Task("cube", 10, 1, {"simulation": {"verlet_skin": 0.0, "max_iterations": 300}})]
     (r,) = simulate_worlds(tasks, "cpu")  # a scene a batch cannot run falls back to simulate
     assert r.iterations == 300 and r.log == simulate(tasks[0].build_scene(), "cpu", handle_signals=False).log
+
+
+def test_random_batches_equal_single_runs():
+    """Property: any batch of short random runs (N, seed, compressions, limit, sample interval) equals the single runs."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    run = st.tuples(st.integers(4, 40), st.integers(1, 99), st.integers(0, 1), st.integers(50, 900),
+                    st.integers(20, 300))
+
+    @settings(max_examples=6, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(st.lists(run, min_size=1, max_size=4))
+    def check(runs):
+        cube = load_scene("cube")
+        scenes = [cube.replace(simulation={"nodes": n, "seed": s, "max_iterations": m}, compression={"count": c},
+                               output={"every": e}) for n, s, c, m, e in runs]
+        for scene, b in zip(scenes, simulate_batch(scenes, "cpu", handle_signals=False), strict=True):
+            a = simulate(scene, "cpu", handle_signals=False)
+            assert (a.iterations, a.phase, a.counters) == (b.iterations, b.phase, b.counters)
+            assert a.log == b.log
+
+    check()
