@@ -106,7 +106,7 @@ def test_a_world_that_goes_non_finite_stops_alone(monkeypatch):
 
 
 def test_random_batches_equal_single_runs():
-    """Property: any batch of short random runs (N, seed, compressions, limit, sample interval) equals the single runs."""
+    """Property: any batch of short random runs (N, seed, compressions, limit, every) equals the single runs."""
     from hypothesis import HealthCheck, given, settings
     from hypothesis import strategies as st
 
