@@ -184,3 +184,12 @@ def test_a_faulted_run_is_not_recorded_as_complete():
     result.fault = {"kind": "non_finite", "iteration": 20, "message": "non-finite positions"}
     rec = record.run_record(task, result, ExperimentConfig(counts=(8,), seeds=(1,)), "cpu", "f")
     assert rec["complete"] is False and rec["fault"]["kind"] == "non_finite" and "states" not in rec
+
+
+def test_local_workers_share_the_cores_for_blas():
+    from warp_lattice.experiment.cluster import DEVICE_ENV, worker_env
+
+    one_gpu = worker_env("cuda:0", 1, cpus=16)
+    assert one_gpu[DEVICE_ENV] == "cuda:0" and one_gpu["OPENBLAS_NUM_THREADS"] == "16"
+    assert worker_env("cpu", 2, cpus=2)["OMP_NUM_THREADS"] == "1"
+    assert worker_env("cpu", 4, cpus=2)["MKL_NUM_THREADS"] == "1"

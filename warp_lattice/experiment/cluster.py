@@ -28,7 +28,15 @@ THREADS_PER_WORKER = 1
 DEVICE_ENV = "WARP_LATTICE_DEVICE"
 """Environment variable naming the device of a worker (set on local process workers)."""
 
-_SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+_BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def worker_env(device: str, workers: int, cpus: int | None = None) -> dict[str, str]:
+    """Environment of a local process worker: its device, and BLAS threads for its share of the host's cores
+    (``cpus // workers``, at least 1): two CPU workers on two cores get one each, one GPU worker gets every
+    core for the analyses' dense linear algebra."""
+    share = max(1, (cpus or os.cpu_count() or 1) // max(workers, 1))
+    return {DEVICE_ENV: device, **dict.fromkeys(_BLAS_THREAD_VARS, str(share))}
 
 
 def worker_device(requested: str) -> str:
@@ -62,7 +70,7 @@ def start_local_cluster(devices: list[str], processes: bool = True, threads_per_
     """A ``distributed.SpecCluster`` on this machine: one worker per entry of ``devices``.
 
     Workers are named ``cpu-0``, ``cuda:1-0``...; process workers get ``WARP_LATTICE_DEVICE``
-    and single-threaded BLAS in their environment. The dashboard is off.
+    and their share of the cores for BLAS in their environment (:func:`worker_env`). The dashboard is off.
     """
     from distributed import Nanny, Scheduler, SpecCluster, Worker
 
@@ -75,7 +83,7 @@ def start_local_cluster(devices: list[str], processes: bool = True, threads_per_
         opts = {"nthreads": threads_per_worker, "host": host, "protocol": protocol, "dashboard": False,
                 "memory_limit": 0}
         if processes:
-            opts["env"] = {DEVICE_ENV: dev, **_SINGLE_THREAD_ENV, "DASK_LOGGING__DISTRIBUTED": "warning"}
+            opts["env"] = {**worker_env(dev, len(devices)), "DASK_LOGGING__DISTRIBUTED": "warning"}
             opts["silence_logs"] = logging.WARNING
         workers[f"{dev}-{k}"] = {"cls": Nanny if processes else Worker, "options": opts}
     return SpecCluster(workers=workers, scheduler=scheduler, silence_logs=logging.WARNING)
