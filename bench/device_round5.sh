@@ -4,6 +4,17 @@
 #   check:      the worlds/batch/agreement tests on CUDA, the 10M step benchmark, CPU-vs-CUDA complete runs
 #   experiment: the whole default experiment (410 runs) with batching on the GPU
 #   converge:   a 1e6-node complete run as one world of simulate_batch
+# Building the extra parts here (they stay out of git, listed in .git/info/exclude):
+#   .wgpu_a/.wgpu_b/.wgpu_c: bash ../shared/tools/gpu-warp-parts.sh
+#   .wgpu_clang/warp-clang.so.xz: xz -c "$(python -c 'import warp,os;print(os.path.dirname(warp.__file__))')/bin/warp-clang.so"
+#   .wgpu_e/.wgpu_f: pip download --no-deps --only-binary=:all: --python-version 3.12 --implementation cp
+#     --platform manylinux2014_x86_64 --platform manylinux_2_17_x86_64 --platform manylinux_2_28_x86_64 -d whl
+#     dask distributed cloudpickle toolz partd locket fsspec pyyaml msgpack psutil tornado tblib zict jinja2
+#     markupsafe click urllib3 importlib_metadata zipp scipy matplotlib kiwisolver pillow fonttools contourpy
+#     cycler pyparsing python-dateutil six; unzip every wheel into one folder, tar | xz, split -b 30000000
+#   .wgpu_t: the same for pytest pluggy iniconfig packaging hypothesis attrs sortedcontainers (one part)
+# Calls: carry .wgpu_a (cp to ~/wcache/a), .wgpu_b (~/wcache/b), .wgpu_e+.wgpu_f (cp to ~/ecache/e, f), then
+# .wgpu_c+.wgpu_clang+.wgpu_t+.devtree with: export PARTS=$PWD; cd .devtree && bash bench/device_round5.sh MODE
 set -u
 if [ ! -d /tmp/site/warp ]; then
   mkdir -p /tmp/site && cat ~/wcache/* ${PARTS:-.}/.wgpu_c/p | xz -d | tar x -C /tmp/site
