@@ -125,3 +125,15 @@ def test_random_batches_equal_single_runs():
             assert a.log == b.log
 
     check()
+
+
+def test_a_batch_too_large_for_the_memory_is_refused(monkeypatch):
+    from warp_lattice import memory
+    from warp_lattice.errors import MemoryLimitError
+
+    cube = load_scene("cube")
+    scenes = [cube.replace(simulation={"nodes": 2000, "seed": s}) for s in range(1, 6)]
+    one = memory.estimate(scenes[0].params, 1.0).total(2000, cpu=True)[1]
+    monkeypatch.setattr(memory, "host_available", lambda: 2.0 * one / memory.USABLE_FRACTION)  # two fit, five not
+    with pytest.raises(MemoryLimitError, match="a batch of 5 runs"):
+        simulate_batch(scenes, "cpu")

@@ -104,3 +104,24 @@ def _size(b: float) -> str:
             return f"{b:.1f} {unit}" if unit != "B" else f"{b:.0f} B"
         b /= 1024.0
     return f"{b:.1f} PiB"
+
+
+def check_batch_memory(runs: list[tuple[MemoryEstimate, int]], device, host_free: float | None = None,
+                       device_free: float | None = None) -> None:
+    """Raise :class:`MemoryLimitError` when a batch of runs ((estimate, nodes) each) cannot fit together.
+
+    Every run alone passed :func:`check_memory`; the worlds of a batch share one state, so their sum counts.
+    """
+    cpu = not getattr(device, "is_cuda", False)
+    need_dev = sum(est.total(n, cpu)[0] for est, n in runs)
+    need_host = sum(est.total(n, cpu)[1] for est, n in runs)
+    host_free = host_available() if host_free is None else host_free
+    device_free = device_available(device) if device_free is None else device_free
+    checks = [("host memory" if not cpu else f"memory on {device}", need_host, host_free)]
+    if not cpu:
+        checks.insert(0, (f"memory on {device}", need_dev, device_free))
+    nodes = sum(n for _, n in runs)
+    for what, need, free in checks:
+        if free is not None and need > USABLE_FRACTION * free:
+            raise MemoryLimitError(f"a batch of {len(runs)} runs ({nodes:,} nodes in all) needs about {_size(need)} "
+                                   f"of {what}, but {_size(free)} is free: run fewer worlds a batch (--batch-size)")

@@ -26,6 +26,7 @@ from .errors import ParamError
 from .interrupts import StopOnSignals
 from .iteration import StepConstants, sample_inside
 from .lattice import Lattice
+from .memory import check_batch_memory, estimate
 from .scale import run_scale
 from .scene import Scene
 from .simulate import Result, Snapshot
@@ -67,14 +68,19 @@ def simulate_batch(
         raise ParamError("simulate_batch needs at least one scene")
     t0 = time.perf_counter()
     envelopes: dict[str, object] = {}
+    envelopes_used: list = []
     dev = None
     specs, ctrls, results = [], [], []
-    for scene in scenes:
+    for scene in scenes:  # every check before anything is allocated
         d, env = preflight(scene, device)
         if dev is not None and d != dev:
             raise ParamError("every scene of a batch runs on one device")
         dev = d
-        env = envelopes.setdefault(envelope_digest(env), env)
+        envelopes_used.append(envelopes.setdefault(envelope_digest(env), env))
+    check_batch_memory([(estimate(s.params, fill_of(envelopes_used[k])), s.params.simulation.nodes)
+                        for k, s in enumerate(scenes)], dev)
+    for scene, env in zip(scenes, envelopes_used, strict=True):
+        d = dev
         p, sim = scene.params, scene.params.simulation
         if sim.force_pass != "gather":
             raise ParamError(f"scene {scene.name!r}: batched runs use the gather pass (simulation.force_pass)")
@@ -207,6 +213,12 @@ def simulate_batch(
 
 
 _PHASE_NAMES = tuple(p.value for p in PHASES)
+
+
+def fill_of(envelope) -> float:
+    """The share of its bounding box the envelope fills (what the memory estimate's sampling term needs)."""
+    lo, hi = envelope.bounds
+    return float(envelope.volume / max(float(np.prod(np.maximum(hi - lo, 1e-300))), 1e-300))
 
 
 def _phase_names(batch: BatchController) -> list[str]:
