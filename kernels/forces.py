@@ -36,17 +36,48 @@ def spring_force(delta: wp.vec3, l0: float, threshold: float, k: float, k_a: flo
     return wp.vec3(0.0, 0.0, 0.0)
 
 
-@wp.func
-def to_fixed(x: float, force_scale: wp.float64):
-    """``x`` in fixed point: round(x * force_scale) (exact scaling: force_scale is a power of two)."""
-    return wp.int64(wp.round(wp.float64(x) * force_scale))
+vec3l = wp.types.vector(3, wp.int64)
+"""A fixed-point force (int64 per axis)."""
 
 
 @wp.func
-def from_fixed(sx: wp.int64, sy: wp.int64, sz: wp.int64, force_scale: wp.float64):
+def to_fixed(f: wp.vec3, force_scale: wp.float64):
+    """``f`` in fixed point: round(f * force_scale) per axis (exact scaling: force_scale is a power of two)."""
+    return vec3l(wp.int64(wp.round(wp.float64(f[0]) * force_scale)), wp.int64(wp.round(wp.float64(f[1]) * force_scale)),
+                 wp.int64(wp.round(wp.float64(f[2]) * force_scale)))
+
+
+@wp.func
+def from_fixed(s: vec3l, force_scale: wp.float64):
     """The vec3 of a fixed-point sum."""
-    return wp.vec3(wp.float32(wp.float64(sx) / force_scale), wp.float32(wp.float64(sy) / force_scale),
-                   wp.float32(wp.float64(sz) / force_scale))
+    return wp.vec3(wp.float32(wp.float64(s[0]) / force_scale), wp.float32(wp.float64(s[1]) / force_scale),
+                   wp.float32(wp.float64(s[2]) / force_scale))
+
+
+@wp.func
+def candidate_forces(
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    n: int,
+    i: int,
+    l0: float,
+    threshold: float,
+    k: float,
+    k_a: float,
+    force_scale: wp.float64,
+):
+    """(node i's springs among its Verlet candidates within ``threshold``, their force sum in fixed point)."""
+    p = t[i]
+    r2 = threshold * threshold
+    deg = int(0)
+    s = vec3l()
+    for c in range(candidate_count[i]):
+        delta = p - t[candidates[c * n + i]]
+        if wp.dot(delta, delta) <= r2:
+            deg += 1
+            s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
+    return deg, s
 
 
 @wp.kernel
@@ -100,9 +131,7 @@ def gather_spring_forces(
     p = t[i]
     r2 = threshold * threshold
     deg = int(0)
-    fx = wp.int64(0)
-    fy = wp.int64(0)
-    fz = wp.int64(0)
+    s = vec3l()
     query = wp.hash_grid_query(grid, p, threshold)
     j = int(0)
     while wp.hash_grid_query_next(query, j):
@@ -110,12 +139,9 @@ def gather_spring_forces(
             delta = p - t[j]
             if wp.dot(delta, delta) <= r2:
                 deg += 1
-                fs = spring_force(delta, l0, threshold, k, k_a)
-                fx += to_fixed(fs[0], force_scale)
-                fy += to_fixed(fs[1], force_scale)
-                fz += to_fixed(fs[2], force_scale)
+                s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
     valence[i] = deg
-    v[i] = v[i] + from_fixed(fx, fy, fz, force_scale)
+    v[i] = v[i] + from_fixed(s, force_scale)
 
 
 @wp.kernel
@@ -134,19 +160,6 @@ def gather_spring_forces_from_candidates(
 ):
     """``gather_spring_forces`` over a Verlet candidate list (column-major, see ``build_candidates``)."""
     i = wp.tid()
-    p = t[i]
-    r2 = threshold * threshold
-    deg = int(0)
-    fx = wp.int64(0)
-    fy = wp.int64(0)
-    fz = wp.int64(0)
-    for c in range(candidate_count[i]):
-        delta = p - t[candidates[c * n + i]]
-        if wp.dot(delta, delta) <= r2:
-            deg += 1
-            fs = spring_force(delta, l0, threshold, k, k_a)
-            fx += to_fixed(fs[0], force_scale)
-            fy += to_fixed(fs[1], force_scale)
-            fz += to_fixed(fs[2], force_scale)
+    deg, s = candidate_forces(t, candidates, candidate_count, n, i, l0, threshold, k, k_a, force_scale)
     valence[i] = deg
-    v[i] = v[i] + from_fixed(fx, fy, fz, force_scale)
+    v[i] = v[i] + from_fixed(s, force_scale)

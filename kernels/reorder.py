@@ -3,6 +3,16 @@
 import warp as wp
 
 
+@wp.func
+def cell_index(p: wp.vec3, origin: wp.vec3, inv_cell: float, dim_x: int, dim_y: int, dim_z: int):
+    """The linear index (z-major) of p's cell, clamped to the grid."""
+    q = (p - origin) * inv_cell
+    cx = wp.clamp(int(wp.floor(q[0])), 0, dim_x - 1)
+    cy = wp.clamp(int(wp.floor(q[1])), 0, dim_y - 1)
+    cz = wp.clamp(int(wp.floor(q[2])), 0, dim_z - 1)
+    return (cz * dim_y + cy) * dim_x + cx
+
+
 @wp.kernel
 def cell_keys(
     p: wp.array(dtype=wp.vec3),
@@ -16,11 +26,7 @@ def cell_keys(
 ):
     """keys[i] = the linear index (z-major) of p[i]'s cell, clamped to the grid; slots[i] = i."""
     i = wp.tid()
-    q = (p[i] - origin) * inv_cell
-    cx = wp.clamp(int(wp.floor(q[0])), 0, dim_x - 1)
-    cy = wp.clamp(int(wp.floor(q[1])), 0, dim_y - 1)
-    cz = wp.clamp(int(wp.floor(q[2])), 0, dim_z - 1)
-    keys[i] = (cz * dim_y + cy) * dim_x + cx
+    keys[i] = cell_index(p[i], origin, inv_cell, dim_x, dim_y, dim_z)
     slots[i] = i
 
 

@@ -71,21 +71,21 @@ def build_candidates(
         wp.atomic_max(overflow, 0, c)
 
 
-@wp.kernel
-def springs_from_candidates(
+@wp.func
+def write_candidate_springs(
     t: wp.array(dtype=wp.vec3),
     candidates: wp.array(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
     n: int,
+    i: int,
     threshold: float,
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
 ):
-    """The springs (i < j within ``threshold``) among the candidates, into the spring buffer.
+    """Node i's springs (i < j within ``threshold``) among its candidates, into the spring buffer.
 
     ``edge_count[0]`` advances for every spring, also past the buffer's capacity (see ``build_springs``).
     """
-    i = wp.tid()
     p = t[i]
     r2 = threshold * threshold
     for c in range(candidate_count[i]):
@@ -96,3 +96,17 @@ def springs_from_candidates(
                 slot = wp.atomic_add(edge_count, 0, 1)
                 if slot < edges.shape[0]:
                     edges[slot] = wp.vec2i(i, j)
+
+
+@wp.kernel
+def springs_from_candidates(
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    n: int,
+    threshold: float,
+    edges: wp.array(dtype=wp.vec2i),
+    edge_count: wp.array(dtype=wp.int32),
+):
+    """The springs (i < j within ``threshold``) among the candidates, into the spring buffer (counting past it)."""
+    write_candidate_springs(t, candidates, candidate_count, n, wp.tid(), threshold, edges, edge_count)

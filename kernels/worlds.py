@@ -14,7 +14,9 @@ bit-identical to the same lattice run alone.
 import warp as wp
 
 from .boundary import boundary_response
-from .forces import from_fixed, spring_force, to_fixed
+from .forces import candidate_forces, from_fixed
+from .reorder import cell_index
+from .springs import write_candidate_springs
 
 WF_L0 = wp.constant(0)
 WF_THRESHOLD = wp.constant(1)
@@ -111,27 +113,11 @@ def gather_worlds(
     w = world[i]
     if active[w] == 0:
         return
-    l0 = wf[w, WF_L0]
-    threshold = wf[w, WF_THRESHOLD]
-    k = wf[w, WF_K]
-    k_a = wf[w, WF_KA]
     scale = force_scale[w]
-    p = t[i]
-    r2 = threshold * threshold
-    deg = int(0)
-    fx = wp.int64(0)
-    fy = wp.int64(0)
-    fz = wp.int64(0)
-    for c in range(candidate_count[i]):
-        delta = p - t[candidates[c * n + i]]
-        if wp.dot(delta, delta) <= r2:
-            deg += 1
-            fs = spring_force(delta, l0, threshold, k, k_a)
-            fx += to_fixed(fs[0], scale)
-            fy += to_fixed(fs[1], scale)
-            fz += to_fixed(fs[2], scale)
+    deg, s = candidate_forces(t, candidates, candidate_count, n, i, wf[w, WF_L0], wf[w, WF_THRESHOLD], wf[w, WF_K],
+                              wf[w, WF_KA], scale)
     valence[i] = deg
-    v[i] = v[i] + from_fixed(fx, fy, fz, scale)
+    v[i] = v[i] + from_fixed(s, scale)
 
 
 @wp.kernel
@@ -154,17 +140,7 @@ def springs_from_candidates_worlds(
     w = world[i]
     if active[w] == 0:
         return
-    threshold = wf[w, WF_THRESHOLD]
-    p = t[i]
-    r2 = threshold * threshold
-    for c in range(candidate_count[i]):
-        j = candidates[c * n + i]
-        if i < j:
-            d = t[j] - p
-            if wp.dot(d, d) <= r2:
-                slot = wp.atomic_add(edge_count, 0, 1)
-                if slot < edges.shape[0]:
-                    edges[slot] = wp.vec2i(i, j)
+    write_candidate_springs(t, candidates, candidate_count, n, i, wf[w, WF_THRESHOLD], edges, edge_count)
 
 
 @wp.kernel
@@ -315,9 +291,5 @@ def cell_keys_worlds(
 ):
     """keys[i] = world-major cell index of p[i] (the slots of a world stay one contiguous range); slots[i] = i."""
     i = wp.tid()
-    q = (p[i] - origin) * inv_cell
-    cx = wp.clamp(int(wp.floor(q[0])), 0, dim_x - 1)
-    cy = wp.clamp(int(wp.floor(q[1])), 0, dim_y - 1)
-    cz = wp.clamp(int(wp.floor(q[2])), 0, dim_z - 1)
-    keys[i] = ((world[i] * dim_z + cz) * dim_y + cy) * dim_x + cx
+    keys[i] = world[i] * (dim_x * dim_y * dim_z) + cell_index(p[i], origin, inv_cell, dim_x, dim_y, dim_z)
     slots[i] = i
