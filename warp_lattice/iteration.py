@@ -110,7 +110,7 @@ class Stepper:
         self.reorder_every = reorder_every
         self.valence_band = (int(valence_band[0]), int(valence_band[1]))
         self.reorders = 0
-        self._scratch = None
+        self._sorter: SlotSorter | None = None
         self.list_builds = 0
         self._list_valid = False
         self._list_threshold = 0.0
@@ -256,25 +256,10 @@ class Stepper:
         Neighbours then sit together in memory, so the spring pass reads them coalesced. Each
         slot's node is kept in ``state.ids``; every host view is in node order.
         """
-        s, d, n = self.state, self.device, self.state.n
-        if self._scratch is None:
-            self._scratch = {
-                "keys": wp.zeros(2 * n, dtype=wp.int32, device=d),
-                "order": wp.zeros(2 * n, dtype=wp.int32, device=d),
-                "x": wp.zeros_like(s.x), "v": wp.zeros_like(s.v), "t": wp.zeros_like(s.t),
-                "clearance": wp.zeros_like(s.clearance), "ids": wp.zeros_like(s.ids),
-            }
-        sc = self._scratch
-        dims = [max(int(np.ceil(e / cell)), 1) for e in self.extent]
-        while dims[0] * dims[1] * dims[2] >= 2**31 - 1:
-            dims = [max(k // 2, 1) for k in dims]
-        wp.launch(reorder.cell_keys, n, inputs=[s.t, wp.vec3(*self.origin), 1.0 / cell, *dims],
-                  outputs=[sc["keys"], sc["order"]], device=d)
-        wp.utils.radix_sort_pairs(sc["keys"], sc["order"], n)
-        wp.launch(reorder.permute_nodes, n, inputs=[sc["order"], s.x, s.v, s.t, s.clearance, s.ids],
-                  outputs=[sc["x"], sc["v"], sc["t"], sc["clearance"], sc["ids"]], device=d)
-        for name in ("x", "v", "t", "clearance", "ids"):
-            wp.copy(getattr(s, name), sc[name])
+        s = self.state
+        self._sorter = self._sorter or SlotSorter(s)
+        dims = slot_grid_dims(self.extent, cell)
+        self._sorter.sort(reorder.cell_keys, [s.t, wp.vec3(*self.origin), 1.0 / cell, *dims])
         self.reorders += 1
 
     def springs_now(self) -> np.ndarray:
@@ -356,6 +341,39 @@ class Stepper:
         self.last = self.read_stats()
         self._speeds = (self.last.max_speed, self._speeds[0])
         return self.last
+
+
+class SlotSorter:
+    """Scratch arrays of a :class:`LatticeState`'s slot sort: keys from a cell-key kernel, a radix sort, the permute."""
+
+    def __init__(self, state: LatticeState):
+        d, n = state.device, state.n
+        self.state = state
+        self.keys = wp.zeros(2 * n, dtype=wp.int32, device=d)  # radix_sort_pairs needs twice the length
+        self.order = wp.zeros(2 * n, dtype=wp.int32, device=d)
+        self.arrays = {name: wp.zeros_like(getattr(state, name)) for name in PERMUTED}
+
+    def sort(self, key_kernel, key_inputs: list) -> None:
+        """Launch ``key_kernel(*key_inputs, keys, slots)``, then move every slot to its place in key order."""
+        s, d, n = self.state, self.state.device, self.state.n
+        wp.launch(key_kernel, n, inputs=key_inputs, outputs=[self.keys, self.order], device=d)
+        wp.utils.radix_sort_pairs(self.keys, self.order, n)
+        wp.launch(reorder.permute_nodes, n, inputs=[self.order, *(getattr(s, k) for k in PERMUTED)],
+                  outputs=[self.arrays[k] for k in PERMUTED], device=d)
+        for name in PERMUTED:
+            wp.copy(getattr(s, name), self.arrays[name])
+
+
+PERMUTED = ("x", "v", "t", "clearance", "ids")
+"""The per-slot arrays a slot sort moves (in ``reorder.permute_nodes``'s order)."""
+
+
+def slot_grid_dims(extent: np.ndarray, cell: float, worlds: int = 1) -> list[int]:
+    """Cells per axis of the sort keys at ``cell`` width, halved until ``worlds`` x cells fits an int32 key."""
+    dims = [max(int(np.ceil(e / cell)), 1) for e in extent]
+    while worlds * dims[0] * dims[1] * dims[2] >= 2**31 - 1:
+        dims = [max(k // 2, 1) for k in dims]
+    return dims
 
 
 FORCE_PASSES = ("gather", "scatter")

@@ -19,8 +19,17 @@ import warp as wp
 
 from .envelope import Envelope
 from .errors import ParamError
-from .iteration import BOUNDARY_ROUNDS, FEATURE_EPS, REDUCE_THREADS, StepConstants, force_scale, grid_dimensions
-from .kernels import reorder, worlds
+from .iteration import (
+    BOUNDARY_ROUNDS,
+    FEATURE_EPS,
+    REDUCE_THREADS,
+    SlotSorter,
+    StepConstants,
+    force_scale,
+    grid_dimensions,
+    slot_grid_dims,
+)
+from .kernels import worlds
 from .state import LatticeState
 
 _BIG = np.iinfo(np.int32).max
@@ -133,7 +142,7 @@ class WorldsStepper:
         self._speeds = (np.zeros(b), np.zeros(b))
         self.list_builds = 0
         self.reorders = 0
-        self._scratch = None
+        self._sorter: SlotSorter | None = None
         self._rebuilt = np.zeros(b, dtype=bool)
         self.last: WorldStats | None = None
         self.graph = graph
@@ -223,25 +232,10 @@ class WorldsStepper:
 
     def reorder(self, cell: float) -> None:
         """Sort the slots of each world by hash cell (world-major keys: each world keeps its slot range)."""
-        s, d, n = self.state, self.device, self.state.n
-        if self._scratch is None:
-            self._scratch = {
-                "keys": wp.zeros(2 * n, dtype=wp.int32, device=d),
-                "order": wp.zeros(2 * n, dtype=wp.int32, device=d),
-                "x": wp.zeros_like(s.x), "v": wp.zeros_like(s.v), "t": wp.zeros_like(s.t),
-                "clearance": wp.zeros_like(s.clearance), "ids": wp.zeros_like(s.ids),
-            }
-        sc = self._scratch
-        dims = [max(int(np.ceil(e / cell)), 1) for e in self.extent]
-        while self.b * dims[0] * dims[1] * dims[2] >= 2**31 - 1:
-            dims = [max(k // 2, 1) for k in dims]
-        wp.launch(worlds.cell_keys_worlds, n, inputs=[s.t, self.world, wp.vec3(*self.origin), 1.0 / cell, *dims],
-                  outputs=[sc["keys"], sc["order"]], device=d)
-        wp.utils.radix_sort_pairs(sc["keys"], sc["order"], n)
-        wp.launch(reorder.permute_nodes, n, inputs=[sc["order"], s.x, s.v, s.t, s.clearance, s.ids],
-                  outputs=[sc["x"], sc["v"], sc["t"], sc["clearance"], sc["ids"]], device=d)
-        for name in ("x", "v", "t", "clearance", "ids"):
-            wp.copy(getattr(s, name), sc[name])
+        s = self.state
+        self._sorter = self._sorter or SlotSorter(s)
+        dims = slot_grid_dims(self.extent, cell, self.b)
+        self._sorter.sort(worlds.cell_keys_worlds, [s.t, self.world, wp.vec3(*self.origin), 1.0 / cell, *dims])
         self.reorders += 1
 
     # -- the iteration -------------------------------------------------------------------------
