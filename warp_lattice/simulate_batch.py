@@ -155,7 +155,7 @@ def simulate_batch(
                 it += 1
                 act = running.copy()
                 l0, pad = batch.l0.copy(), batch.pad.copy()
-                phase_before = _phase_names(batch)
+                phase_before = batch.phase  # codes; named only for a fault
                 stats = stepper.step(l0, pad, mean_valence)
                 iterations[act] = it
                 mean_valence = np.where(act, 2.0 * stats.springs / nodes, mean_valence)
@@ -188,7 +188,7 @@ def simulate_batch(
                 if faulty or done.any() or at_limit.any() or stop.signal_name:
                     batch.sync_to()
                 for w in faulty:
-                    fault(w, phase_before[w])
+                    fault(w, _PHASE_NAMES[phase_before[w]])
                 closing_samples(np.flatnonzero(running & at_limit))
                 for w in np.flatnonzero(running & (done | at_limit)):
                     finish(w, stats)
