@@ -138,3 +138,14 @@ def test_deterministic_mode_flag(tmp_path):
     assert a["iterations"] == b["iterations"] and a["states"] == b["states"]
     with pytest.raises(DeviceError, match="deterministic mode"):
         set_deterministic("always")
+
+
+def test_a_missing_optional_dependency_is_one_line_before_the_run(tmp_path, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "matplotlib" else real(name, *a))
+    code = main(["run", "cube", "--nodes", "10", "--figures", str(tmp_path / "figs"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--figures needs matplotlib" in err and "pip install -e '.[analysis]'" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "figs").exists()

@@ -107,6 +107,15 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
         print(f"warp-lattice: warning: {message}", file=sys.stderr, flush=True)
 
 
+def _require(what: str, modules: tuple[str, ...], extra: str) -> None:
+    """One line, before any work, when an optional dependency of ``what`` is not installed."""
+    import importlib.util
+
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    if missing:
+        raise LatticeError(f"{what} needs {', '.join(missing)}, not installed here: pip install -e '.[{extra}]'")
+
+
 def _scenes(args) -> int:
     from .scene import builtin_scenes, load_scene
 
@@ -160,7 +169,10 @@ def _run(args) -> int:
     if args.export:
         check_writable_dir(args.export)
     if args.figures:
+        _require("--figures", ("matplotlib",), "analysis")
         check_writable_dir(args.figures)
+    if args.analyze:
+        _require("--analyze", ("scipy",), "analysis")
     policy, checks, saved = _reliability_options(args, scene)
     resolve_device(args.device)
     if args.deterministic != "off":
@@ -302,6 +314,9 @@ def _analyze(args) -> int:
     from .record.files import check_writable, check_writable_dir
     from .record.report import write_json
 
+    _require("analyze", ("scipy",), "analysis")
+    if args.figures:
+        _require("--figures", ("matplotlib",), "analysis")
     if args.out:
         check_writable(args.out, (".json",))
     if args.figures:
@@ -320,6 +335,9 @@ def _analyze(args) -> int:
 
 
 def _reference(args) -> int:
+    _require("reference", ("scipy",), "analysis")
+    if args.figures:
+        _require("--figures", ("matplotlib",), "analysis")
     from .devices import resolve_device
     from .record.files import check_writable, check_writable_dir
     from .record.report import write_json
@@ -388,6 +406,8 @@ def _print_analysis(analysis: dict, out, figures, extra=()) -> None:
 
 
 def _experiment(args) -> int:
+    _require("experiment", ("scipy", "matplotlib") if args.report_only else ("distributed", "scipy", "matplotlib"),
+             "analysis,experiment")
     from .experiment.command import run_command
 
     return run_command(args)
