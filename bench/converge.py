@@ -27,14 +27,28 @@ def main() -> int:
     ap.add_argument("--json", default="")
     ap.add_argument("--batch", action="store_true", help="run each size as one world of simulate_batch (the same "
                                                          "lattice; the iteration replayed from captured graphs)")
+    ap.add_argument("--report-every", type=int, default=0, help="print the iteration, time and phase this often")
     args = ap.parse_args()
     import warp as wp
 
     from warp_lattice import load_scene, simulate
     from warp_lattice.simulate_batch import simulate_batch
 
-    def run(scene):
-        return simulate_batch([scene], args.device)[0] if args.batch else simulate(scene, args.device)
+    t_run = [0.0]
+
+    def plain_progress(it, ctrl, stats):
+        print(f"  iteration {it:>9,} {time.perf_counter() - t_run[0]:8.1f} s  phase {ctrl.phase.value:<9} "
+              f"compressions {ctrl.compressions}", flush=True)
+
+    def batch_progress(it, running):
+        print(f"  iteration {it:>9,} {time.perf_counter() - t_run[0]:8.1f} s  worlds running {running}", flush=True)
+
+    def run(scene, every=0):
+        t_run[0] = time.perf_counter()
+        if args.batch:
+            return simulate_batch([scene], args.device, progress=batch_progress if every else None,
+                                  progress_every=every or 1000)[0]
+        return simulate(scene, args.device, progress=plain_progress if every else None, progress_every=every or 200)
 
     run(load_scene(args.scene).replace(simulation={"nodes": 8, "max_iterations": 3}))
     name = wp.get_device(args.device).name
@@ -47,7 +61,7 @@ def main() -> int:
             sim["max_iterations"] = args.max_iterations
         scene = load_scene(args.scene).replace(simulation=sim, output={"every": 10**9})
         t = time.perf_counter()
-        r = run(scene)
+        r = run(scene, args.report_every)
         wall = time.perf_counter() - t
         after = r.states.get("after_compression")
         m = after.measurements() if after else {}

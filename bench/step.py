@@ -11,7 +11,10 @@ timed iterations are ones a run really does (a Verlet list rebuilt now and then,
 Median of ``--iterations`` iterations, each timed with device synchronisation.
 
 Variants: ``gather-verlet`` (the default of a run), ``gather-grid`` (a hash-grid query every
-iteration), ``scatter`` (springs into the buffer through an atomic counter, forces with atomics).
+iteration), ``scatter`` (springs into the buffer through an atomic counter, forces with atomics),
+``worlds`` (the Verlet gather pass as one world of :class:`~warp_lattice.worlds.WorldsStepper`: the
+iteration replayed from two captured graphs, its inputs read from device arrays, the path of
+``simulate_batch``).
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ import time
 
 import numpy as np
 
-VARIANTS = {"gather-verlet": ("gather", 0.25), "gather-grid": ("gather", 0.0), "scatter": ("scatter", 0.0)}
+VARIANTS = {"gather-verlet": ("gather", 0.25), "gather-grid": ("gather", 0.0), "scatter": ("scatter", 0.0),
+            "worlds": ("gather", 0.25)}
 
 
 def bench_one(scene_name: str, n: int, device: str, variant: str, iterations: int, settle: int) -> dict:
@@ -45,32 +49,46 @@ def bench_one(scene_name: str, n: int, device: str, variant: str, iterations: in
     wp.synchronize_device(dev)
     mem0 = wp.get_mempool_used_mem_current(dev) if dev.is_cuda else 0
     force_pass, skin = VARIANTS[variant]
-    state = LatticeState(pos, dev, edge_capacity=int(sim.edge_capacity_per_node * n))
-    st = Stepper(state, env, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence,
-                                           sim.winding_accuracy, sc.spacing), force_pass=force_pass,
-                 verlet_skin=skin, reorder_every=1)
+    consts = StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence, sim.winding_accuracy,
+                           sc.spacing)
     top = float(env.bounds[1, 2])
     l0 = 1.1 * sc.spacing
+    if variant == "worlds":
+        from warp_lattice.worlds import WorldSpec, WorldsStepper
+
+        ws = WorldsStepper([WorldSpec(pos, env, consts)], dev, edge_capacity=int(sim.edge_capacity_per_node * n),
+                           verlet_skin=skin, reorder_every=1)
+        state, one = ws.state, np.ones(1)
+
+        def step(mv: float):
+            w = ws.step(l0 * one, top * one, mv * one)
+            return int(w.springs[0])
+    else:
+        state = LatticeState(pos, dev, edge_capacity=int(sim.edge_capacity_per_node * n))
+        st = ws = Stepper(state, env, consts, force_pass=force_pass, verlet_skin=skin, reorder_every=1)
+
+        def step(mv: float):
+            return st.step(l0, top, mv).springs
     mean_val = 0.0
     for _ in range(settle):
-        mean_val = 2.0 * st.step(l0, top, mean_val).springs / n
+        mean_val = 2.0 * step(mean_val) / n
     wp.synchronize_device(dev)
-    builds0 = st.list_builds
+    builds0 = ws.list_builds
     times = []
     for _ in range(iterations):
         t = time.perf_counter()
-        s = st.step(l0, top, mean_val)
+        springs = step(mean_val)
         wp.synchronize_device(dev)
         times.append(time.perf_counter() - t)
-        mean_val = 2.0 * s.springs / n
+        mean_val = 2.0 * springs / n
     mem = (wp.get_mempool_used_mem_current(dev) - mem0) if dev.is_cuda else _state_bytes(state)
     ms = 1e3 * statistics.median(times)
     return {"scene": scene_name, "variant": variant, "device": device, "device_name": dev.name, "nodes": n,
             "ms_per_iteration": ms, "ms_mean": 1e3 * float(np.mean(times)),
             "ms_p10": 1e3 * float(np.percentile(times, 10)), "ms_p90": 1e3 * float(np.percentile(times, 90)),
-            "node_iterations_per_s": n / (ms * 1e-3), "springs": s.springs, "average_valence": 2 * s.springs / n,
-            "edge_capacity": state.edge_capacity, "edge_occupancy": s.springs / state.edge_capacity,
-            "candidate_slots": state.candidate_slots, "list_builds_while_timed": st.list_builds - builds0,
+            "node_iterations_per_s": n / (ms * 1e-3), "springs": springs, "average_valence": 2 * springs / n,
+            "edge_capacity": state.edge_capacity, "edge_occupancy": springs / state.edge_capacity,
+            "candidate_slots": state.candidate_slots, "list_builds_while_timed": ws.list_builds - builds0,
             "bytes_per_node": mem / n, "sample_s": t_sample, "iterations_timed": iterations, "settle": settle}
 
 

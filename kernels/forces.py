@@ -57,9 +57,8 @@ def from_fixed(s: vec3l, force_scale: wp.float64):
 @wp.func
 def candidate_forces(
     t: wp.array(dtype=wp.vec3),
-    candidates: wp.array(dtype=wp.int32),
+    candidates: wp.array2d(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
-    n: int,
     i: int,
     l0: float,
     threshold: float,
@@ -73,7 +72,7 @@ def candidate_forces(
     deg = int(0)
     s = vec3l()
     for c in range(candidate_count[i]):
-        delta = p - t[candidates[c * n + i]]
+        delta = p - t[candidates[c, i]]
         if wp.dot(delta, delta) <= r2:
             deg += 1
             s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
@@ -147,9 +146,8 @@ def gather_spring_forces(
 @wp.kernel
 def gather_spring_forces_from_candidates(
     t: wp.array(dtype=wp.vec3),
-    candidates: wp.array(dtype=wp.int32),
+    candidates: wp.array2d(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
-    n: int,
     l0: float,
     threshold: float,
     k: float,
@@ -158,8 +156,8 @@ def gather_spring_forces_from_candidates(
     valence: wp.array(dtype=wp.int32),
     force_scale: wp.float64,
 ):
-    """``gather_spring_forces`` over a Verlet candidate list (column-major, see ``build_candidates``)."""
+    """``gather_spring_forces`` over a Verlet candidate list ((S, N), see ``build_candidates``)."""
     i = wp.tid()
-    deg, s = candidate_forces(t, candidates, candidate_count, n, i, l0, threshold, k, k_a, force_scale)
+    deg, s = candidate_forces(t, candidates, candidate_count, i, l0, threshold, k, k_a, force_scale)
     valence[i] = deg
     v[i] = v[i] + from_fixed(s, force_scale)

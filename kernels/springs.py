@@ -40,22 +40,21 @@ def build_candidates(
     grid: wp.uint64,
     t: wp.array(dtype=wp.vec3),
     radius: float,
-    n: int,
-    slots: int,
-    candidates: wp.array(dtype=wp.int32),
+    candidates: wp.array2d(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
     overflow: wp.array(dtype=wp.int32),
 ):
     """Verlet candidate list: every j != i within ``radius`` (the threshold D plus a skin).
 
-    Candidate c of node i is stored at ``candidates[c * n + i]`` (column-major: the threads of a
-    warp read neighbouring addresses). ``candidate_count[i]`` is the true count, also past
-    ``slots``; the largest count above ``slots`` goes to ``overflow[0]`` so the host can grow the
-    list and build again: candidates are never dropped.
+    ``candidates`` is (S, N): candidate c of node i at ``candidates[c, i]`` (the threads of a warp
+    read neighbouring addresses; a 2-d array's offsets are 64-bit, so S x N may pass 2^31).
+    ``candidate_count[i]`` is the true count, also past S; the largest count above S goes to
+    ``overflow[0]`` so the host can grow the list and build again: candidates are never dropped.
     """
     i = wp.tid()
     p = t[i]
     r2 = radius * radius
+    slots = candidates.shape[0]
     c = int(0)
     query = wp.hash_grid_query(grid, p, radius)
     j = int(0)
@@ -64,7 +63,7 @@ def build_candidates(
             d = t[j] - p
             if wp.dot(d, d) <= r2:
                 if c < slots:
-                    candidates[c * n + i] = j
+                    candidates[c, i] = j
                 c += 1
     candidate_count[i] = c
     if c > slots:
@@ -74,9 +73,8 @@ def build_candidates(
 @wp.func
 def write_candidate_springs(
     t: wp.array(dtype=wp.vec3),
-    candidates: wp.array(dtype=wp.int32),
+    candidates: wp.array2d(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
-    n: int,
     i: int,
     threshold: float,
     edges: wp.array(dtype=wp.vec2i),
@@ -89,7 +87,7 @@ def write_candidate_springs(
     p = t[i]
     r2 = threshold * threshold
     for c in range(candidate_count[i]):
-        j = candidates[c * n + i]
+        j = candidates[c, i]
         if i < j:
             d = t[j] - p
             if wp.dot(d, d) <= r2:
@@ -101,12 +99,11 @@ def write_candidate_springs(
 @wp.kernel
 def springs_from_candidates(
     t: wp.array(dtype=wp.vec3),
-    candidates: wp.array(dtype=wp.int32),
+    candidates: wp.array2d(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
-    n: int,
     threshold: float,
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
 ):
     """The springs (i < j within ``threshold``) among the candidates, into the spring buffer (counting past it)."""
-    write_candidate_springs(t, candidates, candidate_count, n, wp.tid(), threshold, edges, edge_count)
+    write_candidate_springs(t, candidates, candidate_count, wp.tid(), threshold, edges, edge_count)

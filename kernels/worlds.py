@@ -60,17 +60,15 @@ def build_candidates_worlds(
     rebuild: wp.array(dtype=wp.int32),
     t_build: wp.array(dtype=wp.vec3),
     radius: wp.array(dtype=wp.float32),
-    n: int,
-    slots: int,
-    candidates: wp.array(dtype=wp.int32),
+    candidates: wp.array2d(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
     overflow: wp.array(dtype=wp.int32),
 ):
     """Verlet candidates of each node among its own world's nodes within that world's ``radius``, for the
     worlds with ``rebuild[w]`` set (the others keep their lists); t_build = t for the nodes rebuilt.
 
-    Layout and overflow counting as ``springs.build_candidates`` (candidate c of slot i at c * n + i;
-    the true count is kept past ``slots``).
+    Layout and overflow counting as ``springs.build_candidates`` (candidate c of slot i at [c, i];
+    the true count is kept past the list's S slots).
     """
     i = wp.tid()
     w = world[i]
@@ -80,6 +78,7 @@ def build_candidates_worlds(
     p = t[i]
     r = radius[w]
     r2 = r * r
+    slots = candidates.shape[0]
     c = int(0)
     query = wp.hash_grid_query(grid, p, r, w)
     j = int(0)
@@ -88,7 +87,7 @@ def build_candidates_worlds(
             d = t[j] - p
             if wp.dot(d, d) <= r2:
                 if c < slots:
-                    candidates[c * n + i] = j
+                    candidates[c, i] = j
                 c += 1
     candidate_count[i] = c
     if c > slots:
@@ -98,9 +97,8 @@ def build_candidates_worlds(
 @wp.kernel
 def gather_worlds(
     t: wp.array(dtype=wp.vec3),
-    candidates: wp.array(dtype=wp.int32),
+    candidates: wp.array2d(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
-    n: int,
     world: wp.array(dtype=wp.int32),
     active: wp.array(dtype=wp.int32),
     wf: wp.array2d(dtype=wp.float32),
@@ -114,7 +112,7 @@ def gather_worlds(
     if active[w] == 0:
         return
     scale = force_scale[w]
-    deg, s = candidate_forces(t, candidates, candidate_count, n, i, wf[w, WF_L0], wf[w, WF_THRESHOLD], wf[w, WF_K],
+    deg, s = candidate_forces(t, candidates, candidate_count, i, wf[w, WF_L0], wf[w, WF_THRESHOLD], wf[w, WF_K],
                               wf[w, WF_KA], scale)
     valence[i] = deg
     v[i] = v[i] + from_fixed(s, scale)
@@ -123,9 +121,8 @@ def gather_worlds(
 @wp.kernel
 def springs_from_candidates_worlds(
     t: wp.array(dtype=wp.vec3),
-    candidates: wp.array(dtype=wp.int32),
+    candidates: wp.array2d(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
-    n: int,
     world: wp.array(dtype=wp.int32),
     active: wp.array(dtype=wp.int32),
     wf: wp.array2d(dtype=wp.float32),
@@ -140,7 +137,7 @@ def springs_from_candidates_worlds(
     w = world[i]
     if active[w] == 0:
         return
-    write_candidate_springs(t, candidates, candidate_count, n, i, wf[w, WF_THRESHOLD], edges, edge_count)
+    write_candidate_springs(t, candidates, candidate_count, i, wf[w, WF_THRESHOLD], edges, edge_count)
 
 
 @wp.kernel

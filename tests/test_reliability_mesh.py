@@ -194,6 +194,18 @@ def test_a_cavity_is_kept():
     assert count == 2 and not misoriented_shells(m.vertices, m.faces, labels, count).any()
 
 
+def test_shells_that_cancel_enclose_no_volume():
+    """Two overlapping copies of a torus, the first read as a cavity of the second: no net volume, one line."""
+    ring = trimesh.creation.torus(major_radius=1.0, minor_radius=0.3, major_sections=16, minor_sections=8)
+    v, f = np.asarray(ring.vertices, float), np.asarray(ring.faces)
+    v = np.vstack([v, v + np.ptp(v, axis=0) * 0.37]) * 1000.0
+    m = trimesh.Trimesh(v, np.vstack([f, f + len(ring.vertices)]), process=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(EnvelopeError, match="encloses no net volume"):
+            validated_envelope(m, "rings")
+
+
 def test_winding_numbers():
     w = winding_numbers([[0, 0, 0], [70, 0, 0], [49, 49, 49]], BOX.vertices, BOX.faces, block=7)
     assert w == pytest.approx([1.0, 0.0, 1.0], abs=1e-9)

@@ -99,11 +99,12 @@ def test_gather_force_sum_does_not_depend_on_candidate_order(device):
     st.gather_from_list(l0, 1.15 * l0, 7.0)
     v_ref = st.state.v.numpy().copy()
     counts = st.state.candidate_count.numpy()
-    cand = st.state.candidates.numpy().reshape(st.state.candidate_slots, n).copy()
+    cand = st.state.candidates.numpy().copy()
+    assert cand.shape == (st.state.candidate_slots, n)
     assert counts.max() > 4
     for i in range(n):
         cand[:counts[i], i] = cand[:counts[i], i][::-1]
-    st.state.candidates.assign(cand.reshape(-1))
+    st.state.candidates.assign(cand)
     st.state.v.assign(v0)
     st.gather_from_list(l0, 1.15 * l0, 7.0)
     assert np.array_equal(st.state.v.numpy(), v_ref)

@@ -204,7 +204,12 @@ def validated_envelope(mesh: trimesh.Trimesh, source: str, up_axis: str = "z", r
     if not np.isfinite(volumes).all() or np.abs(volumes).sum() <= 1e-12 * max(mesh.scale, 1e-300) ** 3:
         raise EnvelopeError(f"envelope mesh {source!r} encloses no volume")
     faces = _orient_shells(vertices, faces, labels, shells, volumes, source)
-    scale = abs(float(signed_volumes(vertices, faces, labels, shells).sum())) ** (1.0 / 3.0)
+    net = float(signed_volumes(vertices, faces, labels, shells).sum())
+    if net <= 1e-9 * float(np.abs(volumes).sum()):
+        raise EnvelopeError(f"envelope mesh {source!r} encloses no net volume: read by their nesting as solids and "
+                            f"cavities, its {shells} shells cancel (overlapping shells? a boolean union in a modelling "
+                            "tool fixes it)")
+    scale = net ** (1.0 / 3.0)
     if scale < MIN_SCALE or reach > MAX_REACH:
         what = f"has L = {scale:.3g} (edge of the cube of its volume)" if scale < MIN_SCALE else \
             f"reaches {reach:.3g} from the origin"

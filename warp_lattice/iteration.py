@@ -155,14 +155,13 @@ class Stepper:
         self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.motion])
         threads = min(s.n, REDUCE_THREADS)
         self._valence_stats = rec(reduce.valence_stats, threads, [s.valence, s.n, threads, *self.valence_band, s.stats])
-        slots = s.candidate_slots
-        self._build_list = rec(springs.build_candidates, s.n, [self.grid.id, s.t, 0.0, s.n, slots, s.candidates,
+        self._build_list = rec(springs.build_candidates, s.n, [self.grid.id, s.t, 0.0, s.candidates,
                                                                s.candidate_count, s.candidate_overflow])
         self._list_springs = rec(springs.springs_from_candidates, s.n,
-                                 [s.t, s.candidates, s.candidate_count, s.n, 0.0, s.edges, s.stats])
+                                 [s.t, s.candidates, s.candidate_count, 0.0, s.edges, s.stats])
         self._list_gather = rec(forces.gather_spring_forces_from_candidates, s.n,
-                                [s.t, s.candidates, s.candidate_count, s.n, 0.0, 0.0, 0.0, 0.0, s.v, s.valence,
-                                  self.force_scale])
+                                [s.t, s.candidates, s.candidate_count, 0.0, 0.0, 0.0, 0.0, s.v, s.valence,
+                                 self.force_scale])
 
     def predict(self) -> None:
         self.state.motion.zero_()
@@ -187,7 +186,7 @@ class Stepper:
         while True:
             wp.copy(s.stats, self._stats_init)
             if from_list:
-                self._list_springs.set_param_at_index(4, self.threshold)
+                self._list_springs.set_param_at_index(3, self.threshold)
                 self._list_springs.launch()
             else:
                 self._springs.set_param_at_index(2, self.threshold)
@@ -292,7 +291,7 @@ class Stepper:
 
     def gather_from_list(self, l0: float, threshold: float, mean_valence: float) -> None:
         """Gather pass over the Verlet candidate list (built on t by :meth:`_ensure_list`)."""
-        self._set_force_params(self._list_gather, 4, l0, threshold, mean_valence)
+        self._set_force_params(self._list_gather, 3, l0, threshold, mean_valence)
         self._list_gather.launch()
 
     def apply_boundary(self, pad_height: float) -> None:

@@ -31,7 +31,8 @@ class LatticeState:
         t_build: (N,) vec3f, the temporary positions the candidate list was built on.
         ids: (N,) int32, the node (its index in the input order) held in each slot; slots are reordered
             by hash cell for memory locality, every host view (positions, springs) is in node order.
-        candidates: (S * N,) int32, the Verlet candidate list, candidate c of slot i at c * N + i.
+        candidates: (S, N) int32, the Verlet candidate list, candidate c of slot i at [c, i] (2-d: its offsets are
+            64-bit, so S x N may pass 2^31 entries).
         candidate_count: (N,) int32, candidates per node (counts past S).
         candidate_overflow: (1,) int32, the largest count above S of the last build.
     """
@@ -53,7 +54,7 @@ class LatticeState:
         self.regrowths = 0
         self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=self.device)
         self.candidate_slots = 0
-        self.candidates = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self.candidates = wp.zeros((1, 1), dtype=wp.int32, device=self.device)
         self.candidate_count = wp.zeros(n, dtype=wp.int32, device=self.device)
         self.candidate_overflow = wp.zeros(1, dtype=wp.int32, device=self.device)
 
@@ -74,11 +75,10 @@ class LatticeState:
 
     def grow_candidates(self, slots: int) -> None:
         """Reallocate the candidate list for ``slots`` candidates per node."""
-        total = slots * self.n
-        if total > INT32_MAX:
-            raise CapacityError(f"candidate list overflow: {slots} x {self.n} exceeds the int32 index range")
+        if 4 * self.n > INT32_MAX:  # Warp keeps an array's byte strides as int32: a row (N int32) must stay < 2 GiB
+            raise CapacityError(f"candidate list overflow: a row of {self.n} nodes exceeds Warp's 2 GiB stride")
         try:
-            self.candidates = wp.zeros(total, dtype=wp.int32, device=self.device)
+            self.candidates = wp.zeros((slots, self.n), dtype=wp.int32, device=self.device)
         except Exception as exc:
             raise CapacityError(f"candidate list cannot grow to {slots} per node on {self.device}: {exc}") from None
         self.candidate_slots = slots

@@ -213,8 +213,8 @@ class WorldsStepper:
                 s.grow_candidates(32)
             s.candidate_overflow.zero_()
             wp.launch(worlds.build_candidates_worlds, s.n,
-                      inputs=[self.grid.id, s.t, self.world, self.rebuild, s.t_build, self.radius, s.n,
-                              s.candidate_slots, s.candidates, s.candidate_count, s.candidate_overflow],
+                      inputs=[self.grid.id, s.t, self.world, self.rebuild, s.t_build, self.radius, s.candidates,
+                              s.candidate_count, s.candidate_overflow],
                       device=self.device)
             needed = int(s.candidate_overflow.numpy()[0])
             if needed == 0:
@@ -253,7 +253,7 @@ class WorldsStepper:
         s, d = self.state, self.device
         wp.copy(self.stats, self._stats_init)
         wp.launch(worlds.gather_worlds, s.n,
-                  inputs=[s.t, s.candidates, s.candidate_count, s.n, self.world, self.active, self.wf,
+                  inputs=[s.t, s.candidates, s.candidate_count, self.world, self.active, self.wf,
                           self.force_scale, s.v, s.valence], device=d)
         wp.launch(worlds.respond_to_boundary_worlds, s.n,
                   inputs=[self.meshes, s.x, s.v, s.clearance, self.world, self.active, self.wf, self.max_dist,
@@ -342,7 +342,7 @@ class WorldsStepper:
         while True:
             s.stats.zero_()
             wp.launch(worlds.springs_from_candidates_worlds, s.n,
-                      inputs=[s.t, s.candidates, s.candidate_count, s.n, self.world, self.active, self.wf, s.edges,
+                      inputs=[s.t, s.candidates, s.candidate_count, self.world, self.active, self.wf, s.edges,
                               s.stats],
                       device=self.device)
             count = int(s.stats.numpy()[0])
