@@ -27,6 +27,8 @@ def main() -> int:
     ap.add_argument("--json", default="")
     ap.add_argument("--batch", action="store_true", help="run each size as one world of simulate_batch (the same "
                                                          "lattice; the iteration replayed from captured graphs)")
+    ap.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
+                    help="simulate's stepping: from captured graphs (auto: on CUDA) or kernel by kernel")
     ap.add_argument("--report-every", type=int, default=0, help="print the iteration, time and phase this often")
     args = ap.parse_args()
     import warp as wp
@@ -48,7 +50,8 @@ def main() -> int:
         if args.batch:
             return simulate_batch([scene], args.device, progress=batch_progress if every else None,
                                   progress_every=every or 1000)[0]
-        return simulate(scene, args.device, progress=plain_progress if every else None, progress_every=every or 200)
+        return simulate(scene, args.device, progress=plain_progress if every else None, progress_every=every or 200,
+                        graph={"auto": None, "on": True, "off": False}[args.graph])
 
     run(load_scene(args.scene).replace(simulation={"nodes": 8, "max_iterations": 3}))
     name = wp.get_device(args.device).name
@@ -67,7 +70,7 @@ def main() -> int:
         m = after.measurements() if after else {}
         row = {"scene": args.scene, "device": args.device, "device_name": name, "nodes": n, "seed": args.seed,
                "iterations": r.iterations, "converged": r.converged, "phase": r.phase, "wall_s": wall,
-               "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate",
+               "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate", "stepping": r.stepping,
                "springs": m.get("springs"),
                "average_valence": m.get("average_valence"), "l0_step": r.scale.l0_step, "rules": r.counters}
         rows.append(row)

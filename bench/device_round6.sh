@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# Device calls of the third session: the (S, N) candidate list (100M nodes), one world through captured graphs
-# beside the plain Stepper, and the first CUDA runs of the worlds code. Parts and calls as bench/device_round5.sh
+# Device calls of the third session: the (S, N) candidate list (100M nodes), simulate stepping from captured graphs
+# (GraphStepper) beside the plain Stepper, and the first CUDA runs of the worlds code. Parts and calls as bench/device_round5.sh
 # (its header says how to build them). Modes:
 #   step:     the CUDA tests of the worlds, batches and kernels; bench/step.py for the plain Stepper and the
 #             worlds path at 1e5..1e7 (cube, torus), then 1e8 nodes (cube); Warp's deterministic mode at 1e6
-#   converge: complete 1e6-node runs (plain simulate, then as one world of simulate_batch)
-#   experiment: the default experiment (410 runs) batched on the GPU; bench/agreement.py (CPU vs CUDA runs)
+#   converge: a complete 1e6-node run (simulate, graphs: the default on CUDA); bench/agreement.py (CPU vs CUDA)
+#   experiment: the default experiment (410 runs) batched on the GPU
 set -u
 if [ ! -d /tmp/site/warp ]; then
   mkdir -p /tmp/site && cat ~/wcache/* ${PARTS:-.}/.wgpu_c/p | xz -d | tar x -C /tmp/site
@@ -17,24 +17,24 @@ export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1 MPLBACKEND=Agg
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 case "${1:-step}" in
   step)
-    timeout 170 python -m pytest -q -p no:cacheprovider -k "cuda or agreement" tests/test_worlds.py \
-      tests/test_simulate_batch.py tests/test_device_agreement.py tests/test_force_passes.py \
-      tests/test_springs_kernel.py tests/test_forces_kernel.py tests/test_boundary.py 2>&1 | tail -8
-    timeout 150 python bench/step.py --device cuda --sizes 100000,1000000,10000000 --scenes cube,torus \
-      --variants gather-verlet,worlds --settle 300 --iterations 40 --json $OUT/step_v3.json 2>&1 | tail -13
+    timeout 150 python -m pytest -q -p no:cacheprovider -k "cuda or agreement" tests/test_graph_stepper.py \
+      tests/test_worlds.py tests/test_simulate_batch.py tests/test_device_agreement.py tests/test_force_passes.py \
+      tests/test_springs_kernel.py tests/test_forces_kernel.py 2>&1 | tail -8
+    timeout 140 python bench/step.py --device cuda --sizes 100000,1000000,10000000 --scenes cube \
+      --variants gather-verlet,worlds --settle 300 --iterations 40 --json $OUT/step_v3.json 2>&1 | tail -7
+    timeout 60 python bench/step.py --device cuda --sizes 10000000 --scenes torus --variants gather-verlet,worlds \
+      --settle 300 --iterations 30 --json $OUT/step_v3_torus.json 2>&1 | tail -2
     timeout 120 python bench/step.py --device cuda --sizes 100000000 --scenes cube --variants gather-verlet \
-      --settle 100 --iterations 10 --json $OUT/step_1e8.json 2>&1 | tail -2
+      --settle 60 --iterations 10 --json $OUT/step_1e8.json 2>&1 | tail -2
     for det in off run-to-run; do
-      timeout 40 python bench/step.py --device cuda --sizes 1000000 --scenes cube --variants scatter,gather-verlet \
-        --settle 100 --iterations 20 --deterministic $det --json $OUT/step_det_$det.json 2>&1 | tail -2
+      timeout 40 python bench/step.py --device cuda --sizes 1000000 --scenes cube --variants scatter \
+        --settle 100 --iterations 20 --deterministic $det --json $OUT/step_det_$det.json 2>&1 | tail -1
     done ;;
   converge)
-    timeout ${T1:-280} python bench/converge.py --device cuda --sizes 1000000 --batch --max-iterations 2000000 --report-every 100000 \
-      --json $OUT/converge_1e6_batch.json 2>&1 | tail -25
-    timeout ${T2:-280} python bench/converge.py --device cuda --sizes 1000000 --max-iterations 2000000 --report-every 100000 \
-      --json $OUT/converge_1e6_plain.json 2>&1 | tail -25 ;;
+    timeout ${T1:-300} python bench/converge.py --device cuda --sizes 1000000 --max-iterations 2000000 \
+      --report-every 100000 --json $OUT/converge_1e6.json 2>&1 | tail -14
+    timeout 150 python bench/agreement.py --nodes 100 --seeds 1:6 --json $OUT/agreement.json 2>&1 | tail -12 ;;
   experiment)
     timeout 300 python bench/experiment.py --device cuda --json $OUT/experiment_cuda.json --out /tmp/exp --keep \
-      2>&1 | tail -15; mkdir -p $OUT/exp; cp /tmp/exp/report.md /tmp/exp/*.csv $OUT/exp/ 2>/dev/null
-    timeout 200 python bench/agreement.py --nodes 100 --seeds 1:6 --json $OUT/agreement.json 2>&1 | tail -12 ;;
+      2>&1 | tail -15; mkdir -p $OUT/exp; cp /tmp/exp/report.md /tmp/exp/*.csv $OUT/exp/ 2>/dev/null ;;
 esac

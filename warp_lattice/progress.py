@@ -37,7 +37,8 @@ def summary_rows(report: dict) -> list[tuple[str, str]]:
     rows = [("scene", report["scene"]), ("device", report["device"]), ("nodes", str(report["nodes"])),
             ("seed", str(report["seed"])), ("iterations", str(report["iterations"])),
             ("converged", "true" if report["converged"] else f"false (in {report['phase']})"),
-            ("compressions", str(report["compressions"])), ("wall time", f"{report['wall_time_s']:.1f} s")]
+            ("compressions", str(report["compressions"])), ("wall time", f"{report['wall_time_s']:.1f} s"
+                                                 + (" (graphs)" if report.get("stepping") == "graphs" else ""))]
     if report.get("interrupted"):
         rows.append(("interrupted", "true"))
     for name in ("before_compression", "after_compression"):

@@ -19,7 +19,8 @@ import numpy as np
 from . import checkpoint as ck
 from .analysis.basic import basic_measurements
 from .controller import Controller, Phase, Stats
-from .errors import InvariantError
+from .errors import InvariantError, ParamError
+from .graph_stepper import GraphStepper, graph_supported
 from .interrupts import StopOnSignals
 from .invariants import InvariantChecker, Violation
 from .iteration import StepConstants, Stepper, sample_inside
@@ -100,6 +101,8 @@ class Result:
     """Measurements every ``output.every`` iterations and at the last one."""
     counters: dict[str, int] = field(default_factory=dict)
     spring_buffer_regrowths: int = 0
+    stepping: str = "launches"
+    """How the iterations ran: ``graphs`` (replayed from captured graphs) or ``launches`` (one by one)."""
     wall_time_s: float = 0.0
     """Wall time of the run, including the part before a resume."""
     interrupted_by: str = ""
@@ -142,6 +145,7 @@ def simulate(
     checkpoint: CheckpointPolicy | None = None,
     resume: ck.Checkpoint | str | Path | None = None,
     handle_signals: bool = True,
+    graph: bool | None = None,
 ) -> Result:
     """Run a scene to the end of its last compression (or ``max_iterations``).
 
@@ -154,12 +158,17 @@ def simulate(
     bit-identical to an uninterrupted run. Recorders of a resumed run see the samples from the
     resume point on (the log and the states reached before are carried over in the result).
 
+    ``graph``: replay each iteration from captured graphs (:class:`~warp_lattice.graph_stepper.GraphStepper`,
+    the same lattice bit for bit) instead of launching its kernels one by one; None (default) does where it
+    pays, on a CUDA device with the Verlet gather pass.
+
     Raises :class:`~warp_lattice.errors.InvariantError` (after the recorders have finished, with
     the result attached) when a runtime invariant fails.
     """
     dev, envelope = preflight(scene, device)
+    use_graph = _use_graph(graph, scene, dev)
     saved = _load_resume(resume, scene)
-    run = _Run(scene, dev, envelope, saved)
+    run = _Run(scene, dev, envelope, saved, use_graph)
     result = run.result
     p, sim = scene.params, scene.params.simulation
     every = p.output.every
@@ -235,6 +244,7 @@ def simulate(
     result.final = last
     result.counters = run.ctrl.counters.as_dict()
     result.spring_buffer_regrowths = run.state.regrowths
+    result.stepping = "graphs" if use_graph and run.stepper.graphs else "launches"
     result.wall_time_s = time.perf_counter() - t0
     result.invariants = {**run.checker.counts.as_dict(), "check_every": checks.every,
                          "inside_every": checks.inside_every, "tolerance": run.checker.tolerance}
@@ -250,7 +260,7 @@ def simulate(
 class _Run:
     """The objects of one run: device state, stepper, controller, checker and the Result being built."""
 
-    def __init__(self, scene: Scene, device, envelope, saved: ck.Checkpoint | None):
+    def __init__(self, scene: Scene, device, envelope, saved: ck.Checkpoint | None, graph: bool = False):
         p, sim = scene.params, scene.params.simulation
         self.scene, self.envelope = scene, envelope
         scale = run_scale(p, envelope.volume)
@@ -262,12 +272,15 @@ class _Run:
         else:  # the saved arrays replace every array, in slot order, before the stepper records its launches
             self.state = LatticeState(saved.state_arrays["x"], device, edge_capacity=capacity)
             ck.restore_state(self.state, saved.state_arrays, saved.state_plain)
-        self.stepper = Stepper(self.state, envelope, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping,
-                                                                   sim.min_mean_valence, sim.winding_accuracy,
-                                                                   scale.spacing, sim.sign_mode),
-                               force_pass=sim.force_pass, verlet_skin=sim.verlet_skin,
-                               reorder_every=sim.reorder_every,
-                               valence_band=(p.controller.valence_min, p.controller.valence_max))
+        constants = StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence,
+                                  sim.winding_accuracy, scale.spacing, sim.sign_mode)
+        band = (p.controller.valence_min, p.controller.valence_max)
+        if graph:
+            self.stepper = GraphStepper(self.state, envelope, constants, verlet_skin=sim.verlet_skin,
+                                        reorder_every=sim.reorder_every, valence_band=band)
+        else:
+            self.stepper = Stepper(self.state, envelope, constants, force_pass=sim.force_pass,
+                                   verlet_skin=sim.verlet_skin, reorder_every=sim.reorder_every, valence_band=band)
         lo, hi = envelope.bounds
         top, bottom = float(hi[2]), float(lo[2])
         self.ctrl = Controller(p.controller, p.compression, scale, pad_top=top,
@@ -309,6 +322,19 @@ class _Run:
             outputs={k: str(v) for k, v in policy.outputs.items()})
         ck.write_checkpoint(policy.path, data)
         self.result.checkpoint, self.result.checkpoint_iteration = str(policy.path), it
+
+
+def _use_graph(graph: bool | None, scene: Scene, device) -> bool:
+    """Whether the run steps from captured graphs: ``graph`` as asked, or (None) on CUDA where the pass allows."""
+    sim = scene.params.simulation
+    supported = graph_supported(sim.force_pass, sim.verlet_skin)
+    if graph is None:
+        return supported and device.is_cuda
+    if graph and not supported:
+        raise ParamError(f"graph stepping needs the Verlet gather pass (simulation.force_pass = 'gather' and "
+                         f"verlet_skin > 0; this scene has force_pass = {sim.force_pass!r}, verlet_skin = "
+                         f"{sim.verlet_skin:g})")
+    return bool(graph)
 
 
 def _load_resume(resume, scene: Scene) -> ck.Checkpoint | None:

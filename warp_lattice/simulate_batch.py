@@ -125,6 +125,7 @@ def simulate_batch(
         r.final = last_snap[w]
         r.counters = c.counters.as_dict()
         r.spring_buffer_regrowths = stepper.state.regrowths
+        r.stepping = "graphs" if stepper.graph else "launches"
         r.wall_time_s = time.perf_counter() - t0
         if on_result is not None:
             on_result(w, r)

@@ -63,6 +63,9 @@ class WorldStats:
 class WorldsStepper:
     """The device state of B worlds (one :class:`LatticeState` of all their nodes) and their iteration.
 
+    ``state`` (optional): a :class:`LatticeState` whose slots already hold the worlds' nodes (restored from a
+    checkpoint, say), used instead of one built from the specs' positions (then only their lengths count).
+
     Attributes:
         state: the nodes of every world, world w in slots ``start[w]:start[w + 1]`` (ids: global node index).
         start: (B + 1,) int64 host array of slot offsets.
@@ -71,7 +74,7 @@ class WorldsStepper:
     """
 
     def __init__(self, specs: Sequence[WorldSpec], device, edge_capacity: int, verlet_skin: float = 0.25,
-                 reorder_every: int = 8, graph: bool = True):
+                 reorder_every: int = 8, graph: bool = True, state: LatticeState | None = None):
         if not specs:
             raise ParamError("a batch needs at least one world")
         if verlet_skin <= 0:
@@ -84,8 +87,10 @@ class WorldsStepper:
         self.device = wp.get_device(device)
         sizes = np.array([len(s.positions) for s in specs], dtype=np.int64)
         self.start = np.concatenate([[0], np.cumsum(sizes)])
-        self.state = st = LatticeState(np.concatenate([np.asarray(s.positions) for s in specs]), device,
-                                       edge_capacity)
+        if state is not None and state.n != int(self.start[-1]):
+            raise ParamError(f"the given state holds {state.n} nodes, the worlds {int(self.start[-1])}")
+        self.state = st = state if state is not None else LatticeState(
+            np.concatenate([np.asarray(s.positions) for s in specs]), device, edge_capacity)
         d = self.device
         self.world = wp.array(np.repeat(np.arange(b, dtype=np.int32), sizes), dtype=wp.int32, device=d)
         self._active = np.ones(b, dtype=np.int32)

@@ -38,6 +38,7 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
                   "pad_step": sc.pad_step, "l0_start": sc.l0_start},
         "controller_rules": result.counters,
         "spring_buffer_regrowths": result.spring_buffer_regrowths,
+        "stepping": result.stepping,
         "parameters": scene.params.to_dict(),
         "states": states,
         "final": result.final.measurements() if result.final else None,

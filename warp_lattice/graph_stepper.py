@@ -1,0 +1,113 @@
+"""One run's iteration replayed from captured graphs: the :class:`~warp_lattice.iteration.Stepper` interface over
+a :class:`~warp_lattice.worlds.WorldsStepper` of one world.
+
+The plain Stepper launches five kernels and three copies per iteration, each with its own host call; on a GPU
+that overhead, not the kernels, is most of an iteration below a few million nodes. Here the iteration's inputs
+(l0, D, k, k_a, pad) go to the device in one copy and the launches are replayed as two CUDA graphs. The lattice is
+bit-identical to the plain Stepper's (force sums are fixed point; the same list-rebuild and reorder rule), and a
+checkpoint of either resumes with the other.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .envelope import Envelope
+from .iteration import IterationStats, StepConstants
+from .state import LatticeState
+from .worlds import WorldSpec, WorldsStepper
+
+PLAIN_KEYS = ("reorders", "list_builds", "threshold", "_list_valid", "_list_threshold", "_list_skin", "_drift")
+"""The plain Stepper's checkpointed scalars that the one world keeps as (1,) arrays."""
+
+
+def graph_supported(force_pass: str, verlet_skin: float) -> bool:
+    """Whether a run with this force pass and skin can be stepped from graphs (the Verlet gather pass only)."""
+    return force_pass == "gather" and verlet_skin > 0
+
+
+class GraphStepper:
+    """Steps ``state`` (one run) like :class:`~warp_lattice.iteration.Stepper` (gather pass, Verlet list), from
+    captured graphs: CUDA graphs on a GPU, Warp's APIC replay on the CPU."""
+
+    force_pass = "gather"
+
+    def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants, verlet_skin: float = 0.25,
+                 reorder_every: int = 0, valence_band: tuple[int, int] = (3, 12)):
+        self.state = state
+        self.const = constants
+        self.verlet_skin = verlet_skin
+        self.reorder_every = reorder_every
+        self.valence_band = (int(valence_band[0]), int(valence_band[1]))
+        spec = WorldSpec(np.empty((state.n, 3)), envelope, constants, self.valence_band)
+        self.worlds = WorldsStepper([spec], state.device, state.edge_capacity, verlet_skin=verlet_skin,
+                                    reorder_every=reorder_every, graph=True, state=state)
+        self.device = state.device
+        self.last = IterationStats(0, 0, 0, 0.0, band=self.valence_band)
+
+    @property
+    def list_builds(self) -> int:
+        return self.worlds.list_builds
+
+    @property
+    def reorders(self) -> int:
+        return self.worlds.reorders
+
+    @property
+    def graphs(self) -> bool:
+        """False once a capture failed and the launches run one by one."""
+        return self.worlds.graph
+
+    def step(self, l0: float, pad_height: float, mean_valence: float) -> IterationStats:
+        """One full iteration at rest length ``l0`` with the pad at ``pad_height``."""
+        w = self.worlds.step(np.array([l0]), np.array([pad_height]), np.array([mean_valence]))
+        self.last = IterationStats(int(w.springs[0]), int(w.min_valence[0]), int(w.max_valence[0]),
+                                   float(w.max_speed[0]), int(w.below[0]), int(w.above[0]), self.valence_band)
+        return self.last
+
+    def kick(self, sigma: float, seed: int) -> None:
+        """Add a Gaussian velocity (std ``sigma`` per axis) to every node (the plain Stepper's random stream)."""
+        self.worlds.kick(np.array([sigma], dtype=np.float32), np.array([seed], dtype=np.int32))
+
+    def invalidate_list(self) -> None:
+        self.worlds.invalidate_list()
+
+    def springs_now(self) -> np.ndarray:
+        """(E, 2) int32 springs of the current iteration (from its temporary positions), sorted."""
+        return self.worlds.springs_now()[0]
+
+    # -- checkpoints: the plain Stepper's keys ---------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        w = self.worlds
+        c = self.const
+        values = {"const": {f: getattr(c, f) for f in c.__dataclass_fields__}, "force_pass": self.force_pass,
+                  "verlet_skin": self.verlet_skin, "reorder_every": self.reorder_every,
+                  "valence_band": list(self.valence_band), "reorders": w.reorders, "list_builds": w.list_builds,
+                  "threshold": float(w.threshold[0]),
+                  "_list_valid": bool(w._list_valid[0]), "_list_threshold": float(w._list_threshold[0]),
+                  "_list_skin": float(w._list_skin[0]), "_drift": float(w._drift[0]),
+                  "_speeds": [float(w._speeds[0][0]), float(w._speeds[1][0])]}
+        last = self.last
+        values["last"] = {"springs": last.springs, "min_valence": last.min_valence, "max_valence": last.max_valence,
+                          "max_speed": last.max_speed, "below": last.below, "above": last.above,
+                          "band": list(last.band)}
+        return values
+
+    def load_state_dict(self, plain: dict) -> None:
+        w = self.worlds
+        w.reorders = int(plain.get("reorders", w.reorders))
+        w.list_builds = int(plain.get("list_builds", w.list_builds))
+        for key, array in (("threshold", w.threshold), ("_list_threshold", w._list_threshold),
+                           ("_list_skin", w._list_skin), ("_drift", w._drift)):
+            if key in plain:
+                array[0] = float(plain[key])
+        if "_list_valid" in plain:
+            w._list_valid[0] = bool(plain["_list_valid"])
+        if "_speeds" in plain:
+            a, b = (float(x) for x in plain["_speeds"])
+            w._speeds = (np.array([a]), np.array([b]))
+        if isinstance(plain.get("last"), dict):
+            d = plain["last"]
+            self.last = IterationStats(int(d["springs"]), int(d["min_valence"]), int(d["max_valence"]),
+                                       float(d["max_speed"]), int(d.get("below", 0)), int(d.get("above", 0)),
+                                       tuple(d.get("band", self.valence_band)))
