@@ -70,8 +70,8 @@ def main() -> int:
         m = after.measurements() if after else {}
         row = {"scene": args.scene, "device": args.device, "device_name": name, "nodes": n, "seed": args.seed,
                "iterations": r.iterations, "converged": r.converged, "phase": r.phase, "wall_s": wall,
-               "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate", "stepping": r.stepping,
-               "springs": m.get("springs"),
+               "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate",
+               "stepping": r.stepping, "springs": m.get("springs"),
                "average_valence": m.get("average_valence"), "l0_step": r.scale.l0_step, "rules": r.counters}
         rows.append(row)
         print(f"{args.scene:<8} {name:<22} {n:>9} {r.iterations:>10} {str(r.converged):>5} {r.phase:<9} "

@@ -88,6 +88,11 @@ def test_no_nodes(capsys, n):
     assert one_error(capsys, "cube", "--nodes", n) == f"simulation.nodes = {n} must be at least 1"
 
 
+def test_more_nodes_than_one_lattice_holds(capsys):
+    msg = one_error(capsys, "cube", "--nodes", 2**27 + 1)
+    assert "134,217,729 nodes exceed the 134,217,728" in msg and "int32" in msg
+
+
 def test_unknown_device(capsys):
     msg = one_error(capsys, "cube", "--device", "foo")
     assert "'foo'" in msg and "cpu, cuda or cuda:N" in msg

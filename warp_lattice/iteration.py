@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 from .envelope import Envelope
-from .errors import EnvelopeError
+from .errors import CapacityError, EnvelopeError
 from .kernels import boundary, forces, integrate, reduce, reorder, springs
 from .state import (
     STAT_ABOVE,
@@ -310,6 +310,8 @@ class Stepper:
         wp.synchronize_device(self.device)
         st, motion = self._stats_host.numpy(), self._motion_host.numpy()
         self._drift = float(motion[1])
+        if st[STAT_DEGREE_SUM] < 0:
+            raise CapacityError(f"the valence sum of {self.state.n:,} nodes overflowed its int32 counter")
         return IterationStats(int(st[STAT_DEGREE_SUM]) // 2, int(st[STAT_MIN_VALENCE]), int(st[STAT_MAX_VALENCE]),
                               float(motion[0]), int(st[STAT_BELOW]), int(st[STAT_ABOVE]), self.valence_band)
 

@@ -11,6 +11,16 @@ from .errors import CapacityError
 
 STAT_SPRINGS, STAT_MIN_VALENCE, STAT_MAX_VALENCE, STAT_DEGREE_SUM, STAT_BELOW, STAT_ABOVE = range(6)
 INT32_MAX = 2**31 - 1
+MAX_NODES = 2**27
+"""Most nodes of one state (134,217,728): the device counters (spring count, valence sum) are int32, and stay
+exact up to a mean valence of 16 at this N."""
+
+
+def check_node_count(n: int) -> None:
+    """Raise :class:`CapacityError` (one line) when ``n`` nodes exceed :data:`MAX_NODES`."""
+    if n > MAX_NODES:
+        raise CapacityError(f"{n:,} nodes exceed the {MAX_NODES:,} one lattice can hold (its device counters are "
+                            "int32); split the envelope or use fewer nodes")
 
 
 class LatticeState:
@@ -39,6 +49,7 @@ class LatticeState:
 
     def __init__(self, positions: np.ndarray, device, edge_capacity: int):
         n = len(positions)
+        check_node_count(n)
         self.device = wp.get_device(device)
         self.n = n
         self.x = wp.array(np.asarray(positions, dtype=np.float32), dtype=wp.vec3, device=device)

@@ -16,11 +16,13 @@ from .envelope import FLOAT32_EPS
 from .errors import EnvelopeError
 from .memory import check_memory
 from .scale import run_scale
+from .state import check_node_count
 
 
 def preflight(scene, device):
     """(the Warp device, the validated envelope) of a run of ``scene`` on ``device``, or one clear error."""
     dev = resolve_device(device)
+    check_node_count(scene.params.simulation.nodes)
     envelope = scene.envelope
     check_precision(scene, envelope)
     lo, hi = envelope.bounds

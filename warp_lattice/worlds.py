@@ -18,7 +18,7 @@ import numpy as np
 import warp as wp
 
 from .envelope import Envelope
-from .errors import ParamError
+from .errors import CapacityError, ParamError
 from .iteration import (
     BOUNDARY_ROUNDS,
     FEATURE_EPS,
@@ -313,6 +313,8 @@ class WorldsStepper:
         self._run("forces", self._forces_to_stats)
         wp.synchronize_device(self.device)
         st = self._stats_host.numpy()
+        if (st[:, worlds.WS_DEGREE_SUM] < 0).any():
+            raise CapacityError(f"a world's valence sum overflowed its int32 counter ({self.state.n:,} nodes)")
         speed = self._speed_host.numpy().astype(np.float64)
         self._drift = self._drift_host.numpy().astype(np.float64)
         self._drift[self._rebuilt] = 0.0  # measured against the old t_build; the new list starts at 0
