@@ -16,14 +16,7 @@
 # Calls: carry .wgpu_a (cp to ~/wcache/a), .wgpu_b (~/wcache/b), .wgpu_e+.wgpu_f (cp to ~/ecache/e, f), then
 # .wgpu_c+.wgpu_clang+.wgpu_t+.devtree with: export PARTS=$PWD; cd .devtree && bash bench/device_round5.sh MODE
 set -u
-if [ ! -d /tmp/site/warp ]; then
-  mkdir -p /tmp/site && cat ~/wcache/* ${PARTS:-.}/.wgpu_c/p | xz -d | tar x -C /tmp/site
-  [ -n "$(ls ~/ecache 2>/dev/null)" ] && cat ~/ecache/* | xz -d | tar x -C /tmp/site
-  xz -d -c ${PARTS:-.}/.wgpu_t/p | tar x -C /tmp/site
-  xz -d -c ${PARTS:-.}/.wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so
-fi
-export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1 MPLBACKEND=Agg
-nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+source "$(dirname "$0")/device_setup.sh"
 case "${1:-check}" in
   tests)
     timeout 150 python -m pytest -q -p no:cacheprovider tests/test_worlds.py tests/test_simulate_batch.py \

@@ -3,28 +3,18 @@ checkpoints that resume across the two."""
 
 import json
 
-import numpy as np
 import pytest
+from run_helpers import cube as short_cube
+from run_helpers import same_result
 
-from warp_lattice import load_scene, simulate
+from warp_lattice import simulate
 from warp_lattice.cli import main
 from warp_lattice.errors import ParamError
 from warp_lattice.simulate import CheckpointPolicy
 
 
 def cube(n=30, iterations=7000, every=250, **simulation):
-    return load_scene("cube").replace(simulation={"nodes": n, "max_iterations": iterations, **simulation},
-                                      output={"every": every})
-
-
-def same_result(a, b):
-    assert a.iterations == b.iterations and a.phase == b.phase and a.counters == b.counters
-    assert np.array_equal(a.final.lattice.positions, b.final.lattice.positions)
-    assert np.array_equal(a.final.lattice.edges, b.final.lattice.edges)
-    assert a.log == b.log and sorted(a.states) == sorted(b.states)
-    for name in a.states:
-        assert np.array_equal(a.states[name].lattice.positions, b.states[name].lattice.positions)
-        assert np.array_equal(a.states[name].lattice.edges, b.states[name].lattice.edges)
+    return short_cube(n, iterations, every, **simulation)
 
 
 @pytest.fixture(scope="module")

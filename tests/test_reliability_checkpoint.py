@@ -8,6 +8,7 @@ import threading
 
 import numpy as np
 import pytest
+from run_helpers import cube, same_result
 
 from warp_lattice import load_scene, simulate
 from warp_lattice.checkpoint import (
@@ -21,20 +22,6 @@ from warp_lattice.cli import main
 from warp_lattice.errors import CheckpointError
 from warp_lattice.record.usd import UsdRecorder
 from warp_lattice.simulate import CheckpointPolicy
-
-
-def cube(n=30, iterations=3000, every=250, **simulation):
-    return load_scene("cube").replace(simulation={"nodes": n, "max_iterations": iterations, **simulation},
-                                      output={"every": every})
-
-
-def same_result(a, b):
-    assert a.iterations == b.iterations and a.phase == b.phase and a.counters == b.counters
-    assert np.array_equal(a.final.lattice.positions, b.final.lattice.positions)
-    assert np.array_equal(a.final.lattice.edges, b.final.lattice.edges)
-    assert a.log == b.log and sorted(a.states) == sorted(b.states)
-    for name in a.states:
-        assert np.array_equal(a.states[name].lattice.positions, b.states[name].lattice.positions)
 
 
 @pytest.fixture(scope="module")
