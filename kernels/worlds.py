@@ -29,6 +29,11 @@ WF_COLUMNS = 6
 WS_MIN, WS_MAX, WS_DEGREE_SUM, WS_BELOW, WS_ABOVE = 0, 1, 2, 3, 4
 WS_COLUMNS = 5
 
+WM_SPEED = wp.constant(0)
+"""Columns of the per-world motion array (B, 2): the largest |v| of the move, the largest drift since the list build."""
+WM_DRIFT = wp.constant(1)
+WM_COLUMNS = 2
+
 
 @wp.kernel
 def predict_worlds(
@@ -38,9 +43,9 @@ def predict_worlds(
     active: wp.array(dtype=wp.int32),
     t_build: wp.array(dtype=wp.vec3),
     t: wp.array(dtype=wp.vec3),
-    drift: wp.array(dtype=wp.float32),
+    motion: wp.array2d(dtype=wp.float32),
 ):
-    """t = x + v for the nodes of active worlds; drift[w] = the largest |t - t_build| over world w's nodes."""
+    """t = x + v for the nodes of active worlds; motion[w, WM_DRIFT] = the largest |t - t_build| of world w."""
     i = wp.tid()
     w = world[i]
     if active[w] == 0:
@@ -48,8 +53,8 @@ def predict_worlds(
     ti = x[i] + v[i]
     t[i] = ti
     d = wp.length(ti - t_build[i])
-    if d > drift[w]:
-        wp.atomic_max(drift, w, d)
+    if d > motion[w, WM_DRIFT]:
+        wp.atomic_max(motion, w, WM_DRIFT, d)
 
 
 @wp.kernel
@@ -175,9 +180,9 @@ def move_and_damp_worlds(
     world: wp.array(dtype=wp.int32),
     active: wp.array(dtype=wp.int32),
     wf: wp.array2d(dtype=wp.float32),
-    speed: wp.array(dtype=wp.float32),
+    motion: wp.array2d(dtype=wp.float32),
 ):
-    """x += v, speed[w] = the largest |v| of world w's move (atomic max), v *= the world's damping."""
+    """x += v, motion[w, WM_SPEED] = the largest |v| of world w's move (atomic max), v *= the world's damping."""
     i = wp.tid()
     w = world[i]
     if active[w] == 0:
@@ -185,8 +190,8 @@ def move_and_damp_worlds(
     vi = v[i]
     x[i] = x[i] + vi
     s = wp.length(vi)
-    if s > speed[w]:
-        wp.atomic_max(speed, w, s)
+    if s > motion[w, WM_SPEED]:
+        wp.atomic_max(motion, w, WM_SPEED, s)
     v[i] = vi * wf[w, WF_DAMPING]
 
 

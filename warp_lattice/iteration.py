@@ -132,6 +132,7 @@ class Stepper:
         pinned = self.device.is_cuda
         self._stats_host = wp.zeros(6, dtype=wp.int32, device="cpu", pinned=pinned)
         self._motion_host = wp.zeros(2, dtype=wp.float32, device="cpu", pinned=pinned)
+        self._stats_view, self._motion_view = self._stats_host.numpy(), self._motion_host.numpy()
         self.threshold = 0.0
         self.last = IterationStats(0, 0, 0, 0.0)
         self._record()
@@ -308,7 +309,7 @@ class Stepper:
         wp.copy(self._stats_host, self.state.stats)
         wp.copy(self._motion_host, self.state.motion)
         wp.synchronize_device(self.device)
-        st, motion = self._stats_host.numpy(), self._motion_host.numpy()
+        st, motion = self._stats_view, self._motion_view
         self._drift = float(motion[1])
         if st[STAT_DEGREE_SUM] < 0:
             raise CapacityError(f"the valence sum of {self.state.n:,} nodes overflowed its int32 counter")

@@ -119,7 +119,9 @@ class WorldsStepper:
         self.extent = hi - self.origin
         self.grid = wp.HashGrid(*grid_dimensions(self.extent, float(self.spacing.min()), st.n), device=d)
         pinned = d.is_cuda
+        # pinned host buffers and their numpy views (made once: a view costs microseconds an iteration)
         self._wf_host = wp.zeros((b, worlds.WF_COLUMNS), dtype=wp.float32, device="cpu", pinned=pinned)
+        self._wf_view = self._wf_host.numpy()
         self.wf = wp.zeros((b, worlds.WF_COLUMNS), dtype=wp.float32, device=d)
         self._radius_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
         self.radius = wp.zeros(b, dtype=wp.float32, device=d)
@@ -127,11 +129,11 @@ class WorldsStepper:
         init[:, worlds.WS_MIN] = _BIG
         self._stats_init = wp.array(init, dtype=wp.int32, device=d)
         self.stats = wp.zeros((b, worlds.WS_COLUMNS), dtype=wp.int32, device=d)
-        self.speed = wp.zeros(b, dtype=wp.float32, device=d)
-        self.drift = wp.zeros(b, dtype=wp.float32, device=d)
+        self.motion = wp.zeros((b, worlds.WM_COLUMNS), dtype=wp.float32, device=d)
         self._stats_host = wp.zeros((b, worlds.WS_COLUMNS), dtype=wp.int32, device="cpu", pinned=pinned)
-        self._speed_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
-        self._drift_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
+        self._stats_view = self._stats_host.numpy()
+        self._motion_host = wp.zeros((b, worlds.WM_COLUMNS), dtype=wp.float32, device="cpu", pinned=pinned)
+        self._motion_view = self._motion_host.numpy()
         self._rebuild_host = wp.zeros(b, dtype=wp.int32, device="cpu", pinned=pinned)
         self.rebuild = wp.zeros(b, dtype=wp.int32, device=d)
         self._kick_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
@@ -164,7 +166,7 @@ class WorldsStepper:
         """Write the iteration's per-world floats (the same float64 expressions as a single world's)."""
         threshold = self.c_D * l0
         k = 1.0 / np.maximum(mean_valence, self.min_mean_valence)
-        h = self._wf_host.numpy()
+        h = self._wf_view
         h[:, worlds.WF_L0] = l0
         h[:, worlds.WF_THRESHOLD] = threshold
         h[:, worlds.WF_K] = k
@@ -248,9 +250,8 @@ class WorldsStepper:
         """Per-world inputs to the device, then the temporary positions and each world's drift."""
         s = self.state
         wp.copy(self.wf, self._wf_host)
-        self.speed.zero_()
-        self.drift.zero_()
-        wp.launch(worlds.predict_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, s.t_build, s.t, self.drift],
+        self.motion.zero_()
+        wp.launch(worlds.predict_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, s.t_build, s.t, self.motion],
                   device=self.device)
 
     def _forces_to_stats(self) -> None:
@@ -264,14 +265,13 @@ class WorldsStepper:
                   inputs=[self.meshes, s.x, s.v, s.clearance, self.world, self.active, self.wf, self.max_dist,
                           self.pad_tolerance, wp.vec3(0.0, 0.0, 1.0), FEATURE_EPS, self.winding_accuracy,
                           self.sign_mode, BOUNDARY_ROUNDS], device=d)
-        wp.launch(worlds.move_and_damp_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, self.wf, self.speed],
+        wp.launch(worlds.move_and_damp_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, self.wf, self.motion],
                   device=d)
         threads = min(s.n, REDUCE_THREADS)
         wp.launch(worlds.valence_stats_worlds, threads, inputs=[s.valence, self.world, self.band, s.n, threads,
                                                                 self.stats], device=d)
         wp.copy(self._stats_host, self.stats)
-        wp.copy(self._speed_host, self.speed)
-        wp.copy(self._drift_host, self.drift)
+        wp.copy(self._motion_host, self.motion)
 
     def _run(self, name: str, part) -> None:
         """Run ``part`` (a method issuing launches), from its captured graph when ``graph`` is on.
@@ -312,11 +312,11 @@ class WorldsStepper:
         self._ensure_list()
         self._run("forces", self._forces_to_stats)
         wp.synchronize_device(self.device)
-        st = self._stats_host.numpy()
+        st = self._stats_view
         if (st[:, worlds.WS_DEGREE_SUM] < 0).any():
             raise CapacityError(f"a world's valence sum overflowed its int32 counter ({self.state.n:,} nodes)")
-        speed = self._speed_host.numpy().astype(np.float64)
-        self._drift = self._drift_host.numpy().astype(np.float64)
+        speed = self._motion_view[:, worlds.WM_SPEED].astype(np.float64)
+        self._drift = self._motion_view[:, worlds.WM_DRIFT].astype(np.float64)
         self._drift[self._rebuilt] = 0.0  # measured against the old t_build; the new list starts at 0
         self._speeds = (speed, self._speeds[0])
         self.last = WorldStats(st[:, worlds.WS_DEGREE_SUM].astype(np.int64) // 2, st[:, worlds.WS_MIN].copy(),
