@@ -16,18 +16,17 @@ def predict_positions_with_drift(
     v: wp.array(dtype=wp.vec3),
     t_build: wp.array(dtype=wp.vec3),
     t: wp.array(dtype=wp.vec3),
-    motion: wp.array(dtype=wp.float32),
+    partial: wp.array2d(dtype=wp.float32),
 ):
-    """t = x + v, and motion[1] = the largest |t - t_build| (the drift since the candidate list was built).
-
-    The atomic is issued only where it would raise the value read (see ``move_and_damp``).
-    """
+    """t = x + v, and partial[i % P, 1] = the largest |t - t_build| (the drift since the candidate list was
+    built) of the nodes of that slot; ``reduce.valence_stats`` folds the P slots (see ``move_and_damp``)."""
     i = wp.tid()
     ti = x[i] + v[i]
     t[i] = ti
     drift = wp.length(ti - t_build[i])
-    if drift > motion[1]:
-        wp.atomic_max(motion, 1, drift)
+    slot = i % partial.shape[0]
+    if drift > partial[slot, 1]:
+        wp.atomic_max(partial, slot, 1, drift)
 
 
 @wp.kernel
@@ -35,19 +34,22 @@ def move_and_damp(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     damping: float,
-    motion: wp.array(dtype=wp.float32),
+    partial: wp.array2d(dtype=wp.float32),
 ):
-    """x += v, record the largest |v| (atomic max into ``motion[0]``), then v *= damping.
+    """x += v, the largest |v| into ``partial[i % P, 0]``, then v *= damping.
 
-    The atomic is issued only where it would raise the value read, which keeps the atomics on
-    that one address few at any N (a stale read only costs an unneeded atomic).
+    A float atomic max is a compare-and-swap loop: on one address, the ~10^5 threads a GPU runs at
+    once all read the initial 0 and queue up (80 us an iteration on an H100, measured, at any N of
+    10^5 and above). Spread over P slots, and issued only where it would raise the value read, they
+    stay few per address; ``reduce.valence_stats`` folds the slots into the one maximum.
     """
     i = wp.tid()
     vi = v[i]
     x[i] = x[i] + vi
     speed = wp.length(vi)
-    if speed > motion[0]:
-        wp.atomic_max(motion, 0, speed)
+    slot = i % partial.shape[0]
+    if speed > partial[slot, 0]:
+        wp.atomic_max(partial, slot, 0, speed)
     v[i] = vi * damping
 
 

@@ -56,7 +56,7 @@ def test_graph_stepping_needs_the_verlet_gather_pass():
     assert simulate(cube(iterations=50, force_pass="scatter"), "cpu").stepping == "launches"
 
 
-def test_auto_is_off_on_the_cpu():
+def test_launches_by_default():
     assert simulate(cube(iterations=20), "cpu").stepping == "launches"
 
 

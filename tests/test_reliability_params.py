@@ -73,8 +73,8 @@ def test_replace_is_checked():
 
 
 def test_too_many_nodes_for_the_memory(capsys):
-    msg = one_error(capsys, "cube", "--nodes", "2000000000")
-    assert msg.startswith("simulation.nodes = 2000000000 needs about") and "is free: at most about" in msg
+    msg = one_error(capsys, "cube", "--nodes", "130000000")  # under the 2^27 a lattice holds, over this machine
+    assert msg.startswith("simulation.nodes = 130000000 needs about") and "is free: at most about" in msg
     assert "bytes a node" in msg
 
 

@@ -1,11 +1,13 @@
 """One run's iteration replayed from captured graphs: the :class:`~warp_lattice.iteration.Stepper` interface over
 a :class:`~warp_lattice.worlds.WorldsStepper` of one world.
 
-The plain Stepper launches five kernels and three copies per iteration, each with its own host call; on a GPU
-that overhead, not the kernels, is most of an iteration below a few million nodes. Here the iteration's inputs
-(l0, D, k, k_a, pad) go to the device in one copy and the launches are replayed as two CUDA graphs. The lattice is
-bit-identical to the plain Stepper's (force sums are fixed point; the same list-rebuild and reorder rule), and a
-checkpoint of either resumes with the other.
+The iteration's inputs (l0, D, k, k_a, pad) go to the device in one copy and its launches are replayed as two
+graphs, where the plain Stepper issues each launch and copy from the host. The lattice is bit-identical to the
+plain Stepper's (force sums are fixed point; the same list-rebuild and reorder rule), and a checkpoint of either
+resumes with the other. Measured on one H100 (``bench/results/step_v3_h100.json``) it is 10-20 % slower than the
+plain Stepper from 1e4 to 1e7 nodes: the host calls it saves are not what bounds an iteration there (the worlds
+kernels read more per node), so it is an option (``simulate(..., graph=True)``, ``--graph on``), not the
+default.
 """
 
 from __future__ import annotations

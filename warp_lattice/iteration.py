@@ -144,7 +144,8 @@ class Stepper:
             return wp.launch(kernel, dim, inputs=inputs, device=d, record_cmd=True)
 
         self._predict = rec(integrate.predict_positions, s.n, [s.x, s.v, s.t])
-        self._predict_drift = rec(integrate.predict_positions_with_drift, s.n, [s.x, s.v, s.t_build, s.t, s.motion])
+        self._predict_drift = rec(integrate.predict_positions_with_drift, s.n,
+                                  [s.x, s.v, s.t_build, s.t, s.motion_partial])
         self._springs = rec(springs.build_springs, s.n, [self.grid.id, s.t, 0.0, s.edges, s.stats, s.valence])
         self._gather = rec(forces.gather_spring_forces, s.n, [self.grid.id, s.t, 0.0, 0.0, 0.0, 0.0, s.v, s.valence,
                                                             self.force_scale])
@@ -153,9 +154,10 @@ class Stepper:
         self._boundary = rec(boundary.respond_to_boundary, s.n,
                              [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist,
                               FEATURE_EPS, c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance])
-        self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.motion])
+        self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.motion_partial])
         threads = min(s.n, REDUCE_THREADS)
-        self._valence_stats = rec(reduce.valence_stats, threads, [s.valence, s.n, threads, *self.valence_band, s.stats])
+        self._valence_stats = rec(reduce.valence_stats, threads, [s.valence, s.n, threads, *self.valence_band, s.stats,
+                                                                  s.motion_partial, s.motion])
         self._build_list = rec(springs.build_candidates, s.n, [self.grid.id, s.t, 0.0, s.candidates,
                                                                s.candidate_count, s.candidate_overflow])
         self._list_springs = rec(springs.springs_from_candidates, s.n,
@@ -244,6 +246,7 @@ class Stepper:
             self._record()
         wp.copy(s.t_build, s.t)
         s.motion.zero_()
+        s.motion_partial.zero_()  # this iteration's drift was measured against the old t_build
         self._list_valid = True
         self._list_threshold = threshold
         self._list_skin = skin

@@ -145,7 +145,7 @@ def simulate(
     checkpoint: CheckpointPolicy | None = None,
     resume: ck.Checkpoint | str | Path | None = None,
     handle_signals: bool = True,
-    graph: bool | None = None,
+    graph: bool = False,
 ) -> Result:
     """Run a scene to the end of its last compression (or ``max_iterations``).
 
@@ -159,14 +159,13 @@ def simulate(
     resume point on (the log and the states reached before are carried over in the result).
 
     ``graph``: replay each iteration from captured graphs (:class:`~warp_lattice.graph_stepper.GraphStepper`,
-    the same lattice bit for bit) instead of launching its kernels one by one; None (default) does where it
-    pays, on a CUDA device with the Verlet gather pass.
+    the same lattice bit for bit) instead of launching its kernels one by one (Verlet gather pass only).
 
     Raises :class:`~warp_lattice.errors.InvariantError` (after the recorders have finished, with
     the result attached) when a runtime invariant fails.
     """
     dev, envelope = preflight(scene, device)
-    use_graph = _use_graph(graph, scene, dev)
+    use_graph = _use_graph(graph, scene)
     saved = _load_resume(resume, scene)
     run = _Run(scene, dev, envelope, saved, use_graph)
     result = run.result
@@ -324,13 +323,10 @@ class _Run:
         self.result.checkpoint, self.result.checkpoint_iteration = str(policy.path), it
 
 
-def _use_graph(graph: bool | None, scene: Scene, device) -> bool:
-    """Whether the run steps from captured graphs: ``graph`` as asked, or (None) on CUDA where the pass allows."""
+def _use_graph(graph: bool, scene: Scene) -> bool:
+    """``graph``, or one line when the scene's force pass cannot be stepped from graphs."""
     sim = scene.params.simulation
-    supported = graph_supported(sim.force_pass, sim.verlet_skin)
-    if graph is None:
-        return supported and device.is_cuda
-    if graph and not supported:
+    if graph and not graph_supported(sim.force_pass, sim.verlet_skin):
         raise ParamError(f"graph stepping needs the Verlet gather pass (simulation.force_pass = 'gather' and "
                          f"verlet_skin > 0; this scene has force_pass = {sim.force_pass!r}, verlet_skin = "
                          f"{sim.verlet_skin:g})")

@@ -1,0 +1,37 @@
+"""The largest |v| and drift of an iteration, reduced through per-slot partial maxima, equal NumPy's maxima."""
+
+import numpy as np
+import pytest
+import warp as wp
+from warp_lattice.kernels import integrate, reduce
+
+from warp_lattice.state import MOTION_SLOTS, LatticeState
+
+
+@pytest.mark.parametrize("n", [1, 7, MOTION_SLOTS, 3 * MOTION_SLOTS + 5, 20000])
+def test_speed_and_drift_maxima_equal_numpy(device, n):
+    rng = np.random.default_rng(n)
+    x = rng.uniform(-50, 50, (n, 3))
+    v = rng.normal(0, 2, (n, 3)) * rng.uniform(0, 1, (n, 1)) ** 4  # a few fast nodes among slow ones
+    t_build = x + rng.normal(0, 1, (n, 3))
+    s = LatticeState(x, device, 8)
+    s.v.assign(v.astype(np.float32))
+    s.t_build.assign(t_build.astype(np.float32))
+    expected_drift = np.linalg.norm((x.astype(np.float32) + v.astype(np.float32)) - t_build.astype(np.float32),
+                                    axis=1).max()
+    expected_speed = np.linalg.norm(v.astype(np.float32), axis=1).max()
+    for _ in range(2):  # the fold clears the slots: a second iteration starts from zero
+        s.motion.zero_()
+        s.v.assign(v.astype(np.float32))
+        s.x.assign(x.astype(np.float32))
+        wp.launch(integrate.predict_positions_with_drift, n, inputs=[s.x, s.v, s.t_build, s.t, s.motion_partial],
+                  device=device)
+        wp.launch(integrate.move_and_damp, n, inputs=[s.x, s.v, 0.9, s.motion_partial], device=device)
+        threads = min(n, 65536)
+        s.stats.assign(np.array([0, 2**31 - 1, 0, 0, 0, 0], dtype=np.int32))
+        wp.launch(reduce.valence_stats, threads, inputs=[s.valence, n, threads, 3, 12, s.stats, s.motion_partial,
+                                                         s.motion], device=device)
+        speed, drift = s.motion.numpy()
+        assert speed == pytest.approx(expected_speed, rel=1e-6)
+        assert drift == pytest.approx(expected_drift, rel=1e-6)
+        assert not s.motion_partial.numpy().any()
