@@ -27,8 +27,8 @@ def main() -> int:
     ap.add_argument("--json", default="")
     ap.add_argument("--batch", action="store_true", help="run each size as one world of simulate_batch (the same "
                                                          "lattice; the iteration replayed from captured graphs)")
-    ap.add_argument("--graph", choices=("on", "off"), default="off",
-                    help="simulate's stepping: from captured graphs, or kernel by kernel (default)")
+    ap.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
+                    help="simulate's stepping: from captured graphs or kernel by kernel (auto: simulate's choice)")
     ap.add_argument("--report-every", type=int, default=0, help="print the iteration, time and phase this often")
     args = ap.parse_args()
     import warp as wp
@@ -51,7 +51,7 @@ def main() -> int:
             return simulate_batch([scene], args.device, progress=batch_progress if every else None,
                                   progress_every=every or 1000)[0]
         return simulate(scene, args.device, progress=plain_progress if every else None, progress_every=every or 200,
-                        graph=args.graph == "on")
+                        graph={"auto": None, "on": True, "off": False}[args.graph])
 
     run(load_scene(args.scene).replace(simulation={"nodes": 8, "max_iterations": 3}))
     name = wp.get_device(args.device).name

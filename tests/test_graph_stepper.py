@@ -56,8 +56,9 @@ def test_graph_stepping_needs_the_verlet_gather_pass():
     assert simulate(cube(iterations=50, force_pass="scatter"), "cpu").stepping == "launches"
 
 
-def test_launches_by_default():
-    assert simulate(cube(iterations=20), "cpu").stepping == "launches"
+def test_auto_steps_from_graphs_on_the_cpu_only():
+    assert simulate(cube(iterations=20), "cpu").stepping == "graphs"
+    assert simulate(cube(iterations=20, force_pass="scatter"), "cpu").stepping == "launches"
 
 
 def test_cli_graph_flag(tmp_path, capsys):

@@ -10,6 +10,7 @@ from warp_lattice import load_scene, simulate
 from warp_lattice.checkpoint import read_checkpoint
 from warp_lattice.cli import main
 from warp_lattice.errors import InvariantError
+from warp_lattice.graph_stepper import GraphStepper
 from warp_lattice.invariants import InvariantChecker
 from warp_lattice.iteration import Stepper
 from warp_lattice.simulate import CheckpointPolicy, Checks
@@ -22,17 +23,19 @@ def cube(n=20, iterations=600, every=100, **simulation):
 
 
 def inject(monkeypatch, at: int, fault):
-    """Call ``fault(stepper)`` right after the ``at``-th iteration (before that iteration's checks)."""
-    original = Stepper.step
+    """Call ``fault(stepper)`` right after the ``at``-th iteration (before that iteration's checks), whichever
+    stepper (kernel by kernel or from graphs) the run uses."""
+    for cls in (Stepper, GraphStepper):
+        original = cls.step
 
-    def step(self, *args):
-        out = original(self, *args)
-        self.injected_calls = getattr(self, "injected_calls", 0) + 1
-        if self.injected_calls == at:
-            fault(self)
-        return out
+        def step(self, *args, _original=original):
+            out = _original(self, *args)
+            self.injected_calls = getattr(self, "injected_calls", 0) + 1
+            if self.injected_calls == at:
+                fault(self)
+            return out
 
-    monkeypatch.setattr(Stepper, "step", step)
+        monkeypatch.setattr(cls, "step", step)
 
 
 def set_node(array, slot, value):

@@ -21,8 +21,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--device", default="cpu", help="Warp device: cpu, cuda or cuda:N (default cpu)")
     run.add_argument("--deterministic", choices=("off", "run-to-run", "gpu-to-gpu"), default="off",
                      help="Warp's deterministic mode for float atomics (the scatter pass on CUDA; default off)")
-    run.add_argument("--graph", choices=("on", "off"), default="off",
-                     help="replay each iteration from captured graphs (the same lattice; default off)")
+    run.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
+                     help="replay each iteration from captured graphs (the same lattice; auto: on the CPU)")
     run.add_argument("--out", "-o", type=Path, help="USD output (.usda text, .usdc/.usd binary)")
     run.add_argument("--report", type=Path, help="report JSON output")
     run.add_argument("--export", type=Path, metavar="DIR", help="write nodes.csv, edges.csv, lattice.json, lattice.obj")
@@ -206,7 +206,7 @@ def _run(args) -> int:
     from .errors import InvariantError
 
     options = {"checks": checks, "checkpoint": policy, "resume": saved,
-               "graph": args.graph == "on"}
+               "graph": {"auto": None, "on": True, "off": False}[args.graph]}
     try:
         show = not args.quiet and sys.stderr.isatty()
         if show:

@@ -4,10 +4,11 @@ a :class:`~warp_lattice.worlds.WorldsStepper` of one world.
 The iteration's inputs (l0, D, k, k_a, pad) go to the device in one copy and its launches are replayed as two
 graphs, where the plain Stepper issues each launch and copy from the host. The lattice is bit-identical to the
 plain Stepper's (force sums are fixed point; the same list-rebuild and reorder rule), and a checkpoint of either
-resumes with the other. Measured on one H100 (``bench/results/step_v3_h100.json``) it is 10-20 % slower than the
-plain Stepper from 1e4 to 1e7 nodes: the host calls it saves are not what bounds an iteration there (the worlds
-kernels read more per node), so it is an option (``simulate(..., graph=True)``, ``--graph on``), not the
-default.
+resumes with the other. Where it pays is measured: on the CPU, where the host's calls are much of a small
+run's time, complete runs of 20 / 100 / 240 / 1,000 nodes take 33 / 27 / 11 / 5 % less time (so ``simulate``
+uses it there by default); on one H100 (``bench/results/step_v3_h100.json``) it is 10-20 % slower than the plain
+Stepper from 1e4 to 1e7 nodes (the host calls are not what bounds an iteration there, and the worlds kernels read
+more per node), so CUDA runs launch kernel by kernel unless asked (``graph=True``, ``--graph on``).
 """
 
 from __future__ import annotations

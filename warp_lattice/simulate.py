@@ -145,7 +145,7 @@ def simulate(
     checkpoint: CheckpointPolicy | None = None,
     resume: ck.Checkpoint | str | Path | None = None,
     handle_signals: bool = True,
-    graph: bool = False,
+    graph: bool | None = None,
 ) -> Result:
     """Run a scene to the end of its last compression (or ``max_iterations``).
 
@@ -160,12 +160,14 @@ def simulate(
 
     ``graph``: replay each iteration from captured graphs (:class:`~warp_lattice.graph_stepper.GraphStepper`,
     the same lattice bit for bit) instead of launching its kernels one by one (Verlet gather pass only).
+    None (default): where it measured faster, on the CPU (complete runs of 20-1,000 nodes 5-33 % faster);
+    not on CUDA (10-20 % slower on an H100).
 
     Raises :class:`~warp_lattice.errors.InvariantError` (after the recorders have finished, with
     the result attached) when a runtime invariant fails.
     """
     dev, envelope = preflight(scene, device)
-    use_graph = _use_graph(graph, scene)
+    use_graph = _use_graph(graph, scene, dev)
     saved = _load_resume(resume, scene)
     run = _Run(scene, dev, envelope, saved, use_graph)
     result = run.result
@@ -323,10 +325,14 @@ class _Run:
         self.result.checkpoint, self.result.checkpoint_iteration = str(policy.path), it
 
 
-def _use_graph(graph: bool, scene: Scene) -> bool:
-    """``graph``, or one line when the scene's force pass cannot be stepped from graphs."""
+def _use_graph(graph: bool | None, scene: Scene, device) -> bool:
+    """Whether the run steps from captured graphs: ``graph`` as asked (one line when the scene's force pass
+    cannot), or for None where it is the faster path (the CPU, with the Verlet gather pass)."""
     sim = scene.params.simulation
-    if graph and not graph_supported(sim.force_pass, sim.verlet_skin):
+    supported = graph_supported(sim.force_pass, sim.verlet_skin)
+    if graph is None:
+        return supported and not device.is_cuda
+    if graph and not supported:
         raise ParamError(f"graph stepping needs the Verlet gather pass (simulation.force_pass = 'gather' and "
                          f"verlet_skin > 0; this scene has force_pass = {sim.force_pass!r}, verlet_skin = "
                          f"{sim.verlet_skin:g})")
