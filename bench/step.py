@@ -8,7 +8,9 @@ pad, move and damping, and the reductions the controller reads (one small device
 Nodes start uniform in the envelope and are settled for ``--settle`` iterations at
 l0 = 1.1 L / N^(1/3) (random points then have about the valence of a settled lattice, ~9), so the
 timed iterations are ones a run really does (a Verlet list rebuilt now and then, counted).
-Median of ``--iterations`` iterations, each timed with device synchronisation.
+Median of ``--iterations`` iterations, each timed with device synchronisation (``node-it/s`` is
+of the median; the mean column includes the iterations that rebuilt the Verlet list, counted
+under ``builds``).
 
 Variants: ``gather-verlet`` (the default of a run), ``gather-grid`` (a hash-grid query every
 iteration), ``scatter`` (springs into the buffer through an atomic counter, forces with atomics),
@@ -117,15 +119,15 @@ def main() -> int:
 
         set_deterministic(args.deterministic)
     rows = []
-    print(f"{'scene':<8} {'variant':<14} {'device':<22} {'N':>10} {'ms/it':>9} {'node-it/s':>10} {'val':>5} "
-          f"{'builds':>6} {'B/node':>7}")
+    print(f"{'scene':<8} {'variant':<14} {'device':<22} {'N':>10} {'ms/it':>9} {'mean':>9} {'node-it/s':>10} "
+          f"{'val':>5} {'builds':>6} {'B/node':>7}")
     for scene in args.scenes.split(","):
         for n in (int(float(x)) for x in args.sizes.split(",")):
             for variant in args.variants.split(","):
                 r = bench_one(scene, n, args.device, variant, args.iterations, args.settle)
                 rows.append(r)
                 print(f"{scene:<8} {variant:<14} {r['device_name']:<22} {n:>10} {r['ms_per_iteration']:9.3f} "
-                      f"{r['node_iterations_per_s']:10.3g} {r['average_valence']:5.2f} "
+                      f"{r['ms_mean']:9.3f} {r['node_iterations_per_s']:10.3g} {r['average_valence']:5.2f} "
                       f"{r['list_builds_while_timed']:>6} {r['bytes_per_node']:7.0f}", flush=True)
                 if args.json:
                     with open(args.json, "w") as fh:
