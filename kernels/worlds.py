@@ -43,9 +43,11 @@ def predict_worlds(
     active: wp.array(dtype=wp.int32),
     t_build: wp.array(dtype=wp.vec3),
     t: wp.array(dtype=wp.vec3),
-    motion: wp.array2d(dtype=wp.float32),
+    slots: int,
+    partial: wp.array2d(dtype=wp.float32),
 ):
-    """t = x + v for the nodes of active worlds; motion[w, WM_DRIFT] = the largest |t - t_build| of world w."""
+    """t = x + v for the nodes of active worlds; the largest |t - t_build| of world w's nodes into its partial
+    slots ``partial[w * slots + i % slots, WM_DRIFT]`` (folded by ``fold_motion_worlds``)."""
     i = wp.tid()
     w = world[i]
     if active[w] == 0:
@@ -53,8 +55,9 @@ def predict_worlds(
     ti = x[i] + v[i]
     t[i] = ti
     d = wp.length(ti - t_build[i])
-    if d > motion[w, WM_DRIFT]:
-        wp.atomic_max(motion, w, WM_DRIFT, d)
+    k = w * slots + i % slots
+    if d > partial[k, WM_DRIFT]:
+        wp.atomic_max(partial, k, WM_DRIFT, d)
 
 
 @wp.kernel
@@ -174,15 +177,34 @@ def respond_to_boundary_worlds(
 
 
 @wp.kernel
+def fold_motion_worlds(slots: int, partial: wp.array2d(dtype=wp.float32), motion: wp.array2d(dtype=wp.float32)):
+    """motion[w] = the maxima of world w's partial slots, which are cleared for the next iteration (one thread a
+    slot; the host zeroes ``motion`` first)."""
+    k = wp.tid()
+    w = k // slots
+    speed = partial[k, WM_SPEED]
+    drift = partial[k, WM_DRIFT]
+    partial[k, WM_SPEED] = 0.0
+    partial[k, WM_DRIFT] = 0.0
+    if speed > motion[w, WM_SPEED]:
+        wp.atomic_max(motion, w, WM_SPEED, speed)
+    if drift > motion[w, WM_DRIFT]:
+        wp.atomic_max(motion, w, WM_DRIFT, drift)
+
+
+@wp.kernel
 def move_and_damp_worlds(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     world: wp.array(dtype=wp.int32),
     active: wp.array(dtype=wp.int32),
     wf: wp.array2d(dtype=wp.float32),
-    motion: wp.array2d(dtype=wp.float32),
+    slots: int,
+    partial: wp.array2d(dtype=wp.float32),
 ):
-    """x += v, motion[w, WM_SPEED] = the largest |v| of world w's move (atomic max), v *= the world's damping."""
+    """x += v, the largest |v| of world w's move into its partial slots (as ``predict_worlds``), v *= the world's
+    damping. Partial slots keep a large world's float atomic maxima off one address (see
+    ``integrate.move_and_damp``)."""
     i = wp.tid()
     w = world[i]
     if active[w] == 0:
@@ -190,8 +212,9 @@ def move_and_damp_worlds(
     vi = v[i]
     x[i] = x[i] + vi
     s = wp.length(vi)
-    if s > motion[w, WM_SPEED]:
-        wp.atomic_max(motion, w, WM_SPEED, s)
+    k = w * slots + i % slots
+    if s > partial[k, WM_SPEED]:
+        wp.atomic_max(partial, k, WM_SPEED, s)
     v[i] = vi * wf[w, WF_DAMPING]
 
 

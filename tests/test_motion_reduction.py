@@ -35,3 +35,36 @@ def test_speed_and_drift_maxima_equal_numpy(device, n):
         assert speed == pytest.approx(expected_speed, rel=1e-6)
         assert drift == pytest.approx(expected_drift, rel=1e-6)
         assert not s.motion_partial.numpy().any()
+
+
+def test_per_world_maxima_through_partial_slots(device):
+    """Worlds of 5, 300 and 20,000 nodes (1, 4 and 256 slots when spread by the largest): each world's own maxima."""
+    from warp_lattice.kernels import worlds as wk
+
+    sizes = [5, 300, 20000]
+    rng = np.random.default_rng(4)
+    n = sum(sizes)
+    world = np.repeat(np.arange(3, dtype=np.int32), sizes)
+    x = rng.uniform(-50, 50, (n, 3)).astype(np.float32)
+    v = (rng.normal(0, 2, (n, 3)) * rng.uniform(0, 1, (n, 1)) ** 4).astype(np.float32)
+    t_build = (x + rng.normal(0, 1, (n, 3))).astype(np.float32)
+    for slots in (1, 4, 256):
+        arr = {k: wp.array(a, dtype=wp.vec3, device=device) for k, a in (("x", x), ("v", v), ("tb", t_build))}
+        t = wp.zeros(n, dtype=wp.vec3, device=device)
+        w_arr = wp.array(world, dtype=wp.int32, device=device)
+        active = wp.ones(3, dtype=wp.int32, device=device)
+        wf = wp.array(np.tile(np.array([0, 0, 0, 0, 0, 0.9], np.float32), (3, 1)), dtype=wp.float32, device=device)
+        partial = wp.zeros((3 * slots, 2), dtype=wp.float32, device=device)
+        motion = wp.zeros((3, 2), dtype=wp.float32, device=device)
+        wp.launch(wk.predict_worlds, n, inputs=[arr["x"], arr["v"], w_arr, active, arr["tb"], t, slots, partial],
+                  device=device)
+        wp.launch(wk.move_and_damp_worlds, n, inputs=[arr["x"], arr["v"], w_arr, active, wf, slots, partial],
+                  device=device)
+        wp.launch(wk.fold_motion_worlds, 3 * slots, inputs=[slots, partial, motion], device=device)
+        got = motion.numpy()
+        bounds = np.cumsum([0, *sizes])
+        for w in range(3):
+            sl = slice(bounds[w], bounds[w + 1])
+            assert got[w, 0] == pytest.approx(np.linalg.norm(v[sl], axis=1).max(), rel=1e-6)
+            assert got[w, 1] == pytest.approx(np.linalg.norm(x[sl] + v[sl] - t_build[sl], axis=1).max(), rel=1e-6)
+        assert not partial.numpy().any()

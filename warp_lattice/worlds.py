@@ -30,7 +30,7 @@ from .iteration import (
     slot_grid_dims,
 )
 from .kernels import worlds
-from .state import LatticeState
+from .state import MOTION_SLOTS, LatticeState
 
 _BIG = np.iinfo(np.int32).max
 
@@ -130,6 +130,9 @@ class WorldsStepper:
         self._stats_init = wp.array(init, dtype=wp.int32, device=d)
         self.stats = wp.zeros((b, worlds.WS_COLUMNS), dtype=wp.int32, device=d)
         self.motion = wp.zeros((b, worlds.WM_COLUMNS), dtype=wp.float32, device=d)
+        self.motion_slots = int(min(MOTION_SLOTS, max(1, int(sizes.max()) // 64)))
+        """Partial slots a world's speed and drift maxima are spread over (1 for small worlds)."""
+        self.motion_partial = wp.zeros((b * self.motion_slots, worlds.WM_COLUMNS), dtype=wp.float32, device=d)
         self._stats_host = wp.zeros((b, worlds.WS_COLUMNS), dtype=wp.int32, device="cpu", pinned=pinned)
         self._stats_view = self._stats_host.numpy()
         self._motion_host = wp.zeros((b, worlds.WM_COLUMNS), dtype=wp.float32, device="cpu", pinned=pinned)
@@ -251,8 +254,8 @@ class WorldsStepper:
         s = self.state
         wp.copy(self.wf, self._wf_host)
         self.motion.zero_()
-        wp.launch(worlds.predict_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, s.t_build, s.t, self.motion],
-                  device=self.device)
+        wp.launch(worlds.predict_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, s.t_build, s.t,
+                                                      self.motion_slots, self.motion_partial], device=self.device)
 
     def _forces_to_stats(self) -> None:
         """Springs and forces, boundary, move, the reductions and their copies to the host (no synchronisation)."""
@@ -265,12 +268,15 @@ class WorldsStepper:
                   inputs=[self.meshes, s.x, s.v, s.clearance, self.world, self.active, self.wf, self.max_dist,
                           self.pad_tolerance, wp.vec3(0.0, 0.0, 1.0), FEATURE_EPS, self.winding_accuracy,
                           self.sign_mode, BOUNDARY_ROUNDS], device=d)
-        wp.launch(worlds.move_and_damp_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, self.wf, self.motion],
+        wp.launch(worlds.move_and_damp_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, self.wf,
+                                                            self.motion_slots, self.motion_partial],
                   device=d)
         threads = min(s.n, REDUCE_THREADS)
         wp.launch(worlds.valence_stats_worlds, threads, inputs=[s.valence, self.world, self.band, s.n, threads,
                                                                 self.stats], device=d)
         wp.copy(self._stats_host, self.stats)
+        wp.launch(worlds.fold_motion_worlds, self.b * self.motion_slots,
+                  inputs=[self.motion_slots, self.motion_partial, self.motion], device=d)
         wp.copy(self._motion_host, self.motion)
 
     def _run(self, name: str, part) -> None:
