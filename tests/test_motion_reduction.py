@@ -13,16 +13,16 @@ def test_speed_and_drift_maxima_equal_numpy(device, n):
     rng = np.random.default_rng(n)
     x = rng.uniform(-50, 50, (n, 3))
     v = rng.normal(0, 2, (n, 3)) * rng.uniform(0, 1, (n, 1)) ** 4  # a few fast nodes among slow ones
-    t_build = x + rng.normal(0, 1, (n, 3))
+    t_build = x + rng.normal(0, 0.3, (n, 3))
     s = LatticeState(x, device, 8)
     s.v.assign(v.astype(np.float32))
     s.t_build.assign(t_build.astype(np.float32))
-    expected_drift = np.linalg.norm((x.astype(np.float32) + v.astype(np.float32)) - t_build.astype(np.float32),
-                                    axis=1).max()
-    expected_speed = np.linalg.norm(v.astype(np.float32), axis=1).max()
-    for _ in range(2):  # the fold clears the slots: a second iteration starts from zero
+    for scale in (1.0, 0.25):  # the fold clears the slots: a second, slower iteration has its own smaller maxima
+        v_now = (v * scale).astype(np.float32)
+        expected_speed = np.linalg.norm(v_now, axis=1).max()
+        expected_drift = np.linalg.norm(x.astype(np.float32) + v_now - t_build.astype(np.float32), axis=1).max()
         s.motion.zero_()
-        s.v.assign(v.astype(np.float32))
+        s.v.assign(v_now)
         s.x.assign(x.astype(np.float32))
         wp.launch(integrate.predict_positions_with_drift, n, inputs=[s.x, s.v, s.t_build, s.t, s.motion_partial],
                   device=device)
@@ -38,7 +38,7 @@ def test_speed_and_drift_maxima_equal_numpy(device, n):
 
 
 def test_per_world_maxima_through_partial_slots(device):
-    """Worlds of 5, 300 and 20,000 nodes (1, 4 and 256 slots when spread by the largest): each world's own maxima."""
+    """Worlds of 5, 300 and 20,000 nodes, their maxima spread over 1, 4 or 256 slots a world: each world's own."""
     from warp_lattice.kernels import worlds as wk
 
     sizes = [5, 300, 20000]

@@ -38,6 +38,19 @@ def test_resume_is_bit_identical_on_cpu(tmp_path, uninterrupted):
     same_result(uninterrupted, resumed)
 
 
+@pytest.mark.parametrize("graph", [False, True])
+def test_a_flat_candidate_list_of_an_older_checkpoint_resumes(tmp_path, uninterrupted, graph):
+    """Checkpoints written before the (S, N) candidate layout hold the list flat, (S * N,): resumed the same."""
+    path = tmp_path / "c.npz"
+    simulate(cube(iterations=700), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    saved = read_checkpoint(path)
+    cand = saved.state_arrays["candidates"]
+    assert cand.ndim == 2 and cand.shape[0] > 1
+    saved.state_arrays["candidates"] = cand.reshape(-1)
+    write_checkpoint(path, saved)
+    same_result(uninterrupted, simulate(cube(), "cpu", resume=path, graph=graph))
+
+
 @pytest.mark.parametrize("scene,n,total,cut,simulation", [
     ("cube", 8, 40015, 10003, {}),  # cut at the first equilibrium, then three compressions
     ("tetrahedron", 20, 4000, 1999, {"force_pass": "scatter"}),

@@ -72,8 +72,9 @@ def test_replace_is_checked():
 # --- memory --------------------------------------------------------------------------------------------------------
 
 
-def test_too_many_nodes_for_the_memory(capsys):
-    msg = one_error(capsys, "cube", "--nodes", "130000000")  # under the 2^27 a lattice holds, over this machine
+def test_too_many_nodes_for_the_memory(capsys, monkeypatch):
+    monkeypatch.setattr("warp_lattice.memory.host_available", lambda: 64.0 * 2**30)  # any machine: 64 GiB free
+    msg = one_error(capsys, "cube", "--nodes", "130000000")  # under the 2^27 nodes a lattice holds
     assert msg.startswith("simulation.nodes = 130000000 needs about") and "is free: at most about" in msg
     assert "bytes a node" in msg
 

@@ -127,3 +127,30 @@ def test_the_cli_reports_a_fault_in_one_line(monkeypatch, tmp_path, capsys):
     data = json.loads(report.read_text())
     assert data["reliability"]["fault"]["kind"] == "non_finite" and data["final"]["iteration"] == 100
     assert data["converged"] is False
+
+
+def test_a_wrapped_valence_sum_raises(device):
+    """An int32 valence sum that wrapped (past 2^31) is refused, not turned into a spring count and a k."""
+    from warp_lattice.kernels import worlds as wk
+
+    from warp_lattice.errors import CapacityError
+    from warp_lattice.iteration import StepConstants, sample_inside
+    from warp_lattice.scale import run_scale
+    from warp_lattice.worlds import WorldSpec, WorldsStepper
+
+    scene = cube(n=50)
+    env, sim = scene.envelope, scene.params.simulation
+    sc = run_scale(scene.params, env.volume)
+    const = StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence, sim.winding_accuracy,
+                          sc.spacing)
+    pos = sample_inside(env, 50, np.random.default_rng(1), device)
+    plain = Stepper(LatticeState(pos, device, 400), env, const)
+    plain._stats_init.assign(np.array([0, 2**31 - 1, 0, -2**31, 0, 0], dtype=np.int32))
+    with pytest.raises(CapacityError, match="valence sum of 50 nodes overflowed"):
+        plain.step(300.0, 1000.0, 0.0)
+    ws = WorldsStepper([WorldSpec(pos, env, const)], device, 400)
+    init = ws._stats_init.numpy()
+    init[:, wk.WS_DEGREE_SUM] = -2**31
+    ws._stats_init.assign(init)
+    with pytest.raises(CapacityError, match="valence sum overflowed"):
+        ws.step(np.array([300.0]), np.array([1000.0]), np.zeros(1))

@@ -118,7 +118,8 @@ def restore_state(state, arrays: dict[str, np.ndarray], plain: dict[str, Any]) -
         if not isinstance(current, wp.array):
             continue
         if current.ndim == 2 and data.ndim == 1:  # a candidate list saved flat, (S * N,), before the (S, N) layout
-            data = data.reshape(-1, current.shape[1])
+            n = int(getattr(state, "n", 0))
+            data = data.reshape(-1, n) if n and data.size % n == 0 and data.size > 1 else data.reshape(1, -1)
         if tuple(current.numpy().shape) == tuple(data.shape):
             current.assign(data)
         else:

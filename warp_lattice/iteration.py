@@ -156,6 +156,7 @@ class Stepper:
                               FEATURE_EPS, c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance])
         self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.motion_partial])
         threads = min(s.n, REDUCE_THREADS)
+        assert threads >= s.motion_partial.shape[0], "the valence reduction folds every motion slot: one thread each"
         self._valence_stats = rec(reduce.valence_stats, threads, [s.valence, s.n, threads, *self.valence_band, s.stats,
                                                                   s.motion_partial, s.motion])
         self._build_list = rec(springs.build_candidates, s.n, [self.grid.id, s.t, 0.0, s.candidates,

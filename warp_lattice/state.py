@@ -15,7 +15,7 @@ MOTION_SLOTS = 256
 """Slots of the per-iteration speed and drift maxima (see ``kernels.integrate.move_and_damp``)."""
 MAX_NODES = 2**27
 """Most nodes of one state (134,217,728): the device counters (spring count, valence sum) are int32, and stay
-exact up to a mean valence of 16 at this N."""
+exact below a mean valence of 16 at this N."""
 
 
 def check_node_count(n: int) -> None:
@@ -91,7 +91,9 @@ class LatticeState:
 
     def grow_candidates(self, slots: int) -> None:
         """Reallocate the candidate list for ``slots`` candidates per node."""
-        if 4 * self.n > INT32_MAX:  # Warp keeps an array's byte strides as int32: a row (N int32) must stay < 2 GiB
+        # Warp keeps an array's byte strides as int32: a row (N int32) must stay < 2 GiB (true under MAX_NODES;
+        # kept so the limit is stated where the layout is)
+        if 4 * self.n > INT32_MAX:
             raise CapacityError(f"candidate list overflow: a row of {self.n} nodes exceeds Warp's 2 GiB stride")
         try:
             self.candidates = wp.zeros((slots, self.n), dtype=wp.int32, device=self.device)
