@@ -10,7 +10,7 @@ l0 = 1.1 L / N^(1/3) (random points then have about the valence of a settled lat
 timed iterations are ones a run really does (a Verlet list rebuilt now and then, counted).
 Median of ``--iterations`` iterations, each timed with device synchronisation (``node-it/s`` is
 of the median; the mean column includes the iterations that rebuilt the Verlet list, counted
-under ``builds``).
+under ``builds``; the JSON's ``ms_list_build_mean`` is the mean of those alone).
 
 Variants: ``gather-verlet`` (the default of a run), ``gather-grid`` (a hash-grid query every
 iteration), ``scatter`` (springs into the buffer through an atomic counter, forces with atomics),
@@ -76,18 +76,22 @@ def bench_one(scene_name: str, n: int, device: str, variant: str, iterations: in
         mean_val = 2.0 * step(mean_val) / n
     wp.synchronize_device(dev)
     builds0 = ws.list_builds
-    times = []
+    times, rebuilt = [], []
     for _ in range(iterations):
+        before = ws.list_builds
         t = time.perf_counter()
         springs = step(mean_val)
         wp.synchronize_device(dev)
         times.append(time.perf_counter() - t)
+        rebuilt.append(ws.list_builds > before)
         mean_val = 2.0 * springs / n
+    with_build = [dt for dt, r in zip(times, rebuilt, strict=True) if r]
     mem = (wp.get_mempool_used_mem_current(dev) - mem0) if dev.is_cuda else _state_bytes(state)
     ms = 1e3 * statistics.median(times)
     return {"scene": scene_name, "variant": variant, "device": device, "device_name": dev.name, "nodes": n,
             "ms_per_iteration": ms, "ms_mean": 1e3 * float(np.mean(times)),
             "ms_p10": 1e3 * float(np.percentile(times, 10)), "ms_p90": 1e3 * float(np.percentile(times, 90)),
+            "ms_list_build_mean": 1e3 * float(np.mean(with_build)) if with_build else None,
             "node_iterations_per_s": n / (ms * 1e-3), "springs": springs, "average_valence": 2 * springs / n,
             "edge_capacity": state.edge_capacity, "edge_occupancy": springs / state.edge_capacity,
             "candidate_slots": state.candidate_slots, "list_builds_while_timed": ws.list_builds - builds0,
