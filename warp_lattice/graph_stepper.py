@@ -5,7 +5,7 @@ The iteration's inputs (l0, D, k, k_a, pad) go to the device in one copy and its
 graphs, where the plain Stepper issues each launch and copy from the host. The lattice is bit-identical to the
 plain Stepper's (force sums are fixed point; the same list-rebuild and reorder rule), and a checkpoint of either
 resumes with the other. Where it pays is measured: on the CPU, where the host's calls are much of a small
-run's time, complete runs of 20 / 100 / 240 / 1,000 nodes take 33 / 27 / 11 / 5 % less time (so ``simulate``
+run's time, complete runs of 20 / 100 / 240 / 1,000 nodes take 54 / 36 / 29 / 12 % less time (so ``simulate``
 uses it there by default); on one H100 (``bench/results/step_v3_h100.json``) it is 10-20 % slower than the plain
 Stepper from 1e4 to 1e7 nodes (the host calls are not what bounds an iteration there, and the worlds kernels read
 more per node), so CUDA runs launch kernel by kernel unless asked (``graph=True``, ``--graph on``).
@@ -63,9 +63,9 @@ class GraphStepper:
 
     def step(self, l0: float, pad_height: float, mean_valence: float) -> IterationStats:
         """One full iteration at rest length ``l0`` with the pad at ``pad_height``."""
-        w = self.worlds.step(np.array([l0]), np.array([pad_height]), np.array([mean_valence]))
-        self.last = IterationStats(int(w.springs[0]), int(w.min_valence[0]), int(w.max_valence[0]),
-                                   float(w.max_speed[0]), int(w.below[0]), int(w.above[0]), self.valence_band)
+        springs, lo, hi, below, above, speed = self.worlds.step_one(float(l0), float(pad_height),
+                                                                   float(mean_valence))
+        self.last = IterationStats(springs, lo, hi, speed, below, above, self.valence_band)
         return self.last
 
     def kick(self, sigma: float, seed: int) -> None:

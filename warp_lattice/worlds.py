@@ -330,6 +330,38 @@ class WorldsStepper:
                                st[:, worlds.WS_ABOVE].copy(), speed)
         return self.last
 
+    def step_one(self, l0: float, pad: float, mean_valence: float) -> tuple[int, int, int, int, int, float]:
+        """:meth:`step` for a batch of one world, in scalars: (springs, min valence, max valence, nodes below and
+        above the band, max speed). The same float64 arithmetic as :meth:`step`, without its (B,)-array work, which
+        is most of the host's time in a small run."""
+        if self.b != 1:
+            raise ParamError(f"step_one steps a batch of one world, this one has {self.b}")
+        threshold = float(self.c_D[0]) * l0
+        k = 1.0 / max(mean_valence, float(self.min_mean_valence[0]))
+        damping = float(self.damping[0])
+        self._wf_view[0] = (l0, threshold, k, float(self.ratio[0]) * k, pad, damping)
+        self.threshold[0] = threshold
+        self._run("predict", self._predict)
+        self._rebuilt[0] = False
+        s_last, s_prev = self._speeds
+        if self._active[0]:  # the rule of _ensure_list, in scalars: rebuild only where it would
+            drift = float(self._drift[0]) + (1.0 + damping) * float(s_last[0]) + damping * float(s_prev[0])
+            if not (self._list_valid[0] and 2.0 * drift + (threshold - float(self._list_threshold[0]))
+                    <= float(self._list_skin[0])):
+                self._ensure_list()
+        self._run("forces", self._forces_to_stats)
+        wp.synchronize_device(self.device)
+        st = self._stats_view[0]
+        degree = int(st[worlds.WS_DEGREE_SUM])
+        if degree < 0:
+            raise CapacityError(f"a world's valence sum overflowed its int32 counter ({self.state.n:,} nodes)")
+        speed = float(self._motion_view[0, worlds.WM_SPEED])
+        self._drift[0] = 0.0 if self._rebuilt[0] else float(self._motion_view[0, worlds.WM_DRIFT])
+        s_prev[0] = speed  # the arrays swap roles: (this speed, the last one)
+        self._speeds = (s_prev, s_last)
+        return (degree // 2, int(st[worlds.WS_MIN]), int(st[worlds.WS_MAX]), int(st[worlds.WS_BELOW]),
+                int(st[worlds.WS_ABOVE]), speed)
+
     def kick(self, sigma: np.ndarray, seed: np.ndarray) -> None:
         """Gaussian velocity kicks: world w gets std ``sigma[w]`` per axis (0: none) from stream ``seed[w]``; the
         kicked worlds rebuild their candidate lists."""
