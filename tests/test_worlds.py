@@ -146,3 +146,24 @@ def test_a_failed_capture_falls_back_to_launches(monkeypatch):
             b = ws.step(np.full(1, 2.0 + 4 * it), np.full(1, 500.0), mv)
             mv = 2.0 * a.springs / 50
     assert not ws.graph and np.array_equal(ref.positions()[0], ws.positions()[0]) and a.springs[0] == b.springs[0]
+
+
+def test_step_one_is_step_for_one_world(device):
+    """The scalar one-world step gives what the (B,)-array step gives, iteration by iteration (list rebuilds too)."""
+    n = 120
+    x = sample_inside(BOX, n, np.random.default_rng(5), device)
+    spec = WorldSpec(x, BOX, _constants(n, BOX))
+    a = WorldsStepper([spec], device, 16 * n, reorder_every=1)
+    b = WorldsStepper([spec], device, 16 * n, reorder_every=1)
+    mv = 0.0
+    for it in range(300):
+        l0 = 40.0 + 0.5 * it
+        w = a.step(np.array([l0]), np.array([1000.0]), np.array([mv]))
+        one = b.step_one(l0, 1000.0, mv)
+        assert one == (int(w.springs[0]), int(w.min_valence[0]), int(w.max_valence[0]), int(w.below[0]),
+                       int(w.above[0]), float(w.max_speed[0]))
+        mv = 2.0 * one[0] / n
+    assert a.list_builds == b.list_builds > 1
+    assert np.array_equal(a.positions()[0], b.positions()[0])
+    with pytest.raises(ParamError, match="one world"):
+        WorldsStepper([spec, spec], device, 32 * n).step_one(40.0, 1000.0, 0.0)
