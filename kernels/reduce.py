@@ -3,6 +3,16 @@
 import warp as wp
 
 
+@wp.func
+def fold_valence(k: int, band_min: int, band_max: int, s: int, lo: int, hi: int, below: int, above: int):
+    """One node's valence ``k`` folded into a thread's (sum, min, max, below the band, above the band)."""
+    if k < band_min:
+        below += 1
+    if k > band_max:
+        above += 1
+    return s + k, wp.min(lo, k), wp.max(hi, k), below, above
+
+
 @wp.kernel
 def valence_stats(
     valence: wp.array(dtype=wp.int32),
@@ -32,14 +42,7 @@ def valence_stats(
     above = int(0)
     i = b
     while i < n:
-        k = valence[i]
-        s += k
-        lo = wp.min(lo, k)
-        hi = wp.max(hi, k)
-        if k < band_min:
-            below += 1
-        if k > band_max:
-            above += 1
+        s, lo, hi, below, above = fold_valence(valence[i], band_min, band_max, s, lo, hi, below, above)
         i += stride
     wp.atomic_add(stats, 3, s)
     if below > 0:

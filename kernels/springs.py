@@ -35,6 +35,31 @@ def build_springs(
     valence[i] = deg
 
 
+@wp.func
+def collect_candidates(
+    query: wp.HashGridQuery,
+    t: wp.array(dtype=wp.vec3),
+    i: int,
+    radius: float,
+    candidates: wp.array2d(dtype=wp.int32),
+):
+    """Every j != i of ``query`` within ``radius`` of t[i] into column i of ``candidates`` (as far as its S rows
+    go); returns the true count, also past S."""
+    p = t[i]
+    r2 = radius * radius
+    slots = candidates.shape[0]
+    c = int(0)
+    j = int(0)
+    while wp.hash_grid_query_next(query, j):
+        if j != i:
+            d = t[j] - p
+            if wp.dot(d, d) <= r2:
+                if c < slots:
+                    candidates[c, i] = j
+                c += 1
+    return c
+
+
 @wp.kernel
 def build_candidates(
     grid: wp.uint64,
@@ -52,21 +77,9 @@ def build_candidates(
     ``overflow[0]`` so the host can grow the list and build again: candidates are never dropped.
     """
     i = wp.tid()
-    p = t[i]
-    r2 = radius * radius
-    slots = candidates.shape[0]
-    c = int(0)
-    query = wp.hash_grid_query(grid, p, radius)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        if j != i:
-            d = t[j] - p
-            if wp.dot(d, d) <= r2:
-                if c < slots:
-                    candidates[c, i] = j
-                c += 1
+    c = collect_candidates(wp.hash_grid_query(grid, t[i], radius), t, i, radius, candidates)
     candidate_count[i] = c
-    if c > slots:
+    if c > candidates.shape[0]:
         wp.atomic_max(overflow, 0, c)
 
 

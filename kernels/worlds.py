@@ -15,8 +15,9 @@ import warp as wp
 
 from .boundary import boundary_response
 from .forces import candidate_forces, from_fixed
+from .reduce import fold_valence
 from .reorder import cell_index
-from .springs import write_candidate_springs
+from .springs import collect_candidates, write_candidate_springs
 
 WF_L0 = wp.constant(0)
 WF_THRESHOLD = wp.constant(1)
@@ -83,22 +84,10 @@ def build_candidates_worlds(
     if rebuild[w] == 0:
         return
     t_build[i] = t[i]
-    p = t[i]
     r = radius[w]
-    r2 = r * r
-    slots = candidates.shape[0]
-    c = int(0)
-    query = wp.hash_grid_query(grid, p, r, w)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        if j != i:
-            d = t[j] - p
-            if wp.dot(d, d) <= r2:
-                if c < slots:
-                    candidates[c, i] = j
-                c += 1
+    c = collect_candidates(wp.hash_grid_query(grid, t[i], r, w), t, i, r, candidates)
     candidate_count[i] = c
-    if c > slots:
+    if c > candidates.shape[0]:
         wp.atomic_max(overflow, 0, c)
 
 
@@ -270,14 +259,7 @@ def valence_stats_worlds(
             above = int(0)
             band_min = band[w, 0]
             band_max = band[w, 1]
-        k = valence[i]
-        s += k
-        lo = wp.min(lo, k)
-        hi = wp.max(hi, k)
-        if k < band_min:
-            below += 1
-        if k > band_max:
-            above += 1
+        s, lo, hi, below, above = fold_valence(valence[i], band_min, band_max, s, lo, hi, below, above)
         i += stride
     if w >= 0:
         flush_valence(stats, w, s, lo, hi, below, above)

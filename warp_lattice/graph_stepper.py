@@ -20,9 +20,6 @@ from .iteration import IterationStats, StepConstants
 from .state import LatticeState
 from .worlds import WorldSpec, WorldsStepper
 
-PLAIN_KEYS = ("reorders", "list_builds", "threshold", "_list_valid", "_list_threshold", "_list_skin", "_drift")
-"""The plain Stepper's checkpointed scalars that the one world keeps as (1,) arrays."""
-
 
 def graph_supported(force_pass: str, verlet_skin: float) -> bool:
     """Whether a run with this force pass and skin can be stepped from graphs (the Verlet gather pass only)."""

@@ -83,6 +83,17 @@ def force_scale(envelope: Envelope) -> float:
     return float(2.0 ** (50 - math.ceil(math.log2(diagonal))))
 
 
+def list_covers(valid, drift, s_last, s_prev, damping, threshold, list_threshold, skin):
+    """Whether a Verlet list (built with ``skin`` at ``list_threshold``, ``valid``) still holds every pair within
+    ``threshold`` this iteration: the last measured ``drift`` plus the most one iteration can add,
+    (1 + damping) s_last + damping s_prev, twice, plus the threshold's growth, within the skin.
+
+    Floats or (B,) arrays alike (the same float64 operations in the same order either way).
+    """
+    bound = drift + (1.0 + damping) * s_last + damping * s_prev
+    return valid & (2.0 * bound + (threshold - list_threshold) <= skin)
+
+
 REDUCE_THREADS = 65536
 """Threads of the grid-stride valence reduction (at most N)."""
 
@@ -222,8 +233,8 @@ class Stepper:
         an iteration): no extra synchronisation, and still exact.
         """
         s_last, s_prev = self._speeds
-        drift = self._drift + (1.0 + self.const.damping) * s_last + self.const.damping * s_prev
-        if self._list_valid and 2.0 * drift + (threshold - self._list_threshold) <= self._list_skin:
+        if list_covers(self._list_valid, self._drift, s_last, s_prev, self.const.damping, threshold,
+                       self._list_threshold, self._list_skin):
             return
         s = self.state
         skin = self.verlet_skin * self._cell(threshold)

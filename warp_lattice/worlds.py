@@ -27,6 +27,7 @@ from .iteration import (
     StepConstants,
     force_scale,
     grid_dimensions,
+    list_covers,
     slot_grid_dims,
 )
 from .kernels import worlds
@@ -201,9 +202,9 @@ class WorldsStepper:
         worlds' candidates are searched. A reorder moves every slot, so it comes with a rebuild of all.
         """
         s_last, s_prev = self._speeds
-        drift = self._drift + (1.0 + self.damping) * s_last + self.damping * s_prev
         act = self.active_mask
-        ok = self._list_valid & (2.0 * drift + (self.threshold - self._list_threshold) <= self._list_skin)
+        ok = list_covers(self._list_valid, self._drift, s_last, s_prev, self.damping, self.threshold,
+                         self._list_threshold, self._list_skin)
         need = act & ~ok
         if not need.any():
             return
@@ -345,9 +346,9 @@ class WorldsStepper:
         self._rebuilt[0] = False
         s_last, s_prev = self._speeds
         if self._active[0]:  # the rule of _ensure_list, in scalars: rebuild only where it would
-            drift = float(self._drift[0]) + (1.0 + damping) * float(s_last[0]) + damping * float(s_prev[0])
-            if not (self._list_valid[0] and 2.0 * drift + (threshold - float(self._list_threshold[0]))
-                    <= float(self._list_skin[0])):
+            if not list_covers(bool(self._list_valid[0]), float(self._drift[0]), float(s_last[0]),
+                               float(s_prev[0]), damping, threshold, float(self._list_threshold[0]),
+                               float(self._list_skin[0])):
                 self._ensure_list()
         self._run("forces", self._forces_to_stats)
         wp.synchronize_device(self.device)
