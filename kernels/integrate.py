@@ -16,17 +16,18 @@ def predict_positions_with_drift(
     v: wp.array(dtype=wp.vec3),
     t_build: wp.array(dtype=wp.vec3),
     t: wp.array(dtype=wp.vec3),
-    partial: wp.array2d(dtype=wp.float32),
+    partial: wp.array2d(dtype=wp.int32),
 ):
     """t = x + v, and partial[i % P, 1] = the largest |t - t_build| (the drift since the candidate list was
-    built) of the nodes of that slot; ``reduce.valence_stats`` folds the P slots (see ``move_and_damp``)."""
+    built) of the nodes of that slot, as float32 bits; ``reduce.valence_stats`` folds the P slots (see
+    ``move_and_damp``)."""
     i = wp.tid()
     ti = x[i] + v[i]
     t[i] = ti
-    drift = wp.length(ti - t_build[i])
+    bits = wp.cast(wp.length(ti - t_build[i]), wp.int32)
     slot = i % partial.shape[0]
-    if drift > partial[slot, 1]:
-        wp.atomic_max(partial, slot, 1, drift)
+    if bits > partial[slot, 1]:
+        wp.atomic_max(partial, slot, 1, bits)
 
 
 @wp.kernel
@@ -34,22 +35,24 @@ def move_and_damp(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     damping: float,
-    partial: wp.array2d(dtype=wp.float32),
+    partial: wp.array2d(dtype=wp.int32),
 ):
-    """x += v, the largest |v| into ``partial[i % P, 0]``, then v *= damping.
+    """x += v, the largest |v| into ``partial[i % P, 0]`` (its float32 bits), then v *= damping.
 
     A float atomic max is a compare-and-swap loop: on one address, the ~10^5 threads a GPU runs at
     once all read the initial 0 and queue up (80 us an iteration on an H100, measured, at any N of
-    10^5 and above). Spread over P slots, and issued only where it would raise the value read, they
-    stay few per address; ``reduce.valence_stats`` folds the slots into the one maximum.
+    10^5 and above; 21 us still over 256 slots). The bits of a float >= 0 order as int32 do, so the
+    maximum is taken by the int32 atomic max, one instruction with no retry loop, over P slots and
+    only where it would raise the value read; ``reduce.valence_stats`` folds the slots into the
+    one maximum. Exact: the same float comes out.
     """
     i = wp.tid()
     vi = v[i]
     x[i] = x[i] + vi
-    speed = wp.length(vi)
+    bits = wp.cast(wp.length(vi), wp.int32)
     slot = i % partial.shape[0]
-    if speed > partial[slot, 0]:
-        wp.atomic_max(partial, slot, 0, speed)
+    if bits > partial[slot, 0]:
+        wp.atomic_max(partial, slot, 0, bits)
     v[i] = vi * damping
 
 

@@ -45,17 +45,17 @@ def predict_worlds(
     t_build: wp.array(dtype=wp.vec3),
     t: wp.array(dtype=wp.vec3),
     slots: int,
-    partial: wp.array2d(dtype=wp.float32),
+    partial: wp.array2d(dtype=wp.int32),
 ):
     """t = x + v for the nodes of active worlds; the largest |t - t_build| of world w's nodes into its partial
-    slots ``partial[w * slots + i % slots, WM_DRIFT]`` (folded by ``fold_motion_worlds``)."""
+    slots ``partial[w * slots + i % slots, WM_DRIFT]`` as float32 bits (folded by ``fold_motion_worlds``)."""
     i = wp.tid()
     w = world[i]
     if active[w] == 0:
         return
     ti = x[i] + v[i]
     t[i] = ti
-    d = wp.length(ti - t_build[i])
+    d = wp.cast(wp.length(ti - t_build[i]), wp.int32)
     k = w * slots + i % slots
     if d > partial[k, WM_DRIFT]:
         wp.atomic_max(partial, k, WM_DRIFT, d)
@@ -166,15 +166,15 @@ def respond_to_boundary_worlds(
 
 
 @wp.kernel
-def fold_motion_worlds(slots: int, partial: wp.array2d(dtype=wp.float32), motion: wp.array2d(dtype=wp.float32)):
+def fold_motion_worlds(slots: int, partial: wp.array2d(dtype=wp.int32), motion: wp.array2d(dtype=wp.float32)):
     """motion[w] = the maxima of world w's partial slots, which are cleared for the next iteration (one thread a
     slot; the host zeroes ``motion`` first)."""
     k = wp.tid()
     w = k // slots
-    speed = partial[k, WM_SPEED]
-    drift = partial[k, WM_DRIFT]
-    partial[k, WM_SPEED] = 0.0
-    partial[k, WM_DRIFT] = 0.0
+    speed = wp.cast(partial[k, WM_SPEED], wp.float32)
+    drift = wp.cast(partial[k, WM_DRIFT], wp.float32)
+    partial[k, WM_SPEED] = 0
+    partial[k, WM_DRIFT] = 0
     if speed > motion[w, WM_SPEED]:
         wp.atomic_max(motion, w, WM_SPEED, speed)
     if drift > motion[w, WM_DRIFT]:
@@ -189,10 +189,10 @@ def move_and_damp_worlds(
     active: wp.array(dtype=wp.int32),
     wf: wp.array2d(dtype=wp.float32),
     slots: int,
-    partial: wp.array2d(dtype=wp.float32),
+    partial: wp.array2d(dtype=wp.int32),
 ):
     """x += v, the largest |v| of world w's move into its partial slots (as ``predict_worlds``), v *= the world's
-    damping. Partial slots keep a large world's float atomic maxima off one address (see
+    damping. Partial slots and int32 atomics on the float bits keep a large world's maxima off one address (see
     ``integrate.move_and_damp``)."""
     i = wp.tid()
     w = world[i]
@@ -200,7 +200,7 @@ def move_and_damp_worlds(
         return
     vi = v[i]
     x[i] = x[i] + vi
-    s = wp.length(vi)
+    s = wp.cast(wp.length(vi), wp.int32)
     k = w * slots + i % slots
     if s > partial[k, WM_SPEED]:
         wp.atomic_max(partial, k, WM_SPEED, s)

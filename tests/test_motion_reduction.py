@@ -38,7 +38,7 @@ def test_speed_and_drift_maxima_equal_numpy(device, n):
 
 
 def test_per_world_maxima_through_partial_slots(device):
-    """Worlds of 5, 300 and 20,000 nodes, their maxima spread over 1, 4 or 256 slots a world: each world's own."""
+    """Worlds of 5, 300 and 20,000 nodes, maxima spread over 1, 4, 256 or 1,024 slots a world: each world's own."""
     from warp_lattice.kernels import worlds as wk
 
     sizes = [5, 300, 20000]
@@ -48,13 +48,13 @@ def test_per_world_maxima_through_partial_slots(device):
     x = rng.uniform(-50, 50, (n, 3)).astype(np.float32)
     v = (rng.normal(0, 2, (n, 3)) * rng.uniform(0, 1, (n, 1)) ** 4).astype(np.float32)
     t_build = (x + rng.normal(0, 1, (n, 3))).astype(np.float32)
-    for slots in (1, 4, 256):
+    for slots in (1, 4, 256, 1024):
         arr = {k: wp.array(a, dtype=wp.vec3, device=device) for k, a in (("x", x), ("v", v), ("tb", t_build))}
         t = wp.zeros(n, dtype=wp.vec3, device=device)
         w_arr = wp.array(world, dtype=wp.int32, device=device)
         active = wp.ones(3, dtype=wp.int32, device=device)
         wf = wp.array(np.tile(np.array([0, 0, 0, 0, 0, 0.9], np.float32), (3, 1)), dtype=wp.float32, device=device)
-        partial = wp.zeros((3 * slots, 2), dtype=wp.float32, device=device)
+        partial = wp.zeros((3 * slots, 2), dtype=wp.int32, device=device)
         motion = wp.zeros((3, 2), dtype=wp.float32, device=device)
         wp.launch(wk.predict_worlds, n, inputs=[arr["x"], arr["v"], w_arr, active, arr["tb"], t, slots, partial],
                   device=device)

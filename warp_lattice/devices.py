@@ -79,3 +79,32 @@ def set_deterministic(mode: str) -> None:
              "gpu-to-gpu": wp.DeterministicMode.GPU_TO_GPU}[mode]
     for module in (forces, springs):
         wp.set_module_options({"deterministic": value}, module=module)
+    if mode != "off":
+        wp.set_module_options({"deterministic_max_records": DETERMINISTIC_RECORDS}, module=springs)
+
+
+DETERMINISTIC_RECORDS = 32
+"""Slot-counter calls one thread of ``springs.build_springs`` may make in deterministic mode (its springs to
+higher-numbered nodes), at first. Warp sizes its temporary records per thread from this bound, as its static
+analysis cannot bound the grid query's loop; a node with more raises ``WarpDeterminismError`` before anything
+is written, and ``more_deterministic_records`` doubles the bound for the relaunch."""
+MAX_DETERMINISTIC_RECORDS = 4096
+
+
+def more_deterministic_records() -> int:
+    """Double the springs module's per-thread record bound after a ``WarpDeterminismError`` (recompiles it).
+
+    Returns the new bound; raises ``CapacityError`` past ``MAX_DETERMINISTIC_RECORDS`` (a node with that many
+    springs is a lattice collapsed onto itself, not one to build deterministically).
+    """
+    import warp as wp
+
+    from .errors import CapacityError
+    from .kernels import springs
+
+    now = int(wp.get_module_options(module=springs).get("deterministic_max_records", 0)) or DETERMINISTIC_RECORDS
+    if now >= MAX_DETERMINISTIC_RECORDS:
+        raise CapacityError(f"deterministic mode: a node has more springs to later nodes than the {now} records "
+                            "Warp may keep per thread; run without --deterministic")
+    wp.set_module_options({"deterministic_max_records": 2 * now}, module=springs)
+    return 2 * now

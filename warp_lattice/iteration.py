@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from .devices import more_deterministic_records
 from .envelope import Envelope
 from .errors import CapacityError, EnvelopeError
 from .kernels import boundary, forces, integrate, reduce, reorder, springs
@@ -205,7 +206,12 @@ class Stepper:
                 self._list_springs.launch()
             else:
                 self._springs.set_param_at_index(2, self.threshold)
-                self._springs.launch()
+                try:
+                    self._springs.launch()
+                except wp.WarpDeterminismError:  # deterministic mode: more springs a node than records kept
+                    more_deterministic_records()
+                    self._record()
+                    continue
             count = int(s.stats.numpy()[STAT_SPRINGS])
             if count <= s.edge_capacity:
                 return count

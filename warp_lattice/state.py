@@ -11,7 +11,7 @@ from .errors import CapacityError
 
 STAT_SPRINGS, STAT_MIN_VALENCE, STAT_MAX_VALENCE, STAT_DEGREE_SUM, STAT_BELOW, STAT_ABOVE = range(6)
 INT32_MAX = 2**31 - 1
-MOTION_SLOTS = 256
+MOTION_SLOTS = 1024
 """Slots of the per-iteration speed and drift maxima (see ``kernels.integrate.move_and_damp``)."""
 MAX_NODES = 2**27
 """Most nodes of one state (134,217,728): the device counters (spring count, valence sum) are int32, and stay
@@ -40,8 +40,9 @@ class LatticeState:
             sum of valences (2 x springs), nodes below the valence band, nodes above it].
         motion: (2,) float32, [the largest |v| of the last move, the largest drift |t - t_build| of the
             temporary positions since the candidate list was built].
-        motion_partial: (P, 2) float32, the same maxima per slot i % P (P = min(N, 256)) while an iteration
-            runs; folded into ``motion`` and cleared by the valence reduction.
+        motion_partial: (P, 2) int32, the same maxima per slot i % P (P = min(N, 1024)) while an iteration
+            runs, as the bits of the float32 values (they order as int32 for values >= 0); folded into
+            ``motion`` and cleared by the valence reduction.
         t_build: (N,) vec3f, the temporary positions the candidate list was built on.
         ids: (N,) int32, the node (its index in the input order) held in each slot; slots are reordered
             by hash cell for memory locality, every host view (positions, springs) is in node order.
@@ -65,7 +66,7 @@ class LatticeState:
         self.edges = wp.zeros(max(int(edge_capacity), 1), dtype=wp.vec2i, device=device)
         self.stats = wp.zeros(6, dtype=wp.int32, device=device)
         self.motion = wp.zeros(2, dtype=wp.float32, device=self.device)
-        self.motion_partial = wp.zeros((min(n, MOTION_SLOTS), 2), dtype=wp.float32, device=self.device)
+        self.motion_partial = wp.zeros((min(n, MOTION_SLOTS), 2), dtype=wp.int32, device=self.device)
         self.t_build = wp.zeros(n, dtype=wp.vec3, device=self.device)
         self.regrowths = 0
         self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=self.device)

@@ -133,7 +133,7 @@ class WorldsStepper:
         self.motion = wp.zeros((b, worlds.WM_COLUMNS), dtype=wp.float32, device=d)
         self.motion_slots = int(min(MOTION_SLOTS, max(1, int(sizes.max()) // 64)))
         """Partial slots a world's speed and drift maxima are spread over (1 for small worlds)."""
-        self.motion_partial = wp.zeros((b * self.motion_slots, worlds.WM_COLUMNS), dtype=wp.float32, device=d)
+        self.motion_partial = wp.zeros((b * self.motion_slots, worlds.WM_COLUMNS), dtype=wp.int32, device=d)
         self._stats_host = wp.zeros((b, worlds.WS_COLUMNS), dtype=wp.int32, device="cpu", pinned=pinned)
         self._stats_view = self._stats_host.numpy()
         self._motion_host = wp.zeros((b, worlds.WM_COLUMNS), dtype=wp.float32, device="cpu", pinned=pinned)
