@@ -22,7 +22,6 @@ def valence_stats(
     band_max: int,
     stats: wp.array(dtype=wp.int32),
     partial: wp.array2d(dtype=wp.int32),
-    motion: wp.array(dtype=wp.float32),
 ):
     """stats[1] = min valence, stats[2] = max valence, stats[3] = sum of valences (= 2 springs),
     stats[4] = nodes below ``band_min``, stats[5] = nodes above ``band_max``.
@@ -32,7 +31,8 @@ def valence_stats(
     the atomics on these three addresses stay few at any N. The host seeds stats[1..3].
 
     Thread b < P also folds slot b of the move's partial maxima (largest |v|, largest drift; float32
-    bits) into ``motion`` [0] and [1] and clears the slot for the next iteration (launch size >= P).
+    bits, the int32 maximum of which is the float maximum) into stats[6] and stats[7] and clears the
+    slot for the next iteration (launch size >= P).
     """
     b = wp.tid()
     s = int(0)
@@ -54,11 +54,11 @@ def valence_stats(
     if hi > stats[2]:
         wp.atomic_max(stats, 2, hi)
     if b < partial.shape[0]:
-        speed = wp.cast(partial[b, 0], wp.float32)
-        drift = wp.cast(partial[b, 1], wp.float32)
+        speed = partial[b, 0]
+        drift = partial[b, 1]
         partial[b, 0] = 0
         partial[b, 1] = 0
-        if speed > motion[0]:
-            wp.atomic_max(motion, 0, speed)
-        if drift > motion[1]:
-            wp.atomic_max(motion, 1, drift)
+        if speed > stats[6]:
+            wp.atomic_max(stats, 6, speed)
+        if drift > stats[7]:
+            wp.atomic_max(stats, 7, drift)

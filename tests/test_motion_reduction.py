@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 from warp_lattice.kernels import integrate, reduce
 
-from warp_lattice.state import MOTION_SLOTS, LatticeState
+from warp_lattice.state import MOTION_SLOTS, STAT_SPEED_BITS, LatticeState
 
 
 @pytest.mark.parametrize("n", [1, 7, MOTION_SLOTS, 3 * MOTION_SLOTS + 5, 20000])
@@ -21,17 +21,16 @@ def test_speed_and_drift_maxima_equal_numpy(device, n):
         v_now = (v * scale).astype(np.float32)
         expected_speed = np.linalg.norm(v_now, axis=1).max()
         expected_drift = np.linalg.norm(x.astype(np.float32) + v_now - t_build.astype(np.float32), axis=1).max()
-        s.motion.zero_()
         s.v.assign(v_now)
         s.x.assign(x.astype(np.float32))
         wp.launch(integrate.predict_positions_with_drift, n, inputs=[s.x, s.v, s.t_build, s.t, s.motion_partial],
                   device=device)
         wp.launch(integrate.move_and_damp, n, inputs=[s.x, s.v, 0.9, s.motion_partial], device=device)
         threads = min(n, 65536)
-        s.stats.assign(np.array([0, 2**31 - 1, 0, 0, 0, 0], dtype=np.int32))
-        wp.launch(reduce.valence_stats, threads, inputs=[s.valence, n, threads, 3, 12, s.stats, s.motion_partial,
-                                                         s.motion], device=device)
-        speed, drift = s.motion.numpy()
+        s.stats.assign(np.array([0, 2**31 - 1, 0, 0, 0, 0, 0, 0], dtype=np.int32))
+        wp.launch(reduce.valence_stats, threads, inputs=[s.valence, n, threads, 3, 12, s.stats, s.motion_partial],
+                  device=device)
+        speed, drift = s.stats.numpy()[STAT_SPEED_BITS:].view(np.float32)
         assert speed == pytest.approx(expected_speed, rel=1e-6)
         assert drift == pytest.approx(expected_drift, rel=1e-6)
         assert not s.motion_partial.numpy().any()

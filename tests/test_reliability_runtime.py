@@ -145,7 +145,7 @@ def test_a_wrapped_valence_sum_raises(device):
                           sc.spacing)
     pos = sample_inside(env, 50, np.random.default_rng(1), device)
     plain = Stepper(LatticeState(pos, device, 400), env, const)
-    plain._stats_init.assign(np.array([0, 2**31 - 1, 0, -2**31, 0, 0], dtype=np.int32))
+    plain._stats_init.assign(np.array([0, 2**31 - 1, 0, -2**31, 0, 0, 0, 0], dtype=np.int32))
     with pytest.raises(CapacityError, match="valence sum of 50 nodes overflowed"):
         plain.step(300.0, 1000.0, 0.0)
     ws = WorldsStepper([WorldSpec(pos, env, const)], device, 400)

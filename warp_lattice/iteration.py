@@ -22,6 +22,7 @@ from .state import (
     STAT_DEGREE_SUM,
     STAT_MAX_VALENCE,
     STAT_MIN_VALENCE,
+    STAT_SPEED_BITS,
     STAT_SPRINGS,
     LatticeState,
 )
@@ -139,12 +140,12 @@ class Stepper:
         self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
         self.force_scale = wp.float64(force_scale(envelope))
         big = np.iinfo(np.int32).max
-        self._stats_init = wp.array(np.array([0, big, 0, 0, 0, 0], dtype=np.int32), dtype=wp.int32,
+        self._stats_init = wp.array(np.array([0, big, 0, 0, 0, 0, 0, 0], dtype=np.int32), dtype=wp.int32,
                                     device=self.device)
         pinned = self.device.is_cuda
-        self._stats_host = wp.zeros(6, dtype=wp.int32, device="cpu", pinned=pinned)
-        self._motion_host = wp.zeros(2, dtype=wp.float32, device="cpu", pinned=pinned)
-        self._stats_view, self._motion_view = self._stats_host.numpy(), self._motion_host.numpy()
+        self._stats_host = wp.zeros(8, dtype=wp.int32, device="cpu", pinned=pinned)
+        self._stats_view = self._stats_host.numpy()
+        self._motion_view = self._stats_view[STAT_SPEED_BITS:].view(np.float32)  # (speed, drift), same memory
         self.threshold = 0.0
         self.last = IterationStats(0, 0, 0, 0.0)
         self._record()
@@ -170,7 +171,7 @@ class Stepper:
         threads = min(s.n, REDUCE_THREADS)
         assert threads >= s.motion_partial.shape[0], "the valence reduction folds every motion slot: one thread each"
         self._valence_stats = rec(reduce.valence_stats, threads, [s.valence, s.n, threads, *self.valence_band, s.stats,
-                                                                  s.motion_partial, s.motion])
+                                                                  s.motion_partial])
         self._build_list = rec(springs.build_candidates, s.n, [self.grid.id, s.t, 0.0, s.candidates,
                                                                s.candidate_count, s.candidate_overflow])
         self._list_springs = rec(springs.springs_from_candidates, s.n,
@@ -180,7 +181,6 @@ class Stepper:
                                  self.force_scale])
 
     def predict(self) -> None:
-        self.state.motion.zero_()
         (self._predict_drift if self.verlet else self._predict).launch()
 
     def build_grid(self, threshold: float) -> None:
@@ -263,7 +263,6 @@ class Stepper:
             s.grow_candidates(int(needed * 1.25) + 4)
             self._record()
         wp.copy(s.t_build, s.t)
-        s.motion.zero_()
         s.motion_partial.zero_()  # this iteration's drift was measured against the old t_build
         self._list_valid = True
         self._list_threshold = threshold
@@ -328,7 +327,6 @@ class Stepper:
     def read_stats(self) -> IterationStats:
         """Copy the reductions to the host (one synchronisation)."""
         wp.copy(self._stats_host, self.state.stats)
-        wp.copy(self._motion_host, self.state.motion)
         wp.synchronize_device(self.device)
         st, motion = self._stats_view, self._motion_view
         self._drift = float(motion[1])
