@@ -12,7 +12,7 @@ case "${1:-v4}" in
       tests/test_deterministic_records.py tests/test_graph_stepper.py tests/test_force_passes.py 2>&1 | tail -3
     timeout 130 python bench/step.py --device cuda --sizes 10000,100000,1000000,10000000 --scenes cube \
       --variants gather-verlet,worlds --settle 600 --iterations 40 --json $OUT/step_v4.json 2>&1 | tail -9
-    timeout 60 python bench/kernel_times.py --sizes 100000,10000000 --json $OUT/kernel_times_v4.json 2>&1 | tail -30
+    timeout 70 python bench/kernel_times.py --sizes 10000,100000,10000000 --json $OUT/kernel_times_v4.json 2>&1 | tail -45
     timeout 90 python bench/determinism.py --device cuda --nodes 1000000 --modes off,run-to-run,gpu-to-gpu \
       --json $OUT/determinism_h100.json 2>&1 | tail -6
     timeout ${T1:-170} python bench/converge.py --device cuda --sizes 1000000 --max-iterations 2000000 \
