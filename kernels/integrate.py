@@ -2,6 +2,8 @@
 
 import warp as wp
 
+from .reduce import order_bits
+
 
 @wp.kernel
 def predict_positions(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), t: wp.array(dtype=wp.vec3)):
@@ -24,7 +26,7 @@ def predict_positions_with_drift(
     i = wp.tid()
     ti = x[i] + v[i]
     t[i] = ti
-    bits = wp.cast(wp.length(ti - t_build[i]), wp.int32)
+    bits = order_bits(wp.length(ti - t_build[i]))
     slot = i % partial.shape[0]
     if bits > partial[slot, 1]:
         wp.atomic_max(partial, slot, 1, bits)
@@ -49,7 +51,7 @@ def move_and_damp(
     i = wp.tid()
     vi = v[i]
     x[i] = x[i] + vi
-    bits = wp.cast(wp.length(vi), wp.int32)
+    bits = order_bits(wp.length(vi))
     slot = i % partial.shape[0]
     if bits > partial[slot, 0]:
         wp.atomic_max(partial, slot, 0, bits)

@@ -4,6 +4,15 @@ import warp as wp
 
 
 @wp.func
+def order_bits(x: float):
+    """The int32 bits of ``x`` >= 0, which order as the floats do, so an int32 atomic max takes the float maximum
+    (one instruction, no compare-and-swap loop). NaN counts as +inf: a NaN speed is never read as rest."""
+    if wp.isnan(x):
+        return wp.cast(wp.inf, wp.int32)
+    return wp.cast(x, wp.int32)
+
+
+@wp.func
 def fold_valence(k: int, band_min: int, band_max: int, s: int, lo: int, hi: int, below: int, above: int):
     """One node's valence ``k`` folded into a thread's (sum, min, max, below the band, above the band)."""
     if k < band_min:

@@ -15,7 +15,7 @@ import warp as wp
 
 from .boundary import boundary_response
 from .forces import candidate_forces, from_fixed
-from .reduce import fold_valence
+from .reduce import fold_valence, order_bits
 from .reorder import cell_index
 from .springs import collect_candidates, write_candidate_springs
 
@@ -55,7 +55,7 @@ def predict_worlds(
         return
     ti = x[i] + v[i]
     t[i] = ti
-    d = wp.cast(wp.length(ti - t_build[i]), wp.int32)
+    d = order_bits(wp.length(ti - t_build[i]))
     k = w * slots + i % slots
     if d > partial[k, WM_DRIFT]:
         wp.atomic_max(partial, k, WM_DRIFT, d)
@@ -200,7 +200,7 @@ def move_and_damp_worlds(
         return
     vi = v[i]
     x[i] = x[i] + vi
-    s = wp.cast(wp.length(vi), wp.int32)
+    s = order_bits(wp.length(vi))
     k = w * slots + i % slots
     if s > partial[k, WM_SPEED]:
         wp.atomic_max(partial, k, WM_SPEED, s)

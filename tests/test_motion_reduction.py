@@ -67,3 +67,35 @@ def test_per_world_maxima_through_partial_slots(device):
             assert got[w, 0] == pytest.approx(np.linalg.norm(v[sl], axis=1).max(), rel=1e-6)
             assert got[w, 1] == pytest.approx(np.linalg.norm(x[sl] + v[sl] - t_build[sl], axis=1).max(), rel=1e-6)
         assert not partial.numpy().any()
+
+
+def test_a_nan_speed_reads_as_infinite(device):
+    """NaN bits do not order as floats: a NaN speed or drift is taken as +inf, never as rest, on both paths."""
+    from warp_lattice.kernels import worlds as wk
+
+    n = 3000
+    rng = np.random.default_rng(9)
+    x = rng.uniform(-50, 50, (n, 3)).astype(np.float32)
+    v = rng.normal(0, 1, (n, 3)).astype(np.float32)
+    v[1234] = [np.nan, 0.0, 0.0]
+    s = LatticeState(x, device, 8)
+    s.v.assign(v)
+    s.t_build.assign(x)
+    wp.launch(integrate.predict_positions_with_drift, n, inputs=[s.x, s.v, s.t_build, s.t, s.motion_partial],
+              device=device)
+    wp.launch(integrate.move_and_damp, n, inputs=[s.x, s.v, 0.9, s.motion_partial], device=device)
+    s.stats.assign(np.array([0, 2**31 - 1, 0, 0, 0, 0, 0, 0], dtype=np.int32))
+    wp.launch(reduce.valence_stats, n, inputs=[s.valence, n, n, 3, 12, s.stats, s.motion_partial], device=device)
+    assert np.all(np.isposinf(s.stats.numpy()[STAT_SPEED_BITS:].view(np.float32)))
+
+    world = np.zeros(n, dtype=np.int32)
+    partial = wp.zeros((4, 2), dtype=wp.int32, device=device)
+    motion = wp.zeros((1, 2), dtype=wp.float32, device=device)
+    xa, va, tb = (wp.array(a, dtype=wp.vec3, device=device) for a in (x, v, x))
+    wa, active = wp.array(world, dtype=wp.int32, device=device), wp.ones(1, dtype=wp.int32, device=device)
+    wf = wp.array(np.array([[0, 0, 0, 0, 0, 0.9]], np.float32), dtype=wp.float32, device=device)
+    wp.launch(wk.predict_worlds, n, inputs=[xa, va, wa, active, tb, wp.zeros(n, dtype=wp.vec3, device=device), 4,
+                                            partial], device=device)
+    wp.launch(wk.move_and_damp_worlds, n, inputs=[xa, va, wa, active, wf, 4, partial], device=device)
+    wp.launch(wk.fold_motion_worlds, 4, inputs=[4, partial, motion], device=device)
+    assert np.all(np.isposinf(motion.numpy()))

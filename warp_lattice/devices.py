@@ -84,27 +84,51 @@ def set_deterministic(mode: str) -> None:
 
 
 DETERMINISTIC_RECORDS = 32
-"""Slot-counter calls one thread of ``springs.build_springs`` may make in deterministic mode (its springs to
-higher-numbered nodes), at first. Warp sizes its temporary records per thread from this bound, as its static
-analysis cannot bound the grid query's loop; a node with more raises ``WarpDeterminismError`` before anything
-is written, and ``more_deterministic_records`` doubles the bound for the relaunch."""
+"""Slot-counter calls one thread of the spring builds (``springs.build_springs``, ``springs_from_candidates``) may
+make in deterministic mode (its springs to higher-numbered nodes), at first. Warp sizes its temporary records per
+thread from this bound, as its static analysis cannot bound the loops over a node's neighbours; a node with more
+raises ``WarpDeterminismError``, and ``more_deterministic_records`` doubles the bound for the relaunch."""
 MAX_DETERMINISTIC_RECORDS = 4096
+DETERMINISTIC_STORAGE = 2**31 - 1
+"""Most temporary records of one deterministic launch (Warp's limit): nodes x the per-thread bound."""
 
 
-def more_deterministic_records() -> int:
-    """Double the springs module's per-thread record bound after a ``WarpDeterminismError`` (recompiles it).
+def deterministic_records() -> int:
+    """The springs module's per-thread record bound now (what a launch recorded now is compiled with)."""
+    import warp as wp
 
-    Returns the new bound; raises ``CapacityError`` past ``MAX_DETERMINISTIC_RECORDS`` (a node with that many
-    springs is a lattice collapsed onto itself, not one to build deterministically).
+    from .kernels import springs
+
+    return int(wp.get_module_options(module=springs).get("deterministic_max_records", 0)) or DETERMINISTIC_RECORDS
+
+
+def records_ran_out(error: Exception) -> bool:
+    """Whether a ``WarpDeterminismError`` says a thread made more slot-counter calls than its bound."""
+    text = str(error)
+    return "per-thread limit" in text or "temporary storage has room" in text
+
+
+def more_deterministic_records(nodes: int, seen: int) -> int:
+    """The bound to relaunch with after a spring build of ``nodes`` threads, compiled with bound ``seen``, ran out.
+
+    Doubles the springs module's bound (it recompiles) unless another launch already raised it past ``seen``.
+    Raises ``CapacityError`` past ``MAX_DETERMINISTIC_RECORDS`` (a node with that many springs is a lattice
+    collapsed onto itself) or where nodes x the bound passes Warp's temporary storage.
     """
     import warp as wp
 
     from .errors import CapacityError
     from .kernels import springs
 
-    now = int(wp.get_module_options(module=springs).get("deterministic_max_records", 0)) or DETERMINISTIC_RECORDS
+    now = deterministic_records()
+    if now > seen:
+        return now
     if now >= MAX_DETERMINISTIC_RECORDS:
         raise CapacityError(f"deterministic mode: a node has more springs to later nodes than the {now} records "
                             "Warp may keep per thread; run without --deterministic")
+    if nodes * 2 * now > DETERMINISTIC_STORAGE:
+        raise CapacityError(f"deterministic mode: {nodes:,} nodes x {2 * now} records a node pass the "
+                            f"{DETERMINISTIC_STORAGE:,} temporary records Warp keeps for one launch; "
+                            "run without --deterministic")
     wp.set_module_options({"deterministic_max_records": 2 * now}, module=springs)
     return 2 * now

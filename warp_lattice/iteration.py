@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from .devices import more_deterministic_records
+from .devices import deterministic_records, more_deterministic_records, records_ran_out
 from .envelope import Envelope
 from .errors import CapacityError, EnvelopeError
 from .kernels import boundary, forces, integrate, reduce, reorder, springs
@@ -152,6 +152,7 @@ class Stepper:
 
     def _record(self) -> None:
         s, c, d = self.state, self.const, self.device
+        self._records = deterministic_records()  # the record bound of deterministic mode these launches have
 
         def rec(kernel, dim, inputs):
             return wp.launch(kernel, dim, inputs=inputs, device=d, record_cmd=True)
@@ -203,15 +204,18 @@ class Stepper:
             wp.copy(s.stats, self._stats_init)
             if from_list:
                 self._list_springs.set_param_at_index(3, self.threshold)
-                self._list_springs.launch()
+                launch = self._list_springs
             else:
                 self._springs.set_param_at_index(2, self.threshold)
-                try:
-                    self._springs.launch()
-                except wp.WarpDeterminismError:  # deterministic mode: more springs a node than records kept
-                    more_deterministic_records()
-                    self._record()
-                    continue
+                launch = self._springs
+            try:
+                launch.launch()
+            except wp.WarpDeterminismError as err:  # deterministic mode: a node has more springs than records kept
+                if not records_ran_out(err):
+                    raise
+                more_deterministic_records(s.n, self._records)
+                self._record()  # launches compiled with the new bound; the next pass rewrites every output
+                continue
             count = int(s.stats.numpy()[STAT_SPRINGS])
             if count <= s.edge_capacity:
                 return count
