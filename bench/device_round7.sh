@@ -23,4 +23,19 @@ case "${1:-v4}" in
       --json $OUT/determinism_h100.json 2>&1 | tail -6
     timeout ${T1:-150} python bench/converge.py --device cuda --sizes 1000000 --max-iterations 2000000 \
       --report-every 100000 --json $OUT/converge_1e6_v4.json 2>&1 | tail -8 ;;
+  short)  # the same, most needed first, to fit a call of ~6 minutes
+    timeout 75 python bench/step.py --device cuda --sizes 10000,100000,1000000,10000000 --scenes cube \
+      --variants gather-verlet,worlds --settle 600 --iterations 40 --json $OUT/step_v4.json 2>&1 | tail -9
+    [ -d ../.devtree_base ] && (cd ../.devtree_base && PYTHONPATH=$PWD:/tmp/site timeout 50 python bench/step.py \
+      --device cuda --sizes 100000,10000000 --scenes cube --variants gather-verlet --settle 300 --iterations 40 \
+      --json $OUT/step_base_1894b6d.json 2>&1 | tail -3)
+    timeout 30 python bench/step.py --device cuda --sizes 100000,10000000 --scenes cube --variants gather-verlet \
+      --settle 300 --iterations 40 --json $OUT/step_v4_settle300.json 2>&1 | tail -3
+    timeout 45 python bench/kernel_times.py --sizes 10000,100000,10000000 --json $OUT/kernel_times_v4.json 2>&1 | tail -45
+    timeout 60 python bench/determinism.py --device cuda --nodes 1000000 --modes off,run-to-run,gpu-to-gpu \
+      --json $OUT/determinism_h100.json 2>&1 | tail -6
+    timeout 60 python -m pytest -q -p no:cacheprovider -k "cuda" tests/test_motion_reduction.py \
+      tests/test_deterministic_records.py tests/test_force_passes.py 2>&1 | tail -3
+    timeout ${T1:-140} python bench/converge.py --device cuda --sizes 1000000 --max-iterations 2000000 \
+      --report-every 100000 --json $OUT/converge_1e6_v4.json 2>&1 | tail -8 ;;
 esac
