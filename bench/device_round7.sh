@@ -38,4 +38,13 @@ case "${1:-v4}" in
       tests/test_deterministic_records.py tests/test_force_passes.py 2>&1 | tail -3
     timeout ${T1:-140} python bench/converge.py --device cuda --sizes 1000000 --max-iterations 2000000 \
       --report-every 100000 --json $OUT/converge_1e6_v4.json 2>&1 | tail -8 ;;
+  tiny)  # under 3 minutes: the change against its baseline on the same card, and the deterministic mode's cost
+    timeout 40 python bench/step.py --device cuda --sizes 100000,1000000,10000000 --scenes cube \
+      --variants gather-verlet --settle 300 --iterations 40 --json $OUT/step_v4_settle300.json 2>&1 | tail -4
+    [ -d ../.devtree_base ] && (cd ../.devtree_base && PYTHONPATH=$PWD:/tmp/site timeout 50 python bench/step.py \
+      --device cuda --sizes 100000,1000000,10000000 --scenes cube --variants gather-verlet --settle 300 \
+      --iterations 40 --json $OUT/step_base_1894b6d.json 2>&1 | tail -4)
+    timeout 50 python bench/determinism.py --device cuda --nodes 1000000 --modes off,run-to-run \
+      --json $OUT/determinism.json 2>&1 | tail -5
+    timeout 25 python bench/kernel_times.py --sizes 100000 --json $OUT/kernel_times_v4.json 2>&1 | tail -16 ;;
 esac
