@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
-def profile(n: int, settle: int, iterations: int) -> list[dict]:
+def profile(n: int, settle: int, iterations: int, queue: bool = False) -> list[dict]:
     import warp as wp
 
     from warp_lattice.iteration import StepConstants, Stepper, sample_inside
@@ -34,7 +34,7 @@ def profile(n: int, settle: int, iterations: int) -> list[dict]:
     dev = wp.get_device("cuda")
     state = LatticeState(sample_inside(env, n, np.random.default_rng(1), dev), dev, int(sim.edge_capacity_per_node * n))
     st = Stepper(state, env, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence,
-                                           sim.winding_accuracy, sc.spacing), reorder_every=1)
+                                           sim.winding_accuracy, sc.spacing), reorder_every=1, boundary_queue=queue)
     l0, top, mv = 1.1 * sc.spacing, float(env.bounds[1, 2]), 0.0
     for _ in range(settle):
         mv = 2.0 * st.step(l0, top, mv).springs / n
@@ -51,7 +51,7 @@ def profile(n: int, settle: int, iterations: int) -> list[dict]:
         entry[0] += 1
         entry[1] += r.elapsed
     total = sum(t for _, t in agg.values())
-    return [{"device_name": dev.name, "nodes": n, "activity": name, "calls": c,
+    return [{"device_name": dev.name, "nodes": n, "boundary_queue": queue, "activity": name, "calls": c,
              "us_per_iteration": t / iterations * 1e3, "share": t / total}
             for name, (c, t) in sorted(agg.items(), key=lambda kv: -kv[1][1])]
 
@@ -62,6 +62,7 @@ def main() -> int:
     ap.add_argument("--settle", type=int, default=500)
     ap.add_argument("--iterations", type=int, default=20)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--queue", action="store_true", help="also profile the queued boundary response (two passes)")
     args = ap.parse_args()
     import warp as wp
 
@@ -69,10 +70,12 @@ def main() -> int:
         print("kernel_times.py: needs a CUDA device (Warp's activity timing is CUDA only)", file=sys.stderr)
         return 2
     rows = []
-    for n in (int(float(s)) for s in args.sizes.split(",")):
-        part = profile(n, args.settle, args.iterations)
+    runs = [(int(float(s)), q) for s in args.sizes.split(",") for q in ((False, True) if args.queue else (False,))]
+    for n, queue in runs:
+        part = profile(n, args.settle, args.iterations, queue)
         rows += part
-        print(f"{'N':>10} {'activity':<40} {'calls':>6} {'us/it':>9} {'share':>6}  ({part[0]['device_name']})")
+        label = "queued boundary" if queue else ""
+        print(f"{'N':>10} {'activity':<40} {'calls':>6} {'us/it':>9} {'share':>6}  ({part[0]['device_name']}) {label}")
         for r in part:
             print(f"{n:>10} {r['activity']:<40} {r['calls']:>6} {r['us_per_iteration']:9.1f} {r['share']:6.1%}")
         if args.json:

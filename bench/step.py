@@ -16,7 +16,8 @@ Variants: ``gather-verlet`` (the default of a run), ``gather-grid`` (a hash-grid
 iteration), ``scatter`` (springs into the buffer through an atomic counter, forces with atomics),
 ``worlds`` (the Verlet gather pass as one world of :class:`~warp_lattice.worlds.WorldsStepper`: the
 iteration replayed from two captured graphs, its inputs read from device arrays, the path of
-``simulate_batch``).
+``simulate_batch``), ``queued`` (``gather-verlet`` with the boundary response in two passes: the nodes
+that need a mesh query gathered into a queue first; the same iteration bit for bit).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import time
 import numpy as np
 
 VARIANTS = {"gather-verlet": ("gather", 0.25), "gather-grid": ("gather", 0.0), "scatter": ("scatter", 0.0),
-            "worlds": ("gather", 0.25)}
+            "worlds": ("gather", 0.25), "queued": ("gather", 0.25)}
 
 
 def bench_one(scene_name: str, n: int, device: str, variant: str, iterations: int, settle: int) -> dict:
@@ -67,7 +68,8 @@ def bench_one(scene_name: str, n: int, device: str, variant: str, iterations: in
             return int(w.springs[0])
     else:
         state = LatticeState(pos, dev, edge_capacity=int(sim.edge_capacity_per_node * n))
-        st = ws = Stepper(state, env, consts, force_pass=force_pass, verlet_skin=skin, reorder_every=1)
+        st = ws = Stepper(state, env, consts, force_pass=force_pass, verlet_skin=skin, reorder_every=1,
+                          boundary_queue=variant == "queued")
 
         def step(mv: float):
             return st.step(l0, top, mv).springs

@@ -45,6 +45,12 @@ def closest_signed(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: fl
 
 
 @wp.func
+def needs_mesh(step: float, c: float):
+    """Whether a move of length ``step`` from a node of clearance ``c`` may reach the surface (a mesh query)."""
+    return step >= c
+
+
+@wp.func
 def boundary_response(mesh: wp.uint64, xi: wp.vec3, vi: wp.vec3, c: float, up: wp.vec3, pad_height: float,
                       max_dist: float, feature_eps: float, winding_accuracy: float, sign_mode: int, rounds: int,
                       pad_tolerance: float):
@@ -53,7 +59,7 @@ def boundary_response(mesh: wp.uint64, xi: wp.vec3, vi: wp.vec3, c: float, up: w
     p = clamp_below(xi + vi, up, pad_height)
     step = wp.length(p - xi)
     clearance = c - step
-    if step >= c:
+    if needs_mesh(step, c):
         for _r in range(rounds):
             q = closest_signed(mesh, p, max_dist, feature_eps, winding_accuracy, sign_mode)
             cp = wp.vec3(q[0], q[1], q[2])
@@ -95,6 +101,67 @@ def respond_to_boundary(
     (0 where it was projected onto it).
     """
     i = wp.tid()
+    vn, c = boundary_response(mesh, x[i], v[i], clearance[i], up, pad_height, max_dist, feature_eps,
+                              winding_accuracy, sign_mode, rounds, pad_tolerance)
+    v[i] = vn
+    clearance[i] = c
+
+
+@wp.kernel
+def respond_or_queue(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    clearance: wp.array(dtype=wp.float32),
+    up: wp.vec3,
+    pad_height: float,
+    queue: wp.array(dtype=wp.int32),
+    stats: wp.array(dtype=wp.int32),
+    count_index: int,
+):
+    """The first of the two passes of the queued boundary response (``respond_to_queued`` is the second).
+
+    A node whose move is shorter than its clearance gets the response ``respond_to_boundary`` gives it
+    without a query (the pad's clamp only). The slot of every other node goes to ``queue``, counted at
+    ``stats[count_index]`` (seeded 0). On a GPU the mesh queries then run in as few warps as there are
+    queued nodes / 32, not in every warp that holds one of them (40 % of the warps at 1e5 nodes, 10 %
+    of the nodes queried).
+    """
+    i = wp.tid()
+    xi = x[i]
+    p = clamp_below(xi + v[i], up, pad_height)
+    step = wp.length(p - xi)
+    c = clearance[i]
+    if needs_mesh(step, c):
+        queue[wp.atomic_add(stats, count_index, 1)] = i
+    else:
+        v[i] = p - xi
+        clearance[i] = c - step
+
+
+@wp.kernel
+def respond_to_queued(
+    mesh: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    clearance: wp.array(dtype=wp.float32),
+    up: wp.vec3,
+    pad_height: float,
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
+    rounds: int,
+    pad_tolerance: float,
+    queue: wp.array(dtype=wp.int32),
+    stats: wp.array(dtype=wp.int32),
+    count_index: int,
+):
+    """``respond_to_boundary`` for the nodes ``respond_or_queue`` queued (launched over N threads, those past
+    the count return at once): the same response, bit for bit."""
+    k = wp.tid()
+    if k >= stats[count_index]:
+        return
+    i = queue[k]
     vn, c = boundary_response(mesh, x[i], v[i], clearance[i], up, pad_height, max_dist, feature_eps,
                               winding_accuracy, sign_mode, rounds, pad_tolerance)
     v[i] = vn

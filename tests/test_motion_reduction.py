@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 from warp_lattice.kernels import integrate, reduce
 
-from warp_lattice.state import MOTION_SLOTS, STAT_SPEED_BITS, LatticeState
+from warp_lattice.state import MOTION_SLOTS, STAT_QUEUED, STAT_SPEED_BITS, LatticeState, stats_seed
 
 
 @pytest.mark.parametrize("n", [1, 7, MOTION_SLOTS, 3 * MOTION_SLOTS + 5, 20000])
@@ -27,10 +27,10 @@ def test_speed_and_drift_maxima_equal_numpy(device, n):
                   device=device)
         wp.launch(integrate.move_and_damp, n, inputs=[s.x, s.v, 0.9, s.motion_partial], device=device)
         threads = min(n, 65536)
-        s.stats.assign(np.array([0, 2**31 - 1, 0, 0, 0, 0, 0, 0], dtype=np.int32))
+        s.stats.assign(stats_seed())
         wp.launch(reduce.valence_stats, threads, inputs=[s.valence, n, threads, 3, 12, s.stats, s.motion_partial],
                   device=device)
-        speed, drift = s.stats.numpy()[STAT_SPEED_BITS:].view(np.float32)
+        speed, drift = s.stats.numpy()[STAT_SPEED_BITS:STAT_QUEUED].view(np.float32)
         assert speed == pytest.approx(expected_speed, rel=1e-6)
         assert drift == pytest.approx(expected_drift, rel=1e-6)
         assert not s.motion_partial.numpy().any()
@@ -84,9 +84,9 @@ def test_a_nan_speed_reads_as_infinite(device):
     wp.launch(integrate.predict_positions_with_drift, n, inputs=[s.x, s.v, s.t_build, s.t, s.motion_partial],
               device=device)
     wp.launch(integrate.move_and_damp, n, inputs=[s.x, s.v, 0.9, s.motion_partial], device=device)
-    s.stats.assign(np.array([0, 2**31 - 1, 0, 0, 0, 0, 0, 0], dtype=np.int32))
+    s.stats.assign(stats_seed())
     wp.launch(reduce.valence_stats, n, inputs=[s.valence, n, n, 3, 12, s.stats, s.motion_partial], device=device)
-    assert np.all(np.isposinf(s.stats.numpy()[STAT_SPEED_BITS:].view(np.float32)))
+    assert np.all(np.isposinf(s.stats.numpy()[STAT_SPEED_BITS:STAT_QUEUED].view(np.float32)))
 
     world = np.zeros(n, dtype=np.int32)
     partial = wp.zeros((4, 2), dtype=wp.int32, device=device)

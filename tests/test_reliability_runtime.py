@@ -14,7 +14,7 @@ from warp_lattice.graph_stepper import GraphStepper
 from warp_lattice.invariants import InvariantChecker
 from warp_lattice.iteration import Stepper
 from warp_lattice.simulate import CheckpointPolicy, Checks
-from warp_lattice.state import LatticeState
+from warp_lattice.state import STAT_DEGREE_SUM, LatticeState, stats_seed
 
 
 def cube(n=20, iterations=600, every=100, **simulation):
@@ -145,7 +145,9 @@ def test_a_wrapped_valence_sum_raises(device):
                           sc.spacing)
     pos = sample_inside(env, 50, np.random.default_rng(1), device)
     plain = Stepper(LatticeState(pos, device, 400), env, const)
-    plain._stats_init.assign(np.array([0, 2**31 - 1, 0, -2**31, 0, 0, 0, 0], dtype=np.int32))
+    seed = stats_seed()
+    seed[STAT_DEGREE_SUM] = -2**31
+    plain._stats_init.assign(seed)
     with pytest.raises(CapacityError, match="valence sum of 50 nodes overflowed"):
         plain.step(300.0, 1000.0, 0.0)
     ws = WorldsStepper([WorldSpec(pos, env, const)], device, 400)

@@ -19,12 +19,15 @@ from .kernels import boundary, forces, integrate, reduce, reorder, springs
 from .state import (
     STAT_ABOVE,
     STAT_BELOW,
+    STAT_COUNT,
     STAT_DEGREE_SUM,
     STAT_MAX_VALENCE,
     STAT_MIN_VALENCE,
+    STAT_QUEUED,
     STAT_SPEED_BITS,
     STAT_SPRINGS,
     LatticeState,
+    stats_seed,
 )
 
 FEATURE_EPS = 1e-3
@@ -107,13 +110,16 @@ class Stepper:
     and sums their forces in one pass, without atomics or the spring buffer (the buffer is filled
     on demand, by :meth:`springs_now`, for snapshots); ``scatter`` writes every spring to the
     buffer through an atomic counter and accumulates forces per spring with atomics (the
-    thesis's formulation, literally). Every kernel launch is recorded once
+    thesis's formulation, literally). ``boundary_queue``: the boundary response in two passes, the nodes
+    that need a mesh query first gathered into a queue (the same response bit for bit; fewer GPU
+    warps run the queries). Every kernel launch is recorded once
     (``record_cmd=True``) and replayed with only its scalars changed; the launches that read
     the spring buffer are recorded again when it grows.
     """
 
     def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants, force_pass: str = "gather",
-                 verlet_skin: float = 0.25, reorder_every: int = 0, valence_band: tuple[int, int] = (3, 12)):
+                 verlet_skin: float = 0.25, reorder_every: int = 0, valence_band: tuple[int, int] = (3, 12),
+                 boundary_queue: bool = False):
         if force_pass not in FORCE_PASSES:
             raise ValueError(f"force_pass must be one of {FORCE_PASSES}")
         self.state = state
@@ -121,6 +127,7 @@ class Stepper:
         self.force_pass = force_pass
         self.verlet_skin = verlet_skin
         self.reorder_every = reorder_every
+        self.boundary_queue = bool(boundary_queue)
         self.valence_band = (int(valence_band[0]), int(valence_band[1]))
         self.reorders = 0
         self._sorter: SlotSorter | None = None
@@ -139,13 +146,12 @@ class Stepper:
         self.up = wp.vec3(0.0, 0.0, 1.0)
         self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
         self.force_scale = wp.float64(force_scale(envelope))
-        big = np.iinfo(np.int32).max
-        self._stats_init = wp.array(np.array([0, big, 0, 0, 0, 0, 0, 0], dtype=np.int32), dtype=wp.int32,
-                                    device=self.device)
+        self._stats_init = wp.array(stats_seed(), dtype=wp.int32, device=self.device)
+        self._queue = wp.zeros(state.n if self.boundary_queue else 1, dtype=wp.int32, device=self.device)
         pinned = self.device.is_cuda
-        self._stats_host = wp.zeros(8, dtype=wp.int32, device="cpu", pinned=pinned)
+        self._stats_host = wp.zeros(STAT_COUNT, dtype=wp.int32, device="cpu", pinned=pinned)
         self._stats_view = self._stats_host.numpy()
-        self._motion_view = self._stats_view[STAT_SPEED_BITS:].view(np.float32)  # (speed, drift), same memory
+        self._motion_view = self._stats_view[STAT_SPEED_BITS:STAT_QUEUED].view(np.float32)  # (speed, drift)
         self.threshold = 0.0
         self.last = IterationStats(0, 0, 0, 0.0)
         self._record()
@@ -168,6 +174,12 @@ class Stepper:
         self._boundary = rec(boundary.respond_to_boundary, s.n,
                              [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist,
                               FEATURE_EPS, c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance])
+        self._free_or_queue = rec(boundary.respond_or_queue, s.n, [s.x, s.v, s.clearance, self.up, 0.0, self._queue,
+                                                                   s.stats, STAT_QUEUED])
+        self._queued = rec(boundary.respond_to_queued, s.n,
+                           [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist, FEATURE_EPS,
+                            c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance, self._queue, s.stats,
+                            STAT_QUEUED])
         self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.motion_partial])
         threads = min(s.n, REDUCE_THREADS)
         assert threads >= s.motion_partial.shape[0], "the valence reduction folds every motion slot: one thread each"
@@ -320,8 +332,14 @@ class Stepper:
         self._list_gather.launch()
 
     def apply_boundary(self, pad_height: float) -> None:
-        self._boundary.set_param_at_index(BOUNDARY_PAD_INDEX, pad_height)
-        self._boundary.launch()
+        if self.boundary_queue:
+            self._free_or_queue.set_param_at_index(QUEUE_PAD_INDEX, pad_height)
+            self._queued.set_param_at_index(BOUNDARY_PAD_INDEX, pad_height)
+            self._free_or_queue.launch()
+            self._queued.launch()
+        else:
+            self._boundary.set_param_at_index(BOUNDARY_PAD_INDEX, pad_height)
+            self._boundary.launch()
 
     def move(self) -> None:
         """x += v, v *= damping, then the valence and speed reductions (results stay on the device)."""
@@ -403,7 +421,9 @@ def slot_grid_dims(extent: np.ndarray, cell: float, worlds: int = 1) -> list[int
 
 FORCE_PASSES = ("gather", "scatter")
 BOUNDARY_PAD_INDEX = 5
-"""Position of ``pad_height`` among ``respond_to_boundary``'s arguments."""
+"""Position of ``pad_height`` among the arguments of ``respond_to_boundary`` (and of ``respond_to_queued``)."""
+QUEUE_PAD_INDEX = 4
+"""Position of ``pad_height`` among ``respond_or_queue``'s arguments."""
 
 
 def sample_inside(envelope: Envelope, n: int, rng: np.random.Generator, device, winding_accuracy: float = 2.0,

@@ -10,8 +10,17 @@ import warp as wp
 from .errors import CapacityError
 
 (STAT_SPRINGS, STAT_MIN_VALENCE, STAT_MAX_VALENCE, STAT_DEGREE_SUM, STAT_BELOW, STAT_ABOVE, STAT_SPEED_BITS,
- STAT_DRIFT_BITS) = range(8)
+ STAT_DRIFT_BITS, STAT_QUEUED, STAT_COUNT) = range(10)
 INT32_MAX = 2**31 - 1
+
+
+def stats_seed() -> np.ndarray:
+    """What ``LatticeState.stats`` holds before an iteration's reductions: 0, except the min valence (int32 max)."""
+    seed = np.zeros(STAT_COUNT, dtype=np.int32)
+    seed[STAT_MIN_VALENCE] = INT32_MAX
+    return seed
+
+
 MOTION_SLOTS = 1024
 """Slots of the per-iteration speed and drift maxima (see ``kernels.integrate.move_and_damp``)."""
 MAX_NODES = 2**27
@@ -37,11 +46,12 @@ class LatticeState:
         valence: (N,) int32, springs per node of the current iteration.
         clearance: (N,) float32, lower bound of each node's distance to the envelope surface.
         edges: (C,) vec2i, the spring buffer; the first ``stats[0]`` entries are valid when that is <= C.
-        stats: (8,) int32, [springs written to the buffer (counts past C), min valence, max valence,
+        stats: (9,) int32, [springs written to the buffer (counts past C), min valence, max valence,
             sum of valences (2 x springs), nodes below the valence band, nodes above it, the largest |v| of
             the last move, the largest drift |t - t_build| of the temporary positions since the candidate
-            list was built]; the last two are float32 bits (they order as int32 for values >= 0). One
-            array, so an iteration seeds it with one copy and reads it back with one.
+            list was built, nodes queued for a mesh query by the queued boundary response]; the largest
+            |v| and drift are float32 bits (they order as int32 for values >= 0). One array, so an
+            iteration seeds it with one copy (``stats_seed``) and reads it back with one.
         motion_partial: (P, 2) int32, the two maxima per slot i % P (P = min(N, 1024)) while an iteration
             runs (float32 bits); folded into ``stats`` and cleared by the valence reduction.
         t_build: (N,) vec3f, the temporary positions the candidate list was built on.
@@ -65,7 +75,7 @@ class LatticeState:
         self.valence = wp.zeros(n, dtype=wp.int32, device=device)
         self.clearance = wp.zeros(n, dtype=wp.float32, device=device)
         self.edges = wp.zeros(max(int(edge_capacity), 1), dtype=wp.vec2i, device=device)
-        self.stats = wp.zeros(8, dtype=wp.int32, device=device)
+        self.stats = wp.zeros(STAT_COUNT, dtype=wp.int32, device=device)
         self.motion_partial = wp.zeros((min(n, MOTION_SLOTS), 2), dtype=wp.int32, device=self.device)
         self.t_build = wp.zeros(n, dtype=wp.vec3, device=self.device)
         self.regrowths = 0
