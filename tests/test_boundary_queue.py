@@ -10,8 +10,12 @@ from warp_lattice.scale import run_scale
 from warp_lattice.state import STAT_QUEUED, LatticeState
 
 
-@pytest.mark.parametrize("scene_name", ["cube", "torus", "dumbbell"])
-def test_queued_response_is_the_one_pass_response(device, scene_name):
+@pytest.mark.parametrize("scene_name,force_pass,skin", [("cube", "gather", 0.25), ("torus", "gather", 0.25),
+                                                         ("dumbbell", "gather", 0.25), ("torus", "gather", 0.0),
+                                                         ("dumbbell", "scatter", 0.0)],
+                         ids=["cube", "torus", "dumbbell", "torus-grid", "dumbbell-scatter"])
+def test_queued_response_is_the_one_pass_response(device, scene_name, force_pass, skin):
+    """Every force path (Verlet list, hash grid, scatter) seeds the queue's count before the boundary."""
     n = 400
     scene = load_scene(scene_name).replace(simulation={"nodes": n, "seed": 3})
     env, sim = scene.envelope, scene.params.simulation
@@ -19,8 +23,9 @@ def test_queued_response_is_the_one_pass_response(device, scene_name):
     const = StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence, sim.winding_accuracy,
                           sc.spacing)
     pos = sample_inside(env, n, np.random.default_rng(3), device)
-    one, two = (Stepper(LatticeState(pos, device, 16 * n), env, const, reorder_every=4, boundary_queue=q)
-                for q in (False, True))
+    one, two = (Stepper(LatticeState(pos, device, 16 * n), env, const, force_pass=force_pass, verlet_skin=skin,
+                        reorder_every=4, boundary_queue=q) for q in (False, True))
+    assert two.boundary_queue and not one.boundary_queue
     top, bottom = float(env.bounds[1, 2]), float(env.bounds[0, 2])
     l0, mv = 0.2 * sc.spacing, [0.0, 0.0]
     queued = []

@@ -127,7 +127,7 @@ class Stepper:
         self.force_pass = force_pass
         self.verlet_skin = verlet_skin
         self.reorder_every = reorder_every
-        self.boundary_queue = bool(boundary_queue)
+        self._boundary_queue = bool(boundary_queue)
         self.valence_band = (int(valence_band[0]), int(valence_band[1]))
         self.reorders = 0
         self._sorter: SlotSorter | None = None
@@ -147,7 +147,7 @@ class Stepper:
         self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
         self.force_scale = wp.float64(force_scale(envelope))
         self._stats_init = wp.array(stats_seed(), dtype=wp.int32, device=self.device)
-        self._queue = wp.zeros(state.n if self.boundary_queue else 1, dtype=wp.int32, device=self.device)
+        self._queue = wp.zeros(state.n if self._boundary_queue else 1, dtype=wp.int32, device=self.device)
         pinned = self.device.is_cuda
         self._stats_host = wp.zeros(STAT_COUNT, dtype=wp.int32, device="cpu", pinned=pinned)
         self._stats_view = self._stats_host.numpy()
@@ -233,6 +233,11 @@ class Stepper:
                 return count
             s.grow_edges(count)
             self._record()
+
+    @property
+    def boundary_queue(self) -> bool:
+        """Whether the boundary response runs in two passes (fixed at construction: the queue is sized then)."""
+        return self._boundary_queue
 
     @property
     def verlet(self) -> bool:
