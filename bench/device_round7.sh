@@ -14,7 +14,8 @@ case "${1:-v4}" in
       --device cuda --sizes 100000,10000000 --scenes cube --variants gather-verlet --settle 300 --iterations 40 \
       --json $OUT/step_base_1894b6d.json 2>&1 | tail -3)
     timeout 80 python -m pytest -q -p no:cacheprovider -k "cuda" tests/test_motion_reduction.py \
-      tests/test_deterministic_records.py tests/test_graph_stepper.py tests/test_force_passes.py 2>&1 | tail -3
+      tests/test_deterministic_records.py tests/test_boundary_queue.py tests/test_graph_stepper.py \
+      tests/test_force_passes.py 2>&1 | tail -3
     timeout 130 python bench/step.py --device cuda --sizes 10000,100000,1000000,10000000 --scenes cube \
       --variants gather-verlet,queued,worlds --settle 600 --iterations 40 --json $OUT/step_v4.json 2>&1 | tail -9
     timeout 40 python bench/step.py --device cuda --sizes 100000,10000000 --scenes cube --variants gather-verlet \
@@ -36,7 +37,7 @@ case "${1:-v4}" in
     timeout 60 python bench/determinism.py --device cuda --nodes 1000000 --modes off,run-to-run,gpu-to-gpu \
       --json $OUT/determinism_h100.json 2>&1 | tail -6
     timeout 60 python -m pytest -q -p no:cacheprovider -k "cuda" tests/test_motion_reduction.py \
-      tests/test_deterministic_records.py tests/test_force_passes.py 2>&1 | tail -3
+      tests/test_deterministic_records.py tests/test_boundary_queue.py tests/test_force_passes.py 2>&1 | tail -3
     timeout ${T1:-140} python bench/converge.py --device cuda --sizes 1000000 --max-iterations 2000000 \
       --report-every 100000 --json $OUT/converge_1e6_v4.json 2>&1 | tail -8 ;;
   tiny)  # under 3 minutes: the change against its baseline on the same card, and the deterministic mode's cost
@@ -47,5 +48,7 @@ case "${1:-v4}" in
       --iterations 40 --json $OUT/step_base_1894b6d.json 2>&1 | tail -4)
     timeout 50 python bench/determinism.py --device cuda --nodes 1000000 --modes off,run-to-run \
       --json $OUT/determinism.json 2>&1 | tail -5
-    timeout 25 python bench/kernel_times.py --queue --sizes 100000 --json $OUT/kernel_times_v4.json 2>&1 | tail -32 ;;
+    timeout 25 python bench/kernel_times.py --queue --sizes 100000 --json $OUT/kernel_times_v4.json 2>&1 | tail -32
+    timeout 40 python -m pytest -q -p no:cacheprovider -k "cuda" tests/test_boundary_queue.py \
+      tests/test_deterministic_records.py 2>&1 | tail -3 ;;
 esac
