@@ -109,6 +109,8 @@ def test_real_deterministic_mode_on_cuda(records_option):
     pts = np.random.default_rng(8).uniform(-500, 500, (3000, 3))
     off = _stepper(pts, "cuda", "scatter")
     ref = [off.step(120.0, 500.0, 0.0) for _ in range(3)]
+    ref_springs = off.springs_now()  # before the mode changes: recorded launches belong to the module they were
+    del off  # recorded from, which a change of options replaces
     try:
         devices.set_deterministic("run-to-run")
         wp.set_module_options({"deterministic_max_records": 1}, module=springs)
@@ -124,4 +126,4 @@ def test_real_deterministic_mode_on_cuda(records_option):
     assert [s.springs for s in runs[0][0]] == [s.springs for s in runs[1][0]]
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
     np.testing.assert_array_equal(runs[0][2], runs[1][2])
-    np.testing.assert_array_equal(runs[0][2], off.springs_now())
+    np.testing.assert_array_equal(runs[0][2], ref_springs)
