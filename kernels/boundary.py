@@ -45,6 +45,13 @@ def closest_signed(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: fl
 
 
 @wp.func
+def free_move(xi: wp.vec3, vi: wp.vec3, up: wp.vec3, pad_height: float):
+    """(p = xi + vi clamped below the pad, |p - xi|): where the node goes if the mesh is not in the way."""
+    p = clamp_below(xi + vi, up, pad_height)
+    return p, wp.length(p - xi)
+
+
+@wp.func
 def needs_mesh(step: float, c: float):
     """Whether a move of length ``step`` from a node of clearance ``c`` may reach the surface (a mesh query)."""
     return step >= c
@@ -56,8 +63,7 @@ def boundary_response(mesh: wp.uint64, xi: wp.vec3, vi: wp.vec3, c: float, up: w
                       pad_tolerance: float):
     """(the velocity that brings xi + vi into the envelope and below the pad, the new clearance); see
     ``respond_to_boundary``."""
-    p = clamp_below(xi + vi, up, pad_height)
-    step = wp.length(p - xi)
+    p, step = free_move(xi, vi, up, pad_height)
     clearance = c - step
     if needs_mesh(step, c):
         for _r in range(rounds):
@@ -128,8 +134,7 @@ def respond_or_queue(
     """
     i = wp.tid()
     xi = x[i]
-    p = clamp_below(xi + v[i], up, pad_height)
-    step = wp.length(p - xi)
+    p, step = free_move(xi, v[i], up, pad_height)
     c = clearance[i]
     if needs_mesh(step, c):
         queue[wp.atomic_add(stats, count_index, 1)] = i
