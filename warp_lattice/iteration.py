@@ -102,6 +102,17 @@ def list_covers(valid, drift, s_last, s_prev, damping, threshold, list_threshold
 REDUCE_THREADS = 65536
 """Threads of the grid-stride valence reduction (at most N)."""
 
+QUEUE_MIN_NODES = 250_000
+"""Nodes from which a CUDA Stepper queues its boundary response by default. On one H100 (bench/step.py,
+settled cube) the queue cost 12 % at 1e4 nodes, tied at 1e5 and saved 14 % at 1e6 and 7 % at 1e7."""
+
+
+def queue_by_default(device, nodes: int) -> bool:
+    """Whether a Stepper on ``device`` (a ``wp.Device``) with ``nodes`` nodes queues its boundary response when
+    not told: on CUDA from :data:`QUEUE_MIN_NODES` nodes; never on the CPU, whose one thread per node gains
+    nothing from packing the queries together."""
+    return bool(device.is_cuda) and nodes >= QUEUE_MIN_NODES
+
 
 class Stepper:
     """Owns the hash grid and the mesh of a run and advances a :class:`LatticeState`.
@@ -112,14 +123,14 @@ class Stepper:
     buffer through an atomic counter and accumulates forces per spring with atomics (the
     thesis's formulation, literally). ``boundary_queue``: the boundary response in two passes, the nodes
     that need a mesh query first gathered into a queue (the same response bit for bit; fewer GPU
-    warps run the queries). Every kernel launch is recorded once
+    warps run the queries); ``None`` chooses by :func:`queue_by_default`. Every kernel launch is recorded once
     (``record_cmd=True``) and replayed with only its scalars changed; the launches that read
     the spring buffer are recorded again when it grows.
     """
 
     def __init__(self, state: LatticeState, envelope: Envelope, constants: StepConstants, force_pass: str = "gather",
                  verlet_skin: float = 0.25, reorder_every: int = 0, valence_band: tuple[int, int] = (3, 12),
-                 boundary_queue: bool = False):
+                 boundary_queue: bool | None = None):
         if force_pass not in FORCE_PASSES:
             raise ValueError(f"force_pass must be one of {FORCE_PASSES}")
         self.state = state
@@ -127,6 +138,8 @@ class Stepper:
         self.force_pass = force_pass
         self.verlet_skin = verlet_skin
         self.reorder_every = reorder_every
+        if boundary_queue is None:
+            boundary_queue = queue_by_default(state.device, state.n)
         self._boundary_queue = bool(boundary_queue)
         self.valence_band = (int(valence_band[0]), int(valence_band[1]))
         self.reorders = 0
