@@ -6,9 +6,9 @@ The pass that needs it is the scatter pass (springs written through an atomic sl
 accumulated with float atomic adds: both orders vary from run to run on a GPU). For each mode, two
 Steppers start from the same nodes in the 1000-cube at l0 = 1.1 L / N^(1/3) (as ``bench/step.py``)
 and run ``--settle`` + ``--iterations`` iterations; the last ``--iterations`` are timed with device
-synchronisation (median). ``identical``: the two runs' positions and springs are bit for bit the same
-after every iteration. The default gather pass is shown once (mode off) for comparison: it sums its
-forces in fixed point, so it is deterministic without the mode.
+synchronisation (median). ``identical``: the two runs' positions and velocities are bit for bit the same
+after every iteration, and their springs after the last. The default gather pass is shown once (mode off)
+for comparison: it sums its forces in fixed point, so it is deterministic without the mode.
 """
 
 from __future__ import annotations
@@ -55,8 +55,10 @@ def run_pair(n: int, device: str, force_pass: str, settle: int, iterations: int)
             if it >= settle:
                 times.append(time.perf_counter() - t)
         a, b = steppers
+        last = it == settle + iterations - 1  # the sorted spring sets (a sort of ~5 N pairs) once, at the end
         if identical and not (np.array_equal(a.state.positions(), b.state.positions())
-                              and np.array_equal(a.springs_now(), b.springs_now())):
+                              and np.array_equal(a.state.v.numpy(), b.state.v.numpy())
+                              and (not last or np.array_equal(a.springs_now(), b.springs_now()))):
             identical, first_difference = False, it
     ms = 1e3 * statistics.median(times)
     return {"nodes": n, "device_name": dev.name, "force_pass": force_pass, "ms_per_iteration": ms,
@@ -77,21 +79,31 @@ def main() -> int:
     from warp_lattice.devices import resolve_device, set_deterministic
 
     resolve_device(args.device)
-    rows = [{"mode": "off", **run_pair(args.nodes, args.device, "gather", args.settle, args.iterations)}]
-    for mode in args.modes.split(","):
+    rows: list[dict] = []
+
+    def report(row: dict) -> None:
+        """Print a row as soon as it is measured and rewrite the JSON, so a cut-off run keeps what it had."""
+        if not rows:
+            head = f"{'pass':8} {'mode':11} {'N':>9} {'ms/it':>8} {'vs off':>7} {'identical':>9}"
+            print(f"{head}  ({row['device_name']})", flush=True)
+        base = next((r["ms_per_iteration"] for r in rows + [row]
+                     if r["mode"] == "off" and r["force_pass"] == "scatter"), None)
+        row["relative_to_off"] = row["ms_per_iteration"] / base if base and row["force_pass"] == "scatter" else None
+        rows.append(row)
+        rel = f"{row['relative_to_off']:6.2f}x" if row["relative_to_off"] else "      -"
+        same = "yes" if row["identical"] else f"no (it {row['first_difference']})"
+        print(f"{row['force_pass']:8} {row['mode']:11} {row['nodes']:>9} {row['ms_per_iteration']:8.3f} {rel} "
+              f"{same:>9}", flush=True)
+        if args.json:
+            Path(args.json).write_text(json.dumps(rows, indent=2))
+
+    report({"mode": "off", **run_pair(args.nodes, args.device, "gather", args.settle, args.iterations)})
+    modes = args.modes.split(",")
+    for mode in ["off"] + [m for m in modes if m != "off"] if "off" in modes else modes:
         set_deterministic(mode)
         run_pair(min(args.nodes, 1000), args.device, "scatter", 2, 1)  # compile the mode's modules untimed
-        rows.append({"mode": mode, **run_pair(args.nodes, args.device, "scatter", args.settle, args.iterations)})
+        report({"mode": mode, **run_pair(args.nodes, args.device, "scatter", args.settle, args.iterations)})
     set_deterministic("off")
-    base = next((r["ms_per_iteration"] for r in rows[1:] if r["mode"] == "off"), None)
-    print(f"{'pass':8} {'mode':11} {'N':>9} {'ms/it':>8} {'vs off':>7} {'identical':>9}  ({rows[0]['device_name']})")
-    for r in rows:
-        rel = f"{r['ms_per_iteration'] / base:6.2f}x" if base and r["force_pass"] == "scatter" else "      -"
-        r["relative_to_off"] = r["ms_per_iteration"] / base if base and r["force_pass"] == "scatter" else None
-        print(f"{r['force_pass']:8} {r['mode']:11} {r['nodes']:>9} {r['ms_per_iteration']:8.3f} {rel} "
-              f"{'yes' if r['identical'] else 'no (it ' + str(r['first_difference']) + ')':>9}")
-    if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=2))
     return 0
 
 
