@@ -61,6 +61,11 @@ class WorldStats:
     """float64, the largest |v| of the world's move."""
 
 
+def _valence_overflow(nodes: int) -> CapacityError:
+    """The one-line error of a world whose int32 valence sum wrapped (``nodes``: the batch's nodes in all)."""
+    return CapacityError(f"a world's valence sum overflowed its int32 counter ({nodes:,} nodes)")
+
+
 class WorldsStepper:
     """The device state of B worlds (one :class:`LatticeState` of all their nodes) and their iteration.
 
@@ -321,7 +326,7 @@ class WorldsStepper:
         wp.synchronize_device(self.device)
         st = self._stats_view
         if (st[:, worlds.WS_DEGREE_SUM] < 0).any():
-            raise CapacityError(f"a world's valence sum overflowed its int32 counter ({self.state.n:,} nodes)")
+            raise _valence_overflow(self.state.n)
         speed = self._motion_view[:, worlds.WM_SPEED].astype(np.float64)
         self._drift = self._motion_view[:, worlds.WM_DRIFT].astype(np.float64)
         self._drift[self._rebuilt] = 0.0  # measured against the old t_build; the new list starts at 0
@@ -355,7 +360,7 @@ class WorldsStepper:
         st = self._stats_view[0]
         degree = int(st[worlds.WS_DEGREE_SUM])
         if degree < 0:
-            raise CapacityError(f"a world's valence sum overflowed its int32 counter ({self.state.n:,} nodes)")
+            raise _valence_overflow(self.state.n)
         speed = float(self._motion_view[0, worlds.WM_SPEED])
         self._drift[0] = 0.0 if self._rebuilt[0] else float(self._motion_view[0, worlds.WM_DRIFT])
         s_prev[0] = speed  # the arrays swap roles: (this speed, the last one)
