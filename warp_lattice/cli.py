@@ -1,4 +1,7 @@
-"""Command line: ``warp-lattice run | scenes``. Errors are one line on stderr and exit status 2."""
+"""Command line: ``warp-lattice run | scenes | analyze | reference | experiment``.
+
+Errors are one line on stderr and exit status 2.
+"""
 
 from __future__ import annotations
 

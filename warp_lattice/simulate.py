@@ -161,7 +161,7 @@ def simulate(
     ``graph``: replay each iteration from captured graphs (:class:`~warp_lattice.graph_stepper.GraphStepper`,
     the same lattice bit for bit) instead of launching its kernels one by one (Verlet gather pass only).
     None (default): where it measured faster, on the CPU (complete runs of 20-1,000 nodes take 54-12 % less time);
-    not on CUDA (10-20 % slower on an H100).
+    not on CUDA (10-22 % slower on an H100).
 
     Raises :class:`~warp_lattice.errors.InvariantError` (after the recorders have finished, with
     the result attached) when a runtime invariant fails.
