@@ -1,4 +1,4 @@
-"""Command line: ``warp-lattice run | scenes | analyze | reference | experiment``.
+"""warp-lattice: run, scenes, analyze, reference, experiment (one subcommand each).
 
 Errors are one line on stderr and exit status 2.
 """
