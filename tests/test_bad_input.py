@@ -138,6 +138,8 @@ def test_unknown_toml_key_suggests_the_nearest(tmp_path, capsys, body, expect):
     ("[simulation]\nnodes = true\n", "simulation.nodes must be int, got bool"),
     ("[compression]\ndepth = \"half\"\n", "compression.depth must be float"),
     ("simulation = 3\n", "[simulation] must be a table"),
+    ('name = ["a", "b"]\n', "scene key 'name' must be a string, got list"),
+    ("description = 3\n", "scene key 'description' must be a string, got int"),
 ])
 def test_wrong_type(tmp_path, capsys, body, expect):
     assert expect in one_error(capsys, write_scene(tmp_path, body=body))
@@ -159,6 +161,17 @@ def test_unknown_scene_name(capsys):
 def test_invalid_toml(tmp_path, capsys):
     msg = one_error(capsys, write_scene(tmp_path, body="[simulation\n"))
     assert "scene.toml" in msg and "not valid TOML" in msg
+
+
+def test_scene_that_is_not_a_toml_text(tmp_path, capsys):
+    """A folder named like a scene, a binary file, and a mesh given where the scene goes."""
+    (tmp_path / "folder.toml").mkdir()
+    assert one_error(capsys, tmp_path / "folder.toml").endswith("folder.toml' is a folder, not a TOML file")
+    (tmp_path / "binary.toml").write_bytes(b"\xff\xfe\x00[simulation]")
+    assert one_error(capsys, tmp_path / "binary.toml").endswith("binary.toml' is not a TOML text file (not UTF-8)")
+    BOX.export(tmp_path / "box.stl")
+    msg = one_error(capsys, tmp_path / "box.stl")
+    assert "box.stl' is a mesh, not a scene" in msg and "[envelope]" in msg and "mesh = 'box.stl'" in msg
 
 
 def test_inverted_winding_is_fixed_with_a_warning(tmp_path, capsys):

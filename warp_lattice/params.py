@@ -260,6 +260,9 @@ def params_from_dict(data: dict[str, Any]) -> Params:
     for key in data:
         if key not in _SECTIONS and key not in _TOP_LEVEL:
             raise ParamError(f"unknown scene key {key!r}{_suggest(key, [*_SECTIONS, *_TOP_LEVEL])}")
+    for key in _TOP_LEVEL:
+        if key in data and not isinstance(data[key], str):
+            raise ParamError(f"scene key {key!r} must be a string, got {type(data[key]).__name__}")
     sections = {}
     for name, cls in _SECTIONS.items():
         values = data.get(name, {})
@@ -277,6 +280,12 @@ def load_toml(path: str | Path) -> dict[str, Any]:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise ParamError(f"scene file {str(path)!r} does not exist") from None
+    except IsADirectoryError:
+        raise ParamError(f"scene file {str(path)!r} is a folder, not a TOML file") from None
+    except OSError as exc:
+        raise ParamError(f"scene file {str(path)!r} cannot be read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ParamError(f"scene file {str(path)!r} is not a TOML text file (not UTF-8)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ParamError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
 

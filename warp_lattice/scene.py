@@ -10,6 +10,9 @@ from .envelope import Envelope, load_envelope, primitive_envelope
 from .errors import ParamError
 from .params import Params, _suggest, load_toml, params_from_dict
 
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf", ".3mf", ".dae")
+"""File suffixes taken for a mesh given where a scene was expected (a one-line error says where it goes)."""
+
 
 def scenes_dir() -> Path:
     """The folder of the built-in scenes (``scenes/`` of the source tree or the installed package)."""
@@ -61,6 +64,9 @@ def load_scene(name_or_path: str | Path) -> Scene:
             raise ParamError(
                 f"unknown scene {text!r}{_suggest(text, builtins)}; built-in scenes: {', '.join(builtins)}"
             )
+        if path.suffix.lower() in MESH_SUFFIXES:
+            raise ParamError(f"{text!r} is a mesh, not a scene: name it in a scene file's [envelope] as "
+                             f"mesh = {path.name!r}")
     data = load_toml(path)
     params = params_from_dict(data)
     return Scene(str(data.get("name", path.stem)), params, path.resolve(), str(data.get("description", "")))
