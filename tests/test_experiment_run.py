@@ -153,3 +153,17 @@ def test_cli_experiment_on_a_scheduler(cluster, tmp_path, capsys):
     assert "1 already there" in capsys.readouterr().out
     assert main(["experiment", "--out", str(out), "--report-only"]) == 0
     assert main(["experiment", "--out", str(tmp_path / "x"), "--counts", "2"]) == 2
+
+
+@pytest.mark.parametrize("scheduler,expect", [("foo://bar", "unknown address scheme 'foo'"),
+                                              ("tcp://127.0.0.1:1", "Timed out trying to connect")],
+                         ids=["bad-scheme", "unreachable"])
+def test_a_scheduler_that_cannot_be_reached_is_one_line(tmp_path, capsys, monkeypatch, scheduler, expect):
+    from warp_lattice.experiment import cluster as cluster_module
+
+    monkeypatch.setattr(cluster_module, "SCHEDULER_TIMEOUT_S", 1)
+    code = main(["experiment", "--out", str(tmp_path / "ex"), "--seeds", "1", "--counts", "4",
+                 "--scheduler", scheduler])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith(f"warp-lattice: error: cannot connect to the scheduler '{scheduler}': ") and expect in err

@@ -20,7 +20,7 @@ from __future__ import annotations
 import logging
 import os
 
-from ..errors import DeviceError
+from ..errors import DeviceError, ParamError
 
 THREADS_PER_WORKER = 1
 """Threads of each local worker: one task (one batch of simulations) at a time."""
@@ -89,11 +89,19 @@ def start_local_cluster(devices: list[str], processes: bool = True, threads_per_
     return SpecCluster(workers=workers, scheduler=scheduler, silence_logs=logging.WARNING)
 
 
+SCHEDULER_TIMEOUT_S = 10
+"""Seconds to wait for a given ``--scheduler`` before a one-line error."""
+
+
 def open_client(scheduler: str | None, devices: list[str], processes: bool = True):
     """``(client, cluster)``: connected to ``scheduler``, or to a new local cluster (``cluster`` not None)."""
     from distributed import Client
 
     if scheduler:
-        return Client(scheduler), None
+        try:
+            return Client(scheduler, timeout=SCHEDULER_TIMEOUT_S), None
+        except (OSError, ValueError, TypeError) as exc:  # unreachable (OSError, timeouts) or not an address
+            detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ParamError(f"cannot connect to the scheduler {scheduler!r}: {detail}") from None
     cluster = start_local_cluster(devices, processes=processes)
     return Client(cluster), cluster
