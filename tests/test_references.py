@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from warp_lattice.analysis.geometry import geometry_measurements
-from warp_lattice.errors import ParamError
+from warp_lattice.errors import CapacityError, ParamError
 from warp_lattice.references import lattice_points, reference_lattice
 
 H = math.sqrt(2.0 / 3.0)  # close-packed layer spacing / d
@@ -135,3 +135,19 @@ def test_errors():
         reference_lattice("scp", 1.0, per_side=1)
     with pytest.raises(ParamError, match="positive"):
         reference_lattice("scp", -1.0, per_side=3)
+
+
+@pytest.mark.parametrize("kind", ["scp", "fcc", "hcp"])
+def test_too_large_a_reference_is_refused_before_it_is_built(kind, monkeypatch):
+    """The estimate from the cell's density refuses what would not fit, and lets through what does."""
+    from warp_lattice import references
+
+    with pytest.raises(CapacityError, match=f"an {kind.upper()} reference of 100,000 nodes per side has about"):
+        reference_lattice(kind, 1000.0, per_side=100_000)
+    with pytest.raises(CapacityError, match="reference lattice of 1,000,000,000,000 nodes is over"):
+        reference_lattice(kind, 1000.0, target_nodes=10**12)
+    n4 = reference_lattice(kind, 1000.0, per_side=4).n_nodes
+    monkeypatch.setattr(references, "MAX_REFERENCE_NODES", n4)
+    assert reference_lattice(kind, 1000.0, per_side=4).n_nodes == n4  # the estimate is not above the count
+    with pytest.raises(CapacityError, match="over the"):
+        reference_lattice(kind, 1000.0, per_side=6)

@@ -56,8 +56,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .envelope import primitive_envelope
-from .errors import ParamError
+from .errors import CapacityError, ParamError
 from .lattice import Lattice
+
+MAX_REFERENCE_NODES = 20_000_000
+"""Nodes a reference lattice may have: it is built on the host (positions, a k-d tree, ~6 struts a node:
+about 1 KiB a node at the peak)."""
 
 KINDS = ("fcc", "hcp", "scp")
 FCC_LAYERINGS = ("close_packed", "square", "cubic")
@@ -224,9 +228,18 @@ def reference_lattice(
     if (per_side is None) == (target_nodes is None):
         raise ParamError("give exactly one of per_side and target_nodes")
     if target_nodes is not None:
+        if int(target_nodes) > MAX_REFERENCE_NODES:
+            raise CapacityError(f"a reference lattice of {int(target_nodes):,} nodes is over the "
+                                f"{MAX_REFERENCE_NODES:,} one may have (it is built on the host)")
         d = spacing_for_nodes(kind, float(side), int(target_nodes), fit=fit, layering=layering)
     else:
         d = neighbour_distance(kind, float(side), int(per_side), fit, layering)
+        basis, motif, _ = _cell(kind, _check(kind, layering, fit))
+        estimate = len(motif) / abs(np.linalg.det(basis)) * (side / d) ** 3  # nodes per d^3 times the cube
+        if estimate > MAX_REFERENCE_NODES:
+            raise CapacityError(f"an {kind.upper()} reference of {int(per_side):,} nodes per side has about "
+                                f"{estimate:,.0f} nodes, over the {MAX_REFERENCE_NODES:,} one may have (it is built "
+                                "on the host)")
     pts = _build(kind, float(side), d, fit, layering)
     env = primitive_envelope("box", float(side)) if envelope else None
     return Lattice(pts, nearest_neighbour_struts(pts, d), env)
