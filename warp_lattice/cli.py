@@ -223,27 +223,38 @@ def _run(args) -> int:
 
             write_json(args.report, {**report_dict(exc.result, scene), "reliability": _reliability(exc.result)})
         raise
-    analyses = None
-    if args.export and result.final is not None:
-        from .record.export import export_all
+    from .interrupts import Interrupted, raise_on_signals
 
-        export_all(args.export, result.final.lattice)
-    if args.analyze and result.states:
-        from .analysis.summary import analyze_lattice
+    analyses, stage = None, "the export"
+    try:  # the run's files are whole by now; a signal here stops the extras with a message, not silently
+        with raise_on_signals():
+            if args.export and result.final is not None:
+                from .record.export import export_all
 
-        seed = scene.params.simulation.seed
-        analyses = {name: analyze_lattice(snap.lattice, l0=snap.l0, device=args.device, seed=seed)
-                    for name, snap in result.states.items()}
-    if args.report:
-        from .record.report import write_json
+                export_all(args.export, result.final.lattice)
+            if args.analyze and result.states:
+                from .analysis.summary import analyze_lattice
 
-        write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result)})
-    if args.figures:
-        from .figures import write_figures
+                stage, seed = "the analysis", scene.params.simulation.seed
+                analyses = {name: analyze_lattice(snap.lattice, l0=snap.l0, device=args.device, seed=seed)
+                            for name, snap in result.states.items()}
+            if args.report:
+                from .record.report import write_json
 
-        for name, snap in result.states.items():
-            write_figures(snap.lattice, args.figures, prefix=f"{name}_",
-                          title=f"{scene.name}, {result.nodes} nodes, seed {result.seed}, {name.replace('_', ' ')}")
+                stage = "the report"
+                write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result)})
+            if args.figures:
+                from .figures import write_figures
+
+                stage = "the figures"
+                for name, snap in result.states.items():
+                    write_figures(snap.lattice, args.figures, prefix=f"{name}_", title=f"{scene.name}, {result.nodes} "
+                                  f"nodes, seed {result.seed}, {name.replace('_', ' ')}")
+    except Interrupted as exc:
+        unanalysed = " without its analysis" if args.analyze and stage in ("the analysis", "the report") else ""
+        kept = f"; {args.report} holds the run{unanalysed}" if args.report else ""
+        print(f"warp-lattice: interrupted by {exc.signal_name} after the run, in {stage}{kept}", file=sys.stderr)
+        return 143 if exc.signal_name == "SIGTERM" else 130
     rows = summary_rows(report_dict(result, scene))
     rows += [(label, str(path)) for label, path in (("usd", args.out), ("report", args.report),
                                                     ("export", args.export), ("figures", args.figures)) if path]
@@ -251,7 +262,9 @@ def _run(args) -> int:
     if result.interrupted:
         kept = (f"state saved to {result.checkpoint} (iteration {result.checkpoint_iteration}); continue with the "
                 f"same command and --resume {result.checkpoint}") if result.checkpoint else \
-            "no checkpoint (give --checkpoint FILE, --out or --report to keep the state)"
+            ("no checkpoint: a second signal stopped the iteration midway, and a torn state is not kept"
+             if result.interrupted_by == "KeyboardInterrupt" else
+             "no checkpoint (give --checkpoint FILE, --out or --report to keep the state)")
         print(f"warp-lattice: interrupted by {result.interrupted_by} at iteration {result.iterations}; {kept}",
               file=sys.stderr)
         return 143 if result.interrupted_by == "SIGTERM" else 130

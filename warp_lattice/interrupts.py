@@ -4,11 +4,15 @@
 the main thread anyway and a ``KeyboardInterrupt`` is caught by the loop) and restores the
 previous ones on exit. The first signal sets :attr:`StopOnSignals.signal_name`, which the loop
 polls once per iteration; a second one raises ``KeyboardInterrupt`` at once, for a user who
-does not want to wait for the iteration to end.
+does not want to wait for the iteration to end. Once the run writes its closing files
+(:meth:`StopOnSignals.hold`), further signals are noted and wait: a file half written is what an
+interrupt must never leave. :func:`raise_on_signals` turns SIGINT and SIGTERM into
+:class:`Interrupted` for work after a run (analysis, figures), so SIGTERM there gets a message too.
 """
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
 
@@ -21,7 +25,15 @@ class StopOnSignals:
     def __init__(self, enabled: bool = True):
         self.enabled = enabled
         self.signal_name: str = ""
+        self.held: list[str] = []
+        """Signals that came while held (the closing files were being written), in order."""
+        self._holding = False
         self._previous: dict[int, object] = {}
+
+    def hold(self) -> None:
+        """From now on a signal is noted in :attr:`held` (and in :attr:`signal_name` if it is the first), never
+        raised: the run is writing its closing files."""
+        self._holding = True
 
     def __enter__(self) -> StopOnSignals:
         if self.enabled and threading.current_thread() is threading.main_thread():
@@ -38,6 +50,41 @@ class StopOnSignals:
         self._previous.clear()
 
     def _handle(self, signum, frame) -> None:
+        name = signal.Signals(signum).name
+        if self._holding:
+            self.held.append(name)
+            self.signal_name = self.signal_name or name
+            return
         if self.signal_name:
             raise KeyboardInterrupt
-        self.signal_name = signal.Signals(signum).name
+        self.signal_name = name
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM inside :func:`raise_on_signals`; ``signal_name`` says which."""
+
+    def __init__(self, signal_name: str):
+        super().__init__(signal_name)
+        self.signal_name = signal_name
+
+
+@contextlib.contextmanager
+def raise_on_signals(enabled: bool = True):
+    """Inside the block SIGINT and SIGTERM raise :class:`Interrupted` (main thread only; the previous handlers
+    come back after)."""
+    previous = {}
+
+    def handle(signum, frame):
+        raise Interrupted(signal.Signals(signum).name)
+
+    if enabled and threading.current_thread() is threading.main_thread():
+        for sig in SIGNALS:
+            try:
+                previous[sig] = signal.signal(sig, handle)
+            except (ValueError, OSError):
+                pass
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -227,32 +227,33 @@ def simulate(
                     break
         except KeyboardInterrupt:
             result.interrupted, result.interrupted_by, torn = True, "KeyboardInterrupt", True
-    if violation is None and stats is not None and last_good != it:
-        violation = run.checker.check(pad, inside=True)
-        last_good = it if violation is None else last_good
-    if violation is None and checkpoint is not None and not torn and not run.ctrl.done and it > run.iteration:
-        # before the closing sample below: that one is off the --every schedule, a resumed run must not log it
-        if (result.interrupted and checkpoint.on_interrupt) or (not result.interrupted and checkpoint.at_end):
-            run.save(checkpoint, it, mean_valence, time.perf_counter() - t0,
-                     "interrupt" if result.interrupted else "end")
-    if violation is None and stats is not None and (last is None or last.iteration != it):
-        last = run.snapshot(it, stats, run.ctrl.l0, run.ctrl.pad)
-        _sample(result, recorders, last)
-    result.iterations = it
-    result.converged = run.ctrl.done and violation is None
-    result.phase = run.ctrl.phase.value
-    result.compressions = run.ctrl.compressions
-    result.final = last
-    result.counters = run.ctrl.counters.as_dict()
-    result.spring_buffer_regrowths = run.state.regrowths
-    result.stepping = "graphs" if use_graph and run.stepper.graphs else "launches"
-    result.wall_time_s = time.perf_counter() - t0
-    result.invariants = {**run.checker.counts.as_dict(), "check_every": checks.every,
-                         "inside_every": checks.inside_every, "tolerance": run.checker.tolerance}
-    if violation is not None:
-        result.fault = _fault(violation, it, phase, last_good, last, checks, result)
-    for r in recorders:
-        r.end(result)
+        stop.hold()  # the closing files are written whole: a signal from here on waits for them
+        if violation is None and stats is not None and last_good != it:
+            violation = run.checker.check(pad, inside=True)
+            last_good = it if violation is None else last_good
+        if violation is None and checkpoint is not None and not torn and not run.ctrl.done and it > run.iteration:
+            # before the closing sample below: that one is off the --every schedule, a resumed run must not log it
+            if (result.interrupted and checkpoint.on_interrupt) or (not result.interrupted and checkpoint.at_end):
+                run.save(checkpoint, it, mean_valence, time.perf_counter() - t0,
+                         "interrupt" if result.interrupted else "end")
+        if violation is None and stats is not None and (last is None or last.iteration != it):
+            last = run.snapshot(it, stats, run.ctrl.l0, run.ctrl.pad)
+            _sample(result, recorders, last)
+        result.iterations = it
+        result.converged = run.ctrl.done and violation is None
+        result.phase = run.ctrl.phase.value
+        result.compressions = run.ctrl.compressions
+        result.final = last
+        result.counters = run.ctrl.counters.as_dict()
+        result.spring_buffer_regrowths = run.state.regrowths
+        result.stepping = "graphs" if use_graph and run.stepper.graphs else "launches"
+        result.wall_time_s = time.perf_counter() - t0
+        result.invariants = {**run.checker.counts.as_dict(), "check_every": checks.every,
+                             "inside_every": checks.inside_every, "tolerance": run.checker.tolerance}
+        if violation is not None:
+            result.fault = _fault(violation, it, phase, last_good, last, checks, result)
+        for r in recorders:
+            r.end(result)
     if result.fault:
         raise InvariantError(result.fault["message"], result, result.fault)
     return result

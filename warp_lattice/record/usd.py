@@ -122,8 +122,12 @@ class LatticeStage:
 
     def save(self) -> None:
         tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
-        self.stage.GetRootLayer().Export(str(tmp))
-        os.replace(tmp, self.path)
+        try:
+            self.stage.GetRootLayer().Export(str(tmp))
+            os.replace(tmp, self.path)
+        except BaseException:  # an interrupt or a full disk: the last good file stays, the partial one goes
+            tmp.unlink(missing_ok=True)
+            raise
 
 
 class UsdRecorder(Recorder):
