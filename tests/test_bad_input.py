@@ -10,6 +10,7 @@ import pytest
 import trimesh
 import warp as wp
 
+from warp_lattice import load_scene
 from warp_lattice.cli import main
 
 
@@ -86,6 +87,17 @@ def test_missing_mesh_file(tmp_path, capsys):
 @pytest.mark.parametrize("n", ["0", "-3"])
 def test_no_nodes(capsys, n):
     assert one_error(capsys, "cube", "--nodes", n) == f"simulation.nodes = {n} must be at least 1"
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_too_few_nodes_for_the_valence_band(tmp_path, capsys, n):
+    """With n <= valence_min no node can reach the band: refused up front, not 400,000 iterations later."""
+    assert one_error(capsys, "cube", "--nodes", n) == (
+        f"simulation.nodes = {n} cannot meet controller.valence_min = 3: a node has at most {n - 1} neighbours "
+        "(use at least 4 nodes, or a lower valence_min)")
+    scene = write_scene(tmp_path, body="[controller]\nvalence_min = 2\n")
+    assert "valence_min = 2" in one_error(capsys, scene, "--nodes", 2)
+    assert load_scene(scene).replace(simulation={"nodes": 3}).params.simulation.nodes == 3  # 3 > 2: accepted
 
 
 def test_more_nodes_than_one_lattice_holds(capsys):
