@@ -207,3 +207,21 @@ def test_one_line_on_the_real_stderr_in_a_fresh_process(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.splitlines() == [proc.stderr.strip()] and proc.stderr.startswith("warp-lattice: error: "), \
         proc.stderr
+
+
+def test_mesh_path_that_is_a_folder(tmp_path, capsys):
+    (tmp_path / "meshes").mkdir()
+    msg = one_error(capsys, write_scene(tmp_path, "meshes"))
+    assert msg.endswith("meshes' is a folder, not a mesh file")
+
+
+def test_resume_from_what_is_not_a_checkpoint(tmp_path, capsys):
+    """A pickle, a text file named .npz, and a mesh: each named as what it is not, without NumPy's advice."""
+    np.savez(tmp_path / "objects.npz", meta=np.array([{"a": 1}], dtype=object))
+    (tmp_path / "text.npz").write_text("not a zip\n")
+    for name in ("objects.npz", "text.npz"):
+        msg = one_error(capsys, "cube", "--nodes", 10, "--resume", tmp_path / name)
+        assert msg.endswith(f"{name}' is not a warp_lattice checkpoint (not an .npz of plain arrays)")
+        assert "allow_pickle" not in msg
+    msg = one_error(capsys, "cube", "--nodes", 10, "--resume", tmp_path / "box.stl")
+    assert msg.endswith("box.stl': a checkpoint is an .npz file (NAME.ckpt.npz)")

@@ -281,6 +281,8 @@ def _reliability_options(args, scene):
         if value is not None and value < 1:
             raise LatticeError(f"{flag} = {value} must be at least 1")
     checks = Checks(every=args.check_every) if args.check_every else Checks()
+    if args.resume is not None and args.resume.suffix.lower() != ".npz":
+        raise LatticeError(f"--resume {str(args.resume)!r}: a checkpoint is an .npz file (NAME.ckpt.npz)")
     path = args.checkpoint
     if path is None and args.resume is not None:
         path = args.resume

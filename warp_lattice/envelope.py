@@ -138,6 +138,8 @@ def primitive_envelope(name: str, size: float) -> Envelope:
 def load_envelope(path: str | Path, up_axis: str = "z", repair: bool = False) -> Envelope:
     """Read a mesh file, validate it (see :func:`validated_envelope`) and rotate it to Z-up."""
     path = Path(path)
+    if path.is_dir():
+        raise EnvelopeError(f"envelope mesh {str(path)!r} is a folder, not a mesh file")
     if not path.is_file():
         raise EnvelopeError(f"envelope mesh {str(path)!r} does not exist")
     if path.stat().st_size == 0:
