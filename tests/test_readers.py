@@ -90,6 +90,8 @@ def test_usd_errors(usd_run):
         load_lattice(path, state="middle")
     with pytest.raises(LatticeReadError, match="before the first sample"):
         load_lattice(path, time=-1)
+    with pytest.raises(LatticeReadError, match=r"time nan is not a number \(the samples run 0 to"):
+        load_lattice(path, time=float("nan"))
     with pytest.raises(LatticeReadError, match="not both"):
         load_lattice(path, state="after_compression", time=3)
 

@@ -11,6 +11,7 @@ self-loops and indices outside 0..N-1 are errors.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -244,6 +245,9 @@ def read_usd(path: str | Path, *, state: str | None = None, time: float | None =
         if time is None:
             when = float(samples[-1])
         else:
+            if not math.isfinite(float(time)):
+                raise LatticeReadError(f"{src}: time {time} is not a number (the samples run {samples[0]:g} to "
+                                       f"{samples[-1]:g})")
             earlier = [s for s in samples if s <= float(time) + 1e-9]
             if not earlier:
                 raise LatticeReadError(f"{src}: time {time:g} is before the first sample ({samples[0]:g}; "
