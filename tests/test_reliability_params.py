@@ -89,6 +89,16 @@ def test_memory_limit_names_the_largest_n():
     check_memory(params.replace(simulation={"nodes": fits}), 1.0, "cpu", host_free=50e6)
 
 
+def test_memory_limit_names_an_outsize_edge_capacity():
+    """A spring buffer reserved far beyond need is named as the cause, not the node count."""
+    params = Params().replace(simulation={"nodes": 50, "edge_capacity_per_node": 1e12})
+    with pytest.raises(MemoryLimitError, match=r"simulation.edge_capacity_per_node = 1e\+12 reserves"):
+        check_memory(params, 1.0, "cpu", host_free=64.0 * 2**30)
+    with pytest.raises(MemoryLimitError) as plain:  # the default capacity: the count alone
+        check_memory(Params().replace(simulation={"nodes": 100_000}), 1.0, "cpu", host_free=50e6)
+    assert "edge_capacity_per_node" not in str(plain.value)
+
+
 def test_device_memory_is_checked_on_cuda():
     class FakeCuda:
         is_cuda = True

@@ -92,9 +92,12 @@ def check_memory(params: Params, fill: float, device, host_free: float | None = 
         if free is None or need <= USABLE_FRACTION * free:
             continue
         fits = int(USABLE_FRACTION * free / per_node)
+        capacity = params.simulation.edge_capacity_per_node
+        why = (f"; simulation.edge_capacity_per_node = {capacity:g} reserves {10 * capacity:,.0f} of those bytes "
+               "(8 is the default)" if 10 * capacity > 0.5 * per_node and capacity > 64 else "")
         raise MemoryLimitError(f"simulation.nodes = {n} needs about {_size(need)} of {what} (about "
                                f"{per_node:,.0f} bytes a node), but {_size(free)} is free: at most about {fits:,} "
-                               "nodes fit")
+                               f"nodes fit{why}")
     return est
 
 
