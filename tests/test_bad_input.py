@@ -219,9 +219,10 @@ def test_resume_from_what_is_not_a_checkpoint(tmp_path, capsys):
     """A pickle, a text file named .npz, and a mesh: each named as what it is not, without NumPy's advice."""
     np.savez(tmp_path / "objects.npz", meta=np.array([{"a": 1}], dtype=object))
     (tmp_path / "text.npz").write_text("not a zip\n")
-    for name in ("objects.npz", "text.npz"):
-        msg = one_error(capsys, "cube", "--nodes", 10, "--resume", tmp_path / name)
-        assert msg.endswith(f"{name}' is not a warp_lattice checkpoint (not an .npz of plain arrays)")
-        assert "allow_pickle" not in msg
+    msg = one_error(capsys, "cube", "--nodes", 10, "--resume", tmp_path / "objects.npz")
+    assert msg.endswith("objects.npz' is not a warp_lattice checkpoint (it holds pickled objects)")
+    msg = one_error(capsys, "cube", "--nodes", 10, "--resume", tmp_path / "text.npz")
+    assert msg.endswith("text.npz' cannot be read: not an .npz archive (truncated, or another kind of file)")
+    assert "allow_pickle" not in msg
     msg = one_error(capsys, "cube", "--nodes", 10, "--resume", tmp_path / "box.stl")
     assert msg.endswith("box.stl': a checkpoint is an .npz file (NAME.ckpt.npz)")

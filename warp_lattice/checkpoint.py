@@ -254,8 +254,11 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
     except CheckpointError:
         raise
     except (OSError, ValueError, KeyError, UnicodeDecodeError, zipfile.BadZipFile, EOFError) as exc:
-        if "pickle" in str(exc) or not zipfile.is_zipfile(path):  # NumPy's advice on pickles is not for a checkpoint
-            raise CheckpointError(f"{str(path)!r} is not a warp_lattice checkpoint (not an .npz of plain arrays)") \
+        if not zipfile.is_zipfile(path):  # NumPy would try it as a pickle and advise allow_pickle
+            raise CheckpointError(f"checkpoint {str(path)!r} cannot be read: not an .npz archive (truncated, or "
+                                  "another kind of file)") from None
+        if "pickle" in str(exc):
+            raise CheckpointError(f"{str(path)!r} is not a warp_lattice checkpoint (it holds pickled objects)") \
                 from None
         raise CheckpointError(f"checkpoint {str(path)!r} cannot be read: {exc}") from None
     if meta.get("format") != FORMAT:
