@@ -172,12 +172,15 @@ class ControllerParams:
         _check(0.0 <= self.outlier_fraction < 0.5, "controller.outlier_fraction", self.outlier_fraction,
                "must lie in [0, 0.5)")
         _check(self.l0_start >= 0, "controller.l0_start", self.l0_start, "must be >= 0")
-        _check(self.l0_step > 0, "controller.l0_step", self.l0_step, "must be positive")
-        _check(self.v_eps > 0, "controller.v_eps", self.v_eps, "must be positive")
+        # relative to L: a step of more than a tenth of the envelope an iteration is no controller
+        _check(0 < self.l0_step <= 0.1, "controller.l0_step", self.l0_step, "must lie in (0, 0.1] (relative to L)")
+        _check(0 < self.v_eps <= 0.1, "controller.v_eps", self.v_eps, "must lie in (0, 0.1] (relative to L)")
         _check(self.step_reference_nodes >= 1, "controller.step_reference_nodes", self.step_reference_nodes,
                "must be at least 1")
         _check(0 < self.breaker_min_steps <= self.breaker_max_steps, "controller.breaker_min_steps",
                self.breaker_min_steps, "must be positive and <= breaker_max_steps")
+        _check(self.breaker_max_steps <= 1000, "controller.breaker_max_steps", self.breaker_max_steps,
+               "must be at most 1000 (l0 steps)")
         _check(self.relax_l0_cap == 0 or self.relax_l0_cap >= 1, "controller.relax_l0_cap", self.relax_l0_cap,
                "must be 0 (off) or >= 1")
         _check(self.jam_window >= 10, "controller.jam_window", self.jam_window, "must be at least 10")
