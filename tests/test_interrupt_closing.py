@@ -37,8 +37,34 @@ def test_signals_while_closing_wait_for_the_files(tmp_path):
     early, report = SignalsInEnd(), tmp_path / "R.json"
     result = simulate(small_scene(), "cpu", [early, ReportRecorder(report)])
     assert early.after == "reached" and result.iterations == 300
+    assert result.late_signal == "SIGINT" and not result.interrupted  # noted: the run itself had ended
     data = json.loads(report.read_text())
     assert data["iterations"] == 300 and data["interrupted"] is False
+
+
+def test_a_signal_while_the_files_are_written_ends_the_command_there(tmp_path, capsys, monkeypatch):
+    """The CLI finishes the files, then skips the analysis and exits as interrupted, with one line."""
+    pytest.importorskip("scipy")
+    from warp_lattice.analysis import summary
+
+    original = ReportRecorder.end
+
+    def end_with_a_signal(self, result):
+        os.kill(os.getpid(), signal.SIGTERM)
+        original(self, result)
+
+    def no_analysis(*args, **kwargs):
+        raise AssertionError("the analysis ran after the signal")
+
+    monkeypatch.setattr(ReportRecorder, "end", end_with_a_signal)
+    monkeypatch.setattr(summary, "analyze_lattice", no_analysis)
+    report = tmp_path / "R.json"
+    got = main(["run", "cube", "--nodes", "30", "--max-iterations", "300", "--analyze", "--report", str(report),
+                "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert got == 143 and err == ["warp-lattice: interrupted by SIGTERM while the run's files were written (they "
+                                  "are whole; nothing after the run was done)"]
+    assert json.loads(report.read_text())["iterations"] == 300
 
 
 def test_stop_on_signals_holds_and_notes(tmp_path):

@@ -225,35 +225,22 @@ def _run(args) -> int:
         raise
     from .interrupts import Interrupted, raise_on_signals
 
-    analyses, stage = None, "the export"
+    stage = ["the export"]  # what _after_run is doing, for the message if a signal stops it
     try:  # the run's files are whole by now; a signal here stops the extras with a message, not silently
         with raise_on_signals():
-            if args.export and result.final is not None:
-                from .record.export import export_all
-
-                export_all(args.export, result.final.lattice)
-            if args.analyze and result.states:
-                from .analysis.summary import analyze_lattice
-
-                stage, seed = "the analysis", scene.params.simulation.seed
-                analyses = {name: analyze_lattice(snap.lattice, l0=snap.l0, device=args.device, seed=seed)
-                            for name, snap in result.states.items()}
-            if args.report:
-                from .record.report import write_json
-
-                stage = "the report"
-                write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result)})
-            if args.figures:
-                from .figures import write_figures
-
-                stage = "the figures"
-                for name, snap in result.states.items():
-                    write_figures(snap.lattice, args.figures, prefix=f"{name}_", title=f"{scene.name}, {result.nodes} "
-                                  f"nodes, seed {result.seed}, {name.replace('_', ' ')}")
+            if result.late_signal and not result.interrupted:  # it came while the files were written: stop here
+                raise Interrupted(result.late_signal)
+            if not result.late_signal:  # (a second press while an interrupted run closed: straight to its message)
+                _after_run(args, scene, result, stage)
     except Interrupted as exc:
-        unanalysed = " without its analysis" if args.analyze and stage in ("the analysis", "the report") else ""
-        kept = f"; {args.report} holds the run{unanalysed}" if args.report else ""
-        print(f"warp-lattice: interrupted by {exc.signal_name} after the run, in {stage}{kept}", file=sys.stderr)
+        if result.late_signal:
+            print(f"warp-lattice: interrupted by {exc.signal_name} while the run's files were written (they are "
+                  "whole; nothing after the run was done)", file=sys.stderr)
+        else:
+            unanalysed = " without its analysis" if args.analyze and stage[0] in ("the analysis", "the report") else ""
+            kept = f"; {args.report} holds the run{unanalysed}" if args.report else ""
+            print(f"warp-lattice: interrupted by {exc.signal_name} after the run, in {stage[0]}{kept}",
+                  file=sys.stderr)
         return 143 if exc.signal_name == "SIGTERM" else 130
     rows = summary_rows(report_dict(result, scene))
     rows += [(label, str(path)) for label, path in (("usd", args.out), ("report", args.report),
@@ -269,6 +256,34 @@ def _run(args) -> int:
               file=sys.stderr)
         return 143 if result.interrupted_by == "SIGTERM" else 130
     return 0 if result.converged else 1
+
+
+def _after_run(args, scene, result, stage: list[str]) -> None:
+    """--export, --analyze (then the report again, with the analysis) and --figures, in that order; ``stage[0]``
+    names the one under way."""
+    analyses = None
+    if args.export and result.final is not None:
+        from .record.export import export_all
+
+        export_all(args.export, result.final.lattice)
+    if args.analyze and result.states:
+        from .analysis.summary import analyze_lattice
+
+        stage[0], seed = "the analysis", scene.params.simulation.seed
+        analyses = {name: analyze_lattice(snap.lattice, l0=snap.l0, device=args.device, seed=seed)
+                    for name, snap in result.states.items()}
+    if args.report:
+        from .record.report import report_dict, write_json
+
+        stage[0] = "the report"
+        write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result)})
+    if args.figures:
+        from .figures import write_figures
+
+        stage[0] = "the figures"
+        for name, snap in result.states.items():
+            write_figures(snap.lattice, args.figures, prefix=f"{name}_",
+                          title=f"{scene.name}, {result.nodes} nodes, seed {result.seed}, {name.replace('_', ' ')}")
 
 
 def _reliability_options(args, scene):

@@ -107,6 +107,9 @@ class Result:
     """Wall time of the run, including the part before a resume."""
     interrupted_by: str = ""
     """SIGINT, SIGTERM or KeyboardInterrupt when ``interrupted``."""
+    late_signal: str = ""
+    """SIGINT or SIGTERM that came while the closing files were written (they were finished first; the run is
+    as it ended). The CLI then skips what it would do after the run and exits as interrupted."""
     resumed_from: int = 0
     """The checkpoint's iteration when the run was resumed (0: a fresh run)."""
     checkpoint: str = ""
@@ -161,7 +164,7 @@ def simulate(
     ``graph``: replay each iteration from captured graphs (:class:`~warp_lattice.graph_stepper.GraphStepper`,
     the same lattice bit for bit) instead of launching its kernels one by one (Verlet gather pass only).
     None (default): where it measured faster, on the CPU (complete runs of 20-1,000 nodes take 54-12 % less time);
-    not on CUDA (10-22 % slower on an H100).
+    not on CUDA (15-68 % slower on an H100, 1e4-1e7 nodes).
 
     Raises :class:`~warp_lattice.errors.InvariantError` (after the recorders have finished, with
     the result attached) when a runtime invariant fails.
@@ -186,48 +189,50 @@ def simulate(
     flushed = time.perf_counter()
     with StopOnSignals(handle_signals) as stop:
         try:
-            while it < sim.max_iterations and not run.ctrl.done:
-                it += 1
-                phase = run.ctrl.phase.value
-                l0, pad = run.ctrl.l0, run.ctrl.pad
-                stats = run.stepper.step(l0, pad, mean_valence)
-                mean_valence = 2.0 * stats.springs / sim.nodes
-                d = run.ctrl.update(Stats.of(stats))
-                if d.kick_sigma > 0:
-                    run.stepper.kick(d.kick_sigma, d.kick_seed)
-                states = [name for name in ("before_compression", "after_compression") if name in d.events]
-                sampled = it % every == 0 or run.ctrl.done
-                saving = checkpoint is not None and checkpoint.every > 0 and it % checkpoint.every == 0
-                if states or sampled or saving or it % checks.every == 0:
-                    violation = run.checker.check(pad, inside=bool(states or sampled or saving
-                                                                   or it % checks.inside_every == 0))
-                    if violation:
-                        break
-                    last_good = it
-                snap = None
-                for name in states:
-                    snap = snap or run.snapshot(it, stats, l0, pad)
-                    result.states[name] = snap
-                    for r in recorders:
-                        r.state(name, snap)
-                if sampled:
-                    last = snap or run.snapshot(it, stats, l0, pad)
-                    _sample(result, recorders, last)
-                if saving:
-                    run.save(checkpoint, it, mean_valence, time.perf_counter() - t0, "periodic")
-                    if time.perf_counter() - flushed >= FLUSH_SECONDS:  # files on disk catch up (UsdRecorder.save)
-                        flushed = time.perf_counter()
+            try:
+                while it < sim.max_iterations and not run.ctrl.done:
+                    it += 1
+                    phase = run.ctrl.phase.value
+                    l0, pad = run.ctrl.l0, run.ctrl.pad
+                    stats = run.stepper.step(l0, pad, mean_valence)
+                    mean_valence = 2.0 * stats.springs / sim.nodes
+                    d = run.ctrl.update(Stats.of(stats))
+                    if d.kick_sigma > 0:
+                        run.stepper.kick(d.kick_sigma, d.kick_seed)
+                    states = [name for name in ("before_compression", "after_compression") if name in d.events]
+                    sampled = it % every == 0 or run.ctrl.done
+                    saving = checkpoint is not None and checkpoint.every > 0 and it % checkpoint.every == 0
+                    if states or sampled or saving or it % checks.every == 0:
+                        violation = run.checker.check(pad, inside=bool(states or sampled or saving
+                                                                       or it % checks.inside_every == 0))
+                        if violation:
+                            break
+                        last_good = it
+                    snap = None
+                    for name in states:
+                        snap = snap or run.snapshot(it, stats, l0, pad)
+                        result.states[name] = snap
                         for r in recorders:
-                            if callable(getattr(r, "save", None)):
-                                r.save()
-                if progress is not None and (it % progress_every == 0 or run.ctrl.done):
-                    progress(it, run.ctrl, stats)
-                if stop.signal_name:
-                    result.interrupted, result.interrupted_by = True, stop.signal_name
-                    break
+                            r.state(name, snap)
+                    if sampled:
+                        last = snap or run.snapshot(it, stats, l0, pad)
+                        _sample(result, recorders, last)
+                    if saving:
+                        run.save(checkpoint, it, mean_valence, time.perf_counter() - t0, "periodic")
+                        if time.perf_counter() - flushed >= FLUSH_SECONDS:  # files on disk catch up (UsdRecorder.save)
+                            flushed = time.perf_counter()
+                            for r in recorders:
+                                if callable(getattr(r, "save", None)):
+                                    r.save()
+                    if progress is not None and (it % progress_every == 0 or run.ctrl.done):
+                        progress(it, run.ctrl, stats)
+                    if stop.signal_name:
+                        result.interrupted, result.interrupted_by = True, stop.signal_name
+                        break
+            finally:
+                stop.hold()  # the closing files are written whole: a signal from here on is noted, never raised
         except KeyboardInterrupt:
             result.interrupted, result.interrupted_by, torn = True, "KeyboardInterrupt", True
-        stop.hold()  # the closing files are written whole: a signal from here on waits for them
         if violation is None and stats is not None and last_good != it:
             violation = run.checker.check(pad, inside=True)
             last_good = it if violation is None else last_good
@@ -254,6 +259,7 @@ def simulate(
             result.fault = _fault(violation, it, phase, last_good, last, checks, result)
         for r in recorders:
             r.end(result)
+    result.late_signal = stop.held[0] if stop.held else ""
     if result.fault:
         raise InvariantError(result.fault["message"], result, result.fault)
     return result
