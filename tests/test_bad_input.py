@@ -100,6 +100,16 @@ def test_too_few_nodes_for_the_valence_band(tmp_path, capsys, n):
     assert load_scene(scene).replace(simulation={"nodes": 3}).params.simulation.nodes == 3  # 3 > 2: accepted
 
 
+def test_the_band_check_is_on_the_params_a_run_uses(tmp_path, capsys):
+    """A scene file of 3 nodes run with --nodes 200, and overrides in steps, pass through a 3-node stage."""
+    from warp_lattice import simulate
+
+    scene = write_scene(tmp_path, body="[simulation]\nnodes = 3\nmax_iterations = 5\n")
+    assert main(["run", str(scene), "--nodes", "20", "--quiet"]) == 1, capsys.readouterr().err  # ran, 5 iterations
+    stepped = load_scene(scene).replace(simulation={"nodes": 2}).replace(controller={"valence_min": 1})
+    assert simulate(stepped, "cpu").iterations == 5
+
+
 def test_more_nodes_than_one_lattice_holds(capsys):
     msg = one_error(capsys, "cube", "--nodes", 2**27 + 1)
     assert "134,217,729 nodes exceed the 134,217,728" in msg and "int32" in msg

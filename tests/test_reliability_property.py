@@ -125,7 +125,8 @@ def short_runs(draw):
            "max_iterations": draw(st.integers(1, 200)), "c_D": draw(st.floats(1.01, 1.41)),
            "damping": draw(st.floats(0.05, 1.0)), "force_pass": draw(st.sampled_from(["gather", "scatter"])),
            "edge_capacity_per_node": draw(st.sampled_from([0.01, 1.0, 8.0]))}
-    controller = {"l0_step": draw(st.floats(1e-5, 0.05)), "l0_start": draw(st.floats(0.0, 0.5))}
+    controller = {"l0_step": draw(st.floats(1e-5, 0.05)), "l0_start": draw(st.floats(0.0, 0.5)),
+                  "valence_min": draw(st.integers(0, 3))}  # runs of 1-3 nodes too (N <= valence_min: a clean error)
     return mesh, defect, repair, sim, controller, {"count": draw(st.integers(0, 3))}
 
 

@@ -232,12 +232,6 @@ class Params:
     compression: CompressionParams = field(default_factory=CompressionParams)
     output: OutputParams = field(default_factory=OutputParams)
 
-    def __post_init__(self):
-        n, low = self.simulation.nodes, self.controller.valence_min
-        if n <= low:  # a node has at most n - 1 neighbours: the band cannot be met, the run would never converge
-            raise ParamError(f"simulation.nodes = {n} cannot meet controller.valence_min = {low}: a node has at most "
-                             f"{n - 1} neighbours (use at least {low + 1} nodes, or a lower valence_min)")
-
     def replace(self, **sections: dict[str, Any]) -> Params:
         """A copy with some fields of some sections changed: ``p.replace(simulation={"nodes": 8})``."""
         changes = {}

@@ -13,7 +13,7 @@ import numpy as np
 
 from .devices import resolve_device
 from .envelope import FLOAT32_EPS
-from .errors import EnvelopeError
+from .errors import EnvelopeError, ParamError
 from .memory import check_memory
 from .scale import run_scale
 from .state import check_node_count
@@ -23,12 +23,22 @@ def preflight(scene, device):
     """(the Warp device, the validated envelope) of a run of ``scene`` on ``device``, or one clear error."""
     dev = resolve_device(device)
     check_node_count(scene.params.simulation.nodes)
+    check_band_reachable(scene.params)
     envelope = scene.envelope
     check_precision(scene, envelope)
     lo, hi = envelope.bounds
     fill = envelope.volume / float(np.prod(np.maximum(hi - lo, 1e-300)))
     check_memory(scene.params, fill, dev)
     return dev, envelope
+
+
+def check_band_reachable(params) -> None:
+    """A node has at most N - 1 neighbours: with N <= valence_min the band cannot be met and the run would never
+    converge. Checked on the Params a run uses (not on each step of building them, where an override may follow)."""
+    n, low = params.simulation.nodes, params.controller.valence_min
+    if n <= low:
+        raise ParamError(f"simulation.nodes = {n} cannot meet controller.valence_min = {low}: a node has at most "
+                         f"{n - 1} neighbours (use at least {low + 1} nodes, or a lower valence_min)")
 
 
 def check_precision(scene, envelope) -> None:
