@@ -151,3 +151,17 @@ def test_too_large_a_reference_is_refused_before_it_is_built(kind, monkeypatch):
     assert reference_lattice(kind, 1000.0, per_side=4).n_nodes == n4  # the estimate is not above the count
     with pytest.raises(CapacityError, match="over the"):
         reference_lattice(kind, 1000.0, per_side=6)
+
+
+@pytest.mark.parametrize("fit", ["span", "spheres"])
+@pytest.mark.parametrize("kind,layering", [("scp", None), ("fcc", "close_packed"), ("fcc", "square"),
+                                           ("fcc", "cubic"), ("hcp", None)])
+def test_the_size_limit_never_refuses_a_lattice_that_fits(kind, layering, fit, monkeypatch):
+    """With the limit set to a lattice's own count, that lattice is still built (the estimate is not above it)."""
+    from warp_lattice import references
+
+    for p in (2, 3, 4, 5, 7, 9, 12, 16):
+        count = len(references._build(kind, 1000.0, references.neighbour_distance(kind, 1000.0, p, fit, layering),
+                                      fit, layering))
+        monkeypatch.setattr(references, "MAX_REFERENCE_NODES", count)
+        assert reference_lattice(kind, 1000.0, per_side=p, fit=fit, layering=layering).n_nodes == count

@@ -254,6 +254,8 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
     except CheckpointError:
         raise
     except (OSError, ValueError, KeyError, UnicodeDecodeError, zipfile.BadZipFile, EOFError) as exc:
+        if isinstance(exc, OSError) and not isinstance(exc, zipfile.BadZipFile) and exc.strerror:
+            raise CheckpointError(f"checkpoint {str(path)!r} cannot be read: {exc.strerror}") from None
         if not zipfile.is_zipfile(path):  # NumPy would try it as a pickle and advise allow_pickle
             raise CheckpointError(f"checkpoint {str(path)!r} cannot be read: not an .npz archive (truncated, or "
                                   "another kind of file)") from None

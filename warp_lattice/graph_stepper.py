@@ -6,7 +6,7 @@ graphs, where the plain Stepper issues each launch and copy from the host. The l
 plain Stepper's (force sums are fixed point; the same list-rebuild and reorder rule), and a checkpoint of either
 resumes with the other. Where it pays is measured: on the CPU, where the host's calls are much of a small
 run's time, complete runs of 20 / 100 / 240 / 1,000 nodes take 54 / 36 / 29 / 12 % less time (so ``simulate``
-uses it there by default); on one H100 (``bench/results/step_v3_h100.json``) it is 10-22 % slower than the plain
+uses it there by default); on one H100 (``bench/results/step_v4_h100.json``) it is 15-68 % slower than the plain
 Stepper from 1e4 to 1e7 nodes (the host calls are not what bounds an iteration there, and the worlds kernels read
 more per node), so CUDA runs launch kernel by kernel unless asked (``graph=True``, ``--graph on``).
 """

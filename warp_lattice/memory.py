@@ -85,16 +85,16 @@ def check_memory(params: Params, fill: float, device, host_free: float | None = 
     host_free = host_available() if host_free is None else host_free
     device_free = device_available(device) if device_free is None else device_free
     per_host = est.host_per_node + (est.device_per_node if cpu else 0.0)
-    checks = [("host memory" if not cpu else f"memory on {device}", need_host, host_free, per_host)]
+    checks = [("host memory" if not cpu else f"memory on {device}", need_host, host_free, per_host, cpu)]
     if not cpu:
-        checks.insert(0, (f"memory on {device}", need_dev, device_free, est.device_per_node))
-    for what, need, free, per_node in checks:
+        checks.insert(0, (f"memory on {device}", need_dev, device_free, est.device_per_node, True))
+    for what, need, free, per_node, holds_springs in checks:
         if free is None or need <= USABLE_FRACTION * free:
             continue
         fits = int(USABLE_FRACTION * free / per_node)
         capacity = params.simulation.edge_capacity_per_node
         why = (f"; simulation.edge_capacity_per_node = {capacity:g} reserves {10 * capacity:,.0f} of those bytes "
-               "(8 is the default)" if 10 * capacity > 0.5 * per_node and capacity > 64 else "")
+               "(8 is the default)" if holds_springs and 10 * capacity > 0.5 * per_node and capacity > 64 else "")
         raise MemoryLimitError(f"simulation.nodes = {n} needs about {_size(need)} of {what} (about "
                                f"{per_node:,.0f} bytes a node), but {_size(free)} is free: at most about {fits:,} "
                                f"nodes fit{why}")

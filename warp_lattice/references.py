@@ -235,7 +235,8 @@ def reference_lattice(
     else:
         d = neighbour_distance(kind, float(side), int(per_side), fit, layering)
         basis, motif, _ = _cell(kind, _check(kind, layering, fit))
-        estimate = len(motif) / abs(np.linalg.det(basis)) * (side / d) ** 3  # nodes per d^3 times the cube
+        box = side - d if fit == "spheres" else side  # the box the nodes' centres fill
+        estimate = len(motif) / abs(np.linalg.det(basis)) * (box / d) ** 3  # nodes per d^3 times that box
         if estimate > MAX_REFERENCE_NODES:
             raise CapacityError(f"an {kind.upper()} reference of {int(per_side):,} nodes per side has about "
                                 f"{estimate:,.0f} nodes, over the {MAX_REFERENCE_NODES:,} one may have (it is built "

@@ -245,7 +245,7 @@ def read_usd(path: str | Path, *, state: str | None = None, time: float | None =
         if time is None:
             when = float(samples[-1])
         else:
-            if not math.isfinite(float(time)):
+            if math.isnan(float(time)):
                 raise LatticeReadError(f"{src}: time {time} is not a number (the samples run {samples[0]:g} to "
                                        f"{samples[-1]:g})")
             earlier = [s for s in samples if s <= float(time) + 1e-9]

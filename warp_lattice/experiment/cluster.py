@@ -89,8 +89,9 @@ def start_local_cluster(devices: list[str], processes: bool = True, threads_per_
     return SpecCluster(workers=workers, scheduler=scheduler, silence_logs=logging.WARNING)
 
 
-SCHEDULER_TIMEOUT_S = 10
-"""Seconds to wait for a given ``--scheduler`` before a one-line error."""
+SCHEDULER_TIMEOUT_S: float | None = None
+"""Seconds to wait for a given ``--scheduler`` before a one-line error; None: Dask's own
+(``distributed.comm.timeouts.connect``, 30 s unless configured)."""
 
 
 def open_client(scheduler: str | None, devices: list[str], processes: bool = True):
@@ -99,7 +100,8 @@ def open_client(scheduler: str | None, devices: list[str], processes: bool = Tru
 
     if scheduler:
         try:
-            return Client(scheduler, timeout=SCHEDULER_TIMEOUT_S), None
+            wait = {} if SCHEDULER_TIMEOUT_S is None else {"timeout": SCHEDULER_TIMEOUT_S}
+            return Client(scheduler, **wait), None
         except (OSError, ValueError, TypeError) as exc:  # unreachable (OSError, timeouts) or not an address
             detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise ParamError(f"cannot connect to the scheduler {scheduler!r}: {detail}") from None
