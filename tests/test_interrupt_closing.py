@@ -130,3 +130,32 @@ def test_a_signal_in_the_analysis_after_the_run_is_one_line(tmp_path, capsys, mo
     data = json.loads(report.read_text())
     assert data["iterations"] > 0 and data["states"]
     assert not any("analysis" in state for state in data["states"].values())
+
+
+def test_an_interrupted_run_skips_the_analysis_and_the_figures(tmp_path, capsys, monkeypatch):
+    """Ctrl-C means stop: the files and the report are written, the slow extras are not, and the line says so."""
+    pytest.importorskip("scipy")
+    from warp_lattice.analysis import summary
+
+    sent = []
+
+    def sample_then_signal(self, snapshot):
+        if not sent and snapshot.iteration >= 1000:
+            sent.append(snapshot.iteration)
+            os.kill(os.getpid(), signal.SIGINT)
+
+    def no_analysis(*args, **kwargs):
+        raise AssertionError("the analysis ran after the interrupt")
+
+    monkeypatch.setattr(ReportRecorder, "sample", sample_then_signal, raising=False)
+    monkeypatch.setattr(summary, "analyze_lattice", no_analysis)
+    report, figures = tmp_path / "R.json", tmp_path / "figs"
+    got = main(["run", "cube", "--nodes", "30", "--every", "100", "--analyze", "--figures", str(figures),
+                "--report", str(report), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert got == 130 and len(err) == 1 and sent, err
+    assert err[0].startswith("warp-lattice: interrupted by SIGINT at iteration ")
+    assert err[0].endswith("; --analyze and --figures skipped (`warp-lattice analyze` runs them on the files)")
+    data = json.loads(report.read_text())
+    assert data["interrupted"] is True and data["reliability"]["interrupted_by"] == "SIGINT"
+    assert not any(figures.glob("*.png"))

@@ -252,6 +252,9 @@ def _run(args) -> int:
             ("no checkpoint: a second signal stopped the iteration midway, and a torn state is not kept"
              if result.interrupted_by == "KeyboardInterrupt" else
              "no checkpoint (give --checkpoint FILE, --out or --report to keep the state)")
+        skipped = [flag for flag, asked in (("--analyze", args.analyze), ("--figures", args.figures)) if asked]
+        if skipped:
+            kept += f"; {' and '.join(skipped)} skipped (`warp-lattice analyze` runs them on the files)"
         print(f"warp-lattice: interrupted by {result.interrupted_by} at iteration {result.iterations}; {kept}",
               file=sys.stderr)
         return 143 if result.interrupted_by == "SIGTERM" else 130
@@ -260,13 +263,14 @@ def _run(args) -> int:
 
 def _after_run(args, scene, result, stage: list[str]) -> None:
     """--export, --analyze (then the report again, with the analysis) and --figures, in that order; ``stage[0]``
-    names the one under way."""
+    names the one under way. An interrupted run skips the analysis and the figures (they can take long; the
+    user asked to stop): ``warp-lattice analyze`` runs them on its files later."""
     analyses = None
     if args.export and result.final is not None:
         from .record.export import export_all
 
         export_all(args.export, result.final.lattice)
-    if args.analyze and result.states:
+    if args.analyze and result.states and not result.interrupted:
         from .analysis.summary import analyze_lattice
 
         stage[0], seed = "the analysis", scene.params.simulation.seed
@@ -277,7 +281,7 @@ def _after_run(args, scene, result, stage: list[str]) -> None:
 
         stage[0] = "the report"
         write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result)})
-    if args.figures:
+    if args.figures and not result.interrupted:
         from .figures import write_figures
 
         stage[0] = "the figures"
