@@ -160,7 +160,7 @@ class Stepper:
         self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
         self.force_scale = wp.float64(force_scale(envelope))
         self._stats_init = wp.array(stats_seed(), dtype=wp.int32, device=self.device)
-        self._queue = wp.zeros(state.n if self._boundary_queue else 1, dtype=wp.int32, device=self.device)
+        self._queue = wp.zeros(state.n, dtype=wp.int32, device=self.device) if self._boundary_queue else None
         pinned = self.device.is_cuda
         self._stats_host = wp.zeros(STAT_COUNT, dtype=wp.int32, device="cpu", pinned=pinned)
         self._stats_view = self._stats_host.numpy()
@@ -184,15 +184,14 @@ class Stepper:
                                                             self.force_scale])
         self._forces = rec(forces.accumulate_spring_forces, 1, [s.t, s.edges, 0.0, 0.0, 0.0, 0.0, s.f])
         self._add_forces = rec(forces.add_forces_to_velocity, s.n, [s.f, s.v])
-        self._boundary = rec(boundary.respond_to_boundary, s.n,
-                             [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist,
-                              FEATURE_EPS, c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance])
-        self._free_or_queue = rec(boundary.respond_or_queue, s.n, [s.x, s.v, s.clearance, self.up, 0.0, self._queue,
-                                                                   s.stats, STAT_QUEUED])
-        self._queued = rec(boundary.respond_to_queued, s.n,
-                           [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist, FEATURE_EPS,
-                            c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance, self._queue, s.stats,
-                            STAT_QUEUED])
+        mesh_args = [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist, FEATURE_EPS,
+                     c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance]
+        if self.boundary_queue:  # only the launches of the response in use are recorded
+            self._free_or_queue = rec(boundary.respond_or_queue, s.n,
+                                      [s.x, s.v, s.clearance, self.up, 0.0, self._queue, s.stats, STAT_QUEUED])
+            self._queued = rec(boundary.respond_to_queued, s.n, [*mesh_args, self._queue, s.stats, STAT_QUEUED])
+        else:
+            self._boundary = rec(boundary.respond_to_boundary, s.n, mesh_args)
         self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.motion_partial])
         threads = min(s.n, REDUCE_THREADS)
         assert threads >= s.motion_partial.shape[0], "the valence reduction folds every motion slot: one thread each"
