@@ -93,7 +93,9 @@ def test_scenes_lists_the_builtin_scenes(capsys):
     assert main(["scenes"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].split()[:3] == ["scene", "envelope", "nodes"]
-    assert sorted(line.split()[0] for line in out[1:]) == ["cube", "dumbbell", "sphere", "tetrahedron", "torus"]
+    assert sorted(line.split()[0] for line in out[1:]) == ["arch", "capsule", "cavity", "cone", "cube", "dumbbell",
+                                                           "ellipsoid", "lprism", "slab", "sphere", "tetrahedron",
+                                                           "torus"]
 
 
 def test_unfinished_run_exits_1_with_its_phase(tmp_path, capsys):
