@@ -25,22 +25,34 @@ def clamp_below(p: wp.vec3, up: wp.vec3, pad_height: float):
 
 
 @wp.func
-def closest_signed(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: float, winding_accuracy: float,
-                   sign_mode: int):
-    """(closest surface point, side): side > 0 outside, < 0 inside, 0 when no face is within max_dist."""
+def closest_signed_normal(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: float, winding_accuracy: float,
+                          sign_mode: int):
+    """(closest surface point, side, the closest face's outward normal): side > 0 outside, < 0 inside, 0 when no
+    face is within max_dist (then the normal is zero)."""
     side = float(0.0)
     cp = p
+    normal = wp.vec3(0.0, 0.0, 0.0)
     q = wp.mesh_query_point_no_sign(mesh, p, max_dist)
     if q.result:
         cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+        normal = wp.mesh_eval_face_normal(mesh, q.face)
         interior = wp.min(wp.min(q.u, q.v), 1.0 - q.u - q.v) > feature_eps
         if sign_mode == SIGN_HYBRID and interior:
-            side = wp.where(wp.dot(p - cp, wp.mesh_eval_face_normal(mesh, q.face)) > 0.0, 1.0, -1.0)
+            side = wp.where(wp.dot(p - cp, normal) > 0.0, 1.0, -1.0)
         else:
             w = wp.mesh_query_point_sign_winding_number(mesh, p, max_dist, winding_accuracy, 0.5)
             if w.result:
                 cp = wp.mesh_eval_position(mesh, w.face, w.u, w.v)
+                normal = wp.mesh_eval_face_normal(mesh, w.face)
                 side = wp.where(w.sign >= 0.0, 1.0, -1.0)
+    return cp, side, normal
+
+
+@wp.func
+def closest_signed(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: float, winding_accuracy: float,
+                   sign_mode: int):
+    """(closest surface point, side) as a vec4: side > 0 outside, < 0 inside, 0 when no face is within max_dist."""
+    cp, side, normal = closest_signed_normal(mesh, p, max_dist, feature_eps, winding_accuracy, sign_mode)
     return wp.vec4(cp[0], cp[1], cp[2], side)
 
 
@@ -58,9 +70,9 @@ def needs_mesh(step: float, c: float):
 
 
 @wp.func
-def boundary_response(mesh: wp.uint64, xi: wp.vec3, vi: wp.vec3, c: float, up: wp.vec3, pad_height: float,
-                      max_dist: float, feature_eps: float, winding_accuracy: float, sign_mode: int, rounds: int,
-                      pad_tolerance: float):
+def pad_response(mesh: wp.uint64, xi: wp.vec3, vi: wp.vec3, c: float, up: wp.vec3, pad_height: float,
+                 max_dist: float, feature_eps: float, winding_accuracy: float, sign_mode: int, rounds: int,
+                 pad_tolerance: float):
     """(the velocity that brings xi + vi into the envelope and below the pad, the new clearance); see
     ``respond_to_boundary``."""
     p, step = free_move(xi, vi, up, pad_height)
@@ -82,6 +94,50 @@ def boundary_response(mesh: wp.uint64, xi: wp.vec3, vi: wp.vec3, c: float, up: w
     return p - xi, clearance
 
 
+@wp.func
+def contract_response(mesh: wp.uint64, xi: wp.vec3, vi: wp.vec3, c: float, inset: float, max_dist: float,
+                      feature_eps: float, winding_accuracy: float, sign_mode: int, rounds: int):
+    """(the velocity that brings xi + vi at least ``inset`` inside the surface, the new clearance): the envelope
+    contracted towards its interior (compression mode "contract").
+
+    A point less than ``inset`` deep (or outside) moves to ``inset`` below its closest surface point, along the
+    inward direction (the face's normal where it lies on the surface); repeated up to ``rounds`` times, where
+    another part of the surface is then nearer (corners, thin parts). A last query keeps it inside the envelope
+    itself (on the surface, where a part thinner than twice the inset leaves no room)."""
+    p = xi + vi
+    step = wp.length(vi)
+    clearance = c - step
+    if needs_mesh(step + inset, c):
+        for _r in range(rounds):
+            cp, side, normal = closest_signed_normal(mesh, p, max_dist, feature_eps, winding_accuracy, sign_mode)
+            depth = wp.length(p - cp)
+            if side < 0.0 and depth >= inset:
+                break
+            inward = -normal
+            if depth > 1.0e-4 * inset:
+                inward = wp.where(side < 0.0, 1.0, -1.0) * (p - cp) / depth
+            p = cp + inset * inward
+        q = closest_signed(mesh, p, max_dist, feature_eps, winding_accuracy, sign_mode)
+        cp = wp.vec3(q[0], q[1], q[2])
+        clearance = 0.0
+        if q[3] > 0.0:
+            p = cp
+        elif q[3] < 0.0:
+            clearance = wp.length(cp - p)
+    return p - xi, clearance
+
+
+@wp.func
+def boundary_response(mesh: wp.uint64, xi: wp.vec3, vi: wp.vec3, c: float, up: wp.vec3, pad_height: float,
+                      max_dist: float, feature_eps: float, winding_accuracy: float, sign_mode: int, rounds: int,
+                      pad_tolerance: float, inset: float):
+    """``pad_response``, or ``contract_response`` where ``inset`` > 0 (the pad then stays at the top)."""
+    if inset > 0.0:
+        return contract_response(mesh, xi, vi, c, inset, max_dist, feature_eps, winding_accuracy, sign_mode, rounds)
+    return pad_response(mesh, xi, vi, c, up, pad_height, max_dist, feature_eps, winding_accuracy, sign_mode, rounds,
+                        pad_tolerance)
+
+
 @wp.kernel
 def respond_to_boundary(
     mesh: wp.uint64,
@@ -96,8 +152,10 @@ def respond_to_boundary(
     sign_mode: int,
     rounds: int,
     pad_tolerance: float,
+    inset: float,
 ):
-    """Bring p = x + v into the envelope and below the pad plane (up . p <= pad_height).
+    """Bring p = x + v into the envelope and below the pad plane (up . p <= pad_height), or, with ``inset`` > 0, at
+    least ``inset`` inside the surface (``contract_response``).
 
     The feasible set is the mesh's volume cut by the pad's half-space; the response is found by
     alternating projections (pad, then mesh), at most ``rounds`` times, until the point is within
@@ -108,7 +166,7 @@ def respond_to_boundary(
     """
     i = wp.tid()
     vn, c = boundary_response(mesh, x[i], v[i], clearance[i], up, pad_height, max_dist, feature_eps,
-                              winding_accuracy, sign_mode, rounds, pad_tolerance)
+                              winding_accuracy, sign_mode, rounds, pad_tolerance, inset)
     v[i] = vn
     clearance[i] = c
 
@@ -123,6 +181,7 @@ def respond_or_queue(
     queue: wp.array(dtype=wp.int32),
     stats: wp.array(dtype=wp.int32),
     count_index: int,
+    inset: float,
 ):
     """The first of the two passes of the queued boundary response (``respond_to_queued`` is the second).
 
@@ -136,7 +195,7 @@ def respond_or_queue(
     xi = x[i]
     p, step = free_move(xi, v[i], up, pad_height)
     c = clearance[i]
-    if needs_mesh(step, c):
+    if needs_mesh(step + inset, c):
         queue[wp.atomic_add(stats, count_index, 1)] = i
     else:
         v[i] = p - xi
@@ -160,6 +219,7 @@ def respond_to_queued(
     queue: wp.array(dtype=wp.int32),
     stats: wp.array(dtype=wp.int32),
     count_index: int,
+    inset: float,
 ):
     """``respond_to_boundary`` for the nodes ``respond_or_queue`` queued (launched over N threads, those past
     the count return at once): the same response, bit for bit."""
@@ -168,7 +228,7 @@ def respond_to_queued(
         return
     i = queue[k]
     vn, c = boundary_response(mesh, x[i], v[i], clearance[i], up, pad_height, max_dist, feature_eps,
-                              winding_accuracy, sign_mode, rounds, pad_tolerance)
+                              winding_accuracy, sign_mode, rounds, pad_tolerance, inset)
     v[i] = vn
     clearance[i] = c
 
@@ -190,3 +250,24 @@ def classify_inside(
     if q[3] < 0.0:
         r = 1
     inside[i] = r
+
+
+@wp.kernel
+def signed_distance(
+    mesh: wp.uint64,
+    points: wp.array(dtype=wp.vec3),
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
+    distance: wp.array(dtype=wp.float32),
+):
+    """distance[i] = the distance from points[i] to the surface, positive outside, negative inside (``max_dist``
+    where no face is within it)."""
+    i = wp.tid()
+    p = points[i]
+    q = closest_signed(mesh, p, max_dist, feature_eps, winding_accuracy, sign_mode)
+    d = max_dist
+    if q[3] != 0.0:
+        d = q[3] * wp.length(wp.vec3(q[0], q[1], q[2]) - p)
+    distance[i] = d

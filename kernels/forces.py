@@ -7,6 +7,8 @@ the same whatever the order of its candidate list, the slot order or the other w
 
 import warp as wp
 
+from .struts import strut_inside
+
 
 @wp.func
 def spring_magnitude(d: float, l0: float, threshold: float, k: float, k_a: float):
@@ -33,6 +35,16 @@ def spring_force(delta: wp.vec3, l0: float, threshold: float, k: float, k_a: flo
     d = wp.length(delta)
     if d > 0.0:
         return (spring_magnitude(d, l0, threshold, k, k_a) / d) * delta
+    return wp.vec3(0.0, 0.0, 0.0)
+
+
+@wp.func
+def contact_force(delta: wp.vec3, l0: float, k: float):
+    """The repulsion alone, ``k (l0 - d)`` below l0: what a pair within D whose segment leaves the envelope feels
+    (it makes no strut, so the nodes keep their spacing across a concave edge or a cavity without joining)."""
+    d = wp.length(delta)
+    if d > 0.0 and d < l0:
+        return (k * (l0 - d) / d) * delta
     return wp.vec3(0.0, 0.0, 0.0)
 
 
@@ -65,17 +77,32 @@ def candidate_forces(
     k: float,
     k_a: float,
     force_scale: wp.float64,
+    mesh: wp.uint64,
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    strut_tolerance: float,
+    concave_max: float,
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
 ):
-    """(node i's springs among its Verlet candidates within ``threshold``, their force sum in fixed point)."""
+    """(node i's springs among its Verlet candidates within ``threshold`` and inside the envelope, their force sum in
+    fixed point)."""
     p = t[i]
     r2 = threshold * threshold
     deg = int(0)
     s = vec3l()
     for c in range(candidate_count[i]):
-        delta = p - t[candidates[c, i]]
+        j = candidates[c, i]
+        delta = p - t[j]
         if wp.dot(delta, delta) <= r2:
-            deg += 1
-            s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
+            if strut_inside(mesh, t, reach, concave_reach, i, j, strut_tolerance, concave_max, max_dist, feature_eps,
+                            winding_accuracy, sign_mode):
+                deg += 1
+                s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
+            else:
+                s = s + to_fixed(contact_force(delta, l0, k), force_scale)
     return deg, s
 
 
@@ -89,12 +116,18 @@ def accumulate_spring_forces(
     k_a: float,
     f: wp.array(dtype=wp.vec3),
 ):
-    """One thread per spring: equal and opposite forces on both ends, added to ``f``."""
+    """One thread per buffer entry: equal and opposite forces on both ends, added to ``f``; an entry (i, -1 - j) is a
+    contact (a pair whose segment leaves the envelope: the repulsion alone, see ``contact_force``)."""
     e = wp.tid()
     ij = edges[e]
     i = ij[0]
     j = ij[1]
-    fi = spring_force(t[i] - t[j], l0, threshold, k, k_a)
+    fi = wp.vec3(0.0, 0.0, 0.0)
+    if j >= 0:
+        fi = spring_force(t[i] - t[j], l0, threshold, k, k_a)
+    else:
+        j = -1 - j
+        fi = contact_force(t[i] - t[j], l0, k)
     wp.atomic_add(f, i, fi)
     wp.atomic_sub(f, j, fi)
 
@@ -117,8 +150,18 @@ def gather_spring_forces(
     v: wp.array(dtype=wp.vec3),
     valence: wp.array(dtype=wp.int32),
     force_scale: wp.float64,
+    mesh: wp.uint64,
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    strut_tolerance: float,
+    concave_max: float,
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
 ):
-    """One thread per node: find its springs (partners within ``threshold``), sum their forces, add to v.
+    """One thread per node: find its springs (partners within ``threshold`` whose segment stays inside the
+    envelope), sum their forces, add to v.
 
     The same spring set and force law as ``build_springs`` + ``accumulate_spring_forces``: node j
     computes the contribution of spring (i, j) from t[j] - t[i], the exact negative of what node i
@@ -137,8 +180,12 @@ def gather_spring_forces(
         if j != i:
             delta = p - t[j]
             if wp.dot(delta, delta) <= r2:
-                deg += 1
-                s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
+                if strut_inside(mesh, t, reach, concave_reach, i, j, strut_tolerance, concave_max, max_dist,
+                                feature_eps, winding_accuracy, sign_mode):
+                    deg += 1
+                    s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
+                else:
+                    s = s + to_fixed(contact_force(delta, l0, k), force_scale)
     valence[i] = deg
     v[i] = v[i] + from_fixed(s, force_scale)
 
@@ -155,9 +202,20 @@ def gather_spring_forces_from_candidates(
     v: wp.array(dtype=wp.vec3),
     valence: wp.array(dtype=wp.int32),
     force_scale: wp.float64,
+    mesh: wp.uint64,
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    strut_tolerance: float,
+    concave_max: float,
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
 ):
     """``gather_spring_forces`` over a Verlet candidate list ((S, N), see ``build_candidates``)."""
     i = wp.tid()
-    deg, s = candidate_forces(t, candidates, candidate_count, i, l0, threshold, k, k_a, force_scale)
+    deg, s = candidate_forces(t, candidates, candidate_count, i, l0, threshold, k, k_a, force_scale, mesh, reach,
+                              concave_reach, strut_tolerance, concave_max, max_dist, feature_eps, winding_accuracy,
+                              sign_mode)
     valence[i] = deg
     v[i] = v[i] + from_fixed(s, force_scale)

@@ -38,11 +38,15 @@ def permute_nodes(
     t: wp.array(dtype=wp.vec3),
     clearance: wp.array(dtype=wp.float32),
     ids: wp.array(dtype=wp.int32),
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
     x_out: wp.array(dtype=wp.vec3),
     v_out: wp.array(dtype=wp.vec3),
     t_out: wp.array(dtype=wp.vec3),
     clearance_out: wp.array(dtype=wp.float32),
     ids_out: wp.array(dtype=wp.int32),
+    reach_out: wp.array(dtype=wp.float32),
+    concave_reach_out: wp.array(dtype=wp.float32),
 ):
     """Slot i of the new order takes the node in slot order[i] of the old one."""
     i = wp.tid()
@@ -52,3 +56,5 @@ def permute_nodes(
     t_out[i] = t[j]
     clearance_out[i] = clearance[j]
     ids_out[i] = ids[j]
+    reach_out[i] = reach[j]
+    concave_reach_out[i] = concave_reach[j]

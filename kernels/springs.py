@@ -1,18 +1,33 @@
-"""Spring (strut) creation: every pair of temporary positions within the threshold D."""
+"""Spring (strut) creation: every pair of temporary positions within the threshold D whose segment stays inside
+the envelope (:func:`struts.strut_inside`)."""
 
 import warp as wp
+
+from .struts import strut_inside
 
 
 @wp.kernel
 def build_springs(
     grid: wp.uint64,
     t: wp.array(dtype=wp.vec3),
+    l0: float,
     threshold: float,
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
     valence: wp.array(dtype=wp.int32),
+    mesh: wp.uint64,
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    strut_tolerance: float,
+    concave_max: float,
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
 ):
-    """One thread per node: count neighbours within ``threshold`` and write pairs i < j.
+    """One thread per node: count neighbours within ``threshold`` (their segment inside the envelope, see
+    ``struts.strut_inside``) and write pairs i < j; a pair whose segment leaves the envelope and is nearer than
+    ``l0`` is written as the contact (i, -1 - j) (it repels, see ``forces.contact_force``, but is no strut).
 
     ``edge_count[0]`` is advanced atomically for every pair, also past ``edges.shape[0]``,
     so the host can see an overflow, grow the buffer and launch again.
@@ -26,12 +41,16 @@ def build_springs(
     while wp.hash_grid_query_next(query, j):
         if j != i:
             d = t[j] - p
-            if wp.dot(d, d) <= r2:
-                deg += 1
-                if i < j:
+            dd = wp.dot(d, d)
+            if dd <= r2:
+                inside = strut_inside(mesh, t, reach, concave_reach, i, j, strut_tolerance, concave_max, max_dist,
+                                      feature_eps, winding_accuracy, sign_mode)
+                if inside:
+                    deg += 1
+                if i < j and (inside or dd < l0 * l0):
                     slot = wp.atomic_add(edge_count, 0, 1)
                     if slot < edges.shape[0]:
-                        edges[slot] = wp.vec2i(i, j)
+                        edges[slot] = wp.vec2i(i, wp.where(inside, j, -1 - j))
     valence[i] = deg
 
 
@@ -92,8 +111,18 @@ def write_candidate_springs(
     threshold: float,
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
+    mesh: wp.uint64,
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    strut_tolerance: float,
+    concave_max: float,
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
 ):
-    """Node i's springs (i < j within ``threshold``) among its candidates, into the spring buffer.
+    """Node i's springs (i < j within ``threshold``, inside the envelope) among its candidates, into the spring
+    buffer.
 
     ``edge_count[0]`` advances for every spring, also past the buffer's capacity (see ``build_springs``).
     """
@@ -103,7 +132,8 @@ def write_candidate_springs(
         j = candidates[c, i]
         if i < j:
             d = t[j] - p
-            if wp.dot(d, d) <= r2:
+            if wp.dot(d, d) <= r2 and strut_inside(mesh, t, reach, concave_reach, i, j, strut_tolerance,
+                                                   concave_max, max_dist, feature_eps, winding_accuracy, sign_mode):
                 slot = wp.atomic_add(edge_count, 0, 1)
                 if slot < edges.shape[0]:
                     edges[slot] = wp.vec2i(i, j)
@@ -117,6 +147,18 @@ def springs_from_candidates(
     threshold: float,
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
+    mesh: wp.uint64,
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    strut_tolerance: float,
+    concave_max: float,
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
 ):
-    """The springs (i < j within ``threshold``) among the candidates, into the spring buffer (counting past it)."""
-    write_candidate_springs(t, candidates, candidate_count, wp.tid(), threshold, edges, edge_count)
+    """The springs (i < j within ``threshold``, inside the envelope) among the candidates, into the spring buffer
+    (counting past it)."""
+    write_candidate_springs(t, candidates, candidate_count, wp.tid(), threshold, edges, edge_count, mesh, reach,
+                            concave_reach, strut_tolerance, concave_max, max_dist, feature_eps, winding_accuracy,
+                            sign_mode)

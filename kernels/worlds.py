@@ -18,6 +18,7 @@ from .forces import candidate_forces, from_fixed
 from .reduce import fold_valence, order_bits
 from .reorder import cell_index
 from .springs import collect_candidates, write_candidate_springs
+from .struts import reach_of
 
 WF_L0 = wp.constant(0)
 WF_THRESHOLD = wp.constant(1)
@@ -25,7 +26,11 @@ WF_K = wp.constant(2)
 WF_KA = wp.constant(3)
 WF_PAD = wp.constant(4)
 WF_DAMPING = wp.constant(5)
-WF_COLUMNS = 6
+WF_STRUT = wp.constant(6)
+"""The strut test's tolerance, scene units (< 0: a convex envelope, no test; see ``struts.strut_inside``)."""
+WF_INSET = wp.constant(7)
+"""How far the envelope is contracted (compression mode "contract"; 0: the pad's response)."""
+WF_COLUMNS = 8
 
 WS_MIN, WS_MAX, WS_DEGREE_SUM, WS_BELOW, WS_ABOVE = 0, 1, 2, 3, 4
 WS_COLUMNS = 5
@@ -59,6 +64,32 @@ def predict_worlds(
     k = w * slots + i % slots
     if d > partial[k, WM_DRIFT]:
         wp.atomic_max(partial, k, WM_DRIFT, d)
+
+
+@wp.kernel
+def strut_reach_worlds(
+    concaves: wp.array(dtype=wp.uint64),
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    t: wp.array(dtype=wp.vec3),
+    clearance: wp.array(dtype=wp.float32),
+    world: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    concave_max: wp.array(dtype=wp.float32),
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+):
+    """``struts.strut_reach`` with each world's concave region (worlds with ``concave_max`` < 0 have none and no
+    strut test); before ``predict_worlds``."""
+    i = wp.tid()
+    w = world[i]
+    if active[w] == 0 or concave_max[w] < 0.0:
+        return
+    r, k = reach_of(concaves[w], x[i], v[i], t[i], clearance[i], concave_reach[i], concave_max[w],
+                    wf[w, WF_THRESHOLD])
+    reach[i] = r
+    concave_reach[i] = k
 
 
 @wp.kernel
@@ -102,15 +133,25 @@ def gather_worlds(
     force_scale: wp.array(dtype=wp.float64),
     v: wp.array(dtype=wp.vec3),
     valence: wp.array(dtype=wp.int32),
+    meshes: wp.array(dtype=wp.uint64),
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    concave_max: wp.array(dtype=wp.float32),
+    max_dist: wp.array(dtype=wp.float32),
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
 ):
-    """Each node's springs (candidates within its world's D) and their force sum (fixed point) into v."""
+    """Each node's springs (candidates within its world's D, inside its envelope) and their force sum (fixed point)
+    into v."""
     i = wp.tid()
     w = world[i]
     if active[w] == 0:
         return
     scale = force_scale[w]
     deg, s = candidate_forces(t, candidates, candidate_count, i, wf[w, WF_L0], wf[w, WF_THRESHOLD], wf[w, WF_K],
-                              wf[w, WF_KA], scale)
+                              wf[w, WF_KA], scale, meshes[w], reach, concave_reach, wf[w, WF_STRUT], concave_max[w],
+                              max_dist[w], feature_eps, winding_accuracy, sign_mode)
     valence[i] = deg
     v[i] = v[i] + from_fixed(s, scale)
 
@@ -125,8 +166,17 @@ def springs_from_candidates_worlds(
     wf: wp.array2d(dtype=wp.float32),
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
+    meshes: wp.array(dtype=wp.uint64),
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    concave_max: wp.array(dtype=wp.float32),
+    max_dist: wp.array(dtype=wp.float32),
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
 ):
-    """The springs (slot i < j within the world's D) among the candidates of active worlds into the spring buffer.
+    """The springs (slot i < j within the world's D, inside its envelope) among the candidates of active worlds into
+    the spring buffer.
 
     ``edge_count[0]`` advances for every spring, also past the buffer's capacity.
     """
@@ -134,7 +184,9 @@ def springs_from_candidates_worlds(
     w = world[i]
     if active[w] == 0:
         return
-    write_candidate_springs(t, candidates, candidate_count, i, wf[w, WF_THRESHOLD], edges, edge_count)
+    write_candidate_springs(t, candidates, candidate_count, i, wf[w, WF_THRESHOLD], edges, edge_count, meshes[w], reach,
+                            concave_reach, wf[w, WF_STRUT], concave_max[w], max_dist[w], feature_eps,
+                            winding_accuracy, sign_mode)
 
 
 @wp.kernel
@@ -160,7 +212,7 @@ def respond_to_boundary_worlds(
     if active[w] == 0:
         return
     vn, c = boundary_response(meshes[w], x[i], v[i], clearance[i], up, wf[w, WF_PAD], max_dist[w], feature_eps,
-                              winding_accuracy, sign_mode, rounds, pad_tolerance[w])
+                              winding_accuracy, sign_mode, rounds, pad_tolerance[w], wf[w, WF_INSET])
     v[i] = vn
     clearance[i] = c
 

@@ -276,7 +276,7 @@ def test_issue_1836_tetrahedron(device, sign_mode):
     np.testing.assert_array_equal(classify(env, pts[keep], device, sign_mode), inside[keep])
 
 
-def respond(env, x, v, device, pad_height=1e9, clearance=None, sign_mode=0):
+def respond(env, x, v, device, pad_height=1e9, clearance=None, sign_mode=0, inset=0.0):
     lo, hi = env.bounds
     xw = wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)
     vw = wp.array(v.astype(np.float32), dtype=wp.vec3, device=device)
@@ -284,7 +284,7 @@ def respond(env, x, v, device, pad_height=1e9, clearance=None, sign_mode=0):
     wp.launch(boundary.respond_to_boundary, len(x),
               inputs=[env.warp_mesh(device).id, xw, vw, cw, wp.vec3(0.0, 0.0, 1.0), float(pad_height),
                       float(4 * np.linalg.norm(hi - lo) + 1), FEATURE_EPS, 2.0, sign_mode, BOUNDARY_ROUNDS,
-                      1e-6 * float(np.linalg.norm(hi - lo))], device=device)
+                      1e-6 * float(np.linalg.norm(hi - lo)), float(inset)], device=device)
     return vw.numpy().astype(np.float64), cw.numpy().astype(np.float64)
 
 

@@ -124,7 +124,7 @@ def test_lowering_locks_expansion_for_the_rest_of_the_phase():
 
 
 def test_lock_resets_when_relax_begins():
-    c = make()
+    c = make(controller={"refill": False})  # (the refill, which comes first in relax, has tests of its own)
     to_phase(c, Phase.PAD_UP)
     c.update(HIGH)
     assert c.lowered
@@ -307,3 +307,60 @@ def test_no_jam_is_judged_while_the_pad_travels():
         sigmas = [c.update(BOTH).kick_sigma for _ in range(20)]
         assert c.phase is Phase.PAD_DOWN
         assert (max(sigmas) > 0) is kicked and (c.counters.jam_kicks > 0) is kicked
+
+
+def press_down_lowering(c, lowerings=50):
+    """Drive c to the bottom of the pad with ``lowerings`` lowerings of l0 on the way, then into relax."""
+    to_phase(c, Phase.PAD_DOWN)
+    for _ in range(lowerings):
+        c.update(HIGH)
+    to_phase(c, Phase.RELAX)
+
+
+def test_refill_grows_l0_back_to_the_before_compression_l0_after_lowering_under_the_pad():
+    """Failure mode 5: the pad made l0 drop; once the pad is back, l0 grows back to l0_before even while the
+    lattice is still, and a lowering in relax does not lock the refill out."""
+    c = make()
+    press_down_lowering(c)
+    assert c.l0 == pytest.approx(100.0 - 50 * STEP) and c.refill_target == pytest.approx(100.0)
+    d = c.update(EQUILIBRIUM)  # still, but below l0_before: no equilibrium yet
+    assert (d.rule, d.l0) == ("refill", pytest.approx(100.0 - 49 * STEP))
+    assert c.update(HIGH).rule == "lower"  # the band rules come first...
+    rules = [c.update(EQUILIBRIUM).rule for _ in range(60)]
+    assert rules[:50] == ["refill"] * 50 and c.l0 == pytest.approx(100.0)  # ...and do not lock the refill
+    assert rules[50] == "equilibrium" and c.phase is Phase.PAD_DOWN
+    assert c.counters.refill == 51
+
+
+def test_refill_off_is_the_rule_set_before_it():
+    c = make(controller={"refill": False})
+    press_down_lowering(c)
+    low = c.l0
+    c.update(EQUILIBRIUM)
+    assert c.phase is Phase.PAD_DOWN and c.l0 == low
+
+
+def test_a_still_lattice_that_does_not_fill_refills_further_up_to_the_cap():
+    answers = []
+    c = make(controller={"relax_l0_cap": 1.05, "refill_growth": 0.01})
+
+    def probe():  # fills at the third look
+        answers.append(c.l0)
+        return len(answers) >= 3
+
+    c.fill_probe = probe
+    to_phase(c, Phase.RELAX)
+    for _ in range(2000):
+        if c.phase is not Phase.RELAX:
+            break
+        c.update(EQUILIBRIUM)
+    assert answers == pytest.approx([100.0, 101.0, 102.01])  # asked at each still lattice, the target +1 % each
+    assert c.counters.fill_checks == 2 and c.phase is Phase.PAD_DOWN
+    capped = make(controller={"relax_l0_cap": 1.015, "refill_growth": 0.01})
+    capped.fill_probe = lambda: False  # never fills: the target stops at the cap, then relax ends
+    to_phase(capped, Phase.RELAX)
+    for _ in range(2000):
+        if capped.phase is not Phase.RELAX:
+            break
+        capped.update(EQUILIBRIUM)
+    assert capped.phase is Phase.PAD_DOWN and capped.l0 == pytest.approx(101.5)

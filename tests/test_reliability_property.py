@@ -148,7 +148,8 @@ def test_short_runs_give_a_valid_lattice_or_a_clean_error(case):
     lat: Lattice = result.final.lattice
     lo, hi = scene.envelope.bounds
     slack = 1e-4 * scene.envelope.scale
-    assert result.iterations == sim["max_iterations"] or result.converged
+    # it ran to its limit, or converged, or ended with a lattice that does not fill its envelope (and says why)
+    assert result.iterations == sim["max_iterations"] or result.converged or result.unfilled
     assert lat.n_nodes == sim["nodes"] and np.isfinite(lat.positions).all()
     assert (lat.positions >= lo - slack).all() and (lat.positions <= hi + slack).all()
     if lat.n_edges:

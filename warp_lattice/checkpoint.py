@@ -46,7 +46,7 @@ FORMAT = "warp_lattice.checkpoint"
 VERSION = 1
 RESUMABLE_CHANGES = ("simulation.max_iterations", "output.every")
 """Parameters a resumed run may change; every other one must equal the checkpoint's."""
-_CONTROLLER_SKIP = ("params", "compression", "scale", "rng")
+_CONTROLLER_SKIP = ("params", "compression", "scale", "rng", "fill_probe")
 
 
 @dataclass

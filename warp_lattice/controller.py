@@ -40,6 +40,8 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -102,6 +104,8 @@ class ControllerCounters:
     raise_: int = 0
     expand: int = 0
     expand_capped: int = 0
+    refill: int = 0
+    fill_checks: int = 0
     wait: int = 0
     equilibrium: int = 0
     jam_kicks: int = 0
@@ -128,8 +132,13 @@ class Controller:
     compressions: int = 0
     lowered: bool = False
     l0_before: float = 0.0
+    refill_target: float = 0.0
+    """l0 that ``refill`` grows to in ``relax``: l0_before, raised by ``refill_growth`` each time the still lattice
+    was found not to fill the envelope (``fill_probe``), up to the relax cap."""
     iteration: int = 0
     counters: ControllerCounters = field(default_factory=ControllerCounters)
+    fill_probe: Callable[[], bool] | None = None
+    """Called when the lattice is still after a refill: whether it fills the envelope (None: taken as filled)."""
     _window_raises: int = 0
     _window_breakers: int = 0
     _window_lowers: int = 0
@@ -178,6 +187,11 @@ class Controller:
             self.l0 += step
             self.counters.raise_ += 1
             self._window_raises += 1
+        elif self._refilling():
+            rule = "refill"
+            self.l0 = min(self.l0 + step, self.refill_target)
+            self.counters.refill += 1
+            self._window_raises += 1
         elif s.max_speed >= self.scale.v_eps:
             rule = self._expand_or_wait()
         else:
@@ -218,6 +232,10 @@ class Controller:
                 events.append("compression_done")
                 self._enter(Phase.RELAX)
 
+    def _refilling(self) -> bool:
+        """Whether l0 grows back to the before-compression l0 (``refill``: the pad is back, l0 is below it)."""
+        return self.phase is Phase.RELAX and self.params.refill and self.l0 < self.refill_target
+
     def _expand_or_wait(self) -> str:
         if not self.expansion_allowed():
             self.counters.wait += 1
@@ -244,15 +262,32 @@ class Controller:
         elif self.phase is Phase.PAD_HOLD:
             self._enter(Phase.PAD_UP)
         elif self.phase is Phase.RELAX:
+            if self._refill_more():
+                return
             if self.compressions >= self.compression.count:
                 events.append("after_compression")
                 self._enter(Phase.DONE)
             else:
                 self._enter(Phase.PAD_DOWN)
 
+    def _refill_more(self) -> bool:
+        """At the end of ``relax``: whether the still lattice misses the envelope (``fill_probe``) and l0 may grow
+        further; then the refill target rises by ``refill_growth`` (at most to the relax cap) and ``relax`` goes on."""
+        p = self.params
+        if not p.refill or self.fill_probe is None:
+            return False
+        cap = p.relax_l0_cap * self.l0_before if p.relax_l0_cap > 0 else math.inf
+        if self.refill_target >= cap or self.fill_probe():
+            return False
+        self.refill_target = min(self.refill_target * (1.0 + p.refill_growth), cap)
+        self.counters.fill_checks += 1
+        return True
+
     def _enter(self, phase: Phase) -> None:
         self.phase = phase
         self.lowered = False
+        if phase is Phase.RELAX:
+            self.refill_target = self.l0_before
 
     def _jam_check(self) -> tuple[float, int]:
         p = self.params

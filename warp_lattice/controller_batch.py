@@ -15,7 +15,7 @@ byte and looked up in a 256-entry table built from the scalar rule order.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,12 +28,16 @@ PHASE_CODES = {phase: code for code, phase in enumerate(PHASES)}
 """Phase -> phase code."""
 GROW, PAD_DOWN, PAD_HOLD, PAD_UP, RELAX, DONE = range(6)
 
-RULES = ("breaker", "lower", "raise", "expand", "wait", "equilibrium", "done")
+RULES = ("breaker", "lower", "raise", "expand", "wait", "equilibrium", "done", "refill")
 """Rule code -> the scalar rule name."""
-_BREAKER, _LOWER, _RAISE, _EXPAND, _WAIT, _EQUILIBRIUM, _DONE, _CAPPED = range(8)
-"""Internal rule codes: RULES, and 7 for a wait at the relax cap (counted as ``expand_capped``)."""
-_COUNTERS = ("breaker", "lower", "raise_", "expand", "wait", "equilibrium", None, "expand_capped")
+_BREAKER, _LOWER, _RAISE, _EXPAND, _WAIT, _EQUILIBRIUM, _DONE, _CAPPED, _REFILL = range(9)
+"""Internal rule codes: RULES, 7 for a wait at the relax cap (counted as ``expand_capped``), 8 for a refill step
+(not in the table: it replaces the motion rules where the world refills)."""
+_CODES = 9
+_COUNTERS = ("breaker", "lower", "raise_", "expand", "wait", "equilibrium", None, "expand_capped", "refill")
 """ControllerCounters field of each internal rule code."""
+_PUBLIC_REFILL = 7
+"""The RULES code of a refill step."""
 
 _LOW, _HIGH, _MOVING, _LOCKED, _OVER_CAP, _PAD_LOCK, _RELAX_CAP, _INACTIVE = range(8)
 """Bit (column) of each boolean the rule depends on."""
@@ -148,12 +152,17 @@ class BatchController:
         self._min_flips = i64(p.jam_min_flips for p in params)
         self._net_limit = f64(p.jam_max_net_steps * c.scale.l0_step for p, c in zip(params, ctrls, strict=True))
         self._jam_travel = flag(p.jam_during_pad_travel for p in params)
-        self._base = np.arange(n, dtype=np.int64) * 8
-        dl0 = np.full((n, 8), -0.0)  # l0 + (-0.0) is l0, bit for bit
+        self._refill_on = flag(p.refill for p in params)
+        self._refill_growth = f64(p.refill_growth for p in params)
+        self._base = np.arange(n, dtype=np.int64) * _CODES
+        dl0 = np.full((n, _CODES), -0.0)  # l0 + (-0.0) is l0, bit for bit
         dl0[:, _LOWER] = -self._step
         dl0[:, _RAISE] = self._step
         dl0[:, _EXPAND] = self._step
+        dl0[:, _REFILL] = self._step
         self._dl0 = dl0.reshape(-1)
+        self.fill_probe: Callable[[int], bool] | None = None
+        """Called with a world still after its refill: whether it fills its envelope (None: all taken as filled)."""
 
         # state
         self._phase = np.array([PHASE_CODES[Phase(c.phase)] for c in ctrls], dtype=np.int8)
@@ -162,17 +171,19 @@ class BatchController:
         self._compressions = i64(c.compressions for c in ctrls)
         self._lowered = flag(c.lowered for c in ctrls)
         self._l0_before = f64(c.l0_before for c in ctrls)
+        self._refill_target = f64(c.refill_target for c in ctrls)
+        self._fill_checks = i64(c.counters.fill_checks for c in ctrls)
         self._cap_l0 = self._relax_cap * self._l0_before
         self._iteration = i64(c.iteration for c in ctrls)
         self._next_jam = (self._iteration // self._window + 1) * self._window
-        hist = np.zeros((n, 8), dtype=np.int64)
+        hist = np.zeros((n, _CODES), dtype=np.int64)
         for code, name in enumerate(_COUNTERS):
             if name is not None:
                 hist[:, code] = [getattr(c.counters, name) for c in ctrls]
         self._hist = hist
         self._hist_flat = hist.reshape(-1)
-        # rule counts at the start of the jam window (breaker, lower, raise columns)
-        self._window_start = hist[:, :3] - np.array(
+        # rule counts at the start of the jam window (breaker, lower, raise + refill)
+        self._window_start = self._window_counts(np.arange(n)) - np.array(
             [[c._window_breakers, c._window_lowers, c._window_raises] for c in ctrls], dtype=np.int64)
         self._window_l0 = f64(c._window_l0 for c in ctrls)
         self._kick_level = i64(c._kick_level for c in ctrls)
@@ -185,6 +196,11 @@ class BatchController:
 
     def __len__(self) -> int:
         return len(self.controllers)
+
+    def _window_counts(self, idx: np.ndarray) -> np.ndarray:
+        """(len(idx), 3) the rule counts the jam window compares: breaker, lower, raise (refill steps included)."""
+        h = self._hist[idx]
+        return np.column_stack([h[:, _BREAKER], h[:, _LOWER], h[:, _RAISE] + h[:, _REFILL]])
 
     def _derive(self) -> None:
         """The masks that follow from the phases (after any phase change)."""
@@ -221,8 +237,17 @@ class BatchController:
         np.greater(l0 + self._step, self._cap_l0, out=bits[:, _OVER_CAP])
         packed = (self._packed * _GATHER) >> np.uint64(56)
         code = _TABLE[packed]
+        public = _PUBLIC[packed]
+        refill = (self._phase == RELAX) & self._refill_on & (l0 < self._refill_target) & (code >= _EXPAND) & \
+            (code != _DONE)  # the refill step comes before the motion rules
+        any_refill = bool(np.count_nonzero(refill))
+        if any_refill:
+            code = np.where(refill, _REFILL, code)
+            public = np.where(refill, _PUBLIC_REFILL, public)
         at = self._base + code
-        l0 = l0 + self._dl0[at]  # raise, expand: += l0_step; lower: -= l0_step
+        l0 = l0 + self._dl0[at]  # raise, expand, refill: += l0_step; lower: -= l0_step
+        if any_refill:
+            l0 = np.where(refill, np.minimum(l0, self._refill_target), l0)
         np.add.at(self._hist_flat, at, 1)
         np.logical_or(self._lowered, code == _LOWER, out=self._lowered)
         self._iteration += active
@@ -262,12 +287,26 @@ class BatchController:
             sigma, seed = self._jam_check(np.flatnonzero(due), events)
         if events:
             events.sort()
-        return BatchDecision(self._l0, self._pad, _readonly(_PUBLIC[packed]), sigma, seed,
+        return BatchDecision(self._l0, self._pad, _readonly(public), sigma, seed,
                              [(w, name) for w, _, name in events])
 
     def _on_equilibrium(self, idx: np.ndarray, l0: np.ndarray, events: list) -> None:
-        """Equilibrium in grow, pad_hold or relax (worlds idx): the next phase."""
+        """Equilibrium in grow, pad_hold or relax (worlds idx): the next phase; a world in relax that does not fill
+        its envelope (``fill_probe``) refills further instead (the scalar ``Controller._refill_more``)."""
         ph = self._phase[idx]
+        if self.fill_probe is not None:
+            more = np.zeros(len(idx), dtype=bool)
+            cap = np.where(self._cap_on, self._cap_l0, np.inf)
+            for k in np.flatnonzero((ph == RELAX) & self._refill_on[idx]).tolist():
+                w = int(idx[k])
+                if self._refill_target[w] >= cap[w] or self.fill_probe(w):
+                    continue
+                self._refill_target[w] = min(float(self._refill_target[w]) * (1.0 + float(self._refill_growth[w])),
+                                             float(cap[w]))
+                self._fill_checks[w] += 1
+                more[k] = True
+            if more.any():
+                idx, ph = idx[~more], ph[~more]
         grow = ph == GROW
         g = idx[grow]
         self._l0_before[g] = l0[g]
@@ -284,6 +323,7 @@ class BatchController:
         top = self._phase[idx] == PAD_UP
         u = idx[top]
         self._compressions[u] += 1
+        self._refill_target[u] = self._l0_before[u]
         self._phase[idx] = np.where(top, RELAX, PAD_HOLD)
         self._lowered[idx] = False
         events.extend((w, 2, "compression_done") for w in u.tolist())
@@ -293,7 +333,7 @@ class BatchController:
         self._next_jam[idx] += self._window[idx]
         ph = self._phase[idx]
         skip = ((ph == PAD_DOWN) | (ph == PAD_UP)) & ~self._jam_travel[idx]
-        counts = self._hist[idx, :3]
+        counts = self._window_counts(idx)
         breakers, lowers, raises = (counts - self._window_start[idx]).T
         l0 = self._l0[idx]
         net = np.abs(l0 - self._window_l0[idx])
@@ -324,7 +364,8 @@ class BatchController:
         compressions, lowered = self._compressions.tolist(), self._lowered.tolist()
         l0_before, iteration = self._l0_before.tolist(), self._iteration.tolist()
         hist, jam_kicks = self._hist.tolist(), self._jam_kicks.tolist()
-        window = (self._hist[:, :3] - self._window_start).tolist()
+        window = (self._window_counts(np.arange(len(self.controllers))) - self._window_start).tolist()
+        targets, fill_checks = self._refill_target.tolist(), self._fill_checks.tolist()
         window_l0, kick_level = self._window_l0.tolist(), self._kick_level.tolist()
         for w, c in enumerate(self.controllers):
             c.phase = PHASES[phase[w]]
@@ -334,6 +375,7 @@ class BatchController:
                 if name is not None:
                     setattr(c.counters, name, hist[w][code])
             c.counters.jam_kicks = jam_kicks[w]
+            c.refill_target, c.counters.fill_checks = targets[w], fill_checks[w]
             c._window_breakers, c._window_lowers, c._window_raises = window[w]
             c._window_l0, c._kick_level = window_l0[w], kick_level[w]
 

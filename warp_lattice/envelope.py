@@ -6,6 +6,7 @@ Flat functions in the manner of trimesh: :func:`load_envelope` reads a file,
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -47,6 +48,7 @@ class Envelope:
     faces: np.ndarray
     source: str = ""
     _warp_meshes: dict = field(default_factory=dict, repr=False, compare=False)
+    _concave: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def volume(self) -> float:
@@ -70,6 +72,37 @@ class Envelope:
         v = self.vertices[self.faces]
         return float(0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1).sum())
 
+    @functools.cached_property
+    def convex(self) -> bool:
+        """Whether the envelope is one convex shell (then no segment between two points inside it leaves it)."""
+        return bool(self.to_trimesh().is_convex)
+
+    def concave_region(self, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """The part of the surface a segment of length <= ``reach`` between two points inside can leave through:
+        (V, 3) float64 vertices and (F, 3) int32 faces of the faces (split to edges of at most reach / 4) with a
+        point of the surface within ``reach`` in front of their plane. Empty for a convex envelope.
+
+        A segment leaves through a face F and comes back through a face G within its length, so G has a point in
+        front of F's plane and F one in front of G's: both ends of the segment lie within its length of this
+        region, and a pair with one end farther from it needs no strut test (see ``kernels.struts``).
+        """
+        key = float(reach)
+        if key not in self._concave:
+            self._concave[key] = _concave_region(self.vertices, self.faces, key)
+        return self._concave[key]
+
+    def concave_mesh(self, device, reach: float):
+        """``wp.Mesh`` of :meth:`concave_region` on ``device`` (None where the region is empty), built once."""
+        import warp as wp
+
+        key = (str(device), float(reach))
+        if key not in self._warp_meshes:
+            v, f = self.concave_region(reach)
+            self._warp_meshes[key] = None if len(f) == 0 else wp.Mesh(
+                points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=device),
+                indices=wp.array(f.astype(np.int32).ravel(), dtype=wp.int32, device=device))
+        return self._warp_meshes[key]
+
     def to_trimesh(self) -> trimesh.Trimesh:
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
@@ -85,6 +118,59 @@ class Envelope:
                 support_winding_number=True,
             )
         return self._warp_meshes[key]
+
+    def signed_distance(self, points: np.ndarray, device="cpu", winding_accuracy: float = 2.0) -> np.ndarray:
+        """(K,) float64 distance of each of the (K, 3) ``points`` to the surface: positive outside, negative inside
+        (the kernels' inside test, float32 positions)."""
+        import warp as wp
+
+        from .kernels import boundary
+
+        pts = np.ascontiguousarray(np.asarray(points, dtype=np.float32).reshape(-1, 3))
+        if len(pts) == 0:
+            return np.zeros(0)
+        lo, hi = self.bounds
+        reach = float(4.0 * np.linalg.norm(hi - lo) + np.abs(pts).max() + 1.0)
+        out = wp.zeros(len(pts), dtype=wp.float32, device=device)
+        wp.launch(boundary.signed_distance, len(pts),
+                  inputs=[self.warp_mesh(device).id, wp.array(pts, dtype=wp.vec3, device=device), reach, 1e-3,
+                          winding_accuracy, 0], outputs=[out], device=device)
+        return out.numpy().astype(np.float64)
+
+
+def _concave_region(vertices: np.ndarray, faces: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """See :meth:`Envelope.concave_region`: every face split to edges of at most h = reach / 4; a piece is kept
+    when a vertex within reach + 3 h of its centre lies in front of its plane by more than 1e-6 h (a Warp kernel
+    over a hash grid of the vertices, on the CPU). A point Q in front within reach of a point P of the piece lies
+    on a piece whose centre is within reach + 2 h of this one's, and one of that piece's vertices is in front where
+    Q is: within reach + 3 h."""
+    import warp as wp
+
+    from .kernels import struts
+
+    if trimesh.Trimesh(vertices, faces, process=False).is_convex:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int32)
+    h = 0.25 * reach
+    v, f = trimesh.remesh.subdivide_to_size(vertices, faces, max_edge=h, max_iter=40)
+    tri = v[f]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    radius = reach + 3.0 * h
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    dims = np.clip(np.ceil((hi - lo) / radius).astype(int) + 1, 1, 128)
+    wp.init()
+    grid = wp.HashGrid(*[int(k) for k in dims], device="cpu")
+    points = wp.array((v - lo).astype(np.float32), dtype=wp.vec3, device="cpu")
+    grid.build(points, radius)
+    facing = wp.zeros(len(f), dtype=wp.int32, device="cpu")
+    wp.launch(struts.faces_facing, len(f), inputs=[grid.id, points,
+                                                   wp.array((tri.mean(axis=1) - lo).astype(np.float32), dtype=wp.vec3,
+                                                            device="cpu"),
+                                                   wp.array(normal.astype(np.float32), dtype=wp.vec3, device="cpu"),
+                                                   radius, 1e-6 * h], outputs=[facing], device="cpu")
+    keep = f[facing.numpy().astype(bool)]
+    used, inverse = np.unique(keep.ravel(), return_inverse=True)
+    return v[used], inverse.reshape(-1, 3).astype(np.int32)
 
 
 def primitive_mesh(name: str, size: float) -> trimesh.Trimesh:

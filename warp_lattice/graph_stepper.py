@@ -58,10 +58,11 @@ class GraphStepper:
         """False once a capture failed and the launches run one by one."""
         return self.worlds.graph
 
-    def step(self, l0: float, pad_height: float, mean_valence: float) -> IterationStats:
-        """One full iteration at rest length ``l0`` with the pad at ``pad_height``."""
+    def step(self, l0: float, pad_height: float, mean_valence: float, inset: float = 0.0) -> IterationStats:
+        """One full iteration at rest length ``l0`` with the pad at ``pad_height`` (or the envelope contracted by
+        ``inset``)."""
         springs, lo, hi, below, above, speed = self.worlds.step_one(float(l0), float(pad_height),
-                                                                   float(mean_valence))
+                                                                   float(mean_valence), float(inset))
         self.last = IterationStats(springs, lo, hi, speed, below, above, self.valence_band)
         return self.last
 

@@ -15,7 +15,7 @@ import warp as wp
 from .devices import deterministic_records, more_deterministic_records, records_ran_out
 from .envelope import Envelope
 from .errors import CapacityError, EnvelopeError
-from .kernels import boundary, forces, integrate, reduce, reorder, springs
+from .kernels import boundary, forces, integrate, reduce, reorder, springs, struts
 from .state import (
     STAT_ABOVE,
     STAT_BELOW,
@@ -64,6 +64,33 @@ class StepConstants:
     spacing: float
     sign_mode: int = 0
     """0: face normal inside faces, winding number near edges and vertices (default); 1: winding number."""
+    strut_tolerance: float = 0.02
+    """A spring exists only where its segment stays inside the envelope up to this fraction of l0 (< 0: no test)."""
+
+    @classmethod
+    def of(cls, sim, spacing: float) -> StepConstants:
+        """The constants of a run's :class:`~warp_lattice.params.SimulationParams` at node ``spacing``."""
+        return cls(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence, sim.winding_accuracy, spacing,
+                   sim.sign_mode, sim.strut_tolerance if sim.struts_inside else -1.0)
+
+
+CONCAVE_REACH = 1.6
+"""The strut test's concave region is found for segments up to this many c_D spacings long (longer ones, as in
+runs of a few nodes, are tested wherever they are near the surface)."""
+
+
+def concave_reach(constants: StepConstants) -> float:
+    """The longest segment, scene units, the concave region of the strut test is valid for."""
+    return CONCAVE_REACH * constants.c_D * constants.spacing
+
+
+def strut_test(constants: StepConstants, envelope: Envelope, device):
+    """(the strut test's tolerance per unit of l0, the ``wp.Mesh`` of the envelope's concave region): (-1, None)
+    where no segment between two points inside can leave (a convex envelope, or no concave region)."""
+    if constants.strut_tolerance < 0:
+        return -1.0, None
+    concave = envelope.concave_mesh(device, concave_reach(constants))
+    return (-1.0, None) if concave is None else (constants.strut_tolerance, concave)
 
 
 def grid_dimensions(extent: np.ndarray, cell: float, n: int) -> tuple[int, int, int]:
@@ -152,6 +179,8 @@ class Stepper:
         self._speeds = (0.0, 0.0)
         self.device = state.device
         self.mesh = envelope.warp_mesh(self.device)
+        self.strut_ratio, self.concave = strut_test(constants, envelope, self.device)
+        self.concave_max = concave_reach(constants)
         lo, hi = envelope.bounds
         self.max_dist = float(4.0 * np.linalg.norm(hi - lo) + 1.0)
         self.grid = wp.HashGrid(*grid_dimensions(hi - lo, constants.spacing, state.n), device=self.device)
@@ -166,6 +195,9 @@ class Stepper:
         self._stats_view = self._stats_host.numpy()
         self._motion_view = self._stats_view[STAT_SPEED_BITS:STAT_QUEUED].view(np.float32)  # (speed, drift)
         self.threshold = 0.0
+        self._buffered = 0
+        self.strut_tolerance = -1.0
+        """The strut test's tolerance this iteration, scene units (strut_ratio l0; < 0: no test)."""
         self.last = IterationStats(0, 0, 0, 0.0)
         self._record()
 
@@ -179,19 +211,24 @@ class Stepper:
         self._predict = rec(integrate.predict_positions, s.n, [s.x, s.v, s.t])
         self._predict_drift = rec(integrate.predict_positions_with_drift, s.n,
                                   [s.x, s.v, s.t_build, s.t, s.motion_partial])
-        self._springs = rec(springs.build_springs, s.n, [self.grid.id, s.t, 0.0, s.edges, s.stats, s.valence])
+        strut_args = [self.mesh.id, s.reach, s.concave_reach, -1.0, self.concave_max, self.max_dist, FEATURE_EPS,
+                      c.winding_accuracy, c.sign_mode]
+        self._reach = None if self.concave is None else rec(struts.strut_reach, s.n, [
+            self.concave.id, s.x, s.v, s.t, s.clearance, self.concave_max, s.reach, s.concave_reach, 0.0])
+        self._springs = rec(springs.build_springs, s.n, [self.grid.id, s.t, 0.0, 0.0, s.edges, s.stats, s.valence,
+                                                         *strut_args])
         self._gather = rec(forces.gather_spring_forces, s.n, [self.grid.id, s.t, 0.0, 0.0, 0.0, 0.0, s.v, s.valence,
-                                                            self.force_scale])
+                                                            self.force_scale, *strut_args])
         self._forces = rec(forces.accumulate_spring_forces, 1, [s.t, s.edges, 0.0, 0.0, 0.0, 0.0, s.f])
         self._add_forces = rec(forces.add_forces_to_velocity, s.n, [s.f, s.v])
         mesh_args = [self.mesh.id, s.x, s.v, s.clearance, self.up, 0.0, self.max_dist, FEATURE_EPS,
                      c.winding_accuracy, c.sign_mode, BOUNDARY_ROUNDS, self.pad_tolerance]
         if self.boundary_queue:  # only the launches of the response in use are recorded
             self._free_or_queue = rec(boundary.respond_or_queue, s.n,
-                                      [s.x, s.v, s.clearance, self.up, 0.0, self._queue, s.stats, STAT_QUEUED])
-            self._queued = rec(boundary.respond_to_queued, s.n, [*mesh_args, self._queue, s.stats, STAT_QUEUED])
+                                      [s.x, s.v, s.clearance, self.up, 0.0, self._queue, s.stats, STAT_QUEUED, 0.0])
+            self._queued = rec(boundary.respond_to_queued, s.n, [*mesh_args, self._queue, s.stats, STAT_QUEUED, 0.0])
         else:
-            self._boundary = rec(boundary.respond_to_boundary, s.n, mesh_args)
+            self._boundary = rec(boundary.respond_to_boundary, s.n, [*mesh_args, 0.0])
         self._move = rec(integrate.move_and_damp, s.n, [s.x, s.v, c.damping, s.motion_partial])
         threads = min(s.n, REDUCE_THREADS)
         assert threads >= s.motion_partial.shape[0], "the valence reduction folds every motion slot: one thread each"
@@ -200,12 +237,15 @@ class Stepper:
         self._build_list = rec(springs.build_candidates, s.n, [self.grid.id, s.t, 0.0, s.candidates,
                                                                s.candidate_count, s.candidate_overflow])
         self._list_springs = rec(springs.springs_from_candidates, s.n,
-                                 [s.t, s.candidates, s.candidate_count, 0.0, s.edges, s.stats])
+                                 [s.t, s.candidates, s.candidate_count, 0.0, s.edges, s.stats, *strut_args])
         self._list_gather = rec(forces.gather_spring_forces_from_candidates, s.n,
                                 [s.t, s.candidates, s.candidate_count, 0.0, 0.0, 0.0, 0.0, s.v, s.valence,
-                                 self.force_scale])
+                                 self.force_scale, *strut_args])
 
-    def predict(self) -> None:
+    def predict(self, threshold: float = 0.0) -> None:
+        if self._reach is not None:  # the strut test's bounds, from the last t (before it is overwritten)
+            self._reach.set_param_by_name("threshold", threshold)
+            self._reach.launch()
         (self._predict_drift if self.verlet else self._predict).launch()
 
     def build_grid(self, threshold: float) -> None:
@@ -217,21 +257,21 @@ class Stepper:
         """Hash-grid cell width for queries of ``radius``: never below half the node spacing (l0 starts at 0)."""
         return max(radius, 0.5 * self.const.spacing)
 
-    def rebuild_springs(self, threshold: float) -> int:
-        """Springs between temporary positions within ``threshold`` into the buffer (grown on overflow)."""
+    def rebuild_springs(self, threshold: float, l0: float = 0.0) -> int:
+        """Springs between temporary positions within ``threshold`` (and the contacts nearer than ``l0``) into the
+        buffer (grown on overflow); returns the entries written."""
         self.build_grid(threshold)
-        return self._write_springs(from_list=False)
+        self._springs.set_param_by_name("l0", l0)
+        self._buffered = self._write_springs(from_list=False)
+        return self._buffered
 
     def _write_springs(self, from_list: bool) -> int:
         s = self.state
         while True:
             wp.copy(s.stats, self._stats_init)
-            if from_list:
-                self._list_springs.set_param_at_index(3, self.threshold)
-                launch = self._list_springs
-            else:
-                self._springs.set_param_at_index(2, self.threshold)
-                launch = self._springs
+            launch = self._list_springs if from_list else self._springs
+            launch.set_param_by_name("threshold", self.threshold)
+            launch.set_param_by_name("strut_tolerance", self.strut_tolerance)
             try:
                 launch.launch()
             except wp.WarpDeterminismError as err:  # deterministic mode: a node has more springs than records kept
@@ -288,7 +328,7 @@ class Stepper:
                 s.grow_candidates(32)
                 self._record()
             s.candidate_overflow.zero_()
-            self._build_list.set_param_at_index(2, radius)
+            self._build_list.set_param_by_name("radius", radius)
             self._build_list.launch()
             needed = int(s.candidate_overflow.numpy()[0])
             if needed == 0:
@@ -320,43 +360,44 @@ class Stepper:
         if self.force_pass == "gather":
             count = self._write_springs(from_list=self.verlet)
         else:
-            count = self.last.springs
+            count = self._buffered
         return self.state.spring_pairs(count)
 
-    def _set_force_params(self, launch, first: int, l0: float, threshold: float, mean_valence: float) -> None:
-        """Put l0, D, k = 1 / max(mean valence, guard) and k_a = ratio k at ``launch``'s arguments first..first+3."""
+    def _set_force_params(self, launch, l0: float, threshold: float, mean_valence: float) -> None:
+        """Put l0, D, k = 1 / max(mean valence, guard) and k_a = ratio k (and the strut test's tolerance, where the
+        kernel has one) into ``launch``."""
         k = 1.0 / max(mean_valence, self.const.min_mean_valence)
-        for index, value in enumerate((l0, threshold, k, self.const.attraction_ratio * k), start=first):
-            launch.set_param_at_index(index, value)
+        for name, value in (("l0", l0), ("threshold", threshold), ("k", k), ("k_a", self.const.attraction_ratio * k)):
+            launch.set_param_by_name(name, value)
+        if launch is not self._forces:
+            launch.set_param_by_name("strut_tolerance", self.strut_tolerance)
 
     def apply_spring_forces(self, count: int, l0: float, threshold: float, mean_valence: float) -> None:
         """Scatter pass: f = sum over the buffer's springs (atomics); v += f."""
         self.state.f.zero_()
         if count:
             self._forces.set_dim(count)
-            self._set_force_params(self._forces, 2, l0, threshold, mean_valence)
+            self._set_force_params(self._forces, l0, threshold, mean_valence)
             self._forces.launch()
         self._add_forces.launch()
 
     def gather_spring_forces(self, l0: float, threshold: float, mean_valence: float) -> None:
         """Gather pass: each node sums the forces of its springs into v (grid built on t)."""
-        self._set_force_params(self._gather, 2, l0, threshold, mean_valence)
+        self._set_force_params(self._gather, l0, threshold, mean_valence)
         self._gather.launch()
 
     def gather_from_list(self, l0: float, threshold: float, mean_valence: float) -> None:
         """Gather pass over the Verlet candidate list (built on t by :meth:`_ensure_list`)."""
-        self._set_force_params(self._list_gather, 3, l0, threshold, mean_valence)
+        self._set_force_params(self._list_gather, l0, threshold, mean_valence)
         self._list_gather.launch()
 
-    def apply_boundary(self, pad_height: float) -> None:
-        if self.boundary_queue:
-            self._free_or_queue.set_param_at_index(QUEUE_PAD_INDEX, pad_height)
-            self._queued.set_param_at_index(BOUNDARY_PAD_INDEX, pad_height)
-            self._free_or_queue.launch()
-            self._queued.launch()
-        else:
-            self._boundary.set_param_at_index(BOUNDARY_PAD_INDEX, pad_height)
-            self._boundary.launch()
+    def apply_boundary(self, pad_height: float, inset: float = 0.0) -> None:
+        """The envelope's and the pad's response (``inset`` > 0: the contracted envelope's, the pad at the top)."""
+        launches = (self._free_or_queue, self._queued) if self.boundary_queue else (self._boundary,)
+        for launch in launches:
+            launch.set_param_by_name("pad_height", pad_height)
+            launch.set_param_by_name("inset", inset)
+            launch.launch()
 
     def move(self) -> None:
         """x += v, v *= damping, then the valence and speed reductions (results stay on the device)."""
@@ -380,10 +421,12 @@ class Stepper:
         wp.launch(integrate.gaussian_kick, s.n, inputs=[s.v, s.ids, sigma, seed], device=self.device)
         self.invalidate_list()
 
-    def step(self, l0: float, pad_height: float, mean_valence: float) -> IterationStats:
-        """One full iteration at rest length ``l0`` with the pad at ``pad_height``."""
+    def step(self, l0: float, pad_height: float, mean_valence: float, inset: float = 0.0) -> IterationStats:
+        """One full iteration at rest length ``l0`` with the pad at ``pad_height`` (or the envelope contracted by
+        ``inset``)."""
         threshold = self.const.c_D * l0
-        self.predict()
+        self.strut_tolerance = self.strut_ratio * l0 if self.strut_ratio >= 0 else -1.0
+        self.predict(threshold)
         if self.verlet:
             self._ensure_list(threshold)
             self.threshold = threshold
@@ -394,9 +437,9 @@ class Stepper:
             wp.copy(self.state.stats, self._stats_init)
             self.gather_spring_forces(l0, threshold, mean_valence)
         else:
-            count = self.rebuild_springs(threshold)
+            count = self.rebuild_springs(threshold, l0)
             self.apply_spring_forces(count, l0, threshold, mean_valence)
-        self.apply_boundary(pad_height)
+        self.apply_boundary(pad_height, inset)
         self.move()
         self.last = self.read_stats()
         self._speeds = (self.last.max_speed, self._speeds[0])
@@ -424,7 +467,7 @@ class SlotSorter:
             wp.copy(getattr(s, name), self.arrays[name])
 
 
-PERMUTED = ("x", "v", "t", "clearance", "ids")
+PERMUTED = ("x", "v", "t", "clearance", "ids", "reach", "concave_reach")
 """The per-slot arrays a slot sort moves (in ``reorder.permute_nodes``'s order)."""
 
 
@@ -437,10 +480,6 @@ def slot_grid_dims(extent: np.ndarray, cell: float, worlds: int = 1) -> list[int
 
 
 FORCE_PASSES = ("gather", "scatter")
-BOUNDARY_PAD_INDEX = 5
-"""Position of ``pad_height`` among the arguments of ``respond_to_boundary`` (and of ``respond_to_queued``)."""
-QUEUE_PAD_INDEX = 4
-"""Position of ``pad_height`` among ``respond_or_queue``'s arguments."""
 
 
 def sample_inside(envelope: Envelope, n: int, rng: np.random.Generator, device, winding_accuracy: float = 2.0,

@@ -90,6 +90,11 @@ class SimulationParams:
     """Accuracy of the winding-number inside test (Warp's ``accuracy``, higher is more exact)."""
     max_iterations: int = 400_000
     """Guard: a run that has not finished by then ends with ``converged: false``."""
+    struts_inside: bool = True
+    """A spring exists only where the segment between its nodes stays inside the envelope (tested only where the
+    envelope is not convex, and only for pairs near its surface). False: the thesis's rule, any pair within D."""
+    strut_tolerance: float = 0.02
+    """How far a strut may pass outside the envelope before it is not made, as a fraction of l0."""
 
     @property
     def sign_mode(self) -> int:
@@ -115,6 +120,8 @@ class SimulationParams:
         _check(self.inside_test in INSIDE_TESTS, "simulation.inside_test", self.inside_test,
                f"must be one of {', '.join(INSIDE_TESTS)}")
         _check(self.winding_accuracy > 0, "simulation.winding_accuracy", self.winding_accuracy, "must be positive")
+        _check(0.0 <= self.strut_tolerance <= 0.5, "simulation.strut_tolerance", self.strut_tolerance,
+               "must lie in [0, 0.5]")
         _check(self.max_iterations >= 1, "simulation.max_iterations", self.max_iterations, "must be at least 1")
 
 
@@ -147,6 +154,13 @@ class ControllerParams:
     """Failure mode 2: once a phase has had to lower l0, the expansion rule is off for the rest of it."""
     relax_l0_cap: float = 1.15
     """Failure mode 4: after a compression, expansion stops at relax_l0_cap * (l0 before compression); 0: off."""
+    refill: bool = True
+    """Failure mode 5: once the pad is back, l0 grows (one l0_step an iteration, while the valences stay in the
+    band) back to the l0 before compression, whatever it lowered while the pad pressed, so that the lattice
+    fills the envelope again; no other rule locks this out. False: the rules before this one (no refill)."""
+    refill_growth: float = 0.01
+    """When the lattice is still after its refill but does not fill the envelope (the ``[fill]`` thresholds), the
+    refill target rises by this fraction and relax goes on, up to relax_l0_cap times the l0 before compression."""
     jam_window: int = 1000
     """Failure mode 3: iterations per window of the alternation detector."""
     jam_min_flips: int = 20
@@ -183,6 +197,7 @@ class ControllerParams:
                "must be at most 1000 (l0 steps)")
         _check(self.relax_l0_cap == 0 or self.relax_l0_cap >= 1, "controller.relax_l0_cap", self.relax_l0_cap,
                "must be 0 (off) or >= 1")
+        _check(0 < self.refill_growth <= 0.5, "controller.refill_growth", self.refill_growth, "must lie in (0, 0.5]")
         _check(self.jam_window >= 10, "controller.jam_window", self.jam_window, "must be at least 10")
         _check(self.jam_min_flips >= 1, "controller.jam_min_flips", self.jam_min_flips, "must be at least 1")
         _check(self.jam_max_net_steps >= 0, "controller.jam_max_net_steps", self.jam_max_net_steps, "must be >= 0")
@@ -202,12 +217,57 @@ class CompressionParams:
     """The pad travels down to this fraction of the envelope's height (thesis: half)."""
     pad_step_ratio: float = 1.0
     """Pad travel per iteration, in l0 steps (thesis: 'similarly to the l0 step')."""
+    mode: str = "auto"
+    """"pad": a flat pad along the up axis (the thesis's); "contract": the envelope contracts towards its interior
+    (every node kept an inset inside the surface, the inset growing until the contracted envelope holds ``depth``
+    of the volume) and back; "auto": the pad, unless it would push nodes where they have no room below (over a
+    cavity, an arch or an overhang): see :mod:`warp_lattice.compression`. The report says which ran and why."""
 
     def __post_init__(self):
         _check_fields(self)
+        _check(self.mode in ("auto", "pad", "contract"), "compression.mode", self.mode,
+               "must be one of auto, pad, contract")
         _check(self.count >= 0, "compression.count", self.count, "must be >= 0")
         _check(0.0 < self.depth < 1.0, "compression.depth", self.depth, "must lie in (0, 1)")
         _check(self.pad_step_ratio > 0, "compression.pad_step_ratio", self.pad_step_ratio, "must be positive")
+
+
+@dataclass(frozen=True)
+class FillParams:
+    """When a lattice fills its envelope (lengths in s, the mean strut length; see :mod:`warp_lattice.analysis.fill`).
+
+    Every report state is measured; the final lattice must pass for the run to converge (``gate``), and after
+    each compression the refill goes on until the still lattice passes (``controller.refill_growth``).
+    """
+
+    gate: bool = True
+    """A final lattice that fails a threshold below ends the run with ``converged: false`` and the reason."""
+    coverage_min: float = 0.97
+    """Least share of the envelope's surface with a node within ``coverage_radius``."""
+    coverage_radius: float = 0.75
+    """Radius of the coverage test, in s."""
+    void_max: float = 0.85
+    """Largest 99th percentile of the distance from a point inside the envelope to the nearest node, in s."""
+    top_gap_max: float = 0.25
+    """Largest gap between the top of the envelope and the top of the lattice along the pad's axis, in s."""
+    strut_exit_max: float = 0.05
+    """Deepest a strut may reach outside the envelope, in s."""
+    surface_samples: int = 4000
+    """Points on the surface the coverage is measured at."""
+    interior_samples: int = 8000
+    """Points in the volume the void is measured at."""
+
+    def __post_init__(self):
+        _check_fields(self)
+        _check(0.0 <= self.coverage_min <= 1.0, "fill.coverage_min", self.coverage_min, "must lie in [0, 1]")
+        _check(self.coverage_radius > 0, "fill.coverage_radius", self.coverage_radius, "must be positive")
+        _check(self.void_max > 0, "fill.void_max", self.void_max, "must be positive")
+        _check(self.top_gap_max > 0, "fill.top_gap_max", self.top_gap_max, "must be positive")
+        _check(self.strut_exit_max > 0, "fill.strut_exit_max", self.strut_exit_max, "must be positive")
+        _check(100 <= self.surface_samples <= 10_000_000, "fill.surface_samples", self.surface_samples,
+               "must lie in [100, 1e7]")
+        _check(100 <= self.interior_samples <= 10_000_000, "fill.interior_samples", self.interior_samples,
+               "must lie in [100, 1e7]")
 
 
 @dataclass(frozen=True)
@@ -230,6 +290,7 @@ class Params:
     simulation: SimulationParams = field(default_factory=SimulationParams)
     controller: ControllerParams = field(default_factory=ControllerParams)
     compression: CompressionParams = field(default_factory=CompressionParams)
+    fill: FillParams = field(default_factory=FillParams)
     output: OutputParams = field(default_factory=OutputParams)
 
     def replace(self, **sections: dict[str, Any]) -> Params:
@@ -252,6 +313,7 @@ _SECTIONS = {
     "simulation": SimulationParams,
     "controller": ControllerParams,
     "compression": CompressionParams,
+    "fill": FillParams,
     "output": OutputParams,
 }
 _TOP_LEVEL = ("name", "description")

@@ -36,7 +36,9 @@ def summary_rows(report: dict) -> list[tuple[str, str]]:
     """(label, value) rows of a run report."""
     rows = [("scene", report["scene"]), ("device", report["device"]), ("nodes", str(report["nodes"])),
             ("seed", str(report["seed"])), ("iterations", str(report["iterations"])),
-            ("converged", "true" if report["converged"] else f"false (in {report['phase']})"),
+            ("converged", "true" if report["converged"] else
+             f"false (does not fill: {'; '.join(report['unfilled'])})" if report.get("unfilled") else
+             f"false (in {report['phase']})"),
             ("compressions", str(report["compressions"])), ("wall time", f"{report['wall_time_s']:.1f} s"
                                                  + (" (graphs)" if report.get("stepping") == "graphs" else ""))]
     if report.get("interrupted"):
@@ -47,6 +49,11 @@ def summary_rows(report: dict) -> list[tuple[str, str]]:
             rows.append((name.replace("_", " "),
                          f"l0 {s['l0']:.4g}  springs {s['springs']} (3N-6 = {s['laman']})  "
                          f"avg valence {s['average_valence']:.3f}  deviation {s['mean_abs_deviation_pct']:.2f}%"))
+            f = s.get("fill")
+            if f and f.get("available"):
+                rows.append(("", f"fill: coverage {f['coverage']:.3f}  void {f['void']:.2f} s  top gap "
+                                 f"{f['top_gap']:.2f} s  struts outside {f.get('struts_outside', 0)} "
+                                 f"(up to {f.get('strut_exit', 0.0):.3f} s)"))
     return rows
 
 

@@ -18,6 +18,8 @@ import numpy as np
 
 from . import checkpoint as ck
 from .analysis.basic import basic_measurements
+from .analysis.fill import FillSamples, fill_measurements, fill_verdict
+from .compression import Press, plan_press
 from .controller import Controller, Phase, Stats
 from .errors import InvariantError, ParamError
 from .graph_stepper import GraphStepper, graph_supported
@@ -74,10 +76,12 @@ class Snapshot:
     lattice: Lattice
     """Positions after the move; struts as built this iteration (from the temporary positions)."""
     max_speed: float
+    inset: float = 0.0
+    """How far the envelope was contracted (compression mode "contract"), scene units."""
 
     def measurements(self) -> dict:
         return {"iteration": self.iteration, "phase": self.phase, "l0": self.l0, "pad_height": self.pad_height,
-                "max_speed": self.max_speed, **basic_measurements(self.lattice)}
+                "inset": self.inset, "max_speed": self.max_speed, **basic_measurements(self.lattice)}
 
 
 @dataclass
@@ -120,6 +124,12 @@ class Result:
     """Runtime checks done and what they found (see :class:`~warp_lattice.invariants.InvariantCounts`)."""
     fault: dict | None = None
     """The failed invariant that stopped the run (then :func:`simulate` raises InvariantError)."""
+    fill: dict[str, dict] = field(default_factory=dict)
+    """The fill measures (:func:`~warp_lattice.analysis.fill.fill_measurements`) of each state and of ``final``."""
+    press: Press | None = None
+    """How the lattice was compressed (the pad or the contracting envelope, and why)."""
+    unfilled: list[str] = field(default_factory=list)
+    """Why the final lattice fails the ``[fill]`` thresholds (then, with ``fill.gate``, ``converged`` is False)."""
 
 
 class Recorder:
@@ -183,7 +193,8 @@ def simulate(
     it, mean_valence = run.iteration, run.mean_valence
     stats = run.stepper.last if saved else None
     last: Snapshot | None = None
-    last_good, pad, phase = it, run.ctrl.pad, run.ctrl.phase.value
+    last_good, phase = it, run.ctrl.phase.value
+    pad, inset = run.press.heights(run.ctrl.pad)
     violation: Violation | None = None
     torn = False
     flushed = time.perf_counter()
@@ -193,8 +204,9 @@ def simulate(
                 while it < sim.max_iterations and not run.ctrl.done:
                     it += 1
                     phase = run.ctrl.phase.value
-                    l0, pad = run.ctrl.l0, run.ctrl.pad
-                    stats = run.stepper.step(l0, pad, mean_valence)
+                    l0 = run.ctrl.l0
+                    pad, inset = run.press.heights(run.ctrl.pad)
+                    stats = run.stepper.step(l0, pad, mean_valence, inset)
                     mean_valence = 2.0 * stats.springs / sim.nodes
                     d = run.ctrl.update(Stats.of(stats))
                     if d.kick_sigma > 0:
@@ -210,12 +222,13 @@ def simulate(
                         last_good = it
                     snap = None
                     for name in states:
-                        snap = snap or run.snapshot(it, stats, l0, pad)
+                        snap = snap or run.snapshot(it, stats, l0, pad, inset)
                         result.states[name] = snap
+                        result.fill[name] = run.fill(snap.lattice)
                         for r in recorders:
                             r.state(name, snap)
                     if sampled:
-                        last = snap or run.snapshot(it, stats, l0, pad)
+                        last = snap or run.snapshot(it, stats, l0, pad, inset)
                         _sample(result, recorders, last)
                     if saving:
                         run.save(checkpoint, it, mean_valence, time.perf_counter() - t0, "periodic")
@@ -242,10 +255,14 @@ def simulate(
                 run.save(checkpoint, it, mean_valence, time.perf_counter() - t0,
                          "interrupt" if result.interrupted else "end")
         if violation is None and stats is not None and (last is None or last.iteration != it):
-            last = run.snapshot(it, stats, run.ctrl.l0, run.ctrl.pad)
+            last = run.snapshot(it, stats, run.ctrl.l0, *run.press.heights(run.ctrl.pad))
             _sample(result, recorders, last)
         result.iterations = it
         result.converged = run.ctrl.done and violation is None
+        if last is not None and violation is None:
+            result.fill["final"] = run.fill(last.lattice)
+            result.unfilled = fill_verdict(result.fill["final"], p.fill) if run.ctrl.done else []
+            result.converged = result.converged and not (p.fill.gate and result.unfilled)
         result.phase = run.ctrl.phase.value
         result.compressions = run.ctrl.compressions
         result.final = last
@@ -280,8 +297,7 @@ class _Run:
         else:  # the saved arrays replace every array, in slot order, before the stepper records its launches
             self.state = LatticeState(saved.state_arrays["x"], device, edge_capacity=capacity)
             ck.restore_state(self.state, saved.state_arrays, saved.state_plain)
-        constants = StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence,
-                                  sim.winding_accuracy, scale.spacing, sim.sign_mode)
+        constants = StepConstants.of(sim, scale.spacing)
         band = (p.controller.valence_min, p.controller.valence_max)
         if graph:
             self.stepper = GraphStepper(self.state, envelope, constants, verlet_skin=sim.verlet_skin,
@@ -289,12 +305,14 @@ class _Run:
         else:
             self.stepper = Stepper(self.state, envelope, constants, force_pass=sim.force_pass,
                                    verlet_skin=sim.verlet_skin, reorder_every=sim.reorder_every, valence_band=band)
-        lo, hi = envelope.bounds
-        top, bottom = float(hi[2]), float(lo[2])
-        self.ctrl = Controller(p.controller, p.compression, scale, pad_top=top,
-                               pad_bottom=bottom + p.compression.depth * (top - bottom), rng=rng)
+        self.press = plan_press(envelope, p.compression, device=device)
+        self.ctrl = Controller(p.controller, p.compression, scale, pad_top=self.press.top,
+                               pad_bottom=self.press.bottom, rng=rng)
         self.checker = InvariantChecker(self.state, envelope, scale.L, sim.winding_accuracy)
-        self.result = Result(scene.name, sim.nodes, sim.seed, str(device), scale)
+        self._fill_samples: FillSamples | None = None
+        if p.fill.gate:
+            self.ctrl.fill_probe = self.fills
+        self.result = Result(scene.name, sim.nodes, sim.seed, str(device), scale, press=self.press)
         self.iteration, self.mean_valence = 0, 0.0
         if saved is not None:
             ck.restore_stepper(self.stepper, saved.stepper_plain, rerecord=False)
@@ -306,18 +324,35 @@ class _Run:
                 self.result.states[name] = Snapshot(int(snap["iteration"]), snap["phase"], float(snap["l0"]),
                                                     float(snap["pad_height"]),
                                                     Lattice(snap["positions"], snap["edges"], envelope),
-                                                    float(snap["max_speed"]))
+                                                    float(snap["max_speed"]), float(snap.get("inset", 0.0)))
+                self.result.fill[name] = self.fill(self.result.states[name].lattice)
 
-    def snapshot(self, it: int, stats, l0: float, pad: float) -> Snapshot:
+    def fill(self, lattice: Lattice, outside: bool = True) -> dict:
+        """The fill measures of ``lattice`` in this run's envelope (the sample points drawn once per run)."""
+        f = self.scene.params.fill
+        if self._fill_samples is None:
+            self._fill_samples = FillSamples.draw(self.envelope, f.surface_samples, f.interior_samples,
+                                                  device=self.state.device)
+        return fill_measurements(lattice, self.envelope, coverage_radius=f.coverage_radius,
+                                 samples=self._fill_samples, outside=outside, device=self.state.device)
+
+    def fills(self) -> bool:
+        """Whether the lattice now covers the envelope's surface, leaves no void and reaches its top (the
+        controller's ``fill_probe``: the [fill] thresholds that the refill can change)."""
+        lattice = Lattice(self.state.positions(), self.stepper.springs_now(), self.envelope)
+        return not fill_verdict(self.fill(lattice, outside=False), self.scene.params.fill)
+
+    def snapshot(self, it: int, stats, l0: float, pad: float, inset: float = 0.0) -> Snapshot:
         """The lattice now (positions after the move, springs of this iteration), on the host."""
         lat = Lattice(self.state.positions(), self.stepper.springs_now(), self.envelope)
         self.checker.springs(stats.springs, lat.n_edges)
-        return Snapshot(it, self.ctrl.phase.value, l0, pad, lat, stats.max_speed)
+        return Snapshot(it, self.ctrl.phase.value, l0, pad, lat, stats.max_speed, inset)
 
     def save(self, policy: CheckpointPolicy, it: int, mean_valence: float, wall: float, reason: str) -> None:
         """Write the full state at the end of iteration ``it`` (atomically)."""
         arrays, plain = ck.capture_state(self.state)
         snapshots = {name: {"iteration": s.iteration, "phase": s.phase, "l0": s.l0, "pad_height": s.pad_height,
+                            "inset": s.inset,
                             "max_speed": s.max_speed, "positions": s.lattice.positions, "edges": s.lattice.edges}
                      for name, s in self.result.states.items()}
         sim = self.scene.params.simulation

@@ -19,7 +19,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .analysis.fill import FillSamples, fill_measurements, fill_verdict
 from .checkpoint import envelope_digest
+from .compression import plan_press
 from .controller import Controller
 from .controller_batch import PHASES, BatchController
 from .errors import ParamError
@@ -71,6 +73,7 @@ def simulate_batch(
     envelopes_used: list = []
     dev = None
     specs, ctrls, results = [], [], []
+    presses: dict = {}
     for scene in scenes:  # every check before anything is allocated
         d, env = preflight(scene, device)
         if dev is not None and d != dev:
@@ -87,15 +90,12 @@ def simulate_batch(
         scale = run_scale(p, env.volume)
         rng = np.random.default_rng(sim.seed)
         positions = sample_inside(env, sim.nodes, rng, d, sim.winding_accuracy, sim.sign_mode)
-        specs.append(WorldSpec(positions, env, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping,
-                                                             sim.min_mean_valence, sim.winding_accuracy,
-                                                             scale.spacing, sim.sign_mode),
+        specs.append(WorldSpec(positions, env, StepConstants.of(sim, scale.spacing),
                                (p.controller.valence_min, p.controller.valence_max)))
-        lo, hi = env.bounds
-        top, bottom = float(hi[2]), float(lo[2])
-        ctrls.append(Controller(p.controller, p.compression, scale, pad_top=top,
-                                pad_bottom=bottom + p.compression.depth * (top - bottom), rng=rng))
-        results.append(Result(scene.name, sim.nodes, sim.seed, str(d), scale))
+        press = presses.setdefault((id(env), p.compression), plan_press(env, p.compression, device=d))
+        ctrls.append(Controller(p.controller, p.compression, scale, pad_top=press.top, pad_bottom=press.bottom,
+                                rng=rng))
+        results.append(Result(scene.name, sim.nodes, sim.seed, str(d), scale, press=press))
     skins = {s.params.simulation.verlet_skin for s in scenes}
     reorders = {s.params.simulation.reorder_every for s in scenes}
     if len(skins) > 1 or len(reorders) > 1:
@@ -105,6 +105,28 @@ def simulate_batch(
     stepper = WorldsStepper(specs, dev, capacity, verlet_skin=skins.pop(), reorder_every=reorders.pop())
     batch = BatchController(ctrls)
     b = len(scenes)
+    contract = np.array([r.press.mode == "contract" for r in results])
+    ceiling = np.array([r.press.ceiling for r in results])
+    rest = np.array([r.press.top for r in results])
+    samples: dict[int, FillSamples] = {}
+
+    def heights(pad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per world, the pad's height and the envelope's inset (``Press.heights``)."""
+        return np.where(contract, ceiling, pad), np.where(contract, np.maximum(rest - pad, 0.0), 0.0)
+
+    def fill(w: int, lattice: Lattice, outside: bool = True) -> dict:
+        env, f = specs[w].envelope, scenes[w].params.fill
+        if id(env) not in samples:
+            samples[id(env)] = FillSamples.draw(env, f.surface_samples, f.interior_samples, device=dev)
+        return fill_measurements(lattice, env, coverage_radius=f.coverage_radius, samples=samples[id(env)],
+                                 outside=outside, device=dev)
+
+    def fills(w: int) -> bool:
+        """The controller's fill probe for world ``w`` (``simulate``'s ``_Run.fills``)."""
+        lattice = Lattice(stepper.positions()[w], stepper.springs_now()[w], specs[w].envelope)
+        return not fill_verdict(fill(w, lattice, outside=False), scenes[w].params.fill)
+
+    batch.fill_probe = fills if any(s.params.fill.gate for s in scenes) else None
     nodes = np.array([s.params.simulation.nodes for s in scenes], dtype=np.int64)
     every = np.array([s.params.output.every for s in scenes], dtype=np.int64)
     limit = np.array([s.params.simulation.max_iterations for s in scenes], dtype=np.int64)
@@ -121,6 +143,10 @@ def simulate_batch(
         c = ctrls[w]
         r.iterations = int(iterations[w])
         r.converged = c.done and r.fault is None
+        if last_snap[w] is not None and r.fault is None:
+            r.fill["final"] = fill(w, last_snap[w].lattice)
+            r.unfilled = fill_verdict(r.fill["final"], scenes[w].params.fill) if c.done else []
+            r.converged = r.converged and not (scenes[w].params.fill.gate and r.unfilled)
         r.phase, r.compressions = c.phase.value, c.compressions
         r.final = last_snap[w]
         r.counters = c.counters.as_dict()
@@ -143,10 +169,12 @@ def simulate_batch(
         if not worlds_:
             return
         xs, es = stepper.positions(), stepper.springs_now()
-        phases, l0_now, pad_now = _phase_names(batch), batch.l0, batch.pad
+        phases, l0_now = _phase_names(batch), batch.l0
+        pad_now, inset_now = heights(batch.pad)
         for w in worlds_:
             lat = Lattice(xs[w], es[w], specs[w].envelope)
-            snap = Snapshot(it, phases[w], float(l0_now[w]), float(pad_now[w]), lat, float(stepper.last.max_speed[w]))
+            snap = Snapshot(it, phases[w], float(l0_now[w]), float(pad_now[w]), lat, float(stepper.last.max_speed[w]),
+                            float(inset_now[w]))
             results[w].log.append(snap.measurements())
             last_snap[w] = snap
 
@@ -155,9 +183,10 @@ def simulate_batch(
             while running.any():
                 it += 1
                 act = running.copy()
-                l0, pad = batch.l0.copy(), batch.pad.copy()
+                l0 = batch.l0.copy()
+                pad, inset = heights(batch.pad)
                 phase_before = batch.phase  # codes; named only for a fault
-                stats = stepper.step(l0, pad, mean_valence)
+                stats = stepper.step(l0, pad, mean_valence, inset)
                 iterations[act] = it
                 mean_valence = np.where(act, 2.0 * stats.springs / nodes, mean_valence)
                 d = batch.update(stats.min_valence, stats.max_valence, stats.max_speed, stats.below, stats.above)
@@ -180,9 +209,11 @@ def simulate_batch(
                     phases = _phase_names(batch)
                     for w in want:
                         lat = Lattice(xs[w], es[w], specs[w].envelope)
-                        snap = Snapshot(it, phases[w], float(l0[w]), float(pad[w]), lat, float(stats.max_speed[w]))
+                        snap = Snapshot(it, phases[w], float(l0[w]), float(pad[w]), lat, float(stats.max_speed[w]),
+                                        float(inset[w]))
                         for name in states.get(w, []):
                             results[w].states[name] = snap
+                            results[w].fill[name] = fill(w, lat)
                         if sampled[w]:
                             results[w].log.append(snap.measurements())
                             last_snap[w] = snap

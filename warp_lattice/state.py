@@ -45,6 +45,10 @@ class LatticeState:
         f: (N,) vec3f, spring-force accumulator of the current iteration.
         valence: (N,) int32, springs per node of the current iteration.
         clearance: (N,) float32, lower bound of each node's distance to the envelope surface.
+        reach: (N,) float32, lower bound of the distance of each temporary position t to the surface (the strut
+            test's, see ``kernels.struts.strut_reach``; set each iteration where the envelope is not convex).
+        concave_reach: (N,) float32, lower bound of the distance of each t to the envelope's concave region
+            (carried between iterations, less the drift of t).
         edges: (C,) vec2i, the spring buffer; the first ``stats[0]`` entries are valid when that is <= C.
         stats: (9,) int32, [springs written to the buffer (counts past C), min valence, max valence,
             sum of valences (2 x springs), nodes below the valence band, nodes above it, the largest |v| of
@@ -74,6 +78,8 @@ class LatticeState:
         self.f = wp.zeros(n, dtype=wp.vec3, device=device)
         self.valence = wp.zeros(n, dtype=wp.int32, device=device)
         self.clearance = wp.zeros(n, dtype=wp.float32, device=device)
+        self.reach = wp.zeros(n, dtype=wp.float32, device=device)
+        self.concave_reach = wp.zeros(n, dtype=wp.float32, device=device)
         self.edges = wp.zeros(max(int(edge_capacity), 1), dtype=wp.vec2i, device=device)
         self.stats = wp.zeros(STAT_COUNT, dtype=wp.int32, device=device)
         self.motion_partial = wp.zeros((min(n, MOTION_SLOTS), 2), dtype=wp.int32, device=self.device)
@@ -131,8 +137,10 @@ class LatticeState:
         return self.node_order(self.valence.numpy())
 
     def spring_pairs(self, count: int) -> np.ndarray:
-        """(E, 2) int32 copy of the valid springs, in node indices, i < j, sorted by (i, j)."""
-        e = self.ids.numpy()[self.edges.numpy()[:count].reshape(-1, 2)].astype(np.int32)
+        """(E, 2) int32 copy of the springs among the first ``count`` buffer entries (contacts, the entries
+        (i, -1 - j), left out), in node indices, i < j, sorted by (i, j)."""
+        raw = self.edges.numpy()[:count].reshape(-1, 2)
+        e = self.ids.numpy()[raw[raw[:, 1] >= 0]].astype(np.int32)
         if len(e):
             e = np.sort(e, axis=1)
             e = e[np.lexsort((e[:, 1], e[:, 0]))]

@@ -25,10 +25,12 @@ from .iteration import (
     REDUCE_THREADS,
     SlotSorter,
     StepConstants,
+    concave_reach,
     force_scale,
     grid_dimensions,
     list_covers,
     slot_grid_dims,
+    strut_test,
 )
 from .kernels import worlds
 from .state import MOTION_SLOTS, LatticeState
@@ -108,6 +110,16 @@ class WorldsStepper:
         self.min_mean_valence = np.array([k.min_mean_valence for k in c])
         self.damping = np.array([k.damping for k in c])
         self.spacing = np.array([k.spacing for k in c])
+        tests = [strut_test(s.constants, s.envelope, self.device) for s in specs]
+        self.strut_ratio = np.array([ratio for ratio, _ in tests])
+        """Per world, the strut test's tolerance per unit of l0 (-1: no test, a convex envelope)."""
+        self._concaves = [mesh for _, mesh in tests]  # kept alive: the ids below point into them
+        self.concaves = wp.array(np.array([0 if m is None else m.id for m in self._concaves], dtype=np.uint64),
+                                 dtype=wp.uint64, device=self.device)
+        self.concave_max = wp.array(np.array([concave_reach(s.constants) if m is not None else -1.0
+                                              for s, m in zip(specs, self._concaves, strict=True)], np.float32),
+                                    dtype=wp.float32, device=self.device)
+        self.strut_tests = any(m is not None for m in self._concaves)
         self.winding_accuracy, self.sign_mode = c[0].winding_accuracy, c[0].sign_mode
         meshes: dict[int, wp.Mesh] = {}
         for s in specs:
@@ -171,7 +183,7 @@ class WorldsStepper:
         """Per-world hash-grid cell width for ``radius`` (never below half the spacing, as a single world)."""
         return np.maximum(radius, 0.5 * self.spacing)
 
-    def _set_inputs(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray) -> None:
+    def _set_inputs(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray, inset) -> None:
         """Write the iteration's per-world floats (the same float64 expressions as a single world's)."""
         threshold = self.c_D * l0
         k = 1.0 / np.maximum(mean_valence, self.min_mean_valence)
@@ -182,6 +194,8 @@ class WorldsStepper:
         h[:, worlds.WF_KA] = self.ratio * k
         h[:, worlds.WF_PAD] = pad
         h[:, worlds.WF_DAMPING] = self.damping
+        h[:, worlds.WF_STRUT] = np.where(self.strut_ratio >= 0, self.strut_ratio * l0, -1.0)
+        h[:, worlds.WF_INSET] = inset
         self.threshold = threshold
 
     def finish(self, w: int) -> None:
@@ -255,11 +269,21 @@ class WorldsStepper:
         self.reorders += 1
 
     # -- the iteration -------------------------------------------------------------------------
+    def _strut_args(self) -> list:
+        """The strut test's arguments of the spring passes (each world's mesh; its tolerance is in ``wf``)."""
+        s = self.state
+        return [self.meshes, s.reach, s.concave_reach, self.concave_max, self.max_dist, FEATURE_EPS,
+                self.winding_accuracy, self.sign_mode]
+
     def _predict(self) -> None:
         """Per-world inputs to the device, then the temporary positions and each world's drift."""
         s = self.state
         wp.copy(self.wf, self._wf_host)
         self.motion.zero_()
+        if self.strut_tests:
+            wp.launch(worlds.strut_reach_worlds, s.n, inputs=[self.concaves, s.x, s.v, s.t, s.clearance, self.world,
+                                                              self.active, self.wf, self.concave_max, s.reach,
+                                                              s.concave_reach], device=self.device)
         wp.launch(worlds.predict_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, s.t_build, s.t,
                                                       self.motion_slots, self.motion_partial], device=self.device)
 
@@ -269,7 +293,7 @@ class WorldsStepper:
         wp.copy(self.stats, self._stats_init)
         wp.launch(worlds.gather_worlds, s.n,
                   inputs=[s.t, s.candidates, s.candidate_count, self.world, self.active, self.wf,
-                          self.force_scale, s.v, s.valence], device=d)
+                          self.force_scale, s.v, s.valence, *self._strut_args()], device=d)
         wp.launch(worlds.respond_to_boundary_worlds, s.n,
                   inputs=[self.meshes, s.x, s.v, s.clearance, self.world, self.active, self.wf, self.max_dist,
                           self.pad_tolerance, wp.vec3(0.0, 0.0, 1.0), FEATURE_EPS, self.winding_accuracy,
@@ -315,10 +339,11 @@ class WorldsStepper:
             self._graphs[name] = g
         wp.capture_launch(g)
 
-    def step(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray) -> WorldStats:
-        """One iteration of every active world at its rest length, pad height and last mean valence ((B,) each)."""
+    def step(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray, inset=0.0) -> WorldStats:
+        """One iteration of every active world at its rest length, pad height, last mean valence and envelope inset
+        ((B,) each; the inset, of compression mode "contract", may be one number for all)."""
         self._set_inputs(np.asarray(l0, dtype=np.float64), np.asarray(pad, dtype=np.float64),
-                         np.asarray(mean_valence, dtype=np.float64))
+                         np.asarray(mean_valence, dtype=np.float64), inset)
         self._run("predict", self._predict)
         self._rebuilt = np.zeros(self.b, dtype=bool)
         self._ensure_list()
@@ -336,7 +361,8 @@ class WorldsStepper:
                                st[:, worlds.WS_ABOVE].copy(), speed)
         return self.last
 
-    def step_one(self, l0: float, pad: float, mean_valence: float) -> tuple[int, int, int, int, int, float]:
+    def step_one(self, l0: float, pad: float, mean_valence: float,
+                 inset: float = 0.0) -> tuple[int, int, int, int, int, float]:
         """:meth:`step` for a batch of one world, in scalars: (springs, min valence, max valence, nodes below and
         above the band, max speed). The same float64 arithmetic as :meth:`step`, without its (B,)-array work, which
         is most of the host's time in a small run."""
@@ -345,7 +371,8 @@ class WorldsStepper:
         threshold = float(self.c_D[0]) * l0
         k = 1.0 / max(mean_valence, float(self.min_mean_valence[0]))
         damping = float(self.damping[0])
-        self._wf_view[0] = (l0, threshold, k, float(self.ratio[0]) * k, pad, damping)
+        strut = float(self.strut_ratio[0]) * l0 if self.strut_ratio[0] >= 0 else -1.0
+        self._wf_view[0] = (l0, threshold, k, float(self.ratio[0]) * k, pad, damping, strut, inset)
         self.threshold[0] = threshold
         self._run("predict", self._predict)
         self._rebuilt[0] = False
@@ -394,7 +421,7 @@ class WorldsStepper:
             s.stats.zero_()
             wp.launch(worlds.springs_from_candidates_worlds, s.n,
                       inputs=[s.t, s.candidates, s.candidate_count, self.world, self.active, self.wf, s.edges,
-                              s.stats],
+                              s.stats, *self._strut_args()],
                       device=self.device)
             count = int(s.stats.numpy()[0])
             if count <= s.edge_capacity:

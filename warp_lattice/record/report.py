@@ -16,6 +16,8 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
     states = {}
     for name, snap in result.states.items():
         states[name] = snap.measurements()  # iteration, l0, phase and the measurements
+        if name in result.fill:
+            states[name]["fill"] = result.fill[name]
         if extra_states and name in extra_states:
             states[name]["analysis"] = extra_states[name]
     return {
@@ -36,12 +38,14 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
         "wall_time_s": result.wall_time_s,
         "scale": {"L": sc.L, "spacing": sc.spacing, "factor": sc.factor, "l0_step": sc.l0_step, "v_eps": sc.v_eps,
                   "pad_step": sc.pad_step, "l0_start": sc.l0_start},
+        "compression": result.press.as_dict() if result.press else None,
         "controller_rules": result.counters,
         "spring_buffer_regrowths": result.spring_buffer_regrowths,
         "stepping": result.stepping,
         "parameters": scene.params.to_dict(),
         "states": states,
-        "final": result.final.measurements() if result.final else None,
+        "final": ({**result.final.measurements(), "fill": result.fill.get("final")} if result.final else None),
+        "unfilled": result.unfilled,
         "log": result.log,
     }
 

@@ -1,0 +1,184 @@
+"""Struts stay inside: a spring exists only where the segment between its nodes lies inside the envelope.
+
+Every spring pass (gather and scatter, from the hash grid or the Verlet list, one world or many) asks
+:func:`strut_inside` of each pair within D. The answer depends only on the pair's temporary positions (and
+the mesh), computed from the lower node index to the higher, so both ends of a spring, and every pass of one
+iteration, decide alike. Most pairs pay nothing: a convex envelope has no test (``tolerance`` < 0); a segment
+within the clearance ball of one of its ends cannot leave; nor can one with an end farther than its length
+from the concave region (``Envelope.concave_region``: the part of the surface that has surface in front of it
+within reach), nor one within the ball of half its length around its midpoint when that ball is clear of the
+surface. The others are tested up to ``tolerance`` (scene units): the midpoint's side and depth, then the parts
+of the segment outside, bounded by ray casts, sampled at a few points for their depth.
+"""
+
+import warp as wp
+
+from .boundary import closest_signed
+
+
+@wp.func
+def outside_depth(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: float, winding_accuracy: float,
+                  sign_mode: int):
+    """(distance from p to the surface, the same signed: > 0 outside)."""
+    q = closest_signed(mesh, p, max_dist, feature_eps, winding_accuracy, sign_mode)
+    r = wp.length(wp.vec3(q[0], q[1], q[2]) - p)
+    return r, wp.where(q[3] > 0.0, r, -r)
+
+
+INTERVAL_SAMPLES = wp.constant(5)
+"""Points at which a part of a segment found outside is sampled for its depth."""
+
+
+@wp.func
+def interval_leaves(mesh: wp.uint64, p: wp.vec3, u: wp.vec3, lo: float, hi: float, tolerance: float, max_dist: float,
+                    feature_eps: float, winding_accuracy: float, sign_mode: int):
+    """Whether a point of the part p + s u, lo < s < hi, lies more than ``tolerance`` outside (sampled at
+    INTERVAL_SAMPLES evenly spaced points)."""
+    leaves = bool(False)
+    for k in range(INTERVAL_SAMPLES):
+        s = lo + (hi - lo) * (float(k) + 1.0) / (float(INTERVAL_SAMPLES) + 1.0)
+        r, depth = outside_depth(mesh, p + s * u, max_dist, feature_eps, winding_accuracy, sign_mode)
+        if depth > tolerance:
+            leaves = True
+    return leaves
+
+
+@wp.func
+def first_hit(mesh: wp.uint64, p: wp.vec3, u: wp.vec3, length: float):
+    """Distance along u from p to the first surface crossing within ``length`` (``length`` if none)."""
+    t = length
+    q = wp.mesh_query_ray(mesh, p, u, length)
+    if q.result:
+        t = q.t
+    return t
+
+
+@wp.func
+def half_leaves(mesh: wp.uint64, m: wp.vec3, end: wp.vec3, half: float, tolerance: float, max_dist: float,
+                feature_eps: float, winding_accuracy: float, sign_mode: int):
+    """Whether the half-segment from the midpoint ``m`` (inside) to ``end`` passes more than ``tolerance``
+    outside. The part outside begins at the first surface crossing from m towards the end; it ends where the
+    first crossing from the end towards m leaves the solid (a hit on a face's back), or at the end itself where
+    that crossing enters it (the end lies outside, or on the surface with the segment leaving through its
+    face). That part is sampled."""
+    u = (end - m) / half
+    if not wp.mesh_query_ray_anyhit(mesh, m, u, half):
+        return False
+    out = first_hit(mesh, m, u, half)
+    hi = half
+    back = wp.mesh_query_ray(mesh, end, -u, half)
+    if back.result and back.sign < 0.0:
+        hi = half - back.t
+    if out >= hi:
+        return False
+    return interval_leaves(mesh, m, u, out, hi, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode)
+
+
+@wp.func
+def strut_inside(
+    mesh: wp.uint64,
+    t: wp.array(dtype=wp.vec3),
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    i: int,
+    j: int,
+    tolerance: float,
+    concave_max: float,
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
+):
+    """Whether the segment between the temporary positions of nodes i and j stays inside the envelope, up to
+    ``tolerance`` (< 0: no test). ``reach`` and ``concave_reach`` (from ``strut_reach``) bound the distance of each
+    t to the surface and to the concave region; the second rules out a leave only for segments no longer than
+    ``concave_max``."""
+    if tolerance < 0.0:
+        return True
+    a = wp.min(i, j)
+    b = wp.max(i, j)
+    ta = t[a]
+    tb = t[b]
+    d = wp.length(tb - ta)
+    if wp.max(reach[a], reach[b]) >= d or d == 0.0:
+        return True
+    if d <= concave_max and wp.max(concave_reach[a], concave_reach[b]) > d:
+        return True
+    m = 0.5 * (ta + tb)
+    half = 0.5 * d
+    r, depth = outside_depth(mesh, m, max_dist, feature_eps, winding_accuracy, sign_mode)
+    if depth > tolerance:
+        return False
+    if r >= half and depth < 0.0:
+        return True
+    if depth > 0.0:  # the midpoint is outside: the part outside around it, bounded by the crossings either way
+        u = (tb - ta) / d
+        return not interval_leaves(mesh, m, u, -first_hit(mesh, m, -u, half), first_hit(mesh, m, u, half),
+                                   tolerance, max_dist, feature_eps, winding_accuracy, sign_mode)
+    if half_leaves(mesh, m, ta, half, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode):
+        return False
+    return not half_leaves(mesh, m, tb, half, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode)
+
+
+@wp.func
+def reach_of(concave: wp.uint64, xi: wp.vec3, vi: wp.vec3, t_old: wp.vec3, c: float, k: float, concave_max: float,
+             threshold: float):
+    """(lower bound of the distance from t = xi + vi to the surface, the same to the concave region): see
+    ``strut_reach``."""
+    ti = xi + vi
+    k = k - wp.length(ti - t_old)
+    if k <= wp.min(threshold, concave_max):
+        k = 2.0 * concave_max
+        q = wp.mesh_query_point_no_sign(concave, ti, 2.0 * concave_max)
+        if q.result:
+            k = wp.length(wp.mesh_eval_position(concave, q.face, q.u, q.v) - ti)
+    return c - wp.length(vi), k
+
+
+@wp.kernel
+def strut_reach(
+    concave: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    t: wp.array(dtype=wp.vec3),
+    clearance: wp.array(dtype=wp.float32),
+    concave_max: float,
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    threshold: float,
+):
+    """Before the temporary positions t = x + v are predicted (t still holds the last ones): reach[i] = clearance
+    - |v|, a lower bound of the distance of the new t to the surface; concave_reach[i], a lower bound of its distance
+    to the concave region (the mesh ``concave``), carried from the last t less the drift and queried again where it
+    falls to the iteration's ``threshold`` D (or ``concave_max``) or below: the strut test needs it only above D.
+    Both depend on t alone, so every spring pass of the iteration decides alike."""
+    i = wp.tid()
+    r, k = reach_of(concave, x[i], v[i], t[i], clearance[i], concave_reach[i], concave_max, threshold)
+    reach[i] = r
+    concave_reach[i] = k
+
+
+@wp.kernel
+def faces_facing(
+    grid: wp.uint64,
+    vertices: wp.array(dtype=wp.vec3),
+    centres: wp.array(dtype=wp.vec3),
+    normals: wp.array(dtype=wp.vec3),
+    radius: float,
+    eps: float,
+    facing: wp.array(dtype=wp.int32),
+):
+    """facing[f] = 1 where a vertex within ``radius`` of face f's centre lies more than ``eps`` in front of its
+    plane (the hash grid holds the vertices)."""
+    f = wp.tid()
+    c = centres[f]
+    n = normals[f]
+    r2 = radius * radius
+    found = int(0)
+    query = wp.hash_grid_query(grid, c, radius)
+    k = int(0)
+    while wp.hash_grid_query_next(query, k):
+        d = vertices[k] - c
+        if wp.dot(d, d) <= r2 and wp.dot(d, n) > eps:
+            found = 1
+    facing[f] = found

@@ -1,0 +1,141 @@
+"""Struts stay inside: the spring passes' segment test against a brute-force reference on concave envelopes.
+
+The reference is the exact signed distance of the L-prism (a union of two boxes) and of the box with a cavity (a
+box less a box), in NumPy, sampled densely along each segment: an algorithm that shares nothing with the kernel's
+ray casts and clearance bounds.
+"""
+
+import numpy as np
+import pytest
+import warp as wp
+from warp_lattice.kernels import struts
+
+from warp_lattice.analysis.considerations import sample_surface
+from warp_lattice.analysis.fill import interior_samples
+from warp_lattice.iteration import FEATURE_EPS
+from warp_lattice.scene import load_scene
+
+
+def box_sd(p, lo, hi):
+    c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    q = np.abs(p - c) - h
+    return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(axis=-1), 0.0)
+
+
+def lprism_sd(p):
+    shift = np.array([500.0, 200.0, 500.0])  # the mesh is centred on its bounding box
+    a = box_sd(p + shift, np.array([0.0, 0, 0]), np.array([1000.0, 400, 400]))
+    b = box_sd(p + shift, np.array([0.0, 0, 400]), np.array([400.0, 400, 1000]))
+    return np.minimum(a, b)
+
+
+def cavity_sd(p):
+    outer = box_sd(p, np.full(3, -500.0), np.full(3, 500.0))
+    inner = box_sd(p, np.full(3, -200.0), np.full(3, 200.0))
+    return np.maximum(outer, -inner)
+
+
+SHAPES = {"lprism": lprism_sd, "cavity": cavity_sd}
+
+
+@wp.kernel
+def decide(mesh: wp.uint64, t: wp.array(dtype=wp.vec3), reach: wp.array(dtype=wp.float32),
+           concave_reach: wp.array(dtype=wp.float32), tolerance: float, concave_max: float, max_dist: float,
+           inside: wp.array(dtype=wp.int32)):
+    k = wp.tid()
+    ok = struts.strut_inside(mesh, t, reach, concave_reach, 2 * k, 2 * k + 1, tolerance, concave_max, max_dist,
+                             FEATURE_EPS, 2.0, 0)
+    inside[k] = wp.where(ok, 1, 0)
+
+
+def pairs_in(env, count, length, rng):
+    """(2 count, 3) endpoints, each pair at most ``length`` apart: points on the surface, inside, and on the part
+    of the surface near the notch or the cavity (where segments can leave)."""
+    surface = sample_surface(env, 4 * count, int(rng.integers(1 << 30)))
+    interior = interior_samples(env, 4 * count, int(rng.integers(1 << 30)))
+    v, f = env.concave_region(length)
+    w = rng.dirichlet(np.ones(3), size=4 * count)
+    near = np.einsum("kj,kji->ki", w, v[f[rng.integers(len(f), size=4 * count)]])
+    pool = np.concatenate([surface, interior, near, near])
+    a = pool[rng.integers(len(pool), size=8 * count)]
+    b = pool[rng.integers(len(pool), size=8 * count)]
+    near = np.linalg.norm(a - b, axis=1) <= length
+    a, b = a[near][:count], b[near][:count]
+    out = np.empty((2 * len(a), 3))
+    out[0::2], out[1::2] = a, b
+    return out
+
+
+def kernel_decisions(env, t, tolerance, device, reach=None, concave_reach=None, concave_max=0.0):
+    n = len(t)
+    zeros = np.zeros(n, np.float32)
+    inside = wp.zeros(n // 2, dtype=wp.int32, device=device)
+    wp.launch(decide, n // 2, inputs=[env.warp_mesh(device).id, wp.array(t.astype(np.float32), dtype=wp.vec3,
+                                                                           device=device),
+                                      wp.array(zeros if reach is None else reach, dtype=wp.float32, device=device),
+                                      wp.array(zeros if concave_reach is None else concave_reach, dtype=wp.float32,
+                                               device=device),
+                                      float(tolerance), float(concave_max), 1e5], outputs=[inside], device=device)
+    return inside.numpy().astype(bool)
+
+
+def reference_depth(sd, t):
+    a, b = t[0::2], t[1::2]
+    w = np.linspace(0.0, 1.0, 2001)[None, :, None]
+    return sd(a[:, None, :] + w * (b - a)[:, None, :]).max(axis=1)
+
+
+@pytest.mark.parametrize("shape", sorted(SHAPES))
+def test_segment_test_agrees_with_a_dense_exact_reference(device, shape):
+    env = load_scene(shape).envelope
+    rng = np.random.default_rng(3)
+    t = pairs_in(env, 3000, 300.0, rng).astype(np.float32).astype(np.float64)
+    tolerance = 5.0
+    inside = kernel_decisions(env, t, tolerance, device)
+    depth = reference_depth(SHAPES[shape], t)
+    cut = ~inside
+    assert cut.sum() > 300, "the sample holds segments through the notch or the cavity"
+    assert (depth[cut] > tolerance).all(), "a segment is cut only where it leaves by more than the tolerance"
+    # the kept ones: at most the tolerance outside, up to what 5 depth samples of a part outside can miss
+    assert depth[inside].max() <= 2.0 * tolerance
+    assert np.mean(depth[inside] > tolerance) < 0.02
+
+
+@pytest.mark.parametrize("shape", sorted(SHAPES))
+def test_the_reach_bounds_change_no_decision(device, shape):
+    """The clearance and concave-region bounds only skip work: with them (as the spring passes have them) every
+    decision is the full test's."""
+    from warp_lattice.iteration import CONCAVE_REACH
+
+    env = load_scene(shape).envelope
+    rng = np.random.default_rng(5)
+    t = pairs_in(env, 2000, 300.0, rng).astype(np.float32).astype(np.float64)
+    reach_max = CONCAVE_REACH * 300.0
+    concave = env.concave_mesh(device, reach_max)
+    assert concave is not None
+    depth = -SHAPES[shape](t)  # the true clearance of each point, a valid lower bound
+    reach = np.maximum(depth - 1e-3, 0.0).astype(np.float32)
+    cr = wp.array(np.zeros(len(t), np.float32), dtype=wp.float32, device=device)
+    wp.launch(struts.strut_reach, len(t), inputs=[concave.id, wp.array(t.astype(np.float32), dtype=wp.vec3,
+                                                                        device=device),
+                                                   wp.zeros(len(t), dtype=wp.vec3, device=device),
+                                                   wp.array(t.astype(np.float32), dtype=wp.vec3, device=device),
+                                                   wp.array(reach, dtype=wp.float32, device=device), reach_max,
+                                                   wp.zeros(len(t), dtype=wp.float32, device=device), cr, 400.0],
+              device=device)
+    full = kernel_decisions(env, t, 5.0, device)
+    bounded = kernel_decisions(env, t, 5.0, device, reach=reach, concave_reach=cr.numpy(), concave_max=reach_max)
+    assert np.array_equal(full, bounded)
+    assert (cr.numpy() > 0).any()
+
+
+def test_concave_region_is_empty_for_convex_shapes_and_covers_the_notch():
+    for name in ("cube", "sphere", "cone", "capsule"):
+        v, f = load_scene(name).envelope.concave_region(300.0)
+        assert len(f) == 0
+    v, f = load_scene("lprism").envelope.concave_region(300.0)
+    centres = v[f].mean(axis=1)
+    assert len(f) > 0
+    # the pieces lie on the wing's top and the tower's inner wall, within reach of the inside edge
+    edge = np.array([-100.0, -100.0])  # (x, z) of the inside edge in the centred mesh
+    assert (np.linalg.norm(centres[:, [0, 2]] - edge, axis=1) <= 2 * 300.0).all()

@@ -1,0 +1,161 @@
+"""Does the lattice fill its envelope and stay inside it?
+
+Every length is measured in s, the lattice's mean strut length (the node spacing where there are no struts):
+
+- ``coverage``: share of points uniform on the envelope's surface with a node within ``coverage_radius`` s;
+- ``void``: the 99th percentile of the distance from points uniform in the envelope's volume to the nearest
+  node (a hole in the lattice shows as a large void);
+- ``top_gap``: the top of the envelope minus the top of the lattice along Z (the pad's axis);
+- ``nodes_outside`` and ``node_exit``: nodes farther than ``OUTSIDE_TOLERANCE`` s outside the surface, and the
+  farthest;
+- ``struts_outside`` and ``strut_exit``: struts with a point farther than ``OUTSIDE_TOLERANCE`` s outside, and
+  the deepest such point (each strut near the surface sampled at ``strut_samples`` points; a strut shorter than
+  an end's depth inside cannot leave);
+- ``on_surface``: share of nodes within ``SURFACE_BAND`` s of the surface.
+
+:func:`fill_verdict` compares them with the thresholds of :class:`~warp_lattice.params.FillParams`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..envelope import Envelope
+from ..lattice import Lattice
+from .considerations import sample_surface
+
+OUTSIDE_TOLERANCE = 0.01
+"""Depth outside the surface (in s) below which a node or strut point counts as on it (float32 positions)."""
+SURFACE_BAND = 0.05
+"""Distance to the surface (in s) within which a node counts as on the surface."""
+
+
+def interior_samples(envelope: Envelope, count: int, seed: int = 0, device="cpu") -> np.ndarray:
+    """(count, 3) float64 points uniform in the envelope's volume (rejection in the bounding box, seeded)."""
+    lo, hi = envelope.bounds
+    rng = np.random.default_rng(seed)
+    fill = max(envelope.volume / float(np.prod(hi - lo)), 1e-3)
+    out, have = [], 0
+    for _ in range(64):
+        pts = lo + rng.random((int(1.3 * (count - have) / fill) + 64, 3)) * (hi - lo)
+        keep = pts[envelope.signed_distance(pts, device) < 0.0]
+        out.append(keep)
+        have += len(keep)
+        if have >= count:
+            break
+    return np.concatenate(out)[:count]
+
+
+def strut_exit_depths(positions: np.ndarray, edges: np.ndarray, envelope: Envelope, node_depth: np.ndarray,
+                      samples: int = 33, device="cpu") -> np.ndarray:
+    """(E,) float64: how far each strut reaches outside the envelope (0 where it stays inside).
+
+    ``node_depth``: (N,) signed distance of the nodes (negative inside). A strut no longer than the depth of one of
+    its ends inside lies in the ball of that radius around it, hence inside; the others are sampled at ``samples``
+    evenly spaced points, ends included, and their largest signed distance is taken.
+    """
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    out = np.zeros(len(e))
+    if len(e) == 0:
+        return out
+    a, b = positions[e[:, 0]], positions[e[:, 1]]
+    length = np.linalg.norm(b - a, axis=1)
+    inside_ball = np.maximum(-node_depth[e[:, 0]], -node_depth[e[:, 1]]) >= length
+    near = np.flatnonzero(~inside_ball)
+    if len(near) == 0:
+        return out
+    w = np.linspace(0.0, 1.0, samples)
+    for lo in range(0, len(near), 20000):
+        k = near[lo:lo + 20000]
+        pts = a[k, None, :] + w[None, :, None] * (b[k] - a[k])[:, None, :]
+        sd = envelope.signed_distance(pts.reshape(-1, 3), device).reshape(len(k), samples)
+        out[k] = np.maximum(sd.max(axis=1), 0.0)
+    return out
+
+
+@dataclass
+class FillSamples:
+    """The sample points of an envelope's fill measures, drawn once (seeded) and reused for every lattice in it."""
+
+    envelope: Envelope
+    surface: np.ndarray
+    """(S, 3) float64 points uniform on the surface."""
+    interior: np.ndarray
+    """(I, 3) float64 points uniform in the volume."""
+
+    @classmethod
+    def draw(cls, envelope: Envelope, surface: int = 4000, interior: int = 8000, seed: int = 0,
+             device="cpu") -> FillSamples:
+        return cls(envelope, sample_surface(envelope, surface, seed), interior_samples(envelope, interior, seed + 1,
+                                                                                      device))
+
+
+def fill_measurements(lattice: Lattice, envelope: Envelope | None = None, *, coverage_radius: float = 0.75,
+                      samples: FillSamples | None = None, strut_samples: int = 33, outside: bool = True,
+                      seed: int = 0, device="cpu") -> dict:
+    """The fill measures of one lattice (see the module's docstring), JSON-ready; lengths in s.
+
+    ``samples``: points drawn by :meth:`FillSamples.draw` (default: drawn here with ``seed``); ``outside`` False
+    skips what needs the mesh (nodes and struts outside, nodes on the surface).
+
+    Returns ``available`` (False without an envelope or nodes, with ``reason``) and, in s: ``s`` (in scene units),
+    ``coverage`` (a share), ``coverage_radius``, ``void``, ``void_max``, ``top_gap``, ``nodes_outside`` (a count),
+    ``node_exit``, ``struts_outside`` (a count), ``strut_exit``, ``on_surface`` (a share), ``samples`` (surface,
+    interior).
+    """
+    env = envelope if envelope is not None else lattice.envelope
+    if env is None:
+        return {"available": False, "reason": "no envelope"}
+    n = lattice.n_nodes
+    if n == 0:
+        return {"available": False, "reason": "no nodes"}
+    if samples is None or samples.envelope is not env:
+        samples = FillSamples.draw(env, seed=seed, device=device)
+    p = lattice.positions
+    s = float(lattice.lengths().mean()) if lattice.n_edges else env.scale / n ** (1.0 / 3.0)
+    tree = cKDTree(p)
+    d_surface, _ = tree.query(samples.surface)
+    d_interior = tree.query(samples.interior)[0] if len(samples.interior) else np.zeros(1)
+    top = float(env.bounds[1][2])
+    out = {
+        "available": True,
+        "s": s,
+        "coverage": float(np.mean(d_surface <= coverage_radius * s)),
+        "coverage_radius": coverage_radius,
+        "void": float(np.percentile(d_interior, 99.0)) / s,
+        "void_max": float(d_interior.max()) / s,
+        "top_gap": (top - float(p[:, 2].max())) / s,
+        "samples": [len(samples.surface), len(samples.interior)],
+    }
+    if outside:
+        depth = env.signed_distance(p, device)
+        exits = strut_exit_depths(p, lattice.edges, env, depth, strut_samples, device)
+        tol = OUTSIDE_TOLERANCE * s
+        out.update(nodes_outside=int(np.count_nonzero(depth > tol)), node_exit=max(float(depth.max()), 0.0) / s,
+                   struts_outside=int(np.count_nonzero(exits > tol)),
+                   strut_exit=float(exits.max()) / s if len(exits) else 0.0,
+                   on_surface=float(np.mean(np.abs(depth) <= SURFACE_BAND * s)))
+    return out
+
+
+def fill_verdict(fill: dict, params) -> list[str]:
+    """The reasons (one short phrase each) why ``fill`` fails the thresholds of ``params`` (a
+    :class:`~warp_lattice.params.FillParams`); empty when it passes."""
+    if not fill.get("available"):
+        return []
+    why = []
+    if fill["coverage"] < params.coverage_min:
+        why.append(f"surface coverage {fill['coverage']:.3f} < {params.coverage_min:g}")
+    if fill["void"] > params.void_max:
+        why.append(f"interior void {fill['void']:.2f} s > {params.void_max:g} s")
+    if fill["top_gap"] > params.top_gap_max:
+        why.append(f"top gap {fill['top_gap']:.2f} s > {params.top_gap_max:g} s")
+    if fill.get("nodes_outside"):
+        why.append(f"{fill['nodes_outside']} nodes outside the envelope (up to {fill['node_exit']:.3f} s)")
+    if fill.get("strut_exit", 0.0) > params.strut_exit_max:
+        why.append(f"{fill['struts_outside']} struts leave the envelope, up to {fill['strut_exit']:.3f} s "
+                   f"> {params.strut_exit_max:g} s")
+    return why
