@@ -2,8 +2,8 @@
 the winding number, and the repair that ``--repair`` runs (with a list of what it changed).
 
 Everything here works on plain arrays (``vertices`` (V, 3) float64, ``faces`` (F, 3) int) or a
-``trimesh.Trimesh``; nothing needs scipy or networkx (trimesh's winding fix uses networkx where
-installed; without it that one step is reported as skipped).
+``trimesh.Trimesh``; nothing needs scipy. trimesh's winding fix and hole filling use networkx (a declared
+dependency); should either fail, the repair says so in its list and the validation after it names the defect.
 """
 
 from __future__ import annotations
@@ -200,7 +200,11 @@ def repair_mesh(mesh: trimesh.Trimesh) -> list[str]:
     open_before = edge_defects(mesh)[0] if len(mesh.faces) else 0
     if open_before:
         f0 = len(mesh.faces)
-        trimesh.repair.fill_holes(mesh)
+        try:
+            trimesh.repair.fill_holes(mesh)
+        except Exception as exc:  # trimesh failing on a broken mesh (or networkx missing)
+            done.append(f"could not fill the holes ({type(exc).__name__}: {exc})")
+            return done
         added, open_after = len(mesh.faces) - f0, edge_defects(mesh)[0]
         if added:
             done.append(f"filled holes with {_plural(added, 'face')} (open edges {open_before} -> {open_after})")
