@@ -123,7 +123,7 @@ def test_the_cli_reports_a_fault_in_one_line(monkeypatch, tmp_path, capsys):
     code = main(["run", "cube", "--nodes", "20", "--max-iterations", "500", "--every", "100", "--report", str(report),
                  "--quiet"])
     err = capsys.readouterr().err.splitlines()
-    assert code == 2 and len(err) == 1 and err[0].startswith("warp-lattice: error: run stopped at iteration 200")
+    assert code == 3 and len(err) == 1 and err[0].startswith("warp-lattice: error: run stopped at iteration 200")
     data = json.loads(report.read_text())
     assert data["reliability"]["fault"]["kind"] == "non_finite" and data["final"]["iteration"] == 100
     assert data["converged"] is False

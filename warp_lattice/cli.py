@@ -1,6 +1,13 @@
 """warp-lattice: run, scenes, analyze, reference, experiment (one subcommand each).
 
-Errors are one line on stderr and exit status 2.
+Exit status (``run``; the other commands use 0, 2, 3 and 130/143 alike):
+
+- 0: the run converged (the last compression done, the lattice at rest);
+- 1: it did not converge within ``max_iterations`` (the report says ``converged: false`` and its phase);
+- 2: bad input, found before the run starts (one line on stderr: ``warp-lattice: error: ...``);
+- 3: a runtime failure, a fault detected once the run was under way (a runtime invariant, a buffer that cannot
+  grow, an output that cannot be written; one line, or a traceback for an internal error: please report it);
+- 130 / 143: interrupted by SIGINT (Ctrl-C) / SIGTERM; 141: stdout was closed before the command finished.
 """
 
 from __future__ import annotations
@@ -10,14 +17,18 @@ import sys
 import warnings
 from pathlib import Path
 
-from .errors import LatticeError
+from .errors import LatticeError, RunFailure
 
+EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_RUN_FAILED = 0, 1, 2, 3
+EXIT_SIGINT, EXIT_SIGPIPE, EXIT_SIGTERM = 130, 141, 143
+EPILOG = ("exit status: 0 converged, 1 not converged, 2 bad input (before the run), 3 runtime failure (during the "
+          "run), 130/143 interrupted (SIGINT/SIGTERM)")
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="warp-lattice", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="warp-lattice", description=__doc__.splitlines()[0], epilog=EPILOG)
     sub = ap.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="generate a lattice in a scene")
+    run = sub.add_parser("run", help="generate a lattice in a scene", epilog=EPILOG)
     run.add_argument("scene", help="built-in scene name (see `warp-lattice scenes`) or path to a scene TOML")
     run.add_argument("--nodes", "-n", type=int, help="number of nodes N (overrides the scene)")
     run.add_argument("--seed", type=int, help="random seed (overrides the scene)")
@@ -98,12 +109,27 @@ def main(argv: list[str] | None = None) -> int:
             code = {"run": _run, "scenes": _scenes, "analyze": _analyze, "reference": _reference,
                     "experiment": _experiment}[args.command](args)
         return code
+    except RunFailure as exc:
+        print(f"warp-lattice: error: {exc}", file=sys.stderr)
+        return EXIT_RUN_FAILED
     except LatticeError as exc:
         print(f"warp-lattice: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("warp-lattice: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_SIGINT
+    except BrokenPipeError:  # `... | head` closed stdout before the command was done
+        from .progress import silence_stdout
+
+        silence_stdout()
+        return EXIT_SIGPIPE
+    except Exception as exc:  # a bug: the traceback is for the report, the status is not 1 (that is "not converged")
+        import traceback
+
+        traceback.print_exc()
+        print(f"warp-lattice: error: internal error ({type(exc).__name__}: {exc}); please report it with the "
+              "traceback above", file=sys.stderr)
+        return EXIT_RUN_FAILED
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -130,10 +156,11 @@ def _scenes(args) -> int:
         e = s.params.envelope
         rows.append((name, e.mesh or f"primitive {e.primitive} {e.size:g}", str(s.params.simulation.nodes),
                      s.description))
+    from .progress import print_lines
+
     widths = [max(len(r[i]) for r in rows + [("scene", "envelope", "nodes", "")]) for i in range(3)]
-    print(f"{'scene':<{widths[0]}}  {'envelope':<{widths[1]}}  {'nodes':>{widths[2]}}  description")
-    for r in rows:
-        print(f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:>{widths[2]}}  {r[3]}")
+    print_lines([f"{'scene':<{widths[0]}}  {'envelope':<{widths[1]}}  {'nodes':>{widths[2]}}  description"]
+                + [f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:>{widths[2]}}  {r[3]}" for r in rows])
     return 0
 
 
@@ -179,6 +206,14 @@ def _run(args) -> int:
     if args.analyze:
         _require("--analyze", ("scipy",), "analysis")
     policy, checks, saved = _reliability_options(args, scene)
+    if args.graph == "on":
+        from .graph_stepper import graph_supported
+
+        sim = scene.params.simulation
+        if not graph_supported(sim.force_pass, sim.verlet_skin):  # as simulate() would say, but before the run
+            raise LatticeError(f"--graph on needs the Verlet gather pass (simulation.force_pass = 'gather' and "
+                               f"verlet_skin > 0; this scene has force_pass = {sim.force_pass!r}, verlet_skin = "
+                               f"{sim.verlet_skin:g})")
     resolve_device(args.device)
     if args.deterministic != "off":
         from .devices import set_deterministic
@@ -223,6 +258,10 @@ def _run(args) -> int:
 
             write_json(args.report, {**report_dict(exc.result, scene), "reliability": _reliability(exc.result)})
         raise
+    except LatticeError as exc:  # the input was checked above: what fails from here on is the run (exit 3)
+        raise RunFailure(f"run failed: {exc}") from exc
+    except OSError as exc:
+        raise RunFailure(f"run failed: {_os_error(exc)}") from exc
     from .interrupts import Interrupted, raise_on_signals
 
     stage = ["the export"]  # what _after_run is doing, for the message if a signal stops it
@@ -231,7 +270,13 @@ def _run(args) -> int:
             if result.late_signal and not result.interrupted:  # it came while the files were written: stop here
                 raise Interrupted(result.late_signal)
             if not result.late_signal:  # (a second press while an interrupted run closed: straight to its message)
-                _after_run(args, scene, result, stage)
+                try:
+                    _after_run(args, scene, result, stage)
+                except RunFailure:
+                    raise
+                except (LatticeError, OSError) as exc:
+                    what = _os_error(exc) if isinstance(exc, OSError) else str(exc)
+                    raise RunFailure(f"the run ended, then {stage[0]} failed: {what}") from exc
     except Interrupted as exc:
         if result.late_signal:
             print(f"warp-lattice: interrupted by {exc.signal_name} while the run's files were written (they are "
@@ -288,6 +333,12 @@ def _after_run(args, scene, result, stage: list[str]) -> None:
         for name, snap in result.states.items():
             write_figures(snap.lattice, args.figures, prefix=f"{name}_",
                           title=f"{scene.name}, {result.nodes} nodes, seed {result.seed}, {name.replace('_', ' ')}")
+
+
+def _os_error(exc: OSError) -> str:
+    """One line for an OSError: the file and the system's words."""
+    where = f"{exc.filename!r}: " if exc.filename else ""
+    return f"{where}{exc.strerror or exc}"
 
 
 def _reliability_options(args, scene):

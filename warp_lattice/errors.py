@@ -1,4 +1,5 @@
-"""The errors a user can meet. The CLI prints each as one line and exits with 2."""
+"""The errors a user can meet. The CLI prints each as one line and exits with 2 (bad input, found before the run
+starts) or, for a :class:`RunFailure` (a fault once the run is under way), with 3."""
 
 
 class LatticeError(Exception):
@@ -33,7 +34,12 @@ class CheckpointError(LatticeError):
     """A checkpoint cannot be written, read, or does not belong to this run."""
 
 
-class InvariantError(LatticeError):
+class RunFailure(LatticeError):
+    """A fault detected once the run was under way (a runtime invariant, a buffer that could not grow, an output
+    that could not be written): not the user's input. The CLI exits with 3."""
+
+
+class InvariantError(RunFailure):
     """A runtime invariant failed (a non-finite position or velocity, a node outside the envelope).
 
     The run stopped at the last state that passed every check; ``result`` holds it (its

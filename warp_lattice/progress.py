@@ -51,8 +51,38 @@ def summary_rows(report: dict) -> list[tuple[str, str]]:
 
 
 def print_summary(rows: list[tuple[str, str]], stream: TextIO | None = None) -> None:
-    """Plain aligned two-column table (the same on a terminal and in a pipe)."""
-    stream = stream or sys.stdout
+    """Plain aligned two-column table (the same on a terminal and in a pipe).
+
+    A reader that stops early (``| head``) ends the table quietly: the rest is dropped, the command's work and its
+    exit status stand.
+    """
     width = max(len(k) for k, _ in rows)
-    for k, v in rows:
-        print(f"{k:<{width}}  {v}", file=stream)
+    print_lines([f"{k:<{width}}  {v}" for k, v in rows], stream)
+
+
+def print_lines(lines: list[str], stream: TextIO | None = None) -> None:
+    """Lines to ``stream`` (stdout); a reader that stops early (``| head``) ends them quietly."""
+    stream = stream or sys.stdout
+    try:
+        for line in lines:
+            print(line, file=stream)
+        stream.flush()
+    except BrokenPipeError:
+        silence_stdout(stream)
+
+
+def silence_stdout(stream: TextIO | None = None) -> None:
+    """After a BrokenPipeError on ``stream`` (stdout): point its descriptor at /dev/null, so that what is still
+    buffered, and Python's flush at exit, go nowhere instead of raising again."""
+    import os
+
+    stream = stream or sys.stdout
+    try:
+        fd = stream.fileno()
+    except (AttributeError, OSError, ValueError):  # not a file (a test's capture): nothing to redirect
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+    finally:
+        os.close(devnull)

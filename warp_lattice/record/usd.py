@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import OutputError
 from ..lattice import Lattice
 from ..simulate import Recorder, Result, Snapshot
 
@@ -123,10 +124,13 @@ class LatticeStage:
     def save(self) -> None:
         tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
         try:
-            self.stage.GetRootLayer().Export(str(tmp))
+            if not self.stage.GetRootLayer().Export(str(tmp)):
+                raise OutputError(f"USD {str(self.path)!r} cannot be written (the USD library refused {str(tmp)!r})")
             os.replace(tmp, self.path)
-        except BaseException:  # an interrupt or a full disk: the last good file stays, the partial one goes
+        except BaseException as exc:  # an interrupt or a full disk: the last good file stays, the partial one goes
             tmp.unlink(missing_ok=True)
+            if isinstance(exc, Exception) and not isinstance(exc, (OSError, OutputError)):  # pxr's Tf errors
+                raise OutputError(f"USD {str(self.path)!r} cannot be written: {exc}") from exc
             raise
 
 
