@@ -228,6 +228,10 @@ def _run(args) -> int:
 
         check_resumable(saved, scene, args.resume)
 
+    if not any((args.out, args.report, args.export, args.figures, args.checkpoint, args.checkpoint_every)) \
+            and not args.quiet:
+        print("warp-lattice: note: no --out, --report or --export: this run writes no file, only the summary below",
+              file=sys.stderr)
     recorders = []
     if args.out:
         from .record.usd import UsdRecorder
@@ -395,7 +399,8 @@ def _measure(lattice, args, l0=None, title=""):
             solved = solve_truss(lattice)
             if not solved.get("mechanism"):
                 forces = solved["self_weight"]["axial_forces"]
-        write_figures(lattice, args.figures, title=title, axial_forces=forces)
+        write_figures(lattice, args.figures, title=title, axial_forces=forces, force_unit="N",
+                      load_case="self-weight (steel tube struts, floor nodes pinned)")
     return analysis
 
 
@@ -466,9 +471,18 @@ def _reference(args) -> int:
         m = basic_measurements(lattice)
         rows = [("reference", args.kind), ("nodes", str(m["nodes"])), ("struts", str(m["springs"])),
                 ("3N-6", str(m["laman"])), ("average valence", f"{m['average_valence']:.3f}"),
-                ("mean length", f"{m['mean_length']:.4g}"), ("deviation", f"{m['mean_abs_deviation_pct']:.3g}%")]
+                ("mean length", f"{m['mean_length']:.4g}"), ("deviation", _deviation_pct(m))]
         print_summary(rows + ([("output", str(args.out))] if args.out else []))
     return 0
+
+
+def _deviation_pct(m: dict) -> str:
+    """The mean absolute length deviation in %, float rounding (below 1e-6 of the mean length) shown as 0."""
+    from .analysis.summary import NOISE
+
+    if m["mean_length"] and abs(m["mean_abs_deviation"]) <= NOISE * abs(m["mean_length"]):
+        return "0% (equal lengths, to float rounding)"
+    return f"{m['mean_abs_deviation_pct']:.3g}%"
 
 
 def _write_lattice_file(path: Path, lattice) -> None:

@@ -195,10 +195,8 @@ def validated_envelope(mesh: trimesh.Trimesh, source: str, up_axis: str = "z", r
         raise EnvelopeError(f"envelope mesh {source!r} has {n_dup} duplicate face{'s' * (n_dup != 1)} "
                             f"(the same three vertices){repaired or ' (try --repair)'}")
     if not mesh.is_watertight:
-        n_open, n_shared = edge_defects(mesh)
-        many = f" and {n_shared} edges shared by more than two faces" if n_shared else ""
-        hint = " (holes of more than 4 edges must be closed in a modelling tool)" if repair else " (try --repair)"
-        raise EnvelopeError(f"envelope mesh {source!r} is not watertight{repaired}: {n_open} open edges{many}{hint}")
+        raise EnvelopeError(f"envelope mesh {source!r} is not watertight{repaired}: "
+                            f"{_edge_defect_text(*edge_defects(mesh), repair)}")
     if not mesh.is_winding_consistent:
         raise EnvelopeError(f"envelope mesh {source!r} has inconsistent face winding{repaired or ' (try --repair)'}")
     labels, shells = shell_labels(faces, len(vertices))
@@ -220,6 +218,20 @@ def validated_envelope(mesh: trimesh.Trimesh, source: str, up_axis: str = "z", r
     _warn_self_intersections(vertices, faces, source)
     perm = _TO_Z_UP[up_axis]
     return Envelope(vertices=vertices[:, perm].copy(), faces=faces.astype(np.int32), source=source)
+
+
+def _edge_defect_text(n_open: int, n_shared: int, repair: bool) -> str:
+    """What is wrong with the edges, and the hint that fits it: holes (open edges) can be filled by --repair up to
+    4 edges; an edge shared by three or more faces (non-manifold) is no hole, and --repair does not change it."""
+    parts, hints = [], []
+    if n_open:
+        parts.append(f"{n_open} open edge{'s' * (n_open != 1)} (holes)")
+        hints.append("holes of more than 4 edges must be closed in a modelling tool" if repair else "try --repair")
+    if n_shared:
+        parts.append(f"{n_shared} edge{'s' * (n_shared != 1)} shared by more than two faces (non-manifold)")
+        hints.append("delete the extra faces, or separate the solids that meet along an edge, in a modelling tool"
+                     + ("" if repair else "; --repair does not change them"))
+    return f"{' and '.join(parts)} ({'; '.join(hints)})"
 
 
 def _check_finite(mesh: trimesh.Trimesh, source: str) -> None:

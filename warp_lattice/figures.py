@@ -164,8 +164,12 @@ def _scalar_mappable():
     return sm
 
 
-def force_views(lattice: Lattice, axial_forces: np.ndarray, path: Path, *, title: str = "", envelope=None) -> Path:
-    """The same views with compression blue and tension red, line width by |force| (thesis figure 26)."""
+def force_views(lattice: Lattice, axial_forces: np.ndarray, path: Path, *, title: str = "", envelope=None,
+                load_case: str = "self-weight", unit: str = "N") -> Path:
+    """The same views with compression blue and tension red, line width by |force| (thesis figure 26).
+
+    ``load_case`` names what the forces answer (the heading says it) and ``unit`` is theirs (the legend's maxima).
+    """
     f = np.asarray(axial_forces, dtype=np.float64).reshape(-1)
     if len(f) != lattice.n_edges:
         raise ValueError(f"axial_forces has {len(f)} values for {lattice.n_edges} struts")
@@ -178,13 +182,15 @@ def force_views(lattice: Lattice, axial_forces: np.ndarray, path: Path, *, title
     widths = np.where(comp | tens, 0.6 + thick * (np.abs(f) / fmax if fmax > 0 else 0.0), 0.8)
     order = np.argsort(np.abs(f), kind="stable")  # the most loaded struts drawn last, on top
     shown = Lattice(lattice.positions, lattice.edges[order])
-    heading = f"{title}\naxial forces" if title else "axial forces"
+    what = f"axial forces under {load_case}, in {unit}"
+    heading = f"{title}\n{what}" if title else what
     fig, axes = _views_figure(shown, envelope, colors[order], widths[order], heading)
+    most_comp, most_tens = (float(max(-f.min(), 0.0)), float(max(f.max(), 0.0))) if len(f) else (0.0, 0.0)
     handles = [
-        Line2D([], [], color=COMPRESSION_COLOR, lw=3, label=f"compression ({int(comp.sum())} struts, "
-                                                             f"max {float(max(-f.min(), 0.0)) if len(f) else 0:.3g})"),
-        Line2D([], [], color=TENSION_COLOR, lw=3, label=f"tension ({int(tens.sum())} struts, "
-                                                         f"max {float(max(f.max(), 0.0)) if len(f) else 0:.3g})"),
+        Line2D([], [], color=COMPRESSION_COLOR, lw=3,
+               label=f"compression ({int(comp.sum())} struts, max {most_comp:.3g} {unit})"),
+        Line2D([], [], color=TENSION_COLOR, lw=3,
+               label=f"tension ({int(tens.sum())} struts, max {most_tens:.3g} {unit})"),
         Line2D([], [], color=NEUTRAL_COLOR, lw=1, label=f"no force ({int(len(f) - comp.sum() - tens.sum())} struts)"),
     ]
     fig.legend(handles=handles, loc="outside lower center", ncols=3, frameon=False,
@@ -258,7 +264,7 @@ def length_histogram(lattice: Lattice, path: Path, *, title: str = "") -> Path:
 
 
 def write_figures(lattice: Lattice, folder, *, prefix: str = "", title: str = "", axial_forces=None,
-                  envelope=None) -> list[Path]:
+                  envelope=None, load_case: str = "self-weight", force_unit: str = "N") -> list[Path]:
     """Write the lattice's PNG figures into ``folder`` (created) and return their paths.
 
     ``{prefix}views.png`` (top, front, side, perspective; struts by length deviation),
@@ -276,7 +282,7 @@ def write_figures(lattice: Lattice, folder, *, prefix: str = "", title: str = ""
     paths = [lattice_views(lattice, folder / f"{prefix}views.png", title=title, envelope=envelope)]
     if axial_forces is not None:
         paths.append(force_views(lattice, axial_forces, folder / f"{prefix}forces.png", title=title,
-                                 envelope=envelope))
+                                 envelope=envelope, load_case=load_case, unit=force_unit))
     paths.append(valence_histogram(lattice, folder / f"{prefix}valence.png", title=title))
     paths.append(length_histogram(lattice, folder / f"{prefix}lengths.png", title=title))
     return paths

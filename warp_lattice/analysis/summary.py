@@ -129,6 +129,18 @@ def _fmt(v, digits: int = 4) -> str:
     return str(v)
 
 
+NOISE = 1e-6
+"""A mean absolute length deviation below this fraction of the mean length is float rounding (float32 positions
+resolve about 1e-7 of a length): shown as 0, not as "6.46e-15%"."""
+
+
+def _deviation(g: Mapping) -> str:
+    dev, mean = g["mean_abs_deviation"], g["mean_length"]
+    if dev is not None and mean and abs(dev) <= NOISE * abs(mean):
+        return "0 (0%: equal lengths, to float rounding)"
+    return f"{_fmt(dev)} ({_fmt(g['mean_abs_deviation_pct'], 3)}%)"
+
+
 def summary_table_rows(analysis: Mapping) -> list[tuple[str, str]]:
     """(label, value) rows of an :func:`analyze_lattice` dict for a two-column terminal table."""
     g, t = analysis.get("geometry", {}), analysis.get("topology", {})
@@ -138,7 +150,7 @@ def summary_table_rows(analysis: Mapping) -> list[tuple[str, str]]:
             ("nodes / struts", f"{g['nodes']} / {g['springs']}"),
             ("mean strut length", f"{_fmt(g['mean_length'])} "
                                   f"(min {_fmt(g['min_length'])}, max {_fmt(g['max_length'])})"),
-            ("length deviation", f"{_fmt(g['mean_abs_deviation'])} ({_fmt(g['mean_abs_deviation_pct'], 3)}%)"),
+            ("length deviation", _deviation(g)),
             ("nearest node distance", f"mean {_fmt(g['nearest_neighbour']['mean'])}, "
                                       f"min {_fmt(g['nearest_neighbour']['min'])}"),
         ]
