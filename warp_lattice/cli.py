@@ -252,7 +252,7 @@ def _run(args) -> int:
     try:
         show = not args.quiet and sys.stderr.isatty()
         if show:
-            with LiveProgress(scene.params.simulation.max_iterations, scene.params.compression.count) as bar:
+            with LiveProgress() as bar:
                 result = simulate(scene, args.device, recorders, progress=bar, **options)
         else:
             result = simulate(scene, args.device, recorders, **options)

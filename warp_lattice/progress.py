@@ -5,31 +5,156 @@ from __future__ import annotations
 import sys
 from typing import TextIO
 
+PHASE_LABELS = {
+    "grow": "growth",
+    "pad_down": "compression {k}/{n}: pad down {pad}",
+    "pad_hold": "compression {k}/{n}: waiting for equilibrium",
+    "pad_up": "compression {k}/{n}: pad up {pad}",
+    "relax": "relax {done}/{n}: waiting for equilibrium",
+    "done": "done",
+}
+"""The live line's words for the controller's phases; any other phase is shown by its name."""
+WITHIN = {"pad_down": (0.0, 0.45), "pad_hold": (0.45, 0.5), "pad_up": (0.5, 0.95), "relax": (0.95, 1.0)}
+"""Where each phase of one compression lies in that compression's share of the bar (the pad travel takes most
+iterations); the pad's position moves the bar within pad_down and pad_up."""
+
+
+def _phase_name(controller) -> str:
+    phase = controller.phase
+    return str(getattr(phase, "value", phase))
+
+
+def pad_travel(controller) -> float | None:
+    """How far the pad is from the top towards its lowest height, 0..1 (None without a pad that travels)."""
+    top, bottom = getattr(controller, "pad_top", None), getattr(controller, "pad_bottom", None)
+    pad = getattr(controller, "pad", None)
+    if top is None or bottom is None or pad is None or not top > bottom:
+        return None
+    return min(max((top - pad) / (top - bottom), 0.0), 1.0)
+
+
+def phase_label(controller) -> str:
+    """What the run is doing, in words: ``growth``, ``compression 2/3: pad down 47%``, ``... waiting for
+    equilibrium``; a phase this module does not know is shown by its name."""
+    name = _phase_name(controller)
+    template = PHASE_LABELS.get(name)
+    if template is None:
+        return name
+    n = controller.compression.count
+    done = controller.compressions
+    travel = pad_travel(controller)
+    pad = "" if travel is None else f"{100 * (travel if name == 'pad_down' else 1 - travel):.0f}%"
+    return template.format(k=min(done + 1, n), n=n, done=done, pad=pad).rstrip()
+
+
+def progress_fraction(controller) -> float:
+    """The share of the planned phases done, 0..1: growth is 0, each of the ``compression.count`` compressions an
+    equal share (within it the pad's travel), ``done`` is 1. Never the share of ``max_iterations``.
+
+    A controller with a ``progress()`` method (a new kind of phase plan) is asked instead; a phase this function
+    does not know counts the compressions done."""
+    own = getattr(controller, "progress", None)
+    if callable(own):
+        return min(max(float(own()), 0.0), 1.0)
+    name = _phase_name(controller)
+    n = controller.compression.count
+    if name == "done":
+        return 1.0
+    if name == "grow" or n <= 0:
+        return 0.0
+    done = controller.compressions
+    span = WITHIN.get(name)
+    if span is None:
+        return min(done / n, 1.0)
+    lo, hi = span
+    if name == "relax":  # the compression it follows is counted in done already
+        done -= 1
+    travel = pad_travel(controller)
+    if name in ("pad_down", "pad_up") and travel is not None:
+        part = travel if name == "pad_down" else 1.0 - travel
+        within = lo + (hi - lo) * part
+    else:
+        within = lo
+    return min(max((done + within) / n, 0.0), 1.0)
+
+
+def _elapsed(seconds: float) -> str:
+    s = int(seconds)
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+
+
+def status_line(iteration: int, controller, stats, elapsed: float, width: int = 80) -> tuple[int, float, str]:
+    """(bar width, fraction, text after the bar) of the live line, all within ``width`` columns.
+
+    The line is the bar (at a fixed place), the percentage and the phase in words, then as room allows the
+    iteration, the time, the valence range, l0 and max |v|; nothing is cut in the middle of a field (a label too
+    long for a narrow terminal ends in ``~``).
+    """
+    fraction = progress_fraction(controller)
+    bar = BAR_WIDTH if width >= 72 else 8
+    room = width - 1 - bar - 1  # a terminal's last column is often the cursor's
+    text = f"{100 * fraction:3.0f}% {phase_label(controller)}"
+    if len(text) > room:
+        text = text[: room - 1] + "~"
+    optional = [f"it {iteration:,}", _elapsed(elapsed)]
+    if stats is not None:
+        optional.append(f"v {stats.min_valence}..{stats.max_valence}")
+    optional.append(f"l0 {controller.l0:.4g}")
+    if stats is not None:
+        optional.append(f"|v| {stats.max_speed:.1e}")
+    for f in optional:
+        if len(text) + 1 + len(f) > room:
+            break
+        text += " " + f
+    return bar, fraction, text
+
+
+BAR_WIDTH = 12
+
 
 class LiveProgress:
-    """A one-line live status (phase, iteration, l0, valence range, max |v|, compressions)."""
+    """The live line on a terminal: a bar over the planned phases, the percentage, the phase in words, and what
+    fits of the iteration, time, valence range, l0 and max |v|; at most 80 columns (less on a narrower terminal)."""
 
-    def __init__(self, max_iterations: int, compressions: int, stream: TextIO | None = None):
+    def __init__(self, stream: TextIO | None = None, width: int | None = None):
+        import time
+
         from rich.console import Console
-        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+        from rich.live import Live
 
-        self.compressions = compressions
-        self.console = Console(file=stream or sys.stderr)
-        self.bar = Progress(TextColumn("[bold]{task.fields[phase]:<9}"), BarColumn(), TextColumn("{task.description}"),
-                            TimeElapsedColumn(), console=self.console, transient=True)
-        self.task = self.bar.add_task("", total=max_iterations, phase="grow")
+        self.console = Console(file=stream or sys.stderr, width=width)
+        self.live = Live("", console=self.console, transient=True, auto_refresh=False)
+        self.started = time.monotonic()
+        self.last = ""
+
+    @property
+    def width(self) -> int:
+        return min(self.console.width, 80)
 
     def __enter__(self):
-        self.bar.__enter__()
+        self.live.__enter__()
         return self
 
     def __exit__(self, *exc):
-        self.bar.__exit__(*exc)
+        self.live.__exit__(*exc)
+
+    def render(self, iteration, controller, stats):
+        """The rich Text of the line (its plain text in ``self.last``)."""
+        import time
+
+        from rich.text import Text
+
+        bar, fraction, rest = status_line(iteration, controller, stats, time.monotonic() - self.started, self.width)
+        filled = round(bar * fraction)
+        text = Text(no_wrap=True, overflow="crop")
+        text.append("━" * filled, style="magenta")
+        text.append("━" * (bar - filled), style="grey23")
+        text.append(" " + rest)
+        self.last = text.plain
+        return text
 
     def __call__(self, iteration, controller, stats) -> None:
-        desc = (f"it {iteration:>7}  l0 {controller.l0:9.4g}  valence {stats.min_valence}..{stats.max_valence}  "
-                f"max|v| {stats.max_speed:8.3g}  compressions {controller.compressions}/{self.compressions}")
-        self.bar.update(self.task, completed=iteration, description=desc, phase=controller.phase.value)
+        self.live.update(self.render(iteration, controller, stats), refresh=True)
 
 
 def summary_rows(report: dict) -> list[tuple[str, str]]:
