@@ -66,12 +66,14 @@ def test_points_prim(stage, run):
     valence = UsdGeom.PrimvarsAPI(nodes).GetPrimvar("valence")
     assert valence and valence.GetInterpolation() == UsdGeom.Tokens.vertex
     iteration = stage.GetPrimAtPath("/Lattice").GetAttribute("warp_lattice:iteration")
+    np.testing.assert_array_equal(arr(nodes.GetIdsAttr()), np.arange(8))  # static: N does not change
+    assert not nodes.GetIdsAttr().GetTimeSamples() and not nodes.GetWidthsAttr().GetTimeSamples()
+    assert nodes.GetWidthsInterpolation() == UsdGeom.Tokens.constant
+    widths = arr(nodes.GetWidthsAttr())
+    assert widths.shape == (1,) and widths[0] > 0
     for t in times:
         pts = arr(nodes.GetPointsAttr(), t)
         assert pts.shape == (8, 3)
-        np.testing.assert_array_equal(arr(nodes.GetIdsAttr(), t), np.arange(8))
-        widths = arr(nodes.GetWidthsAttr(), t)
-        assert widths.shape == (8,) and (widths > 0).all()
         lo, hi = arr(nodes.GetExtentAttr(), t)
         assert (lo <= pts.min(axis=0)).all() and (hi >= pts.max(axis=0)).all()
         edges = arr(stage.GetPrimAtPath("/Lattice/Struts").GetAttribute("warp_lattice:nodeIndices"), t)
@@ -90,7 +92,8 @@ def test_basis_curves_prim(stage, run):
     assert str(idx_attr.GetTypeName()) == "int2[]"
     color = struts.GetDisplayColorPrimvar()
     assert color.GetInterpolation() == UsdGeom.Tokens.uniform
-    assert struts.GetWidthsInterpolation() == UsdGeom.Tokens.vertex
+    assert struts.GetWidthsInterpolation() == UsdGeom.Tokens.constant  # one width for all: not in every sample
+    assert arr(struts.GetWidthsAttr()).shape == (1,) and not struts.GetWidthsAttr().GetTimeSamples()
     times = idx_attr.GetTimeSamples()
     assert len(times) == len(result.log)
     for t in times:
@@ -100,7 +103,6 @@ def test_basis_curves_prim(stage, run):
         np.testing.assert_array_equal(arr(struts.GetCurveVertexCountsAttr(), t), np.full(e, 2))
         pts, seg = arr(nodes.GetPointsAttr(), t), arr(struts.GetPointsAttr(), t)
         np.testing.assert_array_equal(seg, pts[edges.ravel()])
-        assert arr(struts.GetWidthsAttr(), t).shape == (2 * e,)
         lengths = np.linalg.norm(pts[edges[:, 0]].astype(float) - pts[edges[:, 1]], axis=1)
         np.testing.assert_allclose(arr(color.GetAttr(), t), deviation_colors(lengths), atol=1e-5)
         lo, hi = arr(struts.GetExtentAttr(), t)
@@ -156,3 +158,74 @@ def test_states_scope_is_typed(tmp_path):
              recorders=[UsdRecorder(path)])
     stage = Usd.Stage.Open(str(path))
     assert stage.GetPrimAtPath("/Lattice/States").GetTypeName() == "Scope"
+
+
+def test_envelope_is_a_guide_with_a_translucent_material(stage):
+    """A render shows the lattice, not an opaque box: the envelope is a guide (viewers draw it when guides are on;
+    renders and Blender's default import leave it out) and, where shown, translucent."""
+    from pxr import UsdShade
+
+    env = stage.GetPrimAtPath("/Lattice/Envelope")
+    assert UsdGeom.Imageable(env).GetPurposeAttr().Get() == UsdGeom.Tokens.guide
+    material = UsdShade.MaterialBindingAPI(env).ComputeBoundMaterial()[0]
+    assert material.GetPath() == "/Lattice/Looks/Envelope"
+    surface = material.ComputeSurfaceSource()[0]
+    assert surface.GetIdAttr().Get() == "UsdPreviewSurface"
+    assert surface.GetInput("opacity").Get() == pytest.approx(0.15)
+
+
+def test_states_are_present_but_invisible(stage):
+    states = stage.GetPrimAtPath("/Lattice/States")
+    assert UsdGeom.Imageable(states).GetVisibilityAttr().Get() == UsdGeom.Tokens.invisible
+    for name in ("before_compression", "after_compression"):
+        prim = states.GetChild(name)
+        assert prim and UsdGeom.Imageable(prim).ComputeVisibility() == UsdGeom.Tokens.invisible
+    for path in ("/Lattice/Nodes", "/Lattice/Struts"):  # the animation is what a viewer draws
+        assert UsdGeom.Imageable(stage.GetPrimAtPath(path)).ComputeVisibility() == UsdGeom.Tokens.inherited
+
+
+@pytest.mark.parametrize("path", ["/Lattice/Nodes", "/Lattice/Struts", "/Lattice/States/after_compression/Struts",
+                                  "/Lattice/States/before_compression/Nodes"])
+def test_lattice_material_reads_display_color(stage, path):
+    """Nodes and struts are bound to a UsdPreviewSurface whose diffuseColor is the displayColor primvar."""
+    from pxr import UsdShade
+
+    prim = stage.GetPrimAtPath(path)
+    material = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()[0]
+    assert material and material.GetPath() == "/Lattice/Looks/Lattice"
+    surface = material.ComputeSurfaceSource()[0]
+    assert surface.GetIdAttr().Get() == "UsdPreviewSurface"
+    sources = surface.GetInput("diffuseColor").GetConnectedSources()[0]
+    assert len(sources) == 1
+    reader = UsdShade.Shader(sources[0].source.GetPrim())
+    assert reader.GetIdAttr().Get() == "UsdPrimvarReader_float3"
+    assert reader.GetInput("varname").Get() == "displayColor"
+    assert UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor").HasValue()
+
+
+def test_usd_validation_finds_no_error(stage):
+    """usd-core's own validators (UsdValidation: schema types, stage metadata, material bindings, shaders...)."""
+    from pxr import UsdValidation
+
+    registry = UsdValidation.ValidationRegistry()
+    validators = registry.GetOrLoadAllValidators()
+    assert len(validators) > 10
+    errors = UsdValidation.ValidationContext(validators).Validate(stage)
+    found = [(str(e.GetType()), e.GetName(), e.GetMessage()) for e in errors]
+    assert not [f for f in found if f[0].endswith("Error")], found
+    assert not found, found  # not even a warning
+
+
+def test_a_static_lattice_file_validates_too(tmp_path):
+    from pxr import UsdValidation
+
+    from warp_lattice.record.usd import write_lattice_usd
+    from warp_lattice.references import reference_lattice
+
+    path = tmp_path / "fcc.usda"
+    write_lattice_usd(path, reference_lattice("fcc", 1000.0, per_side=3))
+    stage = Usd.Stage.Open(str(path))
+    errors = UsdValidation.ValidationContext(UsdValidation.ValidationRegistry().GetOrLoadAllValidators()).Validate(
+        stage)
+    assert not list(errors)
+    assert stage.GetPrimAtPath("/Lattice/Struts").HasAPI("MaterialBindingAPI")

@@ -2,13 +2,21 @@
 
 Layout (defaultPrim ``/Lattice``, Z up, integer time codes, one per sample)::
 
-    /Lattice                      Xform; warp_lattice:iteration and warp_lattice:l0 time-sampled
-    /Lattice/Envelope             Mesh (static, translucent)
-    /Lattice/Nodes                Points: points, widths, ids, primvars:valence (time-sampled)
-    /Lattice/Struts               BasisCurves linear: 2 points per strut, widths, per-strut displayColor,
-                                  warp_lattice:nodeIndices int2[] (time-sampled)
+    /Lattice                      Xform; warp_lattice:iteration, warp_lattice:l0, warp_lattice:phase time-sampled
+    /Lattice/Looks/Lattice        Material: UsdPreviewSurface whose diffuseColor reads the primvar displayColor
+    /Lattice/Looks/Envelope       Material: UsdPreviewSurface, pale blue, opacity 0.15
+    /Lattice/Envelope             Mesh (static), purpose "guide": shown only where guides are (not in renders)
+    /Lattice/Nodes                Points: points, primvars:valence (time-sampled); ids, one constant width, a
+                                  constant displayColor (static)
+    /Lattice/Struts               BasisCurves linear: 2 points per strut, per-strut displayColor,
+                                  warp_lattice:nodeIndices int2[] (time-sampled); one constant width (static)
+    /Lattice/States               Scope, invisible: present, drawn only when made visible
     /Lattice/States/before_compression/{Nodes,Struts}   static snapshots
     /Lattice/States/after_compression/{Nodes,Struts}
+
+Nodes and struts are bound to ``Looks/Lattice``, so a renderer (Storm in usdview, Karma, Omniverse RTX) shows the
+struts in their colours; Blender (4.2-5.0) imports bound materials onto meshes only: ``blender_import.py`` beside
+this package assigns it there. A sample costs about :func:`sample_bytes` bytes (see ``usd_size``).
 
 pxr is imported here only, when a USD file is written.
 """
@@ -43,6 +51,13 @@ def deviation_colors(lengths: np.ndarray, span: float = 0.1) -> np.ndarray:
     return ((1 - w) * green + w * target).astype(np.float32)
 
 
+NODE_COLOR = (0.12, 0.12, 0.12)
+"""The nodes' displayColor (near black, as in the figures)."""
+FALLBACK_COLOR = (0.5, 0.5, 0.5)
+"""What the lattice material shows where a prim has no displayColor."""
+ENVELOPE_COLOR, ENVELOPE_OPACITY = (0.6, 0.7, 0.85), 0.15
+
+
 class LatticeStage:
     """An in-memory USD stage in the layout above, saved atomically to ``path``."""
 
@@ -68,6 +83,43 @@ class LatticeStage:
     def attribute(self, prim, name: str, type_name: str):
         return prim.CreateAttribute(name, getattr(self._Sdf.ValueTypeNames, type_name))
 
+    def looks(self):
+        """The two materials under ``/Lattice/Looks`` (defined on first use): (lattice, envelope)."""
+        if getattr(self, "_looks", None) is None:
+            self._looks = (self._material("Lattice", color=None, opacity=1.0, roughness=0.45),
+                           self._material("Envelope", color=ENVELOPE_COLOR, opacity=ENVELOPE_OPACITY, roughness=0.2))
+        return self._looks
+
+    def _material(self, name: str, color, opacity: float, roughness: float):
+        """A UsdPreviewSurface material; ``color`` None: the diffuse colour is the prim's displayColor primvar."""
+        from pxr import Gf, UsdShade
+
+        Sdf = self._Sdf
+        self._UsdGeom.Scope.Define(self.stage, "/Lattice/Looks")
+        path = f"/Lattice/Looks/{name}"
+        material = UsdShade.Material.Define(self.stage, path)
+        surface = UsdShade.Shader.Define(self.stage, f"{path}/PreviewSurface")
+        surface.CreateIdAttr("UsdPreviewSurface")
+        diffuse = surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f)
+        if color is None:
+            reader = UsdShade.Shader.Define(self.stage, f"{path}/DisplayColor")
+            reader.CreateIdAttr("UsdPrimvarReader_float3")
+            reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("displayColor")
+            reader.CreateInput("fallback", Sdf.ValueTypeNames.Float3).Set(Gf.Vec3f(*FALLBACK_COLOR))
+            diffuse.ConnectToSource(reader.CreateOutput("result", Sdf.ValueTypeNames.Float3))
+        else:
+            diffuse.Set(Gf.Vec3f(*color))
+        surface.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(roughness)
+        if opacity < 1.0:
+            surface.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(opacity)
+        material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
+        return material
+
+    def _bind(self, prim, material) -> None:
+        from pxr import UsdShade
+
+        UsdShade.MaterialBindingAPI.Apply(prim).Bind(material)
+
     def write_envelope(self, env) -> None:
         UsdGeom, Vt = self._UsdGeom, self._Vt
         mesh = UsdGeom.Mesh.Define(self.stage, "/Lattice/Envelope")
@@ -76,43 +128,54 @@ class LatticeStage:
         mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(env.faces.ravel().astype(np.int32)))
         mesh.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(env.bounds.astype(np.float32)))
         mesh.CreateDoubleSidedAttr(True)
-        mesh.CreateDisplayColorAttr(Vt.Vec3fArray([(0.6, 0.7, 0.85)]))
-        mesh.CreateDisplayOpacityAttr(Vt.FloatArray([0.15]))
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        mesh.CreatePurposeAttr(UsdGeom.Tokens.guide)  # a viewer's guide, never in a render over the lattice
+        mesh.CreateDisplayColorAttr(Vt.Vec3fArray([ENVELOPE_COLOR]))
+        mesh.CreateDisplayOpacityAttr(Vt.FloatArray([ENVELOPE_OPACITY]))
+        self._bind(mesh.GetPrim(), self.looks()[1])
 
-    def define_lattice(self, path: str):
-        """A Points prim ``{path}/Nodes`` and a linear BasisCurves prim ``{path}/Struts``."""
-        UsdGeom = self._UsdGeom
+    def define_lattice(self, path: str, n: int | None = None):
+        """A Points prim ``{path}/Nodes`` and a linear BasisCurves prim ``{path}/Struts``, bound to the lattice's
+        material, with what does not change between samples: one constant width each, the nodes' colour and,
+        with ``n``, their ids."""
+        UsdGeom, Vt = self._UsdGeom, self._Vt
+        material = self.looks()[0]
         nodes = UsdGeom.Points.Define(self.stage, f"{path}/Nodes")
+        nodes.CreateWidthsAttr(Vt.FloatArray([self.node_width]))
+        nodes.SetWidthsInterpolation(UsdGeom.Tokens.constant)
+        nodes.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(Vt.Vec3fArray([NODE_COLOR]))
+        if n is not None:
+            nodes.CreateIdsAttr(Vt.Int64Array.FromNumpy(np.arange(n, dtype=np.int64)))
+        self._bind(nodes.GetPrim(), material)
         struts = UsdGeom.BasisCurves.Define(self.stage, f"{path}/Struts")
         struts.CreateTypeAttr(UsdGeom.Tokens.linear)
         struts.CreateWrapAttr(UsdGeom.Tokens.nonperiodic)
+        struts.CreateWidthsAttr(Vt.FloatArray([self.strut_width]))
+        struts.SetWidthsInterpolation(UsdGeom.Tokens.constant)
+        struts.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform)
+        self._bind(struts.GetPrim(), material)
         return nodes, struts
 
     def write_lattice(self, nodes, struts, lattice: Lattice, time=None) -> None:
-        """Author the lattice on the two prims, at ``time`` (None: the default, unsampled value)."""
+        """Author the lattice on the two prims, at ``time`` (None: the default, unsampled value): what changes
+        between samples (positions, valences, the struts, their colours and extents)."""
         UsdGeom, Vt, Sdf = self._UsdGeom, self._Vt, self._Sdf
         if time is None:
             time = self._Usd.TimeCode.Default()
         pts = lattice.positions.astype(np.float32)
         n, e = lattice.n_nodes, lattice.n_edges
-        node_widths = np.full(n, self.node_width, np.float32)
+        if not nodes.GetIdsAttr().HasAuthoredValue():
+            nodes.CreateIdsAttr(Vt.Int64Array.FromNumpy(np.arange(n, dtype=np.int64)))
         nodes.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts), time)
-        nodes.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(node_widths), time)
-        nodes.GetIdsAttr().Set(Vt.Int64Array.FromNumpy(np.arange(n, dtype=np.int64)), time)
-        nodes.GetExtentAttr().Set(UsdGeom.Points.ComputeExtent(Vt.Vec3fArray.FromNumpy(pts),
-                                                               Vt.FloatArray.FromNumpy(node_widths)), time)
+        nodes.GetExtentAttr().Set(_extent(pts, self.node_width), time)
         pv = UsdGeom.PrimvarsAPI(nodes).CreatePrimvar("valence", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.vertex)
         pv.Set(Vt.IntArray.FromNumpy(lattice.valence().astype(np.int32)), time)
 
         seg = pts[lattice.edges.ravel()] if e else np.zeros((0, 3), np.float32)
-        strut_widths = np.full(2 * e, self.strut_width, np.float32)
         struts.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(seg), time)
         struts.GetCurveVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(e, 2, np.int32)), time)
-        struts.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(strut_widths), time)
-        struts.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
         if e:
-            struts.GetExtentAttr().Set(UsdGeom.Curves.ComputeExtent(Vt.Vec3fArray.FromNumpy(seg),
-                                                                    Vt.FloatArray.FromNumpy(strut_widths)), time)
+            struts.GetExtentAttr().Set(_extent(seg, self.strut_width), time)
         color = struts.GetDisplayColorPrimvar()
         if not color:
             color = struts.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform)
@@ -120,6 +183,12 @@ class LatticeStage:
         color.Set(Vt.Vec3fArray.FromNumpy(deviation_colors(lattice.lengths())), time)
         idx = struts.GetPrim().CreateAttribute("warp_lattice:nodeIndices", Sdf.ValueTypeNames.Int2Array)
         idx.Set(Vt.Vec2iArray.FromNumpy(lattice.edges.astype(np.int32)), time)
+
+    def states_scope(self) -> None:
+        """``/Lattice/States``: present in the stage, invisible (a viewer draws the animation, not three lattices
+        on top of each other; make a state visible to see it)."""
+        scope = self._UsdGeom.Scope.Define(self.stage, "/Lattice/States")
+        scope.CreateVisibilityAttr(self._UsdGeom.Tokens.invisible)
 
     def save(self) -> None:
         tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
@@ -132,6 +201,14 @@ class LatticeStage:
             if isinstance(exc, Exception) and not isinstance(exc, (OSError, OutputError)):  # pxr's Tf errors
                 raise OutputError(f"USD {str(self.path)!r} cannot be written: {exc}") from exc
             raise
+
+
+def _extent(points: np.ndarray, width: float):
+    """The extent (lower, upper corner) of points drawn ``width`` wide, as UsdGeom computes it."""
+    from pxr import Vt
+
+    half = np.float32(width / 2)
+    return Vt.Vec3fArray.FromNumpy(np.stack([points.min(axis=0) - half, points.max(axis=0) + half]))
 
 
 class UsdRecorder(Recorder):
@@ -156,7 +233,7 @@ class UsdRecorder(Recorder):
         self.l0_attr = out.attribute(out.root, "warp_lattice:l0", "Double")
         self.phase_attr = out.attribute(out.root, "warp_lattice:phase", "String")
         out.write_envelope(scene.envelope)
-        self.nodes, self.struts = out.define_lattice("/Lattice")
+        self.nodes, self.struts = out.define_lattice("/Lattice", result.nodes)
         for name, snap in result.states.items():  # states reached before begin (resume)
             self.state(name, snap)
 
@@ -177,12 +254,12 @@ class UsdRecorder(Recorder):
 
     def state(self, name: str, snapshot: Snapshot) -> None:
         out = self.out
-        out._UsdGeom.Scope.Define(out.stage, "/Lattice/States")
+        out.states_scope()
         path = f"/Lattice/States/{name}"
         xf = out._UsdGeom.Xform.Define(out.stage, path).GetPrim()
         out.attribute(xf, "warp_lattice:iteration", "Int").Set(snapshot.iteration)
         out.attribute(xf, "warp_lattice:l0", "Double").Set(snapshot.l0)
-        nodes, struts = out.define_lattice(path)
+        nodes, struts = out.define_lattice(path, snapshot.lattice.n_nodes)
         out.write_lattice(nodes, struts, snapshot.lattice)
         out.save()
 
@@ -201,6 +278,6 @@ def write_lattice_usd(path: str | Path, lattice: Lattice, *, meters_per_unit: fl
     out = LatticeStage(path, meters_per_unit, spacing, documentation)
     if lattice.envelope is not None:
         out.write_envelope(lattice.envelope)
-    nodes, struts = out.define_lattice("/Lattice")
+    nodes, struts = out.define_lattice("/Lattice", lattice.n_nodes)
     out.write_lattice(nodes, struts, lattice)
     out.save()
