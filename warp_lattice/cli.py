@@ -43,6 +43,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--every", type=int, help="iterations between time samples and log rows")
     run.add_argument("--frames", type=int, help="aim at about this many time samples (sets --every after the run's "
                                                 "expected length); ignored when --every is given")
+    run.add_argument("--usd-budget", default="1G", metavar="SIZE",
+                     help="the most the USD may take (default 1G; e.g. 500M, 5G, none): the run's samples are "
+                          "thinned before the run to fit, and the timeline stops if the run outgrows it (the states "
+                          "and the last sample are always written); --every/--frames are taken as asked")
+    run.add_argument("--states-only", action="store_true",
+                     help="USD without the timeline: the envelope, the before/after states and the final lattice "
+                          "(for huge runs)")
     run.add_argument("--max-iterations", type=int, help="stop (converged: false) after this many iterations")
     run.add_argument("--compressions", type=int, help="number of compressions (thesis: 3)")
     run.add_argument("--repair", action="store_true", help="try to repair a mesh that is not watertight")
@@ -169,6 +176,7 @@ def _run(args) -> int:
     from .progress import LiveProgress, print_summary, summary_rows
     from .record.files import check_writable, check_writable_dir
     from .record.report import ReportRecorder, report_dict
+    from .record.usd_size import human
     from .scene import load_scene
     from .simulate import simulate
 
@@ -182,15 +190,21 @@ def _run(args) -> int:
         overrides["simulation"]["max_iterations"] = args.max_iterations
     if args.every is not None:
         overrides["output"]["every"] = args.every
-    elif args.frames is not None:
-        if args.frames < 1:
-            raise LatticeError(f"--frames = {args.frames} must be at least 1")
-        overrides["output"]["every"] = max(1, 40_000 // args.frames)
+    elif args.frames is not None and args.frames < 1:
+        raise LatticeError(f"--frames = {args.frames} must be at least 1")
     if args.compressions is not None:
         overrides["compression"]["count"] = args.compressions
     if args.repair:
         overrides["envelope"]["repair"] = True
     scene = scene.replace(**{k: v for k, v in overrides.items() if v})
+    from .record.usd_size import expected_iterations, parse_size
+
+    try:
+        usd_budget = parse_size(args.usd_budget)
+    except ValueError as exc:
+        raise LatticeError(f"--usd-budget {exc}") from None
+    if args.every is None and args.frames is not None:  # about F samples over the run's expected length
+        scene = scene.replace(output={"every": max(1, expected_iterations(scene) // args.frames)})
 
     from .record.usd import USD_SUFFIXES
 
@@ -233,15 +247,25 @@ def _run(args) -> int:
         print("warp-lattice: note: no --out, --report or --export: this run writes no file, only the summary below",
               file=sys.stderr)
     recorders = []
+    usd_plan = None
     if args.out:
         from .record.usd import UsdRecorder
+        from .record.usd_size import plan_usd
 
+        usd_plan = plan_usd(scene, args.out.suffix, budget=usd_budget, timeline=not args.states_only,
+                            explicit=args.every is not None or args.frames is not None)
+        if not args.quiet:
+            print(f"warp-lattice: {usd_plan.describe(args.out)}", file=sys.stderr)
+        kept = {"stride": usd_plan.stride, "budget": usd_budget, "timeline": usd_plan.timeline}
+        if usd_plan.explicit:  # as asked: no thinning and no cap
+            kept["budget"] = None
         if saved is not None and args.out.is_file():
             from .usd_resume import AppendingUsdRecorder
 
-            recorders.append(AppendingUsdRecorder.for_checkpoint(args.out, saved))
+            recorders.append(AppendingUsdRecorder.for_checkpoint(args.out, saved, **kept))
         else:
-            recorders.append(UsdRecorder(args.out))
+            recorders.append(UsdRecorder(args.out, **kept))
+    args.usd_plan, args.usd_recorder = usd_plan, (recorders[0] if args.out else None)
     if args.report:
         recorders.append(ReportRecorder(args.report))
 
@@ -292,8 +316,12 @@ def _run(args) -> int:
                   file=sys.stderr)
         return 143 if exc.signal_name == "SIGTERM" else 130
     rows = summary_rows(report_dict(result, scene))
-    rows += [(label, str(path)) for label, path in (("usd", args.out), ("report", args.report),
-                                                    ("export", args.export), ("figures", args.figures)) if path]
+    usd = _usd_outcome(args)
+    if usd:
+        rows.append(("usd", f"{args.out} ({human(usd['bytes'])}, {usd['samples']:,} samples; planned about "
+                            f"{human(usd['planned_bytes'])}, {usd['planned_samples']:,} samples)"))
+    rows += [(label, str(path)) for label, path in (("report", args.report), ("export", args.export),
+                                                    ("figures", args.figures)) if path]
     print_summary(rows)
     if result.interrupted:
         kept = (f"state saved to {result.checkpoint} (iteration {result.checkpoint_iteration}); continue with the "
@@ -329,7 +357,9 @@ def _after_run(args, scene, result, stage: list[str]) -> None:
         from .record.report import report_dict, write_json
 
         stage[0] = "the report"
-        write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result)})
+        usd = _usd_outcome(args)
+        write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result),
+                                 **({"usd": usd} if usd else {})})
     if args.figures and not result.interrupted:
         from .figures import write_figures
 
@@ -337,6 +367,18 @@ def _after_run(args, scene, result, stage: list[str]) -> None:
         for name, snap in result.states.items():
             write_figures(snap.lattice, args.figures, prefix=f"{name}_",
                           title=f"{scene.name}, {result.nodes} nodes, seed {result.seed}, {name.replace('_', ' ')}")
+
+
+def _usd_outcome(args) -> dict | None:
+    """The report's ``usd`` entry: the file written against its plan (None without --out)."""
+    plan, rec = getattr(args, "usd_plan", None), getattr(args, "usd_recorder", None)
+    if plan is None or rec is None or not args.out.is_file():
+        return None
+    return {"path": str(args.out), "bytes": args.out.stat().st_size, "samples": rec.samples_written,
+            "samples_received": rec.received, "stride": rec.stride, "timeline": rec.timeline,
+            "budget_bytes": rec.budget, "budget_reached_at_iteration": rec.budget_hit_at,
+            "planned_bytes": round(plan.total_bytes), "planned_samples": plan.samples,
+            "planned_sample_bytes": round(plan.sample_bytes), "expected_iterations": plan.expected_iterations}
 
 
 def _os_error(exc: OSError) -> str:

@@ -43,6 +43,8 @@ class AppendingUsdRecorder(UsdRecorder):
         super().begin(scene, result)
         if old is not None:
             self.kept = self._copy_samples(old)
+            if self.kept:  # toward the budget: the file so far (an upper bound of what is kept of it)
+                self.bytes_planned += float(self.path.stat().st_size)
 
     def _open_existing(self):
         from pxr import Usd

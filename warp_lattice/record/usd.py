@@ -24,6 +24,7 @@ pxr is imported here only, when a USD file is written.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -217,16 +218,36 @@ class UsdRecorder(Recorder):
     The stage is built in memory and exported atomically (temporary file, then rename) at
     every before/after state, every ``save_every`` samples and at the end, so an
     interrupted run leaves a valid file.
+
+    What it keeps of the run's samples: every ``stride``-th (1: all), and the last one always (the final
+    lattice); with ``timeline`` off, only the last one (with the envelope and the two states: for huge runs).
+    ``budget`` (bytes, None: no limit) caps the timeline: once the samples written (as :func:`sample_bytes`
+    counts them) would pass it, the later ones are skipped with one warning, and the last one is still written.
     """
 
-    def __init__(self, path: str | Path, frames_per_second: float = 24.0, save_every: int = 25):
+    def __init__(self, path: str | Path, frames_per_second: float = 24.0, save_every: int = 25, *, stride: int = 1,
+                 budget: float | None = None, timeline: bool = True):
+        if stride < 1:
+            raise ValueError(f"stride = {stride} must be at least 1")
         self.path = Path(path)
         self.fps = frames_per_second
         self.save_every = save_every
+        self.stride, self.budget, self.timeline = stride, budget, timeline
         self.frame = 0
+        self.received = 0
+        """Samples the run gave (written or not)."""
+        self.bytes_planned = 0.0
+        """What the samples written so far cost, by :func:`~warp_lattice.record.usd_size.sample_bytes`."""
+        self.pending: Snapshot | None = None
+        """The last sample given and not written (written at the end: the final lattice is always in the file)."""
+        self.budget_hit_at: int | None = None
+        """The iteration whose sample would have passed ``budget`` (None: it was never reached)."""
 
     def begin(self, scene, result: Result) -> None:
         doc = f"warp_lattice: scene {scene.name}, {result.nodes} nodes, seed {result.seed}"
+        if self.stride > 1 or not self.timeline:
+            doc += (f"; every {self.stride}th sample and the last" if self.timeline else
+                    "; the final lattice only (no timeline)")
         self.out = out = LatticeStage(self.path, scene.params.envelope.meters_per_unit, result.scale.spacing, doc,
                                       self.fps)
         self.iteration_attr = out.attribute(out.root, "warp_lattice:iteration", "Int")
@@ -241,13 +262,44 @@ class UsdRecorder(Recorder):
     def stage(self):
         return self.out.stage
 
+    @property
+    def samples_written(self) -> int:
+        return self.frame
+
+    def _cost(self, snapshot: Snapshot) -> float:
+        from .usd_size import sample_bytes
+
+        return sample_bytes(snapshot.lattice.n_nodes, snapshot.lattice.n_edges, self.path.suffix)
+
     def sample(self, snapshot: Snapshot) -> None:
+        self.received += 1
+        keep = self.timeline and (self.received - 1) % self.stride == 0
+        if keep and self.budget is not None:
+            cost = self._cost(snapshot)
+            if self.bytes_planned + 4 * cost > self.budget:  # room for this one, the two states and the last
+                keep = False
+                if self.budget_hit_at is None:
+                    self.budget_hit_at = snapshot.iteration
+                    from .usd_size import human
+
+                    warnings.warn(f"USD {str(self.path)!r}: the {human(self.budget)} budget is reached at iteration "
+                                  f"{snapshot.iteration:,} ({self.frame:,} samples); later samples are skipped, the "
+                                  "states and the last sample are still written (--usd-budget, --every to change)",
+                                  stacklevel=2)
+        if not keep:
+            self.pending = snapshot
+            return
+        self._write_sample(snapshot)
+
+    def _write_sample(self, snapshot: Snapshot) -> None:
+        self.pending = None
         t = float(self.frame)
         self.out.write_lattice(self.nodes, self.struts, snapshot.lattice, t)
         self.iteration_attr.Set(int(snapshot.iteration), t)
         self.l0_attr.Set(float(snapshot.l0), t)
         self.phase_attr.Set(snapshot.phase, t)
         self.out.stage.SetEndTimeCode(t)
+        self.bytes_planned += self._cost(snapshot)
         self.frame += 1
         if self.frame % self.save_every == 0:
             self.out.save()
@@ -261,9 +313,12 @@ class UsdRecorder(Recorder):
         out.attribute(xf, "warp_lattice:l0", "Double").Set(snapshot.l0)
         nodes, struts = out.define_lattice(path, snapshot.lattice.n_nodes)
         out.write_lattice(nodes, struts, snapshot.lattice)
+        self.bytes_planned += self._cost(snapshot)
         out.save()
 
     def end(self, result: Result) -> None:
+        if self.pending is not None:  # the final lattice, skipped by the stride, the budget or --states-only
+            self._write_sample(self.pending)
         self.out.save()
 
     def save(self) -> None:

@@ -1,0 +1,171 @@
+"""The USD's size is planned before the run (bytes per sample, expected samples) and kept within a budget."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+from pxr import Usd
+
+from warp_lattice import load_scene, simulate
+from warp_lattice.cli import main
+from warp_lattice.lattice import Lattice
+from warp_lattice.record.usd import LatticeStage, UsdRecorder
+from warp_lattice.record.usd_size import (
+    DEFAULT_BUDGET,
+    expected_iterations,
+    human,
+    pad_travel_iterations,
+    parse_size,
+    plan_usd,
+    sample_bytes,
+    struts_per_node,
+)
+
+
+def random_lattice(n, per_node, rng):
+    x = rng.uniform(-500.0, 500.0, (n, 3))
+    e = rng.integers(0, n, (int(3 * per_node * n), 2))
+    e = np.unique(np.sort(e[e[:, 0] != e[:, 1]], axis=1), axis=0)[: int(per_node * n)]
+    return Lattice(x, e.astype(np.int32))
+
+
+@pytest.mark.parametrize("suffix", [".usdc", ".usda"])
+@pytest.mark.parametrize("per_node", [2.0, 4.5])
+def test_sample_bytes_match_what_a_sample_adds_to_the_file(tmp_path, suffix, per_node):
+    rng = np.random.default_rng(1)
+    n, sizes = 3000, []
+    for samples in (1, 4):
+        path = tmp_path / f"s{samples}{suffix}"
+        stage = LatticeStage(path, 0.001, 50.0)
+        nodes, struts = stage.define_lattice("/Lattice", n)
+        for t in range(samples):
+            lattice = random_lattice(n, per_node, rng)
+            stage.write_lattice(nodes, struts, lattice, float(t))
+        stage.save()
+        sizes.append(path.stat().st_size)
+    measured = (sizes[1] - sizes[0]) / 3
+    assert measured == pytest.approx(sample_bytes(n, lattice.n_edges, suffix), rel=0.1)
+
+
+def test_struts_per_node_follows_the_measured_valence():
+    assert struts_per_node(100) == pytest.approx(384 / 100, rel=0.05)  # the README's cube: 384 struts
+    assert struts_per_node(1000) == pytest.approx(4230 / 1000, rel=0.05)
+    assert struts_per_node(10**6) == pytest.approx(4_569_773 / 10**6, rel=0.05)  # bench/NOTES.md, 2E/N 9.14
+
+
+def test_expected_iterations_from_the_pad_travel():
+    cube = load_scene("cube")
+    assert pad_travel_iterations(cube) == 30_000  # 3 x (down + up) x 500 / 0.1
+    assert 30_000 < expected_iterations(cube) < 60_000
+    big = cube.replace(simulation={"nodes": 10**6})
+    assert pad_travel_iterations(big) == pytest.approx(300_000, rel=1e-3)  # steps shrink above 1,000 nodes
+    assert expected_iterations(big.replace(simulation={"max_iterations": 1000})) == 1000
+    assert expected_iterations(cube.replace(compression={"count": 0})) == 10_000  # growth and rest only
+
+
+@pytest.mark.parametrize("nodes", [100, 20_000, 10**6, 10**7])
+def test_the_default_plan_stays_within_1_gb_at_any_n(nodes):
+    plan = plan_usd(load_scene("cube").replace(simulation={"nodes": nodes}), ".usdc")
+    if nodes < 10**6:
+        assert plan.total_bytes <= DEFAULT_BUDGET and plan.budget == DEFAULT_BUDGET
+        assert plan.samples >= 2 and plan.timeline
+    else:  # a sample alone is 215 MB (10^6) or 2.2 GB (10^7): the two states and the final lattice, no timeline
+        assert not plan.timeline and plan.squeezed and plan.samples == 1
+        assert "leaves no room for a timeline" in plan.describe("x.usdc")
+    if nodes == 20_000:
+        assert plan.stride > 1 and "1 in" in plan.describe("x.usdc")
+
+
+def test_an_explicit_every_is_taken_as_asked_and_said_over_budget():
+    scene = load_scene("cube").replace(simulation={"nodes": 10**6})
+    plan = plan_usd(scene, ".usdc", explicit=True)
+    assert plan.stride == 1 and plan.over_budget and plan.total_bytes > 10 * DEFAULT_BUDGET
+    assert "over the 1 GB budget" in plan.describe("big.usdc")
+    states = plan_usd(scene, ".usdc", timeline=False)
+    assert states.samples == 1 and states.total_bytes < 4 * states.sample_bytes
+    assert "the two states and the final lattice" in states.describe("big.usdc")
+    assert plan_usd(scene, ".usdc", budget=None).stride == 1
+
+
+def test_parse_size_and_human():
+    assert parse_size("1G") == 1e9 and parse_size("500M") == 5e8 and parse_size("2.5GB") == 2.5e9
+    assert parse_size("123456") == 123456 and parse_size("none") is None and parse_size("0") is None
+    with pytest.raises(ValueError):
+        parse_size("lots")
+    assert human(1.25e6) == "1.2 MB" and human(13e6) == "13 MB" and human(1.1e9) == "1.1 GB" and human(512) == "512 B"
+
+
+@pytest.fixture(scope="module")
+def cube8():
+    return load_scene("cube").replace(simulation={"nodes": 8, "seed": 1}, output={"every": 1000})
+
+
+def times_and_iterations(path):
+    stage = Usd.Stage.Open(str(path))
+    attr = stage.GetPrimAtPath("/Lattice").GetAttribute("warp_lattice:iteration")
+    times = attr.GetTimeSamples()
+    return stage, times, [attr.Get(t) for t in times]
+
+
+def test_a_stride_keeps_every_kth_sample_and_the_last(tmp_path, cube8):
+    all_, some = UsdRecorder(tmp_path / "all.usdc"), UsdRecorder(tmp_path / "some.usdc", stride=3)
+    result = simulate(cube8, "cpu", recorders=[all_, some])
+    _, _, every = times_and_iterations(tmp_path / "all.usdc")
+    stage, times, kept = times_and_iterations(tmp_path / "some.usdc")
+    assert times == list(map(float, range(len(kept))))  # time codes stay consecutive
+    assert kept == every[::3] + ([every[-1]] if (len(every) - 1) % 3 else [])
+    assert kept[-1] == result.iterations and some.samples_written == len(kept) and some.received == len(every)
+    assert stage.GetPrimAtPath("/Lattice/States/after_compression")
+
+
+def test_states_only_writes_the_final_lattice_and_the_states(tmp_path, cube8):
+    rec = UsdRecorder(tmp_path / "s.usdc", timeline=False)
+    result = simulate(cube8, "cpu", recorders=[rec])
+    stage, times, kept = times_and_iterations(tmp_path / "s.usdc")
+    assert kept == [result.iterations] and times == [0.0]
+    for name in ("before_compression", "after_compression"):
+        assert stage.GetPrimAtPath(f"/Lattice/States/{name}/Struts")
+
+
+def test_the_budget_stops_the_timeline_but_keeps_the_states_and_the_last_sample(tmp_path, cube8):
+    cost = sample_bytes(8, 12, ".usdc")
+    rec = UsdRecorder(tmp_path / "b.usdc", budget=10 * cost)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = simulate(cube8, "cpu", recorders=[rec])
+    stage, times, kept = times_and_iterations(tmp_path / "b.usdc")
+    assert rec.received > len(kept) and kept[-1] == result.iterations
+    assert rec.budget_hit_at is not None and rec.bytes_planned <= 10 * cost + cost
+    assert sum("budget is reached at iteration" in str(w.message) for w in caught) == 1
+    assert stage.GetPrimAtPath("/Lattice/States/before_compression/Nodes")
+
+
+def test_the_cli_says_the_plan_before_the_run_and_reports_the_real_size(tmp_path, capsys):
+    out, report = tmp_path / "c.usdc", tmp_path / "c.json"
+    assert main(["run", "cube", "--nodes", "8", "--seed", "1", "--out", str(out), "--report", str(report)]) == 0
+    captured = capsys.readouterr()
+    first = captured.err.splitlines()[0]
+    assert first.startswith(f"warp-lattice: USD {str(out)!r}: about ") and "samples (every 500 of an expected" in first
+    usd = json.loads(report.read_text())["usd"]
+    assert usd["bytes"] == out.stat().st_size and usd["samples"] == usd["samples_received"]
+    assert 0.3 < usd["planned_bytes"] / usd["bytes"] < 3
+    assert "planned about" in next(line for line in captured.out.splitlines() if line.startswith("usd"))
+
+
+def test_the_cli_budget_and_states_only_flags(tmp_path, capsys):
+    out = tmp_path / "c.usdc"
+    assert main(["run", "cube", "--nodes", "8", "--out", str(out), "--states-only", "--quiet"]) == 0
+    assert times_and_iterations(out)[1] == [0.0]
+    assert main(["run", "cube", "--nodes", "8", "--out", str(out), "--usd-budget", "lots", "--quiet"]) == 2
+    assert "--usd-budget 'lots' is not a size" in capsys.readouterr().err
+    assert main(["run", "cube", "--nodes", "8", "--out", str(out), "--usd-budget", "40k", "--every", "100"]) == 0
+    assert "budget is reached" not in capsys.readouterr().err  # --every asked for every sample: no cap
+
+
+def test_frames_aims_at_about_that_many_samples(tmp_path):
+    report = tmp_path / "r.json"
+    assert main(["run", "cube", "--nodes", "8", "--seed", "1", "--frames", "20", "--report", str(report),
+                 "--quiet"]) == 0
+    rows = len(json.loads(report.read_text())["log"])
+    assert 10 <= rows <= 30, rows
