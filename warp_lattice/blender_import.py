@@ -119,7 +119,7 @@ def add_camera_and_light(scene, objects) -> None:
     cam = bpy.data.objects.new("warp_lattice camera", bpy.data.cameras.new("warp_lattice camera"))
     scene.collection.objects.link(cam)
     direction = Vector((1.0, -1.3, 0.8)).normalized()
-    cam.location = centre + direction * size * 1.5
+    cam.location = centre + direction * size * 2.0
     cam.rotation_euler = (-direction).to_track_quat("-Z", "Y").to_euler()
     cam.data.clip_start, cam.data.clip_end = size * 1e-3, size * 10
     scene.camera = cam
