@@ -36,7 +36,8 @@ def _name(requirement: str) -> str:
 
 
 def _imported_modules() -> dict[str, set[str]]:
-    """Top-level module name -> the files that import it (absolute imports of anything but the stdlib)."""
+    """Top-level module name -> the files that import it (absolute imports of anything but the stdlib; tomllib is
+    the stdlib's from 3.11, and tomli, declared for 3.10, stands in for it before)."""
     found: dict[str, set[str]] = {}
     for path in SOURCES:
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
@@ -47,7 +48,7 @@ def _imported_modules() -> dict[str, set[str]]:
                 names = [node.module]
             for name in names:
                 top = name.split(".")[0]
-                if top not in sys.stdlib_module_names and top not in ("warp_lattice", "__future__"):
+                if top not in sys.stdlib_module_names and top not in ("warp_lattice", "__future__", "tomllib"):
                     found.setdefault(top, set()).add(str(path.relative_to(ROOT)))
     return found
 
