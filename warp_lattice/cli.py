@@ -1,6 +1,13 @@
 """warp-lattice: run, scenes, analyze, reference, experiment (one subcommand each).
 
-Errors are one line on stderr and exit status 2.
+Exit status (``run``; the other commands use 0, 2, 3 and 130/143 alike):
+
+- 0: the run converged (the last compression done, the lattice at rest);
+- 1: it did not converge within ``max_iterations`` (the report says ``converged: false`` and its phase);
+- 2: bad input, found before the run starts (one line on stderr: ``warp-lattice: error: ...``);
+- 3: a runtime failure, a fault detected once the run was under way (a runtime invariant, a buffer that cannot
+  grow, an output that cannot be written; one line, or a traceback for an internal error: please report it);
+- 130 / 143: interrupted by SIGINT (Ctrl-C) / SIGTERM; 141: stdout was closed before the command finished.
 """
 
 from __future__ import annotations
@@ -10,14 +17,18 @@ import sys
 import warnings
 from pathlib import Path
 
-from .errors import LatticeError
+from .errors import LatticeError, RunFailure
 
+EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_RUN_FAILED = 0, 1, 2, 3
+EXIT_SIGINT, EXIT_SIGPIPE, EXIT_SIGTERM = 130, 141, 143
+EPILOG = ("exit status: 0 converged, 1 not converged, 2 bad input (before the run), 3 runtime failure (during the "
+          "run), 130/143 interrupted (SIGINT/SIGTERM)")
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="warp-lattice", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="warp-lattice", description=__doc__.splitlines()[0], epilog=EPILOG)
     sub = ap.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="generate a lattice in a scene")
+    run = sub.add_parser("run", help="generate a lattice in a scene", epilog=EPILOG)
     run.add_argument("scene", help="built-in scene name (see `warp-lattice scenes`) or path to a scene TOML")
     run.add_argument("--nodes", "-n", type=int, help="number of nodes N (overrides the scene)")
     run.add_argument("--seed", type=int, help="random seed (overrides the scene)")
@@ -32,6 +43,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--every", type=int, help="iterations between time samples and log rows")
     run.add_argument("--frames", type=int, help="aim at about this many time samples (sets --every after the run's "
                                                 "expected length); ignored when --every is given")
+    run.add_argument("--usd-budget", default="1G", metavar="SIZE",
+                     help="the most the USD may take (default 1G; e.g. 500M, 5G, none): the run's samples are "
+                          "thinned before the run to fit, and the timeline stops if the run outgrows it (the states "
+                          "and the last sample are always written); --every/--frames are taken as asked")
+    run.add_argument("--states-only", action="store_true",
+                     help="USD without the timeline: the envelope, the before/after states and the final lattice "
+                          "(for huge runs)")
     run.add_argument("--max-iterations", type=int, help="stop (converged: false) after this many iterations")
     run.add_argument("--compressions", type=int, help="number of compressions (thesis: 3)")
     run.add_argument("--repair", action="store_true", help="try to repair a mesh that is not watertight")
@@ -98,12 +116,27 @@ def main(argv: list[str] | None = None) -> int:
             code = {"run": _run, "scenes": _scenes, "analyze": _analyze, "reference": _reference,
                     "experiment": _experiment}[args.command](args)
         return code
+    except RunFailure as exc:
+        print(f"warp-lattice: error: {exc}", file=sys.stderr)
+        return EXIT_RUN_FAILED
     except LatticeError as exc:
         print(f"warp-lattice: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("warp-lattice: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_SIGINT
+    except BrokenPipeError:  # `... | head` closed stdout before the command was done
+        from .progress import silence_stdout
+
+        silence_stdout()
+        return EXIT_SIGPIPE
+    except Exception as exc:  # a bug: the traceback is for the report, the status is not 1 (that is "not converged")
+        import traceback
+
+        traceback.print_exc()
+        print(f"warp-lattice: error: internal error ({type(exc).__name__}: {exc}); please report it with the "
+              "traceback above", file=sys.stderr)
+        return EXIT_RUN_FAILED
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -130,10 +163,11 @@ def _scenes(args) -> int:
         e = s.params.envelope
         rows.append((name, e.mesh or f"primitive {e.primitive} {e.size:g}", str(s.params.simulation.nodes),
                      s.description))
+    from .progress import print_lines
+
     widths = [max(len(r[i]) for r in rows + [("scene", "envelope", "nodes", "")]) for i in range(3)]
-    print(f"{'scene':<{widths[0]}}  {'envelope':<{widths[1]}}  {'nodes':>{widths[2]}}  description")
-    for r in rows:
-        print(f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:>{widths[2]}}  {r[3]}")
+    print_lines([f"{'scene':<{widths[0]}}  {'envelope':<{widths[1]}}  {'nodes':>{widths[2]}}  description"]
+                + [f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:>{widths[2]}}  {r[3]}" for r in rows])
     return 0
 
 
@@ -142,6 +176,7 @@ def _run(args) -> int:
     from .progress import LiveProgress, print_summary, summary_rows
     from .record.files import check_writable, check_writable_dir
     from .record.report import ReportRecorder, report_dict
+    from .record.usd_size import human
     from .scene import load_scene
     from .simulate import simulate
 
@@ -155,15 +190,21 @@ def _run(args) -> int:
         overrides["simulation"]["max_iterations"] = args.max_iterations
     if args.every is not None:
         overrides["output"]["every"] = args.every
-    elif args.frames is not None:
-        if args.frames < 1:
-            raise LatticeError(f"--frames = {args.frames} must be at least 1")
-        overrides["output"]["every"] = max(1, 40_000 // args.frames)
+    elif args.frames is not None and args.frames < 1:
+        raise LatticeError(f"--frames = {args.frames} must be at least 1")
     if args.compressions is not None:
         overrides["compression"]["count"] = args.compressions
     if args.repair:
         overrides["envelope"]["repair"] = True
     scene = scene.replace(**{k: v for k, v in overrides.items() if v})
+    from .record.usd_size import expected_iterations, parse_size
+
+    try:
+        usd_budget = parse_size(args.usd_budget)
+    except ValueError as exc:
+        raise LatticeError(f"--usd-budget {exc}") from None
+    if args.every is None and args.frames is not None:  # about F samples over the run's expected length
+        scene = scene.replace(output={"every": max(1, expected_iterations(scene) // args.frames)})
 
     from .record.usd import USD_SUFFIXES
 
@@ -179,6 +220,14 @@ def _run(args) -> int:
     if args.analyze:
         _require("--analyze", ("scipy",), "analysis")
     policy, checks, saved = _reliability_options(args, scene)
+    if args.graph == "on":
+        from .graph_stepper import graph_supported
+
+        sim = scene.params.simulation
+        if not graph_supported(sim.force_pass, sim.verlet_skin):  # as simulate() would say, but before the run
+            raise LatticeError(f"--graph on needs the Verlet gather pass (simulation.force_pass = 'gather' and "
+                               f"verlet_skin > 0; this scene has force_pass = {sim.force_pass!r}, verlet_skin = "
+                               f"{sim.verlet_skin:g})")
     resolve_device(args.device)
     if args.deterministic != "off":
         from .devices import set_deterministic
@@ -193,16 +242,30 @@ def _run(args) -> int:
 
         check_resumable(saved, scene, args.resume)
 
+    if not any((args.out, args.report, args.export, args.figures, args.checkpoint, args.checkpoint_every)) \
+            and not args.quiet:
+        print("warp-lattice: note: no --out, --report or --export: this run writes no file, only the summary below",
+              file=sys.stderr)
     recorders = []
+    usd_plan = None
     if args.out:
         from .record.usd import UsdRecorder
+        from .record.usd_size import plan_usd
 
+        usd_plan = plan_usd(scene, args.out.suffix, budget=usd_budget, timeline=not args.states_only,
+                            explicit=args.every is not None or args.frames is not None)
+        if not args.quiet:
+            print(f"warp-lattice: {usd_plan.describe(args.out)}", file=sys.stderr)
+        kept = {"stride": usd_plan.stride, "budget": usd_budget, "timeline": usd_plan.timeline}
+        if usd_plan.explicit:  # as asked: no thinning and no cap
+            kept["budget"] = None
         if saved is not None and args.out.is_file():
             from .usd_resume import AppendingUsdRecorder
 
-            recorders.append(AppendingUsdRecorder.for_checkpoint(args.out, saved))
+            recorders.append(AppendingUsdRecorder.for_checkpoint(args.out, saved, **kept))
         else:
-            recorders.append(UsdRecorder(args.out))
+            recorders.append(UsdRecorder(args.out, **kept))
+    args.usd_plan, args.usd_recorder = usd_plan, (recorders[0] if args.out else None)
     if args.report:
         recorders.append(ReportRecorder(args.report))
 
@@ -213,7 +276,7 @@ def _run(args) -> int:
     try:
         show = not args.quiet and sys.stderr.isatty()
         if show:
-            with LiveProgress(scene.params.simulation.max_iterations, scene.params.compression.count) as bar:
+            with LiveProgress() as bar:
                 result = simulate(scene, args.device, recorders, progress=bar, **options)
         else:
             result = simulate(scene, args.device, recorders, **options)
@@ -223,6 +286,10 @@ def _run(args) -> int:
 
             write_json(args.report, {**report_dict(exc.result, scene), "reliability": _reliability(exc.result)})
         raise
+    except LatticeError as exc:  # the input was checked above: what fails from here on is the run (exit 3)
+        raise RunFailure(f"run failed: {exc}") from exc
+    except OSError as exc:
+        raise RunFailure(f"run failed: {_os_error(exc)}") from exc
     from .interrupts import Interrupted, raise_on_signals
 
     stage = ["the export"]  # what _after_run is doing, for the message if a signal stops it
@@ -231,7 +298,13 @@ def _run(args) -> int:
             if result.late_signal and not result.interrupted:  # it came while the files were written: stop here
                 raise Interrupted(result.late_signal)
             if not result.late_signal:  # (a second press while an interrupted run closed: straight to its message)
-                _after_run(args, scene, result, stage)
+                try:
+                    _after_run(args, scene, result, stage)
+                except RunFailure:
+                    raise
+                except (LatticeError, OSError) as exc:
+                    what = _os_error(exc) if isinstance(exc, OSError) else str(exc)
+                    raise RunFailure(f"the run ended, then {stage[0]} failed: {what}") from exc
     except Interrupted as exc:
         if result.late_signal:
             print(f"warp-lattice: interrupted by {exc.signal_name} while the run's files were written (they are "
@@ -243,8 +316,12 @@ def _run(args) -> int:
                   file=sys.stderr)
         return 143 if exc.signal_name == "SIGTERM" else 130
     rows = summary_rows(report_dict(result, scene))
-    rows += [(label, str(path)) for label, path in (("usd", args.out), ("report", args.report),
-                                                    ("export", args.export), ("figures", args.figures)) if path]
+    usd = _usd_outcome(args)
+    if usd:
+        rows.append(("usd", f"{args.out} ({human(usd['bytes'])}, {usd['samples']:,} samples; planned about "
+                            f"{human(usd['planned_bytes'])}, {usd['planned_samples']:,} samples)"))
+    rows += [(label, str(path)) for label, path in (("report", args.report), ("export", args.export),
+                                                    ("figures", args.figures)) if path]
     print_summary(rows)
     if result.interrupted:
         kept = (f"state saved to {result.checkpoint} (iteration {result.checkpoint_iteration}); continue with the "
@@ -280,7 +357,9 @@ def _after_run(args, scene, result, stage: list[str]) -> None:
         from .record.report import report_dict, write_json
 
         stage[0] = "the report"
-        write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result)})
+        usd = _usd_outcome(args)
+        write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result),
+                                 **({"usd": usd} if usd else {})})
     if args.figures and not result.interrupted:
         from .figures import write_figures
 
@@ -288,6 +367,24 @@ def _after_run(args, scene, result, stage: list[str]) -> None:
         for name, snap in result.states.items():
             write_figures(snap.lattice, args.figures, prefix=f"{name}_",
                           title=f"{scene.name}, {result.nodes} nodes, seed {result.seed}, {name.replace('_', ' ')}")
+
+
+def _usd_outcome(args) -> dict | None:
+    """The report's ``usd`` entry: the file written against its plan (None without --out)."""
+    plan, rec = getattr(args, "usd_plan", None), getattr(args, "usd_recorder", None)
+    if plan is None or rec is None or not args.out.is_file():
+        return None
+    return {"path": str(args.out), "bytes": args.out.stat().st_size, "samples": rec.samples_written,
+            "samples_received": rec.received, "stride": rec.stride, "timeline": rec.timeline,
+            "budget_bytes": rec.budget, "budget_reached_at_iteration": rec.budget_hit_at,
+            "planned_bytes": round(plan.total_bytes), "planned_samples": plan.samples,
+            "planned_sample_bytes": round(plan.sample_bytes), "expected_iterations": plan.expected_iterations}
+
+
+def _os_error(exc: OSError) -> str:
+    """One line for an OSError: the file and the system's words."""
+    where = f"{exc.filename!r}: " if exc.filename else ""
+    return f"{where}{exc.strerror or exc}"
 
 
 def _reliability_options(args, scene):
@@ -344,7 +441,8 @@ def _measure(lattice, args, l0=None, title=""):
             solved = solve_truss(lattice)
             if not solved.get("mechanism"):
                 forces = solved["self_weight"]["axial_forces"]
-        write_figures(lattice, args.figures, title=title, axial_forces=forces)
+        write_figures(lattice, args.figures, title=title, axial_forces=forces, force_unit="N",
+                      load_case="self-weight (steel tube struts, floor nodes pinned)")
     return analysis
 
 
@@ -415,9 +513,18 @@ def _reference(args) -> int:
         m = basic_measurements(lattice)
         rows = [("reference", args.kind), ("nodes", str(m["nodes"])), ("struts", str(m["springs"])),
                 ("3N-6", str(m["laman"])), ("average valence", f"{m['average_valence']:.3f}"),
-                ("mean length", f"{m['mean_length']:.4g}"), ("deviation", f"{m['mean_abs_deviation_pct']:.3g}%")]
+                ("mean length", f"{m['mean_length']:.4g}"), ("deviation", _deviation_pct(m))]
         print_summary(rows + ([("output", str(args.out))] if args.out else []))
     return 0
+
+
+def _deviation_pct(m: dict) -> str:
+    """The mean absolute length deviation in %, float rounding (below 1e-6 of the mean length) shown as 0."""
+    from .analysis.summary import NOISE
+
+    if m["mean_length"] and abs(m["mean_abs_deviation"]) <= NOISE * abs(m["mean_length"]):
+        return "0% (equal lengths, to float rounding)"
+    return f"{m['mean_abs_deviation_pct']:.3g}%"
 
 
 def _write_lattice_file(path: Path, lattice) -> None:
