@@ -19,7 +19,7 @@ SOURCES = [p for folder in ("warp_lattice", "kernels") for p in sorted((ROOT / f
 ALIASES = {"pxr": "usd-core", "warp": "warp-lang", "mpl_toolkits": "matplotlib", "distributed": "dask",
            "tomli": "tomli", "bpy": "bpy", "mathutils": "bpy"}
 """Import name -> the distribution pyproject.toml declares for it (where the two differ)."""
-EXTRAS_ONLY = ("scipy", "matplotlib", "mpl_toolkits", "distributed", "dask")
+EXTRAS_ONLY = ("matplotlib", "mpl_toolkits", "distributed", "dask")
 """Imported only by the measurements, the figures and the experiment (extras analysis and experiment)."""
 
 

@@ -77,7 +77,7 @@ class Envelope:
         """Whether the envelope is one convex shell (then no segment between two points inside it leaves it)."""
         return bool(self.to_trimesh().is_convex)
 
-    def concave_region(self, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    def concave_region(self, reach: float, device="cpu") -> tuple[np.ndarray, np.ndarray]:
         """The part of the surface a segment of length <= ``reach`` between two points inside can leave through:
         (V, 3) float64 vertices and (F, 3) int32 faces of the faces (split to edges of at most reach / 4) with a
         point of the surface within ``reach`` in front of their plane. Empty for a convex envelope.
@@ -88,7 +88,7 @@ class Envelope:
         """
         key = float(reach)
         if key not in self._concave:
-            self._concave[key] = _concave_region(self.vertices, self.faces, key)
+            self._concave[key] = _concave_region(self.vertices, self.faces, key, device)
         return self._concave[key]
 
     def concave_mesh(self, device, reach: float):
@@ -97,7 +97,7 @@ class Envelope:
 
         key = (str(device), float(reach))
         if key not in self._warp_meshes:
-            v, f = self.concave_region(reach)
+            v, f = self.concave_region(reach, device)
             self._warp_meshes[key] = None if len(f) == 0 else wp.Mesh(
                 points=wp.array(v.astype(np.float32), dtype=wp.vec3, device=device),
                 indices=wp.array(f.astype(np.int32).ravel(), dtype=wp.int32, device=device))
@@ -138,10 +138,11 @@ class Envelope:
         return out.numpy().astype(np.float64)
 
 
-def _concave_region(vertices: np.ndarray, faces: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+def _concave_region(vertices: np.ndarray, faces: np.ndarray, reach: float, device="cpu") -> tuple[np.ndarray,
+                                                                                                   np.ndarray]:
     """See :meth:`Envelope.concave_region`: every face split to edges of at most h = reach / 4; a piece is kept
     when a vertex within reach + 3 h of its centre lies in front of its plane by more than 1e-6 h (a Warp kernel
-    over a hash grid of the vertices, on the CPU). A point Q in front within reach of a point P of the piece lies
+    over a hash grid of the vertices). A point Q in front within reach of a point P of the piece lies
     on a piece whose centre is within reach + 2 h of this one's, and one of that piece's vertices is in front where
     Q is: within reach + 3 h."""
     import warp as wp
@@ -159,15 +160,15 @@ def _concave_region(vertices: np.ndarray, faces: np.ndarray, reach: float) -> tu
     lo, hi = v.min(axis=0), v.max(axis=0)
     dims = np.clip(np.ceil((hi - lo) / radius).astype(int) + 1, 1, 128)
     wp.init()
-    grid = wp.HashGrid(*[int(k) for k in dims], device="cpu")
-    points = wp.array((v - lo).astype(np.float32), dtype=wp.vec3, device="cpu")
+    grid = wp.HashGrid(*[int(k) for k in dims], device=device)
+    points = wp.array((v - lo).astype(np.float32), dtype=wp.vec3, device=device)
     grid.build(points, radius)
-    facing = wp.zeros(len(f), dtype=wp.int32, device="cpu")
+    facing = wp.zeros(len(f), dtype=wp.int32, device=device)
     wp.launch(struts.faces_facing, len(f), inputs=[grid.id, points,
                                                    wp.array((tri.mean(axis=1) - lo).astype(np.float32), dtype=wp.vec3,
-                                                            device="cpu"),
-                                                   wp.array(normal.astype(np.float32), dtype=wp.vec3, device="cpu"),
-                                                   radius, 1e-6 * h], outputs=[facing], device="cpu")
+                                                            device=device),
+                                                   wp.array(normal.astype(np.float32), dtype=wp.vec3, device=device),
+                                                   radius, 1e-6 * h], outputs=[facing], device=device)
     keep = f[facing.numpy().astype(bool)]
     used, inverse = np.unique(keep.ravel(), return_inverse=True)
     return v[used], inverse.reshape(-1, 3).astype(np.int32)
