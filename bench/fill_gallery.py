@@ -32,6 +32,7 @@ def main() -> None:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     ap.add_argument("--out", default="")
+    ap.add_argument("--figure", default="", help="a PNG grid of the after-compression lattices")
     args = ap.parse_args()
 
     from warp_lattice.analysis.fill import fill_measurements
@@ -45,7 +46,7 @@ def main() -> None:
         key, value = item.split("=", 1)
         section, field = key.split(".", 1)
         overrides.setdefault(section, {})[field] = _value(value)
-    rows = []
+    rows, drawn = [], []
     head = (f"{'scene':<12} {'N':>5} {'seed':>4} {'iters':>7} {'conv':>5} {'state':<7} {'cover':>6} {'void':>5} "
             f"{'top':>6} {'n_out':>5} {'s_out':>5} {'exit':>6} {'surf':>5} {'wall':>6}")
     print(head, flush=True)
@@ -74,6 +75,9 @@ def main() -> None:
                             continue
                         f = fill_measurements(snap.lattice, scene.envelope, device=args.device)
                         row[state] = f
+                        if state == "after_compression":
+                            drawn.append((f"{name}, {row['nodes']} nodes: coverage {f['coverage']:.2f}, "
+                                          f"void {f['void']:.2f} s", snap.lattice))
                         print(f"{name:<12} {row['nodes']:>5} {seed:>4} {result.iterations:>7} "
                               f"{str(result.converged):>5} {state[:6]:<7} {f['coverage']:>6.3f} {f['void']:>5.2f} "
                               f"{f['top_gap']:>6.2f} {f['nodes_outside']:>5} {f['struts_outside']:>5} "
@@ -81,6 +85,11 @@ def main() -> None:
                 if error:
                     print(f"{name:<12} {row['nodes']:>5} {seed:>4} error: {error[:150]}", flush=True)
                 rows.append(row)
+    if args.figure and drawn:
+        from warp_lattice.figures import gallery_grid
+
+        gallery_grid(drawn, Path(args.figure), title="after three compressions (struts: length deviation, green "
+                                                     "near the mean)")
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(json.dumps({"device": args.device, "set": args.set, "rows": rows}, indent=1))

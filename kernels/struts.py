@@ -60,16 +60,18 @@ def half_leaves(mesh: wp.uint64, m: wp.vec3, end: wp.vec3, half: float, toleranc
     outside. The part outside begins at the first surface crossing from m towards the end; it ends where the
     first crossing from the end towards m leaves the solid (a hit on a face's back), or at the end itself where
     that crossing enters it (the end lies outside, or on the surface with the segment leaving through its
-    face). That part is sampled."""
+    face). That part is sampled; a point of it lies no deeper than its distance to the crossing it begins at
+    (the signed distance changes by at most the distance moved), so a part within ``tolerance`` of it, as where
+    the end sits on the surface, is not."""
     u = (end - m) / half
-    if not wp.mesh_query_ray_anyhit(mesh, m, u, half):
+    if not wp.mesh_query_ray_anyhit(mesh, m, u, half - tolerance):
         return False
     out = first_hit(mesh, m, u, half)
     hi = half
     back = wp.mesh_query_ray(mesh, end, -u, half)
     if back.result and back.sign < 0.0:
         hi = half - back.t
-    if out >= hi:
+    if hi - out <= tolerance:
         return False
     return interval_leaves(mesh, m, u, out, hi, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode)
 
@@ -113,8 +115,12 @@ def strut_inside(
         return True
     if depth > 0.0:  # the midpoint is outside: the part outside around it, bounded by the crossings either way
         u = (tb - ta) / d
-        return not interval_leaves(mesh, m, u, -first_hit(mesh, m, -u, half), first_hit(mesh, m, u, half),
-                                   tolerance, max_dist, feature_eps, winding_accuracy, sign_mode)
+        lo = -first_hit(mesh, m, -u, half)
+        hi = first_hit(mesh, m, u, half)
+        if hi - lo <= 2.0 * tolerance:  # no point of it is farther than the tolerance from a crossing
+            return True
+        return not interval_leaves(mesh, m, u, lo, hi, tolerance, max_dist, feature_eps, winding_accuracy,
+                                   sign_mode)
     if half_leaves(mesh, m, ta, half, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode):
         return False
     return not half_leaves(mesh, m, tb, half, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode)

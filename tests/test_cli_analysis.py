@@ -47,10 +47,14 @@ def test_run_then_analyze_each_state_and_formats(tmp_path, capsys):
         assert main(["analyze", str(usd), "--state", state, "--out", str(out), "--no-truss"]) == 0
         a = json.loads(out.read_text())
         assert a["meta"]["state"] == state and a["topology"]["nodes"] == 8
+        # the USD holds the envelope: the fill measures, the same as the run's report gave the state
+        assert a["fill"]["available"] and a["fill"]["coverage"] == rep["states"][state]["fill"]["coverage"]
+        assert a["fill"]["nodes_outside"] == 0 and a["fill"]["top_gap"] <= 0.25
     for source in (export, export / "lattice.json"):
         out = tmp_path / "x.json"
         assert main(["analyze", str(source), "--out", str(out), "--no-structure", "--no-truss"]) == 0
         assert json.loads(out.read_text())["geometry"]["springs"] == 12
+        assert json.loads(out.read_text())["fill"] == {"available": False, "reason": "no envelope"}
 
 
 def test_analyze_unknown_state_is_one_line(tmp_path, capsys):

@@ -35,7 +35,16 @@ def cavity_sd(p):
     return np.maximum(outer, -inner)
 
 
-SHAPES = {"lprism": lprism_sd, "cavity": cavity_sd}
+def torus_sd(p):
+    """The smooth torus the mesh approximates (major radius 1000/3, minor 1000/6): its 64 x 32 facets lie within
+    about 1.2 units of it (the slack of the test on the torus)."""
+    ring = np.linalg.norm(p[..., :2], axis=-1) - 1000.0 / 3.0
+    return np.hypot(ring, p[..., 2]) - 1000.0 / 6.0
+
+
+SHAPES = {"lprism": lprism_sd, "cavity": cavity_sd, "torus": torus_sd}
+SLACK = {"torus": 1.5}
+"""How far the reference may stand from the mesh (units): a smooth surface against its facets."""
 
 
 @wp.kernel
@@ -94,11 +103,12 @@ def test_segment_test_agrees_with_a_dense_exact_reference(device, shape):
     inside = kernel_decisions(env, t, tolerance, device)
     depth = reference_depth(SHAPES[shape], t)
     cut = ~inside
-    assert cut.sum() > 300, "the sample holds segments through the notch or the cavity"
-    assert (depth[cut] > tolerance).all(), "a segment is cut only where it leaves by more than the tolerance"
+    slack = SLACK.get(shape, 0.0)
+    assert cut.sum() > 300, "the sample holds segments through the notch, the cavity or the hole"
+    assert (depth[cut] > tolerance - slack).all(), "a segment is cut only where it leaves by more than the tolerance"
     # the kept ones: at most the tolerance outside, up to what 5 depth samples of a part outside can miss
-    assert depth[inside].max() <= 2.0 * tolerance
-    assert np.mean(depth[inside] > tolerance) < 0.02
+    assert depth[inside].max() <= 2.0 * tolerance + slack
+    assert np.mean(depth[inside] > tolerance + slack) < 0.02
 
 
 @pytest.mark.parametrize("shape", sorted(SHAPES))
@@ -114,7 +124,7 @@ def test_the_reach_bounds_change_no_decision(device, shape):
     concave = env.concave_mesh(device, reach_max)
     assert concave is not None
     depth = -SHAPES[shape](t)  # the true clearance of each point, a valid lower bound
-    reach = np.maximum(depth - 1e-3, 0.0).astype(np.float32)
+    reach = np.maximum(depth - 1e-3 - SLACK.get(shape, 0.0), 0.0).astype(np.float32)
     cr = wp.array(np.zeros(len(t), np.float32), dtype=wp.float32, device=device)
     wp.launch(struts.strut_reach, len(t), inputs=[concave.id, wp.array(t.astype(np.float32), dtype=wp.vec3,
                                                                         device=device),

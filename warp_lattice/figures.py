@@ -156,6 +156,39 @@ def lattice_views(lattice: Lattice, path: Path, *, title: str = "", envelope=Non
     return path
 
 
+def gallery_grid(items, path: Path, *, columns: int = 4, title: str = "") -> Path:
+    """One perspective view per (caption, lattice) of ``items`` in a grid: the lattice's envelope as a faint
+    surface, struts coloured by length deviation from the mean (e.g. the shape gallery after compression)."""
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    items = list(items)
+    rows = max(1, -(-len(items) // columns))
+    fig = _figure(3.4 * columns, 3.3 * rows + (0.4 if title else 0.0))
+    for k, (caption, lattice) in enumerate(items):
+        ax = fig.add_subplot(rows, columns, k + 1, projection="3d")
+        env = lattice.envelope
+        bounds = _bounds(lattice, env)
+        if env is not None:
+            ax.add_collection3d(Poly3DCollection(np.asarray(env.vertices)[np.asarray(env.faces)], facecolors="#9aa7b8",
+                                                 edgecolors="none", alpha=0.07))
+        if lattice.n_edges:
+            ax.add_collection3d(Line3DCollection(lattice.positions[lattice.edges], linewidths=1.0,
+                                                 colors=deviation_colors(lattice.lengths(), span=DEVIATION_SPAN)))
+        p = lattice.positions
+        ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=4, c=NODE_COLOR, depthshade=False, linewidths=0)
+        ax.set_proj_type("persp", focal_length=0.4)
+        ax.view_init(elev=22, azim=-58)
+        for axis, lo, hi in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), bounds[0], bounds[1], strict=True):
+            axis(lo, hi)
+        ax.set_box_aspect(tuple(np.maximum(bounds[1] - bounds[0], 1e-12)), zoom=0.95)
+        ax.set_axis_off()
+        ax.set_title(caption, fontsize=9)
+    if title:
+        fig.suptitle(title)
+    fig.savefig(path, dpi=_DPI)
+    return path
+
+
 def _scalar_mappable():
     from matplotlib.cm import ScalarMappable
 

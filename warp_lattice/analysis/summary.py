@@ -9,6 +9,7 @@ import numpy as np
 
 from ..lattice import Lattice
 from .considerations import considerations
+from .fill import fill_measurements
 from .geometry import geometry_measurements
 from .rigidity import rigidity_analysis
 from .topology import topology_measurements
@@ -85,10 +86,11 @@ def analyze_lattice(
             :func:`~.rigidity.rigidity_analysis` directly to force it.
 
     Returns:
-        ``{"meta", "geometry", "topology", "rigidity", "considerations", "structure_dynamic",
+        ``{"meta", "geometry", "topology", "rigidity", "considerations", "fill", "structure_dynamic",
         "truss"}``: see :func:`~.geometry.geometry_measurements`,
         :func:`~.topology.topology_measurements`, :func:`~.rigidity.rigidity_analysis`,
-        :func:`~.considerations.considerations`, ``structure.dynamic_gravity_test`` (thesis
+        :func:`~.considerations.considerations`, :func:`~.fill.fill_measurements` (``available`` False without
+        an envelope), ``structure.dynamic_gravity_test`` (thesis
         I.10, 1000 iterations) and ``truss.solve_truss`` (less its per-strut NumPy arrays). A
         section not computed (disabled, or its module not importable) is ``{"skipped": reason}``.
     """
@@ -101,6 +103,7 @@ def analyze_lattice(
                      else {"skipped": "disabled" if not rigidity
                            else f"{lattice.n_nodes} nodes > rigidity_max_nodes {rigidity_max_nodes}"}),
         "considerations": considerations(lattice, l0=l0, samples=samples, seed=seed),
+        "fill": fill_measurements(lattice, seed=seed),
     }
     if structure:
         fn, reason = _optional("structure", "dynamic_gravity_test")
@@ -182,6 +185,15 @@ def summary_table_rows(analysis: Mapping) -> list[tuple[str, str]]:
                                               f"{100 * co['fraction_within']:.1f}% within {co['reference']}"))
         else:
             rows.append(("envelope to nodes", f"- ({co.get('reason', 'not computed')})"))
+    f = analysis.get("fill")
+    if f:
+        if f.get("available"):
+            rows.append(("fill (s = mean strut)", f"coverage {f['coverage']:.3f}, void {f['void']:.2f} s, top gap "
+                                                  f"{f['top_gap']:.2f} s, {f['nodes_outside']} nodes and "
+                                                  f"{f['struts_outside']} struts outside (up to "
+                                                  f"{f['strut_exit']:.3f} s)"))
+        else:
+            rows.append(("fill (s = mean strut)", f"- ({f.get('reason', 'not computed')})"))
     sd = analysis.get("structure_dynamic")
     if sd is not None:
         if "skipped" in sd:

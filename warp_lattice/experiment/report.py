@@ -36,6 +36,25 @@ CAPTIONS = {
 }
 
 
+def _fill_lines(recs) -> list[str]:
+    """How the runs' states fill the cube (the fill measures of each state, ``analysis.fill``)."""
+    lines = []
+    for state in ("before_compression", "after_compression"):
+        fills = [f for r in recs if (f := ((r.get("states") or {}).get(state) or {}).get("fill")) and
+                 f.get("available")]
+        if not fills:
+            continue
+        ok = sum(1 for r in recs if not r.get("unfilled")) if state == "after_compression" else None
+        lines.append(
+            f"- Fill of the {state.replace('_', ' ')} states ({len(fills)}; s = the mean strut length): coverage "
+            f"{min(f['coverage'] for f in fills):.3f} at least, interior void {max(f['void'] for f in fills):.2f} s "
+            f"at most, top gap {max(f['top_gap'] for f in fills):.2f} s at most, "
+            f"{sum(f['nodes_outside'] for f in fills)} nodes and {sum(f['struts_outside'] for f in fills)} struts "
+            "outside" + (f"; {ok} of {len(recs)} final lattices pass the run's [fill] thresholds." if ok is not None
+                         else "."))
+    return lines
+
+
 def _population_lines(ds: Dataset, run_info: dict) -> list[str]:
     counts, seeds = ds.counts, ds.seeds
     recs = ds.records
@@ -52,6 +71,7 @@ def _population_lines(ds: Dataset, run_info: dict) -> list[str]:
             f"{r['task']['nodes']} nodes seed {r['task']['seed']} ({r.get('phase')})"
             for r in recs if not r.get("converged")) + "."),
     ]
+    lines.extend(_fill_lines(recs))
     if cfg.get("overrides"):
         lines.append(f"- Parameters changed from the scene's defaults for every run: `{cfg['overrides']}`"
                      " (the thesis's experiment uses the defaults).")
