@@ -85,14 +85,15 @@ def main() -> None:
                 if error:
                     print(f"{name:<12} {row['nodes']:>5} {seed:>4} error: {error[:150]}", flush=True)
                 rows.append(row)
+                if args.out:  # after every run: a run cut short keeps the rows before it
+                    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+                    Path(args.out).write_text(json.dumps({"device": args.device, "set": args.set, "rows": rows},
+                                                         indent=1))
     if args.figure and drawn:
         from warp_lattice.figures import gallery_grid
 
         gallery_grid(drawn, Path(args.figure), title="after three compressions (struts: length deviation, green "
                                                      "near the mean)")
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps({"device": args.device, "set": args.set, "rows": rows}, indent=1))
 
 
 if __name__ == "__main__":

@@ -77,28 +77,20 @@ def candidate_forces(
     k: float,
     k_a: float,
     force_scale: wp.float64,
-    mesh: wp.uint64,
-    reach: wp.array(dtype=wp.float32),
-    concave_reach: wp.array(dtype=wp.float32),
-    strut_tolerance: float,
-    concave_max: float,
-    max_dist: float,
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
+    use_cut: int,
+    cut: wp.array2d(dtype=wp.int8),
 ):
-    """(node i's springs among its Verlet candidates within ``threshold`` and inside the envelope, their force sum in
-    fixed point)."""
+    """(node i's springs among its Verlet candidates within ``threshold``, their force sum in fixed point). With
+    ``use_cut``, a candidate whose ``cut`` flag is set (its segment leaves the envelope: ``struts.strut_flags``)
+    makes no spring and repels alone."""
     p = t[i]
     r2 = threshold * threshold
     deg = int(0)
     s = vec3l()
     for c in range(candidate_count[i]):
-        j = candidates[c, i]
-        delta = p - t[j]
+        delta = p - t[candidates[c, i]]
         if wp.dot(delta, delta) <= r2:
-            if strut_inside(mesh, t, reach, concave_reach, i, j, strut_tolerance, concave_max, max_dist, feature_eps,
-                            winding_accuracy, sign_mode):
+            if use_cut == 0 or cut[c, i] == wp.int8(0):
                 deg += 1
                 s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
             else:
@@ -153,6 +145,7 @@ def gather_spring_forces(
     mesh: wp.uint64,
     reach: wp.array(dtype=wp.float32),
     concave_reach: wp.array(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
     strut_tolerance: float,
     concave_max: float,
     max_dist: float,
@@ -180,8 +173,8 @@ def gather_spring_forces(
         if j != i:
             delta = p - t[j]
             if wp.dot(delta, delta) <= r2:
-                if strut_inside(mesh, t, reach, concave_reach, i, j, strut_tolerance, concave_max, max_dist,
-                                feature_eps, winding_accuracy, sign_mode):
+                if strut_inside(mesh, t, reach, concave_reach, speed, i, j, strut_tolerance, concave_max,
+                                max_dist, feature_eps, winding_accuracy, sign_mode):
                     deg += 1
                     s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
                 else:
@@ -202,20 +195,12 @@ def gather_spring_forces_from_candidates(
     v: wp.array(dtype=wp.vec3),
     valence: wp.array(dtype=wp.int32),
     force_scale: wp.float64,
-    mesh: wp.uint64,
-    reach: wp.array(dtype=wp.float32),
-    concave_reach: wp.array(dtype=wp.float32),
-    strut_tolerance: float,
-    concave_max: float,
-    max_dist: float,
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
+    use_cut: int,
+    cut: wp.array2d(dtype=wp.int8),
 ):
-    """``gather_spring_forces`` over a Verlet candidate list ((S, N), see ``build_candidates``)."""
+    """``gather_spring_forces`` over a Verlet candidate list ((S, N), see ``build_candidates``), the strut test's
+    decisions read from ``cut`` (with ``use_cut``)."""
     i = wp.tid()
-    deg, s = candidate_forces(t, candidates, candidate_count, i, l0, threshold, k, k_a, force_scale, mesh, reach,
-                              concave_reach, strut_tolerance, concave_max, max_dist, feature_eps, winding_accuracy,
-                              sign_mode)
+    deg, s = candidate_forces(t, candidates, candidate_count, i, l0, threshold, k, k_a, force_scale, use_cut, cut)
     valence[i] = deg
     v[i] = v[i] + from_fixed(s, force_scale)

@@ -40,6 +40,7 @@ def permute_nodes(
     ids: wp.array(dtype=wp.int32),
     reach: wp.array(dtype=wp.float32),
     concave_reach: wp.array(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
     x_out: wp.array(dtype=wp.vec3),
     v_out: wp.array(dtype=wp.vec3),
     t_out: wp.array(dtype=wp.vec3),
@@ -47,6 +48,7 @@ def permute_nodes(
     ids_out: wp.array(dtype=wp.int32),
     reach_out: wp.array(dtype=wp.float32),
     concave_reach_out: wp.array(dtype=wp.float32),
+    speed_out: wp.array(dtype=wp.float32),
 ):
     """Slot i of the new order takes the node in slot order[i] of the old one."""
     i = wp.tid()
@@ -58,3 +60,4 @@ def permute_nodes(
     ids_out[i] = ids[j]
     reach_out[i] = reach[j]
     concave_reach_out[i] = concave_reach[j]
+    speed_out[i] = speed[j]

@@ -18,6 +18,7 @@ def build_springs(
     mesh: wp.uint64,
     reach: wp.array(dtype=wp.float32),
     concave_reach: wp.array(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
     strut_tolerance: float,
     concave_max: float,
     max_dist: float,
@@ -43,8 +44,8 @@ def build_springs(
             d = t[j] - p
             dd = wp.dot(d, d)
             if dd <= r2:
-                inside = strut_inside(mesh, t, reach, concave_reach, i, j, strut_tolerance, concave_max, max_dist,
-                                      feature_eps, winding_accuracy, sign_mode)
+                inside = strut_inside(mesh, t, reach, concave_reach, speed, i, j, strut_tolerance, concave_max,
+                                      max_dist, feature_eps, winding_accuracy, sign_mode)
                 if inside:
                     deg += 1
                 if i < j and (inside or dd < l0 * l0):
@@ -111,18 +112,10 @@ def write_candidate_springs(
     threshold: float,
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
-    mesh: wp.uint64,
-    reach: wp.array(dtype=wp.float32),
-    concave_reach: wp.array(dtype=wp.float32),
-    strut_tolerance: float,
-    concave_max: float,
-    max_dist: float,
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
+    use_cut: int,
+    cut: wp.array2d(dtype=wp.int8),
 ):
-    """Node i's springs (i < j within ``threshold``, inside the envelope) among its candidates, into the spring
-    buffer.
+    """Node i's springs (i < j within ``threshold``, not ``cut``) among its candidates, into the spring buffer.
 
     ``edge_count[0]`` advances for every spring, also past the buffer's capacity (see ``build_springs``).
     """
@@ -132,8 +125,7 @@ def write_candidate_springs(
         j = candidates[c, i]
         if i < j:
             d = t[j] - p
-            if wp.dot(d, d) <= r2 and strut_inside(mesh, t, reach, concave_reach, i, j, strut_tolerance,
-                                                   concave_max, max_dist, feature_eps, winding_accuracy, sign_mode):
+            if wp.dot(d, d) <= r2 and (use_cut == 0 or cut[c, i] == wp.int8(0)):
                 slot = wp.atomic_add(edge_count, 0, 1)
                 if slot < edges.shape[0]:
                     edges[slot] = wp.vec2i(i, j)
@@ -147,18 +139,9 @@ def springs_from_candidates(
     threshold: float,
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
-    mesh: wp.uint64,
-    reach: wp.array(dtype=wp.float32),
-    concave_reach: wp.array(dtype=wp.float32),
-    strut_tolerance: float,
-    concave_max: float,
-    max_dist: float,
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
+    use_cut: int,
+    cut: wp.array2d(dtype=wp.int8),
 ):
-    """The springs (i < j within ``threshold``, inside the envelope) among the candidates, into the spring buffer
-    (counting past it)."""
-    write_candidate_springs(t, candidates, candidate_count, wp.tid(), threshold, edges, edge_count, mesh, reach,
-                            concave_reach, strut_tolerance, concave_max, max_dist, feature_eps, winding_accuracy,
-                            sign_mode)
+    """The springs (i < j within ``threshold``, not ``cut``) among the candidates, into the spring buffer (counting
+    past it)."""
+    write_candidate_springs(t, candidates, candidate_count, wp.tid(), threshold, edges, edge_count, use_cut, cut)

@@ -82,6 +82,7 @@ def strut_inside(
     t: wp.array(dtype=wp.vec3),
     reach: wp.array(dtype=wp.float32),
     concave_reach: wp.array(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
     i: int,
     j: int,
     tolerance: float,
@@ -93,8 +94,12 @@ def strut_inside(
 ):
     """Whether the segment between the temporary positions of nodes i and j stays inside the envelope, up to
     ``tolerance`` (< 0: no test). ``reach`` and ``concave_reach`` (from ``strut_reach``) bound the distance of each
-    t to the surface and to the concave region; the second rules out a leave only for segments no longer than
-    ``concave_max``."""
+    t to the surface and to the concave region; ``speed`` is |t - x|, x the node's position (inside).
+
+    A segment within the clearance ball of an end (reach >= its length) is inside. One whose ends lie within the
+    tolerance of their positions x (speed), with an end farther than its length (and thrice the tolerance) from the
+    concave region, is within the tolerance of the segment between the x, which cannot leave (valid for lengths up
+    to ``concave_max``). Otherwise the full test."""
     if tolerance < 0.0:
         return True
     a = wp.min(i, j)
@@ -104,7 +109,9 @@ def strut_inside(
     d = wp.length(tb - ta)
     if wp.max(reach[a], reach[b]) >= d or d == 0.0:
         return True
-    if d <= concave_max and wp.max(concave_reach[a], concave_reach[b]) > d:
+    far = d + 3.0 * tolerance
+    if far <= concave_max and wp.max(speed[a], speed[b]) <= tolerance and wp.max(concave_reach[a],
+                                                                                 concave_reach[b]) > far:
         return True
     m = 0.5 * (ta + tb)
     half = 0.5 * d
@@ -127,9 +134,72 @@ def strut_inside(
 
 
 @wp.func
+def flag_pairs(
+    mesh: wp.uint64,
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array2d(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    i: int,
+    threshold: float,
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
+    tolerance: float,
+    concave_max: float,
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
+    cut: wp.array2d(dtype=wp.int8),
+):
+    """For node i's candidates j > i within ``threshold``: cut = 1 where their segment leaves the envelope
+    (:func:`strut_inside`), else 0, written at both ends' candidate slots (j's slot of i found by a scan of its
+    list, which holds i: the list is symmetric). One test per pair, by its lower node."""
+    p = t[i]
+    r2 = threshold * threshold
+    for c in range(candidate_count[i]):
+        j = candidates[c, i]
+        if j > i:
+            delta = p - t[j]
+            if wp.dot(delta, delta) <= r2:
+                flag = wp.int8(0)
+                if not strut_inside(mesh, t, reach, concave_reach, speed, i, j, tolerance, concave_max, max_dist,
+                                    feature_eps, winding_accuracy, sign_mode):
+                    flag = wp.int8(1)
+                cut[c, i] = flag
+                for k in range(candidate_count[j]):
+                    if candidates[k, j] == i:
+                        cut[k, j] = flag
+
+
+@wp.kernel
+def strut_flags(
+    mesh: wp.uint64,
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array2d(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    threshold: float,
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
+    strut_tolerance: float,
+    concave_max: float,
+    max_dist: float,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
+    cut: wp.array2d(dtype=wp.int8),
+):
+    """The strut test of every pair within D of the Verlet list, once a pair (``flag_pairs``), before the gather
+    pass and a snapshot's strut pass read it."""
+    flag_pairs(mesh, t, candidates, candidate_count, wp.tid(), threshold, reach, concave_reach, speed,
+               strut_tolerance, concave_max, max_dist, feature_eps, winding_accuracy, sign_mode, cut)
+
+
+@wp.func
 def reach_of(concave: wp.uint64, xi: wp.vec3, vi: wp.vec3, t_old: wp.vec3, c: float, k: float, concave_max: float,
              threshold: float):
-    """(lower bound of the distance from t = xi + vi to the surface, the same to the concave region): see
+    """(lower bound of the distance from t = xi + vi to the surface, the same to the concave region, |vi|): see
     ``strut_reach``."""
     ti = xi + vi
     k = k - wp.length(ti - t_old)
@@ -138,7 +208,8 @@ def reach_of(concave: wp.uint64, xi: wp.vec3, vi: wp.vec3, t_old: wp.vec3, c: fl
         q = wp.mesh_query_point_no_sign(concave, ti, 2.0 * concave_max)
         if q.result:
             k = wp.length(wp.mesh_eval_position(concave, q.face, q.u, q.v) - ti)
-    return c - wp.length(vi), k
+    s = wp.length(vi)
+    return c - s, k, s
 
 
 @wp.kernel
@@ -152,16 +223,18 @@ def strut_reach(
     reach: wp.array(dtype=wp.float32),
     concave_reach: wp.array(dtype=wp.float32),
     threshold: float,
+    speed: wp.array(dtype=wp.float32),
 ):
     """Before the temporary positions t = x + v are predicted (t still holds the last ones): reach[i] = clearance
     - |v|, a lower bound of the distance of the new t to the surface; concave_reach[i], a lower bound of its distance
     to the concave region (the mesh ``concave``), carried from the last t less the drift and queried again where it
-    falls to the iteration's ``threshold`` D (or ``concave_max``) or below: the strut test needs it only above D.
-    Both depend on t alone, so every spring pass of the iteration decides alike."""
+    falls to the iteration's ``threshold`` D (or ``concave_max``) or below: the strut test needs it only above D;
+    speed[i] = |v|. All are set before any spring pass, so every pass of the iteration decides alike."""
     i = wp.tid()
-    r, k = reach_of(concave, x[i], v[i], t[i], clearance[i], concave_reach[i], concave_max, threshold)
+    r, k, s = reach_of(concave, x[i], v[i], t[i], clearance[i], concave_reach[i], concave_max, threshold)
     reach[i] = r
     concave_reach[i] = k
+    speed[i] = s
 
 
 @wp.kernel

@@ -18,7 +18,7 @@ from .forces import candidate_forces, from_fixed
 from .reduce import fold_valence, order_bits
 from .reorder import cell_index
 from .springs import collect_candidates, write_candidate_springs
-from .struts import reach_of
+from .struts import flag_pairs, reach_of
 
 WF_L0 = wp.constant(0)
 WF_THRESHOLD = wp.constant(1)
@@ -79,6 +79,7 @@ def strut_reach_worlds(
     concave_max: wp.array(dtype=wp.float32),
     reach: wp.array(dtype=wp.float32),
     concave_reach: wp.array(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
 ):
     """``struts.strut_reach`` with each world's concave region (worlds with ``concave_max`` < 0 have none and no
     strut test); before ``predict_worlds``."""
@@ -86,10 +87,39 @@ def strut_reach_worlds(
     w = world[i]
     if active[w] == 0 or concave_max[w] < 0.0:
         return
-    r, k = reach_of(concaves[w], x[i], v[i], t[i], clearance[i], concave_reach[i], concave_max[w],
-                    wf[w, WF_THRESHOLD])
+    r, k, sp = reach_of(concaves[w], x[i], v[i], t[i], clearance[i], concave_reach[i], concave_max[w],
+                        wf[w, WF_THRESHOLD])
     reach[i] = r
     concave_reach[i] = k
+    speed[i] = sp
+
+
+@wp.kernel
+def strut_flags_worlds(
+    meshes: wp.array(dtype=wp.uint64),
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array2d(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    world: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
+    concave_max: wp.array(dtype=wp.float32),
+    max_dist: wp.array(dtype=wp.float32),
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
+    cut: wp.array2d(dtype=wp.int8),
+):
+    """``struts.strut_flags`` per world (its mesh, D and tolerance; worlds without a strut test are skipped)."""
+    i = wp.tid()
+    w = world[i]
+    if active[w] == 0 or wf[w, WF_STRUT] < 0.0:
+        return
+    flag_pairs(meshes[w], t, candidates, candidate_count, i, wf[w, WF_THRESHOLD], reach, concave_reach, speed,
+               wf[w, WF_STRUT], concave_max[w], max_dist[w], feature_eps, winding_accuracy, sign_mode, cut)
 
 
 @wp.kernel
@@ -133,25 +163,18 @@ def gather_worlds(
     force_scale: wp.array(dtype=wp.float64),
     v: wp.array(dtype=wp.vec3),
     valence: wp.array(dtype=wp.int32),
-    meshes: wp.array(dtype=wp.uint64),
-    reach: wp.array(dtype=wp.float32),
-    concave_reach: wp.array(dtype=wp.float32),
-    concave_max: wp.array(dtype=wp.float32),
-    max_dist: wp.array(dtype=wp.float32),
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
+    use_cut: int,
+    cut: wp.array2d(dtype=wp.int8),
 ):
-    """Each node's springs (candidates within its world's D, inside its envelope) and their force sum (fixed point)
-    into v."""
+    """Each node's springs (candidates within its world's D, not ``cut``: see ``strut_flags_worlds``) and their force
+    sum (fixed point) into v."""
     i = wp.tid()
     w = world[i]
     if active[w] == 0:
         return
     scale = force_scale[w]
     deg, s = candidate_forces(t, candidates, candidate_count, i, wf[w, WF_L0], wf[w, WF_THRESHOLD], wf[w, WF_K],
-                              wf[w, WF_KA], scale, meshes[w], reach, concave_reach, wf[w, WF_STRUT], concave_max[w],
-                              max_dist[w], feature_eps, winding_accuracy, sign_mode)
+                              wf[w, WF_KA], scale, use_cut, cut)
     valence[i] = deg
     v[i] = v[i] + from_fixed(s, scale)
 
@@ -166,17 +189,11 @@ def springs_from_candidates_worlds(
     wf: wp.array2d(dtype=wp.float32),
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
-    meshes: wp.array(dtype=wp.uint64),
-    reach: wp.array(dtype=wp.float32),
-    concave_reach: wp.array(dtype=wp.float32),
-    concave_max: wp.array(dtype=wp.float32),
-    max_dist: wp.array(dtype=wp.float32),
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
+    use_cut: int,
+    cut: wp.array2d(dtype=wp.int8),
 ):
-    """The springs (slot i < j within the world's D, inside its envelope) among the candidates of active worlds into
-    the spring buffer.
+    """The springs (slot i < j within the world's D, not ``cut``) among the candidates of active worlds into the
+    spring buffer.
 
     ``edge_count[0]`` advances for every spring, also past the buffer's capacity.
     """
@@ -184,9 +201,7 @@ def springs_from_candidates_worlds(
     w = world[i]
     if active[w] == 0:
         return
-    write_candidate_springs(t, candidates, candidate_count, i, wf[w, WF_THRESHOLD], edges, edge_count, meshes[w], reach,
-                            concave_reach, wf[w, WF_STRUT], concave_max[w], max_dist[w], feature_eps,
-                            winding_accuracy, sign_mode)
+    write_candidate_springs(t, candidates, candidate_count, i, wf[w, WF_THRESHOLD], edges, edge_count, use_cut, cut)
 
 
 @wp.kernel

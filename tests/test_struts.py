@@ -49,10 +49,10 @@ SLACK = {"torus": 1.5}
 
 @wp.kernel
 def decide(mesh: wp.uint64, t: wp.array(dtype=wp.vec3), reach: wp.array(dtype=wp.float32),
-           concave_reach: wp.array(dtype=wp.float32), tolerance: float, concave_max: float, max_dist: float,
-           inside: wp.array(dtype=wp.int32)):
+           concave_reach: wp.array(dtype=wp.float32), speed: wp.array(dtype=wp.float32), tolerance: float,
+           concave_max: float, max_dist: float, inside: wp.array(dtype=wp.int32)):
     k = wp.tid()
-    ok = struts.strut_inside(mesh, t, reach, concave_reach, 2 * k, 2 * k + 1, tolerance, concave_max, max_dist,
+    ok = struts.strut_inside(mesh, t, reach, concave_reach, speed, 2 * k, 2 * k + 1, tolerance, concave_max, max_dist,
                              FEATURE_EPS, 2.0, 0)
     inside[k] = wp.where(ok, 1, 0)
 
@@ -84,6 +84,7 @@ def kernel_decisions(env, t, tolerance, device, reach=None, concave_reach=None, 
                                       wp.array(zeros if reach is None else reach, dtype=wp.float32, device=device),
                                       wp.array(zeros if concave_reach is None else concave_reach, dtype=wp.float32,
                                                device=device),
+                                      wp.array(zeros, dtype=wp.float32, device=device),
                                       float(tolerance), float(concave_max), 1e5], outputs=[inside], device=device)
     return inside.numpy().astype(bool)
 
@@ -131,7 +132,8 @@ def test_the_reach_bounds_change_no_decision(device, shape):
                                                    wp.zeros(len(t), dtype=wp.vec3, device=device),
                                                    wp.array(t.astype(np.float32), dtype=wp.vec3, device=device),
                                                    wp.array(reach, dtype=wp.float32, device=device), reach_max,
-                                                   wp.zeros(len(t), dtype=wp.float32, device=device), cr, 400.0],
+                                                   wp.zeros(len(t), dtype=wp.float32, device=device), cr, 400.0,
+                                                   wp.zeros(len(t), dtype=wp.float32, device=device)],
               device=device)
     full = kernel_decisions(env, t, 5.0, device)
     bounded = kernel_decisions(env, t, 5.0, device, reach=reach, concave_reach=cr.numpy(), concave_max=reach_max)
@@ -149,3 +151,45 @@ def test_concave_region_is_empty_for_convex_shapes_and_covers_the_notch():
     # the pieces lie on the wing's top and the tower's inner wall, within reach of the inside edge
     edge = np.array([-100.0, -100.0])  # (x, z) of the inside edge in the centred mesh
     assert (np.linalg.norm(centres[:, [0, 2]] - edge, axis=1) <= 2 * 300.0).all()
+
+
+def test_every_spring_pass_makes_the_same_struts_in_a_concave_envelope(device):
+    """The Verlet gather pass (its pairs tested once, by the lower node), the hash-grid gather pass and the scatter
+    pass (each pair tested where it is found) make the same struts and valences in the L-prism from the same state,
+    iteration after iteration of a run, and no strut leaves it (the reference, at the temporary positions)."""
+    from warp_lattice.iteration import StepConstants, Stepper, sample_inside
+    from warp_lattice.state import LatticeState
+
+    env = load_scene("lprism").envelope
+    n = 150
+    pts = sample_inside(env, n, np.random.default_rng(4), device)
+    spacing = env.scale / n ** (1 / 3)
+    steppers = [Stepper(LatticeState(pts, device, 8 * n), env, StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, spacing),
+                        force_pass=fp, verlet_skin=skin, reorder_every=0)
+                for fp, skin in (("gather", 0.25), ("gather", 0.0), ("scatter", 0.25))]
+    assert steppers[0].concave is not None and steppers[0]._flags is not None
+    lead = steppers[0]
+    l0, mv = 1.05 * spacing, 0.0
+    cut_total = 0
+    for _ in range(12):
+        for other in steppers[1:]:  # the state the leader's iteration starts from
+            for name in ("x", "v", "t", "clearance", "concave_reach"):
+                getattr(other.state, name).assign(getattr(lead.state, name))
+        stats = [s.step(l0, 1e9, mv) for s in steppers]
+        springs = [s.springs_now() for s in steppers]
+        for k in (1, 2):
+            assert stats[k].springs == stats[0].springs
+            np.testing.assert_array_equal(springs[k], springs[0])
+            np.testing.assert_array_equal(steppers[k].state.valence.numpy(), lead.state.valence.numpy())
+        mv = 2 * stats[0].springs / n
+        t = lead.state.t.numpy().astype(np.float64)  # slot order = node order (no reordering)
+        e = springs[0]
+        speed = lead.state.speed.numpy()
+        calm = (speed[e[:, 0]] <= 0.02 * l0) & (speed[e[:, 1]] <= 0.02 * l0)
+        depth = reference_depth(lprism_sd, np.stack([t[e[:, 0]], t[e[:, 1]]], 1).reshape(-1, 3))
+        # struts between nodes that move less than the tolerance stay within it (5 depth samples: twice at most);
+        # the first iterations' fast nodes have temporary positions far outside, the response brings them back
+        assert depth[calm].max(initial=0.0) <= 2 * 0.02 * l0
+        within = np.linalg.norm(t[:, None] - t[None], axis=-1) <= 1.15 * l0
+        cut_total += int(np.triu(within, 1).sum()) - len(e)
+    assert cut_total > 0, "some pairs within D were cut"

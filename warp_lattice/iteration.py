@@ -181,6 +181,10 @@ class Stepper:
         self.mesh = envelope.warp_mesh(self.device)
         self.strut_ratio, self.concave = strut_test(constants, envelope, self.device)
         self.concave_max = concave_reach(constants)
+        if self.concave is not None and state.candidate_slots and not state.needs_cut:
+            state.needs_cut = True
+            state.grow_candidates(state.candidate_slots)
+        state.needs_cut = state.needs_cut or self.concave is not None
         lo, hi = envelope.bounds
         self.max_dist = float(4.0 * np.linalg.norm(hi - lo) + 1.0)
         self.grid = wp.HashGrid(*grid_dimensions(hi - lo, constants.spacing, state.n), device=self.device)
@@ -211,10 +215,10 @@ class Stepper:
         self._predict = rec(integrate.predict_positions, s.n, [s.x, s.v, s.t])
         self._predict_drift = rec(integrate.predict_positions_with_drift, s.n,
                                   [s.x, s.v, s.t_build, s.t, s.motion_partial])
-        strut_args = [self.mesh.id, s.reach, s.concave_reach, -1.0, self.concave_max, self.max_dist, FEATURE_EPS,
-                      c.winding_accuracy, c.sign_mode]
+        strut_args = [self.mesh.id, s.reach, s.concave_reach, s.speed, -1.0, self.concave_max, self.max_dist,
+                      FEATURE_EPS, c.winding_accuracy, c.sign_mode]
         self._reach = None if self.concave is None else rec(struts.strut_reach, s.n, [
-            self.concave.id, s.x, s.v, s.t, s.clearance, self.concave_max, s.reach, s.concave_reach, 0.0])
+            self.concave.id, s.x, s.v, s.t, s.clearance, self.concave_max, s.reach, s.concave_reach, 0.0, s.speed])
         self._springs = rec(springs.build_springs, s.n, [self.grid.id, s.t, 0.0, 0.0, s.edges, s.stats, s.valence,
                                                          *strut_args])
         self._gather = rec(forces.gather_spring_forces, s.n, [self.grid.id, s.t, 0.0, 0.0, 0.0, 0.0, s.v, s.valence,
@@ -236,11 +240,15 @@ class Stepper:
                                                                   s.motion_partial])
         self._build_list = rec(springs.build_candidates, s.n, [self.grid.id, s.t, 0.0, s.candidates,
                                                                s.candidate_count, s.candidate_overflow])
+        cut = [int(self.concave is not None), s.cut]
+        self._flags = None if self.concave is None else rec(struts.strut_flags, s.n, [
+            self.mesh.id, s.t, s.candidates, s.candidate_count, 0.0, s.reach, s.concave_reach, s.speed, -1.0,
+            self.concave_max, self.max_dist, FEATURE_EPS, c.winding_accuracy, c.sign_mode, s.cut])
         self._list_springs = rec(springs.springs_from_candidates, s.n,
-                                 [s.t, s.candidates, s.candidate_count, 0.0, s.edges, s.stats, *strut_args])
+                                 [s.t, s.candidates, s.candidate_count, 0.0, s.edges, s.stats, *cut])
         self._list_gather = rec(forces.gather_spring_forces_from_candidates, s.n,
                                 [s.t, s.candidates, s.candidate_count, 0.0, 0.0, 0.0, 0.0, s.v, s.valence,
-                                 self.force_scale, *strut_args])
+                                 self.force_scale, *cut])
 
     def predict(self, threshold: float = 0.0) -> None:
         if self._reach is not None:  # the strut test's bounds, from the last t (before it is overwritten)
@@ -271,7 +279,8 @@ class Stepper:
             wp.copy(s.stats, self._stats_init)
             launch = self._list_springs if from_list else self._springs
             launch.set_param_by_name("threshold", self.threshold)
-            launch.set_param_by_name("strut_tolerance", self.strut_tolerance)
+            if not from_list:
+                launch.set_param_by_name("strut_tolerance", self.strut_tolerance)
             try:
                 launch.launch()
             except wp.WarpDeterminismError as err:  # deterministic mode: a node has more springs than records kept
@@ -369,7 +378,7 @@ class Stepper:
         k = 1.0 / max(mean_valence, self.const.min_mean_valence)
         for name, value in (("l0", l0), ("threshold", threshold), ("k", k), ("k_a", self.const.attraction_ratio * k)):
             launch.set_param_by_name(name, value)
-        if launch is not self._forces:
+        if launch is self._gather:
             launch.set_param_by_name("strut_tolerance", self.strut_tolerance)
 
     def apply_spring_forces(self, count: int, l0: float, threshold: float, mean_valence: float) -> None:
@@ -387,7 +396,12 @@ class Stepper:
         self._gather.launch()
 
     def gather_from_list(self, l0: float, threshold: float, mean_valence: float) -> None:
-        """Gather pass over the Verlet candidate list (built on t by :meth:`_ensure_list`)."""
+        """Gather pass over the Verlet candidate list (built on t by :meth:`_ensure_list`), after the strut test of
+        its pairs within D (where the envelope needs one)."""
+        if self._flags is not None:
+            self._flags.set_param_by_name("threshold", threshold)
+            self._flags.set_param_by_name("strut_tolerance", self.strut_tolerance)
+            self._flags.launch()
         self._set_force_params(self._list_gather, l0, threshold, mean_valence)
         self._list_gather.launch()
 
@@ -467,7 +481,7 @@ class SlotSorter:
             wp.copy(getattr(s, name), self.arrays[name])
 
 
-PERMUTED = ("x", "v", "t", "clearance", "ids", "reach", "concave_reach")
+PERMUTED = ("x", "v", "t", "clearance", "ids", "reach", "concave_reach", "speed")
 """The per-slot arrays a slot sort moves (in ``reorder.permute_nodes``'s order)."""
 
 

@@ -49,6 +49,7 @@ class LatticeState:
             test's, see ``kernels.struts.strut_reach``; set each iteration where the envelope is not convex).
         concave_reach: (N,) float32, lower bound of the distance of each t to the envelope's concave region
             (carried between iterations, less the drift of t).
+        speed: (N,) float32, |t - x| of each node this iteration (the strut test's).
         edges: (C,) vec2i, the spring buffer; the first ``stats[0]`` entries are valid when that is <= C.
         stats: (9,) int32, [springs written to the buffer (counts past C), min valence, max valence,
             sum of valences (2 x springs), nodes below the valence band, nodes above it, the largest |v| of
@@ -65,6 +66,8 @@ class LatticeState:
             64-bit, so S x N may pass 2^31 entries).
         candidate_count: (N,) int32, candidates per node (counts past S).
         candidate_overflow: (1,) int32, the largest count above S of the last build.
+        cut: (S, N) int8, the strut test's decision per candidate (1: the pair's segment leaves the envelope),
+            this iteration's; (1, 1) unless the envelope needs the test (``needs_cut``).
     """
 
     def __init__(self, positions: np.ndarray, device, edge_capacity: int):
@@ -80,6 +83,7 @@ class LatticeState:
         self.clearance = wp.zeros(n, dtype=wp.float32, device=device)
         self.reach = wp.zeros(n, dtype=wp.float32, device=device)
         self.concave_reach = wp.zeros(n, dtype=wp.float32, device=device)
+        self.speed = wp.zeros(n, dtype=wp.float32, device=device)
         self.edges = wp.zeros(max(int(edge_capacity), 1), dtype=wp.vec2i, device=device)
         self.stats = wp.zeros(STAT_COUNT, dtype=wp.int32, device=device)
         self.motion_partial = wp.zeros((min(n, MOTION_SLOTS), 2), dtype=wp.int32, device=self.device)
@@ -90,6 +94,8 @@ class LatticeState:
         self.candidates = wp.zeros((1, 1), dtype=wp.int32, device=self.device)
         self.candidate_count = wp.zeros(n, dtype=wp.int32, device=self.device)
         self.candidate_overflow = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self.needs_cut = False
+        self.cut = wp.zeros((1, 1), dtype=wp.int8, device=self.device)
 
     @property
     def edge_capacity(self) -> int:
@@ -114,6 +120,8 @@ class LatticeState:
             raise CapacityError(f"candidate list overflow: a row of {self.n} nodes exceeds Warp's 2 GiB stride")
         try:
             self.candidates = wp.zeros((slots, self.n), dtype=wp.int32, device=self.device)
+            if self.needs_cut:
+                self.cut = wp.zeros((slots, self.n), dtype=wp.int8, device=self.device)
         except Exception as exc:
             raise CapacityError(f"candidate list cannot grow to {slots} per node on {self.device}: {exc}") from None
         self.candidate_slots = slots

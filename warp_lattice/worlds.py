@@ -120,6 +120,10 @@ class WorldsStepper:
                                               for s, m in zip(specs, self._concaves, strict=True)], np.float32),
                                     dtype=wp.float32, device=self.device)
         self.strut_tests = any(m is not None for m in self._concaves)
+        if self.strut_tests and not st.needs_cut:
+            st.needs_cut = True
+            if st.candidate_slots:
+                st.grow_candidates(st.candidate_slots)
         self.winding_accuracy, self.sign_mode = c[0].winding_accuracy, c[0].sign_mode
         meshes: dict[int, wp.Mesh] = {}
         for s in specs:
@@ -270,10 +274,8 @@ class WorldsStepper:
 
     # -- the iteration -------------------------------------------------------------------------
     def _strut_args(self) -> list:
-        """The strut test's arguments of the spring passes (each world's mesh; its tolerance is in ``wf``)."""
-        s = self.state
-        return [self.meshes, s.reach, s.concave_reach, self.concave_max, self.max_dist, FEATURE_EPS,
-                self.winding_accuracy, self.sign_mode]
+        """The strut test's decisions the spring passes read (``strut_flags_worlds``)."""
+        return [int(self.strut_tests), self.state.cut]
 
     def _predict(self) -> None:
         """Per-world inputs to the device, then the temporary positions and each world's drift."""
@@ -283,7 +285,7 @@ class WorldsStepper:
         if self.strut_tests:
             wp.launch(worlds.strut_reach_worlds, s.n, inputs=[self.concaves, s.x, s.v, s.t, s.clearance, self.world,
                                                               self.active, self.wf, self.concave_max, s.reach,
-                                                              s.concave_reach], device=self.device)
+                                                              s.concave_reach, s.speed], device=self.device)
         wp.launch(worlds.predict_worlds, s.n, inputs=[s.x, s.v, self.world, self.active, s.t_build, s.t,
                                                       self.motion_slots, self.motion_partial], device=self.device)
 
@@ -291,6 +293,11 @@ class WorldsStepper:
         """Springs and forces, boundary, move, the reductions and their copies to the host (no synchronisation)."""
         s, d = self.state, self.device
         wp.copy(self.stats, self._stats_init)
+        if self.strut_tests:
+            wp.launch(worlds.strut_flags_worlds, s.n,
+                      inputs=[self.meshes, s.t, s.candidates, s.candidate_count, self.world, self.active, self.wf,
+                              s.reach, s.concave_reach, s.speed, self.concave_max, self.max_dist, FEATURE_EPS,
+                              self.winding_accuracy, self.sign_mode, s.cut], device=d)
         wp.launch(worlds.gather_worlds, s.n,
                   inputs=[s.t, s.candidates, s.candidate_count, self.world, self.active, self.wf,
                           self.force_scale, s.v, s.valence, *self._strut_args()], device=d)
