@@ -68,7 +68,8 @@ def main() -> None:
                        "error": error}
                 if result is not None:
                     row.update(iterations=result.iterations, converged=result.converged,
-                               counters=result.counters)
+                               counters=result.counters, unfilled=result.unfilled,
+                               compression=result.press.mode if result.press else None)
                     for state in ("before_compression", "after_compression"):
                         snap = result.states.get(state)
                         if snap is None:

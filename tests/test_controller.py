@@ -364,3 +364,22 @@ def test_a_still_lattice_that_does_not_fill_refills_further_up_to_the_cap():
             break
         capped.update(EQUILIBRIUM)
     assert capped.phase is Phase.PAD_DOWN and capped.l0 == pytest.approx(101.5)
+
+
+def test_a_refill_the_band_keeps_lowering_stops_where_the_band_lets_it():
+    """Refill and the band alternating (a node passes 12 each time l0 grows back): at jam_min_flips lowerings in one
+    relax the refill target drops to l0 and the fill probe is no longer asked to raise it."""
+    c = make(controller={"jam_min_flips": 5})
+    asked = []
+    c.fill_probe = lambda: asked.append(c.l0) or False
+    press_down_lowering(c, lowerings=30)
+    for _ in range(4):
+        assert c.update(EQUILIBRIUM).rule == "refill" and c.update(HIGH).rule == "lower"
+    assert not c.refill_settled and c.refill_target == pytest.approx(100.0)
+    c.update(EQUILIBRIUM)
+    c.update(HIGH)  # the fifth lowering in this relax
+    assert c.refill_settled and c.refill_target == pytest.approx(c.l0)
+    d = c.update(EQUILIBRIUM)
+    assert d.rule == "equilibrium" and asked == [] and c.phase is Phase.PAD_DOWN
+    to_phase(c, Phase.RELAX)
+    assert not c.refill_settled and c.relax_lowerings == 0 and c.refill_target == pytest.approx(c.l0_before)

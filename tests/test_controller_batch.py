@@ -128,10 +128,25 @@ def warmed_worlds(b: int, seed: int):
     return ref, mine
 
 
+def probes(worlds):
+    """Per world a fill probe that answers "fills" at every third question (the same sequence for both sides)."""
+    asked = [0] * len(worlds)
+
+    def ask(w):
+        asked[w] += 1
+        return asked[w] % 3 == 0
+
+    return ask, asked
+
+
 def test_batch_equals_scalar_controllers_on_random_streams():
     b, iterations = 40, 6000
     ref, mine = warmed_worlds(b, seed=5)
+    ask_ref, asked_ref = probes(ref)
+    for w, c in enumerate(ref):
+        c.fill_probe = (lambda w=w: ask_ref(w))
     batch = BatchController(mine)
+    batch.fill_probe, asked_batch = probes(mine)
     stream = StatsStream(ref, seed=6)
     rules, phases = np.zeros(len(RULES), int), np.zeros(len(PHASES), int)
     events, kicks, silent_jams, levels, zero_l0 = set(), 0, 0, set(), 0
@@ -156,7 +171,14 @@ def test_batch_equals_scalar_controllers_on_random_streams():
     assert kicks > 20 and silent_jams > 0 and max(levels) >= 3 and zero_l0 > 0
     assert sum(c.counters.expand_capped for c in ref) > 0
     assert 0 < batch.done.sum() < b and (batch.compressions == [c.compressions for c in ref]).all()
+    assert asked_batch == asked_ref and sum(asked_ref) > 10  # the fill probe asked of the same worlds, as often
+    assert sum(c.counters.refill for c in ref) > 0 and sum(c.counters.fill_checks for c in ref) > 0
+    assert any(c.refill_settled for c in ref) or sum(c.relax_lowerings for c in ref) > 0
     batch.sync_to()
+    for c in mine:
+        c.fill_probe = None
+    for c in ref:
+        c.fill_probe = None
     assert all(same_state(a, c) for a, c in zip(ref, mine, strict=True))
 
 

@@ -30,3 +30,28 @@ def test_every_scene_converges_fills_and_stays_inside(name):
         assert f["nodes_outside"] == 0 and f["strut_exit"] <= thresholds.strut_exit_max, (state, f)
         assert f["coverage"] >= thresholds.coverage_min and f["top_gap"] <= thresholds.top_gap_max, (state, f)
     assert result.fill["final"] == result.fill["after_compression"]
+
+
+def test_two_disjoint_bodies_share_the_nodes_by_volume_and_both_fill(tmp_path):
+    """Two separate boxes (one twice the other's volume) as one envelope: the nodes are drawn by volume, no strut
+    crosses the gap between them, and both fill."""
+    import numpy as np
+    import trimesh
+
+    small = trimesh.creation.box(extents=(400.0, 400.0, 400.0))
+    big = trimesh.creation.box(extents=(800.0, 400.0, 400.0))
+    big.apply_translation((700.0, 0.0, 0.0))  # a gap of 100 between x = 200 and x = 300
+    path = tmp_path / "two.obj"
+    trimesh.util.concatenate([small, big]).export(path)
+    (tmp_path / "two.toml").write_text('name = "two"\n[envelope]\nmesh = "two.obj"\n[simulation]\nnodes = 120\n')
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = load_scene(tmp_path / "two.toml")
+        result = simulate(scene, "cpu", handle_signals=False)
+    assert result.converged, (result.phase, result.unfilled)
+    lat = result.states["after_compression"].lattice
+    left = lat.positions[:, 0] < 250.0
+    assert 25 <= left.sum() <= 55  # a third of 120 by volume, give or take the draw
+    assert not (left[lat.edges[:, 0]] != left[lat.edges[:, 1]]).any(), "a strut crosses the gap"
+    assert fill_verdict(result.fill["after_compression"], scene.params.fill) == []
+    assert np.isfinite(lat.positions).all()

@@ -135,6 +135,11 @@ class Controller:
     refill_target: float = 0.0
     """l0 that ``refill`` grows to in ``relax``: l0_before, raised by ``refill_growth`` each time the still lattice
     was found not to fill the envelope (``fill_probe``), up to the relax cap."""
+    relax_lowerings: int = 0
+    """Lowerings of l0 in the current ``relax``."""
+    refill_settled: bool = False
+    """The refill stopped where the valence band let it (``jam_min_flips`` lowerings in this relax: the refill and
+    the band would alternate for ever); the fill probe no longer raises the target."""
     iteration: int = 0
     counters: ControllerCounters = field(default_factory=ControllerCounters)
     fill_probe: Callable[[], bool] | None = None
@@ -182,6 +187,8 @@ class Controller:
             self.lowered = True
             self.counters.lower += 1
             self._window_lowers += 1
+            if self.phase is Phase.RELAX:
+                self._lowered_in_relax()
         elif low:
             rule = "raise"
             self.l0 += step
@@ -270,11 +277,18 @@ class Controller:
             else:
                 self._enter(Phase.PAD_DOWN)
 
+    def _lowered_in_relax(self) -> None:
+        """Count a lowering in relax; at ``jam_min_flips`` of them the refill stops at this l0 (``refill_settled``)."""
+        self.relax_lowerings += 1
+        if self.relax_lowerings >= self.params.jam_min_flips and not self.refill_settled:
+            self.refill_settled = True
+            self.refill_target = min(self.refill_target, self.l0)
+
     def _refill_more(self) -> bool:
         """At the end of ``relax``: whether the still lattice misses the envelope (``fill_probe``) and l0 may grow
         further; then the refill target rises by ``refill_growth`` (at most to the relax cap) and ``relax`` goes on."""
         p = self.params
-        if not p.refill or self.fill_probe is None:
+        if not p.refill or self.fill_probe is None or self.refill_settled:
             return False
         cap = p.relax_l0_cap * self.l0_before if p.relax_l0_cap > 0 else math.inf
         if self.refill_target >= cap or self.fill_probe():
@@ -288,6 +302,7 @@ class Controller:
         self.lowered = False
         if phase is Phase.RELAX:
             self.refill_target = self.l0_before
+            self.relax_lowerings, self.refill_settled = 0, False
 
     def _jam_check(self) -> tuple[float, int]:
         p = self.params

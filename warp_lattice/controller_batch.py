@@ -172,6 +172,8 @@ class BatchController:
         self._lowered = flag(c.lowered for c in ctrls)
         self._l0_before = f64(c.l0_before for c in ctrls)
         self._refill_target = f64(c.refill_target for c in ctrls)
+        self._relax_lowerings = i64(c.relax_lowerings for c in ctrls)
+        self._refill_settled = flag(c.refill_settled for c in ctrls)
         self._fill_checks = i64(c.counters.fill_checks for c in ctrls)
         self._cap_l0 = self._relax_cap * self._l0_before
         self._iteration = i64(c.iteration for c in ctrls)
@@ -249,7 +251,14 @@ class BatchController:
         if any_refill:
             l0 = np.where(refill, np.minimum(l0, self._refill_target), l0)
         np.add.at(self._hist_flat, at, 1)
-        np.logical_or(self._lowered, code == _LOWER, out=self._lowered)
+        lowering = code == _LOWER
+        np.logical_or(self._lowered, lowering, out=self._lowered)
+        in_relax = lowering & (self._phase == RELAX)
+        if np.count_nonzero(in_relax):  # the scalar _lowered_in_relax
+            self._relax_lowerings += in_relax
+            settle = in_relax & (self._relax_lowerings >= self._min_flips) & ~self._refill_settled
+            self._refill_settled |= settle
+            self._refill_target = np.where(settle, np.minimum(self._refill_target, l0), self._refill_target)
         self._iteration += active
         events: list[tuple[int, int, str]] = []  # (world, rank, name); by rank: the order of one scalar update
         changed = False
@@ -297,7 +306,7 @@ class BatchController:
         if self.fill_probe is not None:
             more = np.zeros(len(idx), dtype=bool)
             cap = np.where(self._cap_on, self._cap_l0, np.inf)
-            for k in np.flatnonzero((ph == RELAX) & self._refill_on[idx]).tolist():
+            for k in np.flatnonzero((ph == RELAX) & self._refill_on[idx] & ~self._refill_settled[idx]).tolist():
                 w = int(idx[k])
                 if self._refill_target[w] >= cap[w] or self.fill_probe(w):
                     continue
@@ -324,6 +333,8 @@ class BatchController:
         u = idx[top]
         self._compressions[u] += 1
         self._refill_target[u] = self._l0_before[u]
+        self._relax_lowerings[u] = 0
+        self._refill_settled[u] = False
         self._phase[idx] = np.where(top, RELAX, PAD_HOLD)
         self._lowered[idx] = False
         events.extend((w, 2, "compression_done") for w in u.tolist())
@@ -366,6 +377,7 @@ class BatchController:
         hist, jam_kicks = self._hist.tolist(), self._jam_kicks.tolist()
         window = (self._window_counts(np.arange(len(self.controllers))) - self._window_start).tolist()
         targets, fill_checks = self._refill_target.tolist(), self._fill_checks.tolist()
+        relax_lowerings, settled = self._relax_lowerings.tolist(), self._refill_settled.tolist()
         window_l0, kick_level = self._window_l0.tolist(), self._kick_level.tolist()
         for w, c in enumerate(self.controllers):
             c.phase = PHASES[phase[w]]
@@ -376,6 +388,7 @@ class BatchController:
                     setattr(c.counters, name, hist[w][code])
             c.counters.jam_kicks = jam_kicks[w]
             c.refill_target, c.counters.fill_checks = targets[w], fill_checks[w]
+            c.relax_lowerings, c.refill_settled = relax_lowerings[w], settled[w]
             c._window_breakers, c._window_lowers, c._window_raises = window[w]
             c._window_l0, c._kick_level = window_l0[w], kick_level[w]
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import checkpoint as ck
 from .analysis.basic import basic_measurements
-from .analysis.fill import FillSamples, fill_measurements, fill_verdict
+from .analysis.fill import FillMeter, fill_verdict
 from .compression import Press, plan_press
 from .controller import Controller, Phase, Stats
 from .errors import InvariantError, ParamError
@@ -309,7 +309,9 @@ class _Run:
         self.ctrl = Controller(p.controller, p.compression, scale, pad_top=self.press.top,
                                pad_bottom=self.press.bottom, rng=rng)
         self.checker = InvariantChecker(self.state, envelope, scale.L, sim.winding_accuracy)
-        self._fill_samples: FillSamples | None = None
+        self._meter = FillMeter(envelope, p.fill, self.state.device)
+        self.fill = self._meter.measure
+        """The fill measures of a lattice in this run's envelope (:meth:`FillMeter.measure`)."""
         if p.fill.gate:
             self.ctrl.fill_probe = self.fills
         self.result = Result(scene.name, sim.nodes, sim.seed, str(device), scale, press=self.press)
@@ -327,20 +329,9 @@ class _Run:
                                                     float(snap["max_speed"]), float(snap.get("inset", 0.0)))
                 self.result.fill[name] = self.fill(self.result.states[name].lattice)
 
-    def fill(self, lattice: Lattice, outside: bool = True) -> dict:
-        """The fill measures of ``lattice`` in this run's envelope (the sample points drawn once per run)."""
-        f = self.scene.params.fill
-        if self._fill_samples is None:
-            self._fill_samples = FillSamples.draw(self.envelope, f.surface_samples, f.interior_samples,
-                                                  device=self.state.device)
-        return fill_measurements(lattice, self.envelope, coverage_radius=f.coverage_radius,
-                                 samples=self._fill_samples, outside=outside, device=self.state.device)
-
     def fills(self) -> bool:
-        """Whether the lattice now covers the envelope's surface, leaves no void and reaches its top (the
-        controller's ``fill_probe``: the [fill] thresholds that the refill can change)."""
-        lattice = Lattice(self.state.positions(), self.stepper.springs_now(), self.envelope)
-        return not fill_verdict(self.fill(lattice, outside=False), self.scene.params.fill)
+        """The controller's ``fill_probe``: whether the lattice now fills the envelope (:meth:`FillMeter.fills`)."""
+        return self._meter.fills(self.state.positions(), self.stepper.springs_now())
 
     def snapshot(self, it: int, stats, l0: float, pad: float, inset: float = 0.0) -> Snapshot:
         """The lattice now (positions after the move, springs of this iteration), on the host."""

@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .analysis.fill import FillSamples, fill_measurements, fill_verdict
+from .analysis.fill import FillMeter, fill_verdict
 from .checkpoint import envelope_digest
 from .compression import plan_press
 from .controller import Controller
@@ -108,23 +108,25 @@ def simulate_batch(
     contract = np.array([r.press.mode == "contract" for r in results])
     ceiling = np.array([r.press.ceiling for r in results])
     rest = np.array([r.press.top for r in results])
-    samples: dict[int, FillSamples] = {}
+    meters: dict = {}
 
     def heights(pad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per world, the pad's height and the envelope's inset (``Press.heights``)."""
         return np.where(contract, ceiling, pad), np.where(contract, np.maximum(rest - pad, 0.0), 0.0)
 
-    def fill(w: int, lattice: Lattice, outside: bool = True) -> dict:
-        env, f = specs[w].envelope, scenes[w].params.fill
-        if id(env) not in samples:
-            samples[id(env)] = FillSamples.draw(env, f.surface_samples, f.interior_samples, device=dev)
-        return fill_measurements(lattice, env, coverage_radius=f.coverage_radius, samples=samples[id(env)],
-                                 outside=outside, device=dev)
+    def meter(w: int) -> FillMeter:
+        """World w's fill measures (one meter, and one draw of sample points, per envelope and [fill] section)."""
+        key = (id(specs[w].envelope), scenes[w].params.fill)
+        if key not in meters:
+            meters[key] = FillMeter(specs[w].envelope, scenes[w].params.fill, dev)
+        return meters[key]
+
+    def fill(w: int, lattice: Lattice) -> dict:
+        return meter(w).measure(lattice)
 
     def fills(w: int) -> bool:
-        """The controller's fill probe for world ``w`` (``simulate``'s ``_Run.fills``)."""
-        lattice = Lattice(stepper.positions()[w], stepper.springs_now()[w], specs[w].envelope)
-        return not fill_verdict(fill(w, lattice, outside=False), scenes[w].params.fill)
+        """The controller's fill probe for world ``w`` (as ``simulate``'s)."""
+        return meter(w).fills(stepper.positions()[w], stepper.springs_now()[w])
 
     batch.fill_probe = fills if any(s.params.fill.gate for s in scenes) else None
     nodes = np.array([s.params.simulation.nodes for s in scenes], dtype=np.int64)

@@ -141,6 +141,28 @@ def fill_measurements(lattice: Lattice, envelope: Envelope | None = None, *, cov
     return out
 
 
+class FillMeter:
+    """The fill measures of one envelope under one set of ``[fill]`` parameters, its sample points drawn at the
+    first use: what a run measures its states, its end and its controller's probe with."""
+
+    def __init__(self, envelope: Envelope, params, device="cpu"):
+        self.envelope, self.params, self.device = envelope, params, device
+        self._samples: FillSamples | None = None
+
+    def measure(self, lattice: Lattice, outside: bool = True) -> dict:
+        """:func:`fill_measurements` of ``lattice`` (``outside`` False: without the nodes and struts outside)."""
+        if self._samples is None:
+            self._samples = FillSamples.draw(self.envelope, self.params.surface_samples, self.params.interior_samples,
+                                             device=self.device)
+        return fill_measurements(lattice, self.envelope, coverage_radius=self.params.coverage_radius,
+                                 samples=self._samples, outside=outside, device=self.device)
+
+    def fills(self, positions: np.ndarray, edges: np.ndarray) -> bool:
+        """Whether a lattice covers the surface, leaves no void and reaches the top (the thresholds a refill can
+        change: the controller's fill probe)."""
+        return not fill_verdict(self.measure(Lattice(positions, edges, self.envelope), outside=False), self.params)
+
+
 def fill_verdict(fill: dict, params) -> list[str]:
     """The reasons (one short phrase each) why ``fill`` fails the thresholds of ``params`` (a
     :class:`~warp_lattice.params.FillParams`); empty when it passes."""

@@ -44,14 +44,15 @@ def _fill_lines(recs) -> list[str]:
                  f.get("available")]
         if not fills:
             continue
-        ok = sum(1 for r in recs if not r.get("unfilled")) if state == "after_compression" else None
+        ok = sum(1 for r in recs if r.get("converged") and not r.get("unfilled")) \
+            if state == "after_compression" else None
         lines.append(
             f"- Fill of the {state.replace('_', ' ')} states ({len(fills)}; s = the mean strut length): coverage "
             f"{min(f['coverage'] for f in fills):.3f} at least, interior void {max(f['void'] for f in fills):.2f} s "
             f"at most, top gap {max(f['top_gap'] for f in fills):.2f} s at most, "
             f"{sum(f['nodes_outside'] for f in fills)} nodes and {sum(f['struts_outside'] for f in fills)} struts "
-            "outside" + (f"; {ok} of {len(recs)} final lattices pass the run's [fill] thresholds." if ok is not None
-                         else "."))
+            "outside" + (f"; {ok} of {len(recs)} runs converged with a final lattice that passes the [fill] "
+                         "thresholds." if ok is not None else "."))
     return lines
 
 
