@@ -366,20 +366,24 @@ def test_a_still_lattice_that_does_not_fill_refills_further_up_to_the_cap():
     assert capped.phase is Phase.PAD_DOWN and capped.l0 == pytest.approx(101.5)
 
 
-def test_a_refill_the_band_keeps_lowering_stops_where_the_band_lets_it():
-    """Refill and the band alternating (a node passes 12 each time l0 grows back): at jam_min_flips lowerings in one
-    relax the refill target drops to l0 and the fill probe is no longer asked to raise it."""
-    c = make(controller={"jam_min_flips": 5})
+def test_a_refill_that_makes_no_progress_stops_where_the_band_lets_it():
+    """Refill and the band alternating (a node passes 12 each time l0 grows back): once l0 has not passed its highest
+    value of the relax for refill_stall_windows jam windows, the refill target drops to l0 and the fill probe is no
+    longer asked to raise it; a refill that progresses through a few lowerings is not stopped."""
+    c = make(controller={"jam_window": 10, "refill_stall_windows": 3, "jam_min_flips": 1000})
     asked = []
     c.fill_probe = lambda: asked.append(c.l0) or False
     press_down_lowering(c, lowerings=30)
-    for _ in range(4):
-        assert c.update(EQUILIBRIUM).rule == "refill" and c.update(HIGH).rule == "lower"
-    assert not c.refill_settled and c.refill_target == pytest.approx(100.0)
-    c.update(EQUILIBRIUM)
-    c.update(HIGH)  # the fifth lowering in this relax
-    assert c.refill_settled and c.refill_target == pytest.approx(c.l0)
-    d = c.update(EQUILIBRIUM)
-    assert d.rule == "equilibrium" and asked == [] and c.phase is Phase.PAD_DOWN
+    for _ in range(5):  # progress: two refills for each lowering
+        c.update(EQUILIBRIUM), c.update(EQUILIBRIUM), c.update(HIGH)
+    assert not c.refill_settled and c.relax_peak == pytest.approx(97.6) and c.l0 == pytest.approx(97.5)
+    for _ in range(14):  # no progress: a refill back to the peak, a lowering, for 28 iterations
+        c.update(EQUILIBRIUM), c.update(HIGH)
+    assert not c.refill_settled
+    c.update(EQUILIBRIUM)  # the 30th iteration without a new peak: the refill stops at this l0
+    assert c.refill_settled and c.refill_target == pytest.approx(97.6)
+    assert c.update(HIGH).rule == "lower" and c.refill_target == pytest.approx(97.6)
+    assert [c.update(EQUILIBRIUM).rule for _ in range(2)] == ["refill", "equilibrium"]
+    assert asked == [] and c.phase is Phase.PAD_DOWN
     to_phase(c, Phase.RELAX)
-    assert not c.refill_settled and c.relax_lowerings == 0 and c.refill_target == pytest.approx(c.l0_before)
+    assert not c.refill_settled and c.relax_peak == c.l0 and c.refill_target == pytest.approx(c.l0_before)

@@ -173,7 +173,7 @@ def test_batch_equals_scalar_controllers_on_random_streams():
     assert 0 < batch.done.sum() < b and (batch.compressions == [c.compressions for c in ref]).all()
     assert asked_batch == asked_ref and sum(asked_ref) > 10  # the fill probe asked of the same worlds, as often
     assert sum(c.counters.refill for c in ref) > 0 and sum(c.counters.fill_checks for c in ref) > 0
-    assert any(c.refill_settled for c in ref) or sum(c.relax_lowerings for c in ref) > 0
+    assert any(c.refill_settled for c in ref)  # a refill stalled and stopped (the scalar and batch alike)
     batch.sync_to()
     for c in mine:
         c.fill_probe = None

@@ -135,11 +135,14 @@ class Controller:
     refill_target: float = 0.0
     """l0 that ``refill`` grows to in ``relax``: l0_before, raised by ``refill_growth`` each time the still lattice
     was found not to fill the envelope (``fill_probe``), up to the relax cap."""
-    relax_lowerings: int = 0
-    """Lowerings of l0 in the current ``relax``."""
+    relax_peak: float = 0.0
+    """The highest l0 of the current ``relax``..."""
+    relax_peak_iteration: int = 0
+    """...and the iteration it was reached at."""
     refill_settled: bool = False
-    """The refill stopped where the valence band let it (``jam_min_flips`` lowerings in this relax: the refill and
-    the band would alternate for ever); the fill probe no longer raises the target."""
+    """The refill stopped where the valence band let it: its l0 had not passed its highest value for
+    ``refill_stall_windows`` jam windows (the refill and the band alternating without progress); the fill probe no
+    longer raises the target."""
     iteration: int = 0
     counters: ControllerCounters = field(default_factory=ControllerCounters)
     fill_probe: Callable[[], bool] | None = None
@@ -187,8 +190,7 @@ class Controller:
             self.lowered = True
             self.counters.lower += 1
             self._window_lowers += 1
-            if self.phase is Phase.RELAX:
-                self._lowered_in_relax()
+
         elif low:
             rule = "raise"
             self.l0 += step
@@ -206,6 +208,8 @@ class Controller:
             self.counters.equilibrium += 1
             self._on_equilibrium(events)
         self.l0 = max(self.l0, 0.0)
+        if self.phase is Phase.RELAX and not self.refill_settled:
+            self._track_refill()
         if travelling is not None:  # the pad moves after the rules judged the iteration it was used in
             self._move_pad(events)
 
@@ -277,12 +281,15 @@ class Controller:
             else:
                 self._enter(Phase.PAD_DOWN)
 
-    def _lowered_in_relax(self) -> None:
-        """Count a lowering in relax; at ``jam_min_flips`` of them the refill stops at this l0 (``refill_settled``)."""
-        self.relax_lowerings += 1
-        if self.relax_lowerings >= self.params.jam_min_flips and not self.refill_settled:
+    def _track_refill(self) -> None:
+        """The refill's progress: a new highest l0, or, after ``refill_stall_windows`` jam windows without one while
+        l0 is below its target, the refill stops at this l0 (``refill_settled``)."""
+        if self.l0 > self.relax_peak:
+            self.relax_peak, self.relax_peak_iteration = self.l0, self.iteration
+        elif self.l0 < self.refill_target and self.iteration - self.relax_peak_iteration >= (
+                self.params.refill_stall_windows * self.params.jam_window):
             self.refill_settled = True
-            self.refill_target = min(self.refill_target, self.l0)
+            self.refill_target = self.l0
 
     def _refill_more(self) -> bool:
         """At the end of ``relax``: whether the still lattice misses the envelope (``fill_probe``) and l0 may grow
@@ -302,7 +309,7 @@ class Controller:
         self.lowered = False
         if phase is Phase.RELAX:
             self.refill_target = self.l0_before
-            self.relax_lowerings, self.refill_settled = 0, False
+            self.relax_peak, self.relax_peak_iteration, self.refill_settled = self.l0, self.iteration, False
 
     def _jam_check(self) -> tuple[float, int]:
         p = self.params

@@ -172,8 +172,10 @@ class BatchController:
         self._lowered = flag(c.lowered for c in ctrls)
         self._l0_before = f64(c.l0_before for c in ctrls)
         self._refill_target = f64(c.refill_target for c in ctrls)
-        self._relax_lowerings = i64(c.relax_lowerings for c in ctrls)
+        self._relax_peak = f64(c.relax_peak for c in ctrls)
+        self._relax_peak_it = i64(c.relax_peak_iteration for c in ctrls)
         self._refill_settled = flag(c.refill_settled for c in ctrls)
+        self._stall = i64(p.refill_stall_windows * p.jam_window for p in params)
         self._fill_checks = i64(c.counters.fill_checks for c in ctrls)
         self._cap_l0 = self._relax_cap * self._l0_before
         self._iteration = i64(c.iteration for c in ctrls)
@@ -251,14 +253,7 @@ class BatchController:
         if any_refill:
             l0 = np.where(refill, np.minimum(l0, self._refill_target), l0)
         np.add.at(self._hist_flat, at, 1)
-        lowering = code == _LOWER
-        np.logical_or(self._lowered, lowering, out=self._lowered)
-        in_relax = lowering & (self._phase == RELAX)
-        if np.count_nonzero(in_relax):  # the scalar _lowered_in_relax
-            self._relax_lowerings += in_relax
-            settle = in_relax & (self._relax_lowerings >= self._min_flips) & ~self._refill_settled
-            self._refill_settled |= settle
-            self._refill_target = np.where(settle, np.minimum(self._refill_target, l0), self._refill_target)
+        np.logical_or(self._lowered, code == _LOWER, out=self._lowered)
         self._iteration += active
         events: list[tuple[int, int, str]] = []  # (world, rank, name); by rank: the order of one scalar update
         changed = False
@@ -277,6 +272,7 @@ class BatchController:
         if np.count_nonzero(negative):
             l0[negative & active] = 0.0
         self._l0 = _readonly(l0)
+        self._track_refill(l0)
 
         if self._any_travel:  # the masks of the phases at the start of the update
             x = self._pad + self._pad_delta
@@ -298,6 +294,20 @@ class BatchController:
             events.sort()
         return BatchDecision(self._l0, self._pad, _readonly(public), sigma, seed,
                              [(w, name) for w, _, name in events])
+
+    def _track_refill(self, l0: np.ndarray) -> None:
+        """The scalar ``_track_refill`` of the worlds in relax after this update's equilibria (before the pad's)."""
+        watch = (self._phase == RELAX) & ~self._refill_settled
+        if not np.count_nonzero(watch):
+            return
+        it = self._iteration
+        rise = watch & (l0 > self._relax_peak)
+        self._relax_peak = np.where(rise, l0, self._relax_peak)
+        self._relax_peak_it = np.where(rise, it, self._relax_peak_it)
+        stall = watch & ~rise & (l0 < self._refill_target) & (it - self._relax_peak_it >= self._stall)
+        if np.count_nonzero(stall):
+            self._refill_settled |= stall
+            self._refill_target = np.where(stall, l0, self._refill_target)
 
     def _on_equilibrium(self, idx: np.ndarray, l0: np.ndarray, events: list) -> None:
         """Equilibrium in grow, pad_hold or relax (worlds idx): the next phase; a world in relax that does not fill
@@ -333,7 +343,8 @@ class BatchController:
         u = idx[top]
         self._compressions[u] += 1
         self._refill_target[u] = self._l0_before[u]
-        self._relax_lowerings[u] = 0
+        self._relax_peak[u] = self._l0[u]
+        self._relax_peak_it[u] = self._iteration[u]
         self._refill_settled[u] = False
         self._phase[idx] = np.where(top, RELAX, PAD_HOLD)
         self._lowered[idx] = False
@@ -377,7 +388,8 @@ class BatchController:
         hist, jam_kicks = self._hist.tolist(), self._jam_kicks.tolist()
         window = (self._window_counts(np.arange(len(self.controllers))) - self._window_start).tolist()
         targets, fill_checks = self._refill_target.tolist(), self._fill_checks.tolist()
-        relax_lowerings, settled = self._relax_lowerings.tolist(), self._refill_settled.tolist()
+        peaks, peak_its = self._relax_peak.tolist(), self._relax_peak_it.tolist()
+        settled = self._refill_settled.tolist()
         window_l0, kick_level = self._window_l0.tolist(), self._kick_level.tolist()
         for w, c in enumerate(self.controllers):
             c.phase = PHASES[phase[w]]
@@ -388,7 +400,7 @@ class BatchController:
                     setattr(c.counters, name, hist[w][code])
             c.counters.jam_kicks = jam_kicks[w]
             c.refill_target, c.counters.fill_checks = targets[w], fill_checks[w]
-            c.relax_lowerings, c.refill_settled = relax_lowerings[w], settled[w]
+            c.relax_peak, c.relax_peak_iteration, c.refill_settled = peaks[w], peak_its[w], settled[w]
             c._window_breakers, c._window_lowers, c._window_raises = window[w]
             c._window_l0, c._kick_level = window_l0[w], kick_level[w]
 

@@ -164,6 +164,9 @@ class ControllerParams:
     refill_growth: float = 0.01
     """When the lattice is still after its refill but does not fill the envelope (the ``[fill]`` thresholds), the
     refill target rises by this fraction and relax goes on, up to relax_l0_cap times the l0 before compression."""
+    refill_stall_windows: int = 5
+    """A refill whose l0 has not passed its highest value of the relax for this many jam windows (the refill and
+    the valence band alternating without progress) stops at the l0 it has."""
     jam_window: int = 1000
     """Failure mode 3: iterations per window of the alternation detector."""
     jam_min_flips: int = 20
@@ -201,6 +204,8 @@ class ControllerParams:
         _check(self.relax_l0_cap == 0 or self.relax_l0_cap >= 1, "controller.relax_l0_cap", self.relax_l0_cap,
                "must be 0 (off) or >= 1")
         _check(0 < self.refill_growth <= 0.5, "controller.refill_growth", self.refill_growth, "must lie in (0, 0.5]")
+        _check(self.refill_stall_windows >= 1, "controller.refill_stall_windows", self.refill_stall_windows,
+               "must be at least 1")
         _check(self.jam_window >= 10, "controller.jam_window", self.jam_window, "must be at least 10")
         _check(self.jam_min_flips >= 1, "controller.jam_min_flips", self.jam_min_flips, "must be at least 1")
         _check(self.jam_max_net_steps >= 0, "controller.jam_max_net_steps", self.jam_max_net_steps, "must be >= 0")
