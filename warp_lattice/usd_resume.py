@@ -1,15 +1,17 @@
 """Continue the USD of an interrupted run when it is resumed (``warp-lattice run ... --resume FILE --out SAME.usda``).
 
 :class:`AppendingUsdRecorder` is a :class:`~warp_lattice.record.usd.UsdRecorder` that, before
-its first sample, copies from the existing file the time samples of the iterations in the
-checkpoint's log (later ones, written after the checkpoint by the run that was interrupted, and
-its closing off-schedule sample are dropped: the resumed run writes its own), then appends from
-the next time code on. The result reads as one uninterrupted run. The states (``/Lattice/States``) come
-from the checkpoint. Samples that the interrupted run never saved to disk are missing: after
-SIGINT/SIGTERM there are none (the USD is saved at the end); after a hard kill, those since its
-last save (every 25 samples, at each state, and at a checkpoint at most once a minute). If the
-file cannot be read as a warp_lattice USD, a warning says so and the samples start at the resume
-point.
+its first sample, copies from the existing file (composed with its clips, if the interrupted run
+never reached its end) the time samples of the iterations in the checkpoint's log (later ones,
+written after the checkpoint by the run that was interrupted, and its closing off-schedule sample
+are dropped: the resumed run writes its own), then appends from the next time code on. The result
+holds every sample an uninterrupted run would: the USD is saved before every checkpoint is
+written, so after SIGINT/SIGTERM or a hard kill the file is never behind the checkpoint (only a
+save that failed, a full disk, leaves a gap: a warning names it). The file's metadata
+(``warp_lattice:resumed_from``) and the report say that the run was resumed; the states
+(``/Lattice/States``) come from the checkpoint. If the file cannot be read as a warp_lattice USD, a
+warning says so and the samples start at the resume point. :func:`usd_run_id` reads the run
+identity a file records, so that a resume can refuse a file that another run has written since.
 """
 
 from __future__ import annotations
@@ -26,25 +28,36 @@ _METADATA = ("interpolation", "elementSize")
 class AppendingUsdRecorder(UsdRecorder):
     """A USD recorder that keeps the samples of the run it resumes: those of ``iterations`` (the checkpoint's log)."""
 
-    def __init__(self, path: str | Path, iterations, **kwargs):
+    def __init__(self, path: str | Path, iterations, resume_iteration: int | None = None, **kwargs):
         super().__init__(path, **kwargs)
         self.iterations = {int(i) for i in iterations}
-        self.resume_iteration = max(self.iterations, default=0)
-        self.kept = 0
+        self.resume_iteration = max(self.iterations, default=0) if resume_iteration is None else resume_iteration
+        self.kept_samples = 0
         """Time samples carried over from the existing file."""
+        self.missing: list[int] = []
+        """Iterations of the checkpoint's log that the existing file lacks (a save that failed before)."""
 
     @classmethod
     def for_checkpoint(cls, path: str | Path, checkpoint, **kwargs) -> AppendingUsdRecorder:
         """The recorder that continues ``path`` for a run resumed from ``checkpoint``."""
-        return cls(path, [row["iteration"] for row in checkpoint.log], **kwargs)
+        return cls(path, [row["iteration"] for row in checkpoint.log], resume_iteration=checkpoint.iteration,
+                   **kwargs)
 
     def begin(self, scene, result) -> None:
         old = self._open_existing()
         super().begin(scene, result)
         if old is not None:
-            self.kept = self._copy_samples(old)
-            if self.kept:  # toward the budget: the file so far (an upper bound of what is kept of it)
+            data = old.GetRootLayer().customLayerData
+            self.resumed_from = [int(i) for i in data.get("warp_lattice:resumed_from", [])]
+            self._stale_clips = _clip_folders(old, self.path)
+            self.kept_samples = self._copy_samples(old)
+            if self.kept_samples:  # toward the budget: the file so far (an upper bound of what is kept of it)
                 self.bytes_planned += float(self.path.stat().st_size)
+        self.resumed_from.append(int(self.resume_iteration))
+        if self.missing:
+            warnings.warn(f"{str(self.path)!r} lacks the samples of {len(self.missing)} iterations before the "
+                          f"checkpoint (from {self.missing[0]:,} to {self.missing[-1]:,}: a save of the interrupted "
+                          "run failed); the resumed file goes on without them", stacklevel=3)
 
     def _open_existing(self):
         from pxr import Usd
@@ -52,8 +65,10 @@ class AppendingUsdRecorder(UsdRecorder):
         try:
             stage = Usd.Stage.Open(str(self.path))
         except Exception as exc:  # pxr raises Tf errors of its own kinds
-            warnings.warn(f"cannot continue {str(self.path)!r} ({exc}); it is rewritten from iteration "
-                          f"{self.resume_iteration} on", stacklevel=3)
+            from .record.files import os_error_line
+
+            warnings.warn(f"cannot continue {str(self.path)!r} ({os_error_line(exc)}); it is rewritten from "
+                          f"iteration {self.resume_iteration} on", stacklevel=3)
             return None
         prim = stage.GetPrimAtPath("/Lattice") if stage else None
         if not prim or not prim.GetAttribute("warp_lattice:iteration"):
@@ -65,9 +80,12 @@ class AppendingUsdRecorder(UsdRecorder):
     def _copy_samples(self, old) -> int:
         iteration = old.GetPrimAtPath("/Lattice").GetAttribute("warp_lattice:iteration")
         keep = sorted(t for t in iteration.GetTimeSamples() if iteration.Get(t) in self.iterations)
+        have = {int(iteration.Get(t)) for t in keep}
+        self.missing = sorted(i for i in self.iterations if i > max(have, default=-1))  # a tail the file lacks
         wanted = set(keep)
+        renumber = {t: float(k) for k, t in enumerate(keep)}
         for path in _TIME_SAMPLED_PRIMS:
-            src, dst = old.GetPrimAtPath(path), self.out.stage.GetPrimAtPath(path)
+            src, dst = old.GetPrimAtPath(path), self.timeline_stage.GetPrimAtPath(path)
             if not src or not dst:
                 continue
             for attr in src.GetAttributes():
@@ -81,9 +99,37 @@ class AppendingUsdRecorder(UsdRecorder):
                     if attr.HasAuthoredMetadata(key):
                         target.SetMetadata(key, attr.GetMetadata(key))
                 for t in times:
-                    target.Set(attr.Get(t), t)
+                    target.Set(attr.Get(t), renumber[t])
+        self._iterations = [int(iteration.Get(t)) for t in keep]
+        self.frame = len(keep)
         if keep:
-            self.frame = int(keep[-1]) + 1
-            self.out.stage.SetEndTimeCode(keep[-1])
-            self.out.save()
+            self._save()
         return len(keep)
+
+
+def _clip_folders(stage, path: Path) -> list[Path]:
+    """The clip folders (``.NAME.RUN.clips`` beside ``path``) that the file at ``path`` lists."""
+    from pxr import Usd
+
+    prim = stage.GetPrimAtPath("/Lattice")
+    folders = []
+    for asset in Usd.ClipsAPI(prim).GetClipAssetPaths() if prim else []:
+        parts = Path(asset.path).parts
+        name = parts[1] if len(parts) > 1 and parts[0] == "." else parts[0] if parts else ""
+        if name.startswith(".") and name.endswith(".clips"):
+            folders.append(path.parent / name)
+    return sorted(set(folders))
+
+
+def usd_run_id(path: str | Path) -> str | None:
+    """The run identity a warp_lattice USD records (``customLayerData``), "" if it records none, None if the file
+    cannot be read as USD."""
+    from pxr import Sdf
+
+    try:
+        layer = Sdf.Layer.OpenAsAnonymous(str(path), metadataOnly=True)
+    except Exception:
+        return None
+    if layer is None:
+        return None
+    return str(layer.customLayerData.get("warp_lattice:run_id", ""))

@@ -192,16 +192,34 @@ class LatticeStage:
         scope.CreateVisibilityAttr(self._UsdGeom.Tokens.invisible)
 
     def save(self) -> None:
-        tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
+        """Export the stage atomically (:func:`export_layer`)."""
+        export_layer(self.stage.GetRootLayer(), self.path)
+
+
+def export_layer(layer, path: str | Path) -> None:
+    """Write a USD layer to ``path`` through :func:`~warp_lattice.record.files.atomic_write` (a unique temporary
+    name beside it, then a rename): text layers are written by Python (an error is the system's one line), binary
+    ones by the USD library, whose errors are cut to their cause. Raises OSError naming ``path``."""
+    from .files import atomic_write, os_error_line
+
+    path = Path(path)
+    if path.suffix.lower() == ".usda":
         try:
-            if not self.stage.GetRootLayer().Export(str(tmp)):
-                raise OutputError(f"USD {str(self.path)!r} cannot be written (the USD library refused {str(tmp)!r})")
-            os.replace(tmp, self.path)
-        except BaseException as exc:  # an interrupt or a full disk: the last good file stays, the partial one goes
-            tmp.unlink(missing_ok=True)
-            if isinstance(exc, Exception) and not isinstance(exc, (OSError, OutputError)):  # pxr's Tf errors
-                raise OutputError(f"USD {str(self.path)!r} cannot be written: {exc}") from exc
-            raise
+            text = layer.ExportToString()
+        except Exception as exc:  # pxr's Tf errors
+            raise OutputError(f"USD {str(path)!r} cannot be written: {os_error_line(exc)}") from None
+        atomic_write(path, lambda tmp, fh: fh.write(text.encode()))
+        return
+
+    def export(tmp: Path, fh) -> None:
+        try:
+            ok = layer.Export(str(tmp))
+        except Exception as exc:  # pxr's Tf errors: many lines of C++ context; the cause is one of them
+            raise OSError(None, os_error_line(exc), str(path)) from None
+        if not ok:
+            raise OutputError(f"USD {str(path)!r} cannot be written (the USD library refused {tmp.name!r})")
+
+    atomic_write(path, export)
 
 
 def _extent(points: np.ndarray, width: float):
@@ -213,11 +231,23 @@ def _extent(points: np.ndarray, width: float):
 
 
 class UsdRecorder(Recorder):
-    """Writes a USD stage (``.usda`` text or ``.usdc``/``.usd`` binary) of a run.
+    """Writes a USD stage (``.usda`` text or ``.usdc``/``.usd`` binary) of a run, appending as it goes.
 
-    The stage is built in memory and exported atomically (temporary file, then rename) at
-    every before/after state, every ``save_every`` samples and at the end, so an
-    interrupted run leaves a valid file.
+    The static part (the envelope, the materials, the states) is kept in one in-memory layer and the time samples
+    in another. On the way (every ``save_every`` samples, at most once every ``save_seconds``; at every state and
+    whenever :meth:`save` is called, at each checkpoint) the samples since the last save are written to a new
+    *value clip* (``.NAME.RUN.clips/NNNNN.usdc`` beside the file) and the file itself is rewritten as the static
+    part and the list of clips: each save costs the new samples and the static part, never the samples already on
+    disk, so the cost of the whole timeline is linear in its samples (``--every 1`` works). The file is valid at
+    every moment (a reader composes the clips); at the end it is written once as one self-contained layer (the
+    clips flattened into it) and the clips are removed. The layer's ``customLayerData`` says
+    ``warp_lattice:run_id``, ``warp_lattice:complete`` (false until that end), ``warp_lattice:saved_iteration``
+    (the iteration of its last sample) and ``warp_lattice:resumed_from`` (the checkpoints a resumed run went on
+    from).
+
+    A save that fails (a full disk, a folder that became read-only) is noted in :attr:`failure` with one warning:
+    the run goes on, the file on disk stays the last good save, and the next save tries again with everything
+    since then.
 
     What it keeps of the run's samples: every ``stride``-th (1: all), and the last one always (the final
     lattice); with ``timeline`` off, only the last one (with the envelope and the two states: for huge runs).
@@ -226,12 +256,12 @@ class UsdRecorder(Recorder):
     """
 
     def __init__(self, path: str | Path, frames_per_second: float = 24.0, save_every: int = 25, *, stride: int = 1,
-                 budget: float | None = None, timeline: bool = True):
+                 budget: float | None = None, timeline: bool = True, save_seconds: float = 1.0):
         if stride < 1:
             raise ValueError(f"stride = {stride} must be at least 1")
         self.path = Path(path)
         self.fps = frames_per_second
-        self.save_every = save_every
+        self.save_every, self.save_seconds = save_every, save_seconds
         self.stride, self.budget, self.timeline = stride, budget, timeline
         self.frame = 0
         self.received = 0
@@ -242,29 +272,66 @@ class UsdRecorder(Recorder):
         """The last sample given and not written (written at the end: the final lattice is always in the file)."""
         self.budget_hit_at: int | None = None
         """The iteration whose sample would have passed ``budget`` (None: it was never reached)."""
+        self.run_id = ""
+        self.resumed_from: list[int] = []
+        """The iterations a resumed run went on from (its checkpoints), oldest first."""
+        self.failure: dict | None = None
+        """The first failed save: {path, error, iteration, saved_iteration} (None: every save succeeded)."""
+        self.failures = 0
+        self.saved_iteration: int | None = None
+        """The iteration of the last sample in the file on disk (None: nothing saved yet)."""
+        self.complete = False
+        """The file on disk is the whole run in one layer (the end was written)."""
+        self._iterations: list[int] = []
+        self._chunks: list[tuple[str, int, int]] = []
+        self._flushed = 0
+        self._last_save = 0.0
+        self._stale_clips: list[Path] = []
 
     def begin(self, scene, result: Result) -> None:
+        from pxr import Usd, UsdGeom
+
         doc = f"warp_lattice: scene {scene.name}, {result.nodes} nodes, seed {result.seed}"
         if self.stride > 1 or not self.timeline:
             doc += (f"; every {self.stride}th sample and the last" if self.timeline else
                     "; the final lattice only (no timeline)")
+        self.run_id = getattr(result, "run_id", "") or self.run_id
         self.out = out = LatticeStage(self.path, scene.params.envelope.meters_per_unit, result.scale.spacing, doc,
                                       self.fps)
-        self.iteration_attr = out.attribute(out.root, "warp_lattice:iteration", "Int")
-        self.l0_attr = out.attribute(out.root, "warp_lattice:l0", "Double")
-        self.phase_attr = out.attribute(out.root, "warp_lattice:phase", "String")
+        for name, type_name in (("iteration", "Int"), ("l0", "Double"), ("phase", "String")):
+            out.attribute(out.root, f"warp_lattice:{name}", type_name)  # declared; the values are time samples
         out.write_envelope(scene.envelope)
-        self.nodes, self.struts = out.define_lattice("/Lattice", result.nodes)
+        out.define_lattice("/Lattice", result.nodes)
+        self.timeline_stage = ts = Usd.Stage.CreateInMemory()
+        root = UsdGeom.Xform.Define(ts, "/Lattice").GetPrim()
+        self.iteration_attr = out.attribute(root, "warp_lattice:iteration", "Int")
+        self.l0_attr = out.attribute(root, "warp_lattice:l0", "Double")
+        self.phase_attr = out.attribute(root, "warp_lattice:phase", "String")
+        self.nodes = UsdGeom.Points.Define(ts, "/Lattice/Nodes")
+        self.nodes.CreateIdsAttr()
+        self.struts = UsdGeom.BasisCurves.Define(ts, "/Lattice/Struts")
+        self.struts.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform)
+        self._clips_dir = self._clips_folder()
         for name, snap in result.states.items():  # states reached before begin (resume)
-            self.state(name, snap)
+            self._author_state(name, snap)
 
     @property
     def stage(self):
+        """The static part (the envelope, the materials, the states); the samples are in ``timeline_stage``."""
         return self.out.stage
 
     @property
     def samples_written(self) -> int:
         return self.frame
+
+    def _clips_folder(self) -> Path:
+        from .files import name_max
+
+        tail = f".{(self.run_id or 'run')[:12]}.clips"
+        stem = self.path.name
+        while len(os.fsencode(f".{stem}{tail}")) > name_max(self.path.parent if str(self.path.parent) else "."):
+            stem = stem[:-1]
+        return self.path.with_name(f".{stem}{tail}")
 
     def _cost(self, snapshot: Snapshot) -> float:
         from .usd_size import sample_bytes
@@ -292,19 +359,21 @@ class UsdRecorder(Recorder):
         self._write_sample(snapshot)
 
     def _write_sample(self, snapshot: Snapshot) -> None:
+        import time
+
         self.pending = None
         t = float(self.frame)
         self.out.write_lattice(self.nodes, self.struts, snapshot.lattice, t)
         self.iteration_attr.Set(int(snapshot.iteration), t)
         self.l0_attr.Set(float(snapshot.l0), t)
         self.phase_attr.Set(snapshot.phase, t)
-        self.out.stage.SetEndTimeCode(t)
+        self._iterations.append(int(snapshot.iteration))
         self.bytes_planned += self._cost(snapshot)
         self.frame += 1
-        if self.frame % self.save_every == 0:
-            self.out.save()
+        if self.frame - self._flushed >= self.save_every and time.monotonic() - self._last_save >= self.save_seconds:
+            self._save()
 
-    def state(self, name: str, snapshot: Snapshot) -> None:
+    def _author_state(self, name: str, snapshot: Snapshot) -> None:
         out = self.out
         out.states_scope()
         path = f"/Lattice/States/{name}"
@@ -314,15 +383,169 @@ class UsdRecorder(Recorder):
         nodes, struts = out.define_lattice(path, snapshot.lattice.n_nodes)
         out.write_lattice(nodes, struts, snapshot.lattice)
         self.bytes_planned += self._cost(snapshot)
-        out.save()
+
+    def state(self, name: str, snapshot: Snapshot) -> None:
+        self._author_state(name, snapshot)
+        self._save()
 
     def end(self, result: Result) -> None:
         if self.pending is not None:  # the final lattice, skipped by the stride, the budget or --states-only
             self._write_sample(self.pending)
-        self.out.save()
+        if not self._save(final=True) and self.saved_iteration is None:  # no file lists the clips: they go
+            import shutil
+
+            shutil.rmtree(self._clips_dir, ignore_errors=True)
 
     def save(self) -> None:
-        self.out.save()
+        """Bring the file on disk up to the last sample (a checkpoint calls it: the USD is never behind one)."""
+        self._save()
+
+    # --- the files -------------------------------------------------------------------------------------------------
+
+    def _metadata(self, layer, complete: bool) -> None:
+        data = dict(layer.customLayerData)
+        data.update({"warp_lattice:run_id": self.run_id, "warp_lattice:complete": complete,
+                     "warp_lattice:samples": self.frame,
+                     "warp_lattice:saved_iteration": self._iterations[-1] if self._iterations else -1})
+        if self.resumed_from:
+            from pxr import Vt
+
+            data["warp_lattice:resumed_from"] = Vt.IntArray([int(i) for i in self.resumed_from])
+        layer.customLayerData = data
+        end = max(self.frame - 1, 0)
+        layer.endTimeCode = float(end)
+
+    def _save(self, final: bool = False) -> bool:
+        """Write the file (``final``: the whole run as one layer, else the new samples as a clip and the file that
+        lists the clips; a final write that fails falls back to that smaller one). A failure is noted, warned about
+        once, and leaves the last good file."""
+        import time
+
+        self._last_save = time.monotonic()
+        error = None
+        if final:
+            try:
+                self._write_final()
+                self._saved()
+                return True
+            except (OSError, OutputError) as exc:
+                error = exc
+        try:
+            self._write_clipped()
+            self._saved()
+        except (OSError, OutputError) as exc:
+            error = error or exc
+        if error is None:
+            return True
+        self._note(error)
+        return False
+
+    def _saved(self) -> None:
+        self.saved_iteration = self._iterations[-1] if self._iterations else self.saved_iteration
+        if self.failure is not None:
+            self.failure["saved_iteration"] = self.saved_iteration
+
+    def _note(self, exc: BaseException) -> None:
+        from .files import os_error_line
+
+        self.failures += 1
+        if self.failure is not None:
+            return
+        iteration = self._iterations[-1] if self._iterations else None
+        error = str(exc) if isinstance(exc, OutputError) else os_error_line(exc)
+        self.failure = {"path": str(self.path), "error": error, "iteration": iteration,
+                        "saved_iteration": self.saved_iteration,
+                        "message": f"USD {str(self.path)!r} could not be written"
+                                   + (f" at iteration {iteration:,}" if iteration is not None else "") + f": {error}"}
+        warnings.warn(f"{self.failure['message']} ({self.kept()}); the run goes on, later saves try again",
+                      stacklevel=4)
+
+    def kept(self) -> str:
+        """What the file on disk holds, in words (for a failure's message)."""
+        if self.saved_iteration is None:
+            return "no save of this run is on disk"
+        if self.complete:
+            return f"{str(self.path)!r} holds the whole run"
+        return (f"{str(self.path)!r} holds the save of iteration {self.saved_iteration:,}"
+                + (f", its samples as clips in {self._clips_dir.name!r}" if self._chunks else ""))
+
+    def _write_clipped(self) -> None:
+        from pxr import Sdf, Usd
+
+        if self.frame > self._flushed:  # the new samples, as one more clip
+            first, last = self._flushed, self.frame - 1
+            self._clips_dir.mkdir(exist_ok=True)
+            name = f"{len(self._chunks):05d}.usdc"
+            export_layer(self._chunk(first, last), self._clips_dir / name)
+            self._chunks.append((f"./{self._clips_dir.name}/{name}", first, last))
+            self._flushed = self.frame
+        layer = Sdf.Layer.CreateAnonymous(self.path.suffix)
+        layer.TransferContent(self.out.stage.GetRootLayer())
+        if self._chunks:
+            stage = Usd.Stage.Open(layer)  # (kept: a prim lives as long as its stage)
+            clips = Usd.ClipsAPI(stage.GetPrimAtPath("/Lattice"))
+            clips.SetClipAssetPaths(Sdf.AssetPathArray([c[0] for c in self._chunks]))
+            clips.SetClipPrimPath("/Lattice")
+            clips.SetClipActive([(float(first), float(k)) for k, (_, first, _) in enumerate(self._chunks)])
+            clips.SetClipTimes([(float(t), float(t)) for _, first, last in self._chunks
+                                for t in ((first, last) if last > first else (first,))])
+        self._metadata(layer, complete=False)
+        export_layer(layer, self.path)
+        self._drop_stale_clips()
+
+    def _chunk(self, first: int, last: int):
+        """A layer with the time samples of frames ``first..last`` (the clip's content)."""
+        from pxr import Sdf
+
+        src = self.timeline_stage.GetRootLayer()
+        chunk = Sdf.Layer.CreateAnonymous(".usdc")
+        times = [float(t) for t in range(first, last + 1)]
+        for prim_path in ("/Lattice", "/Lattice/Nodes", "/Lattice/Struts"):
+            spec = src.GetPrimAtPath(prim_path)
+            if not spec:
+                continue
+            dst = Sdf.CreatePrimInLayer(chunk, prim_path)
+            dst.specifier = Sdf.SpecifierDef
+            dst.typeName = spec.typeName
+            for attr in spec.attributes:
+                held = [t for t in times if src.QueryTimeSample(attr.path, t) is not None]
+                if not held:
+                    continue
+                new = Sdf.AttributeSpec(dst, attr.name, attr.typeName)
+                for t in held:
+                    chunk.SetTimeSample(new.path, t, src.QueryTimeSample(attr.path, t))
+        return chunk
+
+    def _write_final(self) -> None:
+        """The whole run as one layer: the static part and every sample, flattened; then the clips go."""
+        import shutil
+
+        root = self.out.stage.GetRootLayer()
+        root.subLayerPaths.append(self.timeline_stage.GetRootLayer().identifier)
+        try:
+            from pxr import Usd
+
+            flat = Usd.Stage.Open(root).Flatten(addSourceFileComment=False)
+        finally:
+            del root.subLayerPaths[-1]
+        self._metadata(flat, complete=True)
+        export_layer(flat, self.path)
+        self.complete = True
+        self._stale_clips.append(self._clips_dir)
+        self._chunks, self._flushed = [], self.frame
+        self._drop_stale_clips()
+        for folder in self._stale_clips:
+            shutil.rmtree(folder, ignore_errors=True)
+
+    def _drop_stale_clips(self) -> None:
+        """Remove the clip folders of the file this run replaced (a resumed run's predecessor), once the file on
+        disk no longer lists them."""
+        import shutil
+
+        for folder in self._stale_clips:
+            if folder != self._clips_dir:
+                shutil.rmtree(folder, ignore_errors=True)
+        self._stale_clips = [f for f in self._stale_clips if f == self._clips_dir]
 
 
 def write_lattice_usd(path: str | Path, lattice: Lattice, *, meters_per_unit: float = 0.001,
