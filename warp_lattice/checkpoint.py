@@ -30,8 +30,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from enum import Enum
@@ -73,6 +71,15 @@ class Checkpoint:
     """Why it was written: periodic, interrupt (SIGINT/SIGTERM) or end."""
     outputs: dict = field(default_factory=dict)
     """Paths of the run's outputs when it was written (informational)."""
+    run_id: str = ""
+    """The identity of the run that wrote it (its USD and its report record the same); "" in older checkpoints."""
+
+
+def new_run_id() -> str:
+    """A fresh run identity: 16 hexadecimal digits."""
+    import uuid
+
+    return uuid.uuid4().hex[:16]
 
 
 def envelope_digest(envelope) -> str:
@@ -163,11 +170,19 @@ def capture_controller(ctrl) -> dict[str, Any]:
 
 def restore_controller(ctrl, saved: dict[str, Any]) -> None:
     """Put a Controller (built with the same parameters) into the saved state, its Generator included."""
-    for f in dataclasses.fields(ctrl):
-        if f.name in _CONTROLLER_SKIP or f.name not in saved:
-            continue
-        setattr(ctrl, f.name, _from_json(saved[f.name], getattr(ctrl, f.name)))
-    ctrl.rng.bit_generator.state = saved["rng"]
+    try:
+        for f in dataclasses.fields(ctrl):
+            if f.name in _CONTROLLER_SKIP or f.name not in saved:
+                continue
+            like = getattr(ctrl, f.name)
+            value = _from_json(saved[f.name], like)
+            if isinstance(like, (int, float)) and not isinstance(like, bool) and (
+                    isinstance(value, bool) or not isinstance(value, (int, float))):
+                raise TypeError(f"{f.name} = {value!r} is not a number")
+            setattr(ctrl, f.name, value)
+        ctrl.rng.bit_generator.state = saved["rng"]
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise CheckpointError(f"the checkpoint's controller state is not this version's ({exc})") from None
 
 
 def _is_plain(value) -> bool:
@@ -222,29 +237,20 @@ def write_checkpoint(path: str | Path, ckpt: Checkpoint) -> Path:
         "state_plain": ckpt.state_plain, "stepper_plain": ckpt.stepper_plain, "controller": ckpt.controller,
         "log": ckpt.log, "snapshots": snaps, "wall_time_s": ckpt.wall_time_s, "scene": ckpt.scene,
         "params": ckpt.params, "envelope_digest": ckpt.envelope_digest, "nodes": ckpt.nodes, "seed": ckpt.seed,
-        "device": ckpt.device, "reason": ckpt.reason, "outputs": ckpt.outputs,
+        "device": ckpt.device, "reason": ckpt.reason, "outputs": ckpt.outputs, "run_id": ckpt.run_id,
     }
     arrays["meta"] = np.frombuffer(json.dumps(meta, default=_json_default, separators=(",", ":")).encode(), np.uint8)
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a checkpoint is an ordinary output file
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from .record.files import atomic_write
+
+    atomic_write(path, lambda tmp, fh: np.savez(fh, **arrays))
     return path
 
 
 def read_checkpoint(path: str | Path) -> Checkpoint:
     """Read a checkpoint; any problem (missing, not a checkpoint, truncated, another version) is one line."""
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
+    from .record.files import check_input
+
+    path = check_input(Path(path), "checkpoint", CheckpointError)
     try:
         with np.load(path, allow_pickle=False) as data:
             if "meta" not in data.files:
@@ -268,18 +274,95 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
     if meta.get("version") != VERSION:
         raise CheckpointError(f"checkpoint {str(path)!r} has version {meta.get('version')}; this warp_lattice reads "
                               f"version {VERSION}")
+    try:
+        return _checkpoint_of(meta, arrays)
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        what = f"lacks {exc}" if isinstance(exc, KeyError) else f"holds a bad value ({exc})"
+        raise CheckpointError(f"checkpoint {str(path)!r} {what}: it was not written by this warp_lattice, or was "
+                              "altered") from None
+
+
+def _checkpoint_of(meta: dict, arrays: dict) -> Checkpoint:
+    if not isinstance(meta, dict):
+        raise TypeError("its meta entry is not an object")
     snapshots = {}
-    for name, info in meta["snapshots"].items():
+    for name, info in dict(meta["snapshots"]).items():
         snapshots[name] = {**info, "positions": arrays[f"snapshot/{name}/positions"],
                            "edges": arrays[f"snapshot/{name}/edges"]}
     state_arrays = {k.removeprefix("state/"): v for k, v in arrays.items() if k.startswith("state/")}
+    for key in ("state_plain", "stepper_plain", "controller", "params", "outputs"):
+        if not isinstance(meta.get(key, {}), dict):
+            raise TypeError(f"{key} is not an object")
+    log = meta["log"]
+    if not isinstance(log, list) or not all(isinstance(row, dict) and "iteration" in row for row in log):
+        raise TypeError("log is not a list of rows with an iteration")
     return Checkpoint(
-        iteration=int(meta["iteration"]), mean_valence=float(meta["mean_valence"]), state_arrays=state_arrays,
-        state_plain=meta["state_plain"], stepper_plain=meta["stepper_plain"], controller=meta["controller"],
-        log=meta["log"], snapshots=snapshots, wall_time_s=float(meta["wall_time_s"]), scene=meta["scene"],
-        params=meta["params"], envelope_digest=meta["envelope_digest"], nodes=int(meta["nodes"]),
-        seed=int(meta["seed"]), device=meta["device"], reason=meta.get("reason", ""), outputs=meta.get("outputs", {}),
+        iteration=_int(meta["iteration"], "iteration"), mean_valence=float(meta["mean_valence"]),
+        state_arrays=state_arrays, state_plain=meta["state_plain"], stepper_plain=meta["stepper_plain"],
+        controller=meta["controller"], log=meta["log"], snapshots=snapshots, wall_time_s=float(meta["wall_time_s"]),
+        scene=str(meta["scene"]), params=meta["params"], envelope_digest=str(meta["envelope_digest"]),
+        nodes=_int(meta["nodes"], "nodes"), seed=_int(meta["seed"], "seed"), device=str(meta["device"]),
+        reason=str(meta.get("reason", "")), outputs=meta.get("outputs", {}), run_id=str(meta.get("run_id", "") or ""),
     )
+
+
+def _int(value, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value) or value < 0:
+        raise ValueError(f"{name} = {value!r} is not a count")
+    return int(value)
+
+
+def check_shapes(ckpt: Checkpoint, state, where: str = "the checkpoint") -> None:
+    """Every saved array has the dtype and the shape of the fresh state's (N nodes; a grown spring buffer or
+    candidate list may be longer), the slot order is a permutation of the nodes and every node index lies in
+    0..N-1, positions and velocities are finite; the states' arrays too. Raises :class:`CheckpointError` before
+    any array reaches a kernel (an index out of range would be read out of bounds there)."""
+    import warp as wp
+
+    n = int(state.n)
+    if ckpt.nodes != n:
+        raise CheckpointError(f"{where} is of {ckpt.nodes} nodes, this run has {n}")
+    for name, current in vars(state).items():
+        if not isinstance(current, wp.array):
+            continue
+        if name not in ckpt.state_arrays:
+            raise CheckpointError(f"{where} lacks the array {name!r}")
+        data, like = ckpt.state_arrays[name], current.numpy()
+        if data.dtype != like.dtype:
+            raise CheckpointError(f"{where}: array {name!r} is {data.dtype}, the state's is {like.dtype}")
+        if name == "candidates" and data.ndim == 1:  # the flat layout of older checkpoints
+            ok = data.size % n == 0 or data.size == 1
+        elif name == "candidates":  # (slots, N) once built, (1, 1) before
+            ok = data.ndim == 2 and (data.shape == (1, 1) or data.shape[1] == n)
+        elif name in _GROWABLE:
+            ok = data.ndim == like.ndim and data.shape[1:] == like.shape[1:] and data.shape[0] >= 1
+        else:
+            ok = data.shape == like.shape
+        if not ok:
+            raise CheckpointError(f"{where}: array {name!r} has shape {data.shape}, a run of {n} nodes needs "
+                                  f"{like.shape}")
+    ids = ckpt.state_arrays["ids"]
+    if not np.array_equal(np.sort(ids), np.arange(n)):
+        raise CheckpointError(f"{where}: the slot order 'ids' is not a permutation of the {n} nodes")
+    for name in ("candidates",):
+        idx = ckpt.state_arrays.get(name)
+        if idx is not None and idx.size and (idx.min() < -1 or idx.max() >= n):
+            raise CheckpointError(f"{where}: array {name!r} holds node indices outside 0..{n - 1}")
+    count = ckpt.state_arrays.get("candidate_count")
+    if count is not None and count.size and count.min() < 0:
+        raise CheckpointError(f"{where}: array 'candidate_count' holds negative counts")
+    for name in ("x", "v"):
+        if not np.isfinite(ckpt.state_arrays[name]).all():
+            raise CheckpointError(f"{where}: array {name!r} holds non-finite values")
+    for name, snap in ckpt.snapshots.items():
+        pos, edges = np.asarray(snap["positions"]), np.asarray(snap["edges"])
+        if pos.shape != (n, 3) or edges.ndim != 2 or edges.shape[1:] != (2,) or (edges.size and (
+                edges.min() < 0 or edges.max() >= n)) or not np.isfinite(pos).all():
+            raise CheckpointError(f"{where}: its state {name!r} is not a lattice of {n} nodes")
+
+
+_GROWABLE = ("edges", "candidates")
+"""State arrays that grow during a run (the spring buffer, the Verlet candidate list): their length may differ."""
 
 
 def check_resumable(ckpt: Checkpoint, scene, path: str | Path = "") -> None:
@@ -301,14 +384,21 @@ def check_resumable(ckpt: Checkpoint, scene, path: str | Path = "") -> None:
     if ckpt.envelope_digest != envelope_digest(scene.envelope):
         raise CheckpointError(f"{where} was written for another envelope (scene {ckpt.scene!r}); this run's envelope "
                               "differs")
-    if ckpt.controller.get("phase") == "done":
+    from .controller import Phase
+
+    try:
+        phase = Phase(ckpt.controller.get("phase"))
+    except ValueError:
+        raise CheckpointError(f"{where} holds an unknown phase {ckpt.controller.get('phase')!r}") from None
+    if phase is Phase.DONE:
         raise CheckpointError(f"{where} is of a finished run (iteration {ckpt.iteration}): nothing to resume")
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    if "rng" not in ckpt.controller:
+        raise CheckpointError(f"{where} lacks the controller's random generator")
+    n = scene.params.simulation.nodes
+    x = ckpt.state_arrays.get("x")
+    if ckpt.nodes != n or x is None or x.shape != (n, 3):
+        raise CheckpointError(f"{where} holds positions of shape {None if x is None else x.shape} for "
+                              f"{ckpt.nodes} nodes; this run has {n} nodes")
 
 
 def _json_default(o):
