@@ -22,6 +22,25 @@ def _map_source_tree_kernels() -> None:
 
 _map_source_tree_kernels()
 
+
+def _cli_starting() -> bool:
+    """Whether this process is the command line (``warp-lattice`` or ``python -m warp_lattice.cli``): then a signal
+    during the imports below is noted for the command to answer (:func:`~warp_lattice.interrupts.defer_signals`),
+    not raised inside a library's import, where it could be swallowed or end in a traceback."""
+    import os
+    import sys
+
+    args = list(getattr(sys, "orig_argv", None) or sys.argv)
+    if any(a == "warp_lattice.cli" and i and args[i - 1] == "-m" for i, a in enumerate(args)):
+        return True
+    return any(os.path.basename(a) == "warp-lattice" for a in args[:2])
+
+
+if _cli_starting():
+    from .interrupts import defer_signals
+
+    defer_signals()
+
 from .errors import LatticeError  # noqa: E402
 from .lattice import Lattice  # noqa: E402
 from .params import Params  # noqa: E402

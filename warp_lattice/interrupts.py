@@ -1,4 +1,4 @@
-"""SIGINT / SIGTERM during a run: finish the iteration, then stop cleanly.
+"""SIGINT / SIGTERM / SIGHUP during a run: finish the iteration, then stop cleanly.
 
 :class:`StopOnSignals` installs handlers (main thread only; elsewhere Python delivers signals to
 the main thread anyway and a ``KeyboardInterrupt`` is caught by the loop) and restores the
@@ -8,6 +8,14 @@ does not want to wait for the iteration to end. Once the run writes its closing 
 (:meth:`StopOnSignals.hold`), further signals are noted and wait: a file half written is what an
 interrupt must never leave. :func:`raise_on_signals` turns SIGINT and SIGTERM into
 :class:`Interrupted` for work after a run (analysis, figures), so SIGTERM there gets a message too.
+SIGHUP (a closed terminal or ssh session) is handled as SIGTERM is.
+
+Start-up: while the command line starts (its imports, the checks, the kernels' compilation),
+:func:`defer_signals` notes a signal instead of raising it (a library that catches BaseException
+during its own imports would otherwise swallow it, and a traceback would be the answer elsewhere);
+:class:`StopOnSignals` and :func:`raise_on_signals` take a noted signal as theirs when they begin,
+and :func:`pending` lets the command line end with the promised line if a signal was swallowed
+all the same. A second signal during start-up raises ``KeyboardInterrupt`` at once.
 """
 
 from __future__ import annotations
@@ -16,7 +24,43 @@ import contextlib
 import signal
 import threading
 
-SIGNALS = tuple(s for s in (getattr(signal, "SIGINT", None), getattr(signal, "SIGTERM", None)) if s is not None)
+SIGNALS = tuple(s for s in (getattr(signal, "SIGINT", None), getattr(signal, "SIGTERM", None),
+                             getattr(signal, "SIGHUP", None)) if s is not None)
+EXIT_CODES = {"SIGINT": 130, "SIGTERM": 143, "SIGHUP": 129, "KeyboardInterrupt": 130}
+"""The exit status of a command stopped by each signal (128 + its number)."""
+
+_PENDING: list[str] = []
+"""Signals noted by :func:`defer_signals`'s handler and not yet taken."""
+
+
+def _noted(signum, frame) -> None:
+    _PENDING.append(signal.Signals(signum).name)
+    if len(_PENDING) > 1:  # the user insists: stop now
+        raise KeyboardInterrupt
+
+
+def defer_signals() -> bool:
+    """From now on (main thread only) SIGINT, SIGTERM and SIGHUP are noted, not raised; True if installed."""
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    for sig in SIGNALS:
+        try:
+            signal.signal(sig, _noted)
+        except (ValueError, OSError):
+            return False
+    return True
+
+
+def pending() -> str:
+    """The first signal noted and not yet taken ("" if none)."""
+    return _PENDING[0] if _PENDING else ""
+
+
+def take_pending() -> str:
+    """The first signal noted, which the caller now handles (the notes are cleared)."""
+    name = pending()
+    _PENDING.clear()
+    return name
 
 
 class StopOnSignals:
@@ -37,6 +81,7 @@ class StopOnSignals:
 
     def __enter__(self) -> StopOnSignals:
         if self.enabled and threading.current_thread() is threading.main_thread():
+            self.signal_name = take_pending()  # one that came during start-up: the loop stops before it begins
             for sig in SIGNALS:
                 try:
                     self._previous[sig] = signal.signal(sig, self._handle)
@@ -75,9 +120,12 @@ def raise_on_signals(enabled: bool = True):
     previous = {}
 
     def handle(signum, frame):
+        _PENDING.append(signal.Signals(signum).name)  # noted too: if a library swallows the exception, it shows
         raise Interrupted(signal.Signals(signum).name)
 
     if enabled and threading.current_thread() is threading.main_thread():
+        if pending():
+            raise Interrupted(pending())
         for sig in SIGNALS:
             try:
                 previous[sig] = signal.signal(sig, handle)
@@ -85,6 +133,9 @@ def raise_on_signals(enabled: bool = True):
                 pass
     try:
         yield
+    except Interrupted:
+        _PENDING.clear()  # delivered: the caller has it
+        raise
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
