@@ -1,5 +1,6 @@
-"""Exit status of `warp-lattice run`: 0 converged, 1 not converged, 2 bad input, 3 runtime failure, 130/143 interrupted
-(the last two in tests/test_reliability_interrupt.py and tests/test_interrupt_closing.py)."""
+"""Exit status of `warp-lattice run`: 0 converged, 1 not converged, 2 bad input, 3 runtime failure, 4 an output could
+not be written, 130/143/129 interrupted (the last ones in tests/test_reliability_interrupt.py,
+tests/test_interrupt_closing.py and tests/test_faults.py)."""
 
 import importlib
 import subprocess
@@ -7,7 +8,14 @@ import sys
 
 import pytest
 
-from warp_lattice.cli import EXIT_BAD_INPUT, EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_RUN_FAILED, main
+from warp_lattice.cli import (
+    EXIT_BAD_INPUT,
+    EXIT_CONVERGED,
+    EXIT_NOT_CONVERGED,
+    EXIT_OUTPUT_FAILED,
+    EXIT_RUN_FAILED,
+    main,
+)
 from warp_lattice.errors import CapacityError
 from warp_lattice.record.usd import LatticeStage
 
@@ -28,12 +36,12 @@ def _fail_at_sample(monkeypatch, exc, after=1):
 
 
 def test_the_codes_are_the_documented_ones():
-    assert (EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_RUN_FAILED) == (0, 1, 2, 3)
+    assert (EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_OUTPUT_FAILED) == (0, 1, 2, 3, 4)
     from warp_lattice import cli
 
-    assert "3 runtime failure" in cli.EPILOG and "2 bad input" in cli.EPILOG
+    assert "3 runtime failure" in cli.EPILOG and "2 bad input" in cli.EPILOG and "4 an output" in cli.EPILOG
     for line in ("- 0: the run converged", "- 1: it did not converge", "- 2: bad input", "- 3: a runtime failure",
-                 "- 130 / 143"):
+                 "- 4: the run ended, but an output could not be written", "- 130 / 143 / 129"):
         assert line in cli.__doc__
 
 
@@ -65,18 +73,29 @@ def test_a_buffer_that_cannot_grow_mid_run_is_3(monkeypatch, capsys):
     assert err[0] == "warp-lattice: error: run failed: spring buffer cannot grow to 123 springs on cpu: out of memory"
 
 
-def test_a_write_failure_mid_run_is_3(monkeypatch, tmp_path, capsys):
-    out = tmp_path / "x.usda"
+def test_a_write_failure_mid_run_is_4_and_the_run_goes_on(monkeypatch, tmp_path, capsys):
+    """Every save of the USD fails (a full disk): the run ends all the same, the report says which file failed, and
+    the last line names the file and the system's words; status 4."""
+    import json
 
-    def full_disk(self):
-        raise OSError(28, "No space left on device", str(self.path))
+    from warp_lattice.record import usd
 
-    monkeypatch.setattr(LatticeStage, "save", full_disk)
-    code = main(["run", "cube", "--nodes", "8", "--every", "10", "--max-iterations", "100", "--quiet", "--out",
-                 str(out)])
+    out, report = tmp_path / "x.usda", tmp_path / "r.json"
+
+    def full_disk(layer, path):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(usd, "export_layer", full_disk)
+    code = main(["run", "cube", "--nodes", "8", "--every", "10", "--max-iterations", "300", "--quiet", "--out",
+                 str(out), "--report", str(report)])
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == EXIT_RUN_FAILED
-    assert err[-1] == f"warp-lattice: error: run failed: {str(out)!r}: No space left on device"
+    assert code == EXIT_OUTPUT_FAILED, err
+    assert err[-1].startswith(f"warp-lattice: error: USD {str(out)!r} could not be written at iteration ")
+    assert "No space left on device" in err[-1] and err[-1].endswith("(no save of this run is on disk)")
+    assert sum("warning: USD" in line for line in err) == 1  # warned once, at the first failure
+    data = json.loads(report.read_text())
+    assert data["iterations"] == 300 and [f["what"] for f in data["outputs"]["failed"]] == ["usd"]
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["r.json"]
 
 
 def test_a_usd_library_refusal_is_an_output_error(monkeypatch, tmp_path):
@@ -85,9 +104,9 @@ def test_a_usd_library_refusal_is_an_output_error(monkeypatch, tmp_path):
 
     from warp_lattice.errors import OutputError
 
-    stage = LatticeStage(tmp_path / "x.usda", 0.001, 1.0)
+    stage = LatticeStage(tmp_path / "x.usdc", 0.001, 1.0)
     monkeypatch.setattr(Sdf.Layer, "Export", lambda self, path: False)
-    with pytest.raises(OutputError, match="x.usda' cannot be written"):
+    with pytest.raises(OutputError, match="x.usdc' cannot be written"):
         stage.save()
     assert not list(tmp_path.iterdir())
 

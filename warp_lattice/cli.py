@@ -7,7 +7,10 @@ Exit status (``run``; the other commands use 0, 2, 3 and 130/143 alike):
 - 2: bad input, found before the run starts (one line on stderr: ``warp-lattice: error: ...``);
 - 3: a runtime failure, a fault detected once the run was under way (a runtime invariant, a buffer that cannot
   grow, an output that cannot be written; one line, or a traceback for an internal error: please report it);
-- 130 / 143: interrupted by SIGINT (Ctrl-C) / SIGTERM; 141: stdout was closed before the command finished.
+- 4: the run ended, but an output could not be written (a full disk, a folder that became read-only: one line
+  per file, naming it and what survives of it; the other outputs, the report at least, are still written);
+- 130 / 143 / 129: interrupted by SIGINT (Ctrl-C) / SIGTERM / SIGHUP; 141: stdout was closed before the command
+  finished.
 """
 
 from __future__ import annotations
@@ -19,10 +22,10 @@ from pathlib import Path
 
 from .errors import LatticeError, RunFailure
 
-EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_RUN_FAILED = 0, 1, 2, 3
-EXIT_SIGINT, EXIT_SIGPIPE, EXIT_SIGTERM = 130, 141, 143
+EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_OUTPUT_FAILED = 0, 1, 2, 3, 4
+EXIT_SIGHUP, EXIT_SIGINT, EXIT_SIGPIPE, EXIT_SIGTERM = 129, 130, 141, 143
 EPILOG = ("exit status: 0 converged, 1 not converged, 2 bad input (before the run), 3 runtime failure (during the "
-          "run), 130/143 interrupted (SIGINT/SIGTERM)")
+          "run), 4 an output could not be written, 130/143/129 interrupted (SIGINT/SIGTERM/SIGHUP)")
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="warp-lattice", description=__doc__.splitlines()[0], epilog=EPILOG)
@@ -108,14 +111,34 @@ def _analysis_flags(p: argparse.ArgumentParser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    import signal
+
+    from .interrupts import EXIT_CODES, SIGNALS, Interrupted, defer_signals, raise_on_signals, take_pending
+
+    previous = {sig: signal.getsignal(sig) for sig in SIGNALS}
+    xfsz = getattr(signal, "SIGXFSZ", None)  # a file-size limit (ulimit -f): the write fails with EFBIG instead
+    previous_xfsz = signal.signal(xfsz, signal.SIG_IGN) if xfsz is not None and _main_thread() else None
+    defer_signals()  # until the command is under way: a signal is noted, then answered with its line
     try:
+        args = _parser().parse_args(argv)
         with warnings.catch_warnings():
             warnings.simplefilter("always")
             warnings.showwarning = _show_warning  # at once: a mesh warning should not wait for the end of the run
-            code = {"run": _run, "scenes": _scenes, "analyze": _analyze, "reference": _reference,
-                    "experiment": _experiment}[args.command](args)
+            if args.command == "run":  # the run takes the signals itself (stop after the iteration, checkpoint)
+                code = _run(args)
+            else:
+                with raise_on_signals():
+                    code = {"scenes": _scenes, "analyze": _analyze, "reference": _reference,
+                            "experiment": _experiment}[args.command](args)
+        late = take_pending()  # a signal that a library swallowed: the command still ends as interrupted
+        if late:
+            print(f"warp-lattice: interrupted by {late}", file=sys.stderr)
+            return EXIT_CODES.get(late, EXIT_SIGINT)
         return code
+    except Interrupted as exc:
+        take_pending()
+        print(f"warp-lattice: interrupted by {exc.signal_name}", file=sys.stderr)
+        return EXIT_CODES.get(exc.signal_name, EXIT_SIGINT)
     except RunFailure as exc:
         print(f"warp-lattice: error: {exc}", file=sys.stderr)
         return EXIT_RUN_FAILED
@@ -123,8 +146,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"warp-lattice: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("warp-lattice: interrupted", file=sys.stderr)
-        return EXIT_SIGINT
+        late = take_pending()
+        print(f"warp-lattice: interrupted{f' by {late}' if late else ''}", file=sys.stderr)
+        return EXIT_CODES.get(late, EXIT_SIGINT)
     except BrokenPipeError:  # `... | head` closed stdout before the command was done
         from .progress import silence_stdout
 
@@ -137,6 +161,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"warp-lattice: error: internal error ({type(exc).__name__}: {exc}); please report it with the "
               "traceback above", file=sys.stderr)
         return EXIT_RUN_FAILED
+    finally:
+        if _main_thread():
+            for sig, handler in previous.items():
+                if handler is not None:
+                    signal.signal(sig, handler)
+            if previous_xfsz is not None:
+                signal.signal(xfsz, previous_xfsz)
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -270,9 +307,13 @@ def _run(args) -> int:
         recorders.append(ReportRecorder(args.report))
 
     from .errors import InvariantError
+    from .interrupts import EXIT_CODES, Interrupted, take_pending
 
     options = {"checks": checks, "checkpoint": policy, "resume": saved,
                "graph": {"auto": None, "on": True, "off": False}[args.graph]}
+    late = take_pending()
+    if late:  # a signal during the start-up: nothing was computed, nothing written
+        raise Interrupted(late)
     try:
         show = not args.quiet and sys.stderr.isatty()
         if show:
@@ -282,16 +323,19 @@ def _run(args) -> int:
             result = simulate(scene, args.device, recorders, **options)
     except InvariantError as exc:
         if args.report and exc.result is not None:
-            from .record.report import write_json
-
-            write_json(args.report, {**report_dict(exc.result, scene), "reliability": _reliability(exc.result)})
+            try:
+                _write_report(args, scene, exc.result, None, [])
+            except OSError as write_error:  # the fault is the line to give; the report's failure goes with it
+                raise RunFailure(f"{exc}; the report {str(args.report)!r} could not be written: "
+                                 f"{_os_error(write_error)}") from exc
         raise
     except LatticeError as exc:  # the input was checked above: what fails from here on is the run (exit 3)
         raise RunFailure(f"run failed: {exc}") from exc
     except OSError as exc:
         raise RunFailure(f"run failed: {_os_error(exc)}") from exc
-    from .interrupts import Interrupted, raise_on_signals
+    from .interrupts import raise_on_signals
 
+    failed: list[dict] = []  # outputs that could not be written: one line each at the end, exit 4
     stage = ["the export"]  # what _after_run is doing, for the message if a signal stops it
     try:  # the run's files are whole by now; a signal here stops the extras with a message, not silently
         with raise_on_signals():
@@ -299,12 +343,11 @@ def _run(args) -> int:
                 raise Interrupted(result.late_signal)
             if not result.late_signal:  # (a second press while an interrupted run closed: straight to its message)
                 try:
-                    _after_run(args, scene, result, stage)
+                    _after_run(args, scene, result, stage, failed)
                 except RunFailure:
                     raise
-                except (LatticeError, OSError) as exc:
-                    what = _os_error(exc) if isinstance(exc, OSError) else str(exc)
-                    raise RunFailure(f"the run ended, then {stage[0]} failed: {what}") from exc
+                except LatticeError as exc:
+                    raise RunFailure(f"the run ended, then {stage[0]} failed: {exc}") from exc
     except Interrupted as exc:
         if result.late_signal:
             print(f"warp-lattice: interrupted by {exc.signal_name} while the run's files were written (they are "
@@ -314,7 +357,8 @@ def _run(args) -> int:
             kept = f"; {args.report} holds the run{unanalysed}" if args.report else ""
             print(f"warp-lattice: interrupted by {exc.signal_name} after the run, in {stage[0]}{kept}",
                   file=sys.stderr)
-        return 143 if exc.signal_name == "SIGTERM" else 130
+        _print_failures(_failures(args, result, failed))
+        return EXIT_CODES.get(exc.signal_name, 130)
     rows = summary_rows(report_dict(result, scene))
     usd = _usd_outcome(args)
     if usd:
@@ -323,30 +367,86 @@ def _run(args) -> int:
     rows += [(label, str(path)) for label, path in (("report", args.report), ("export", args.export),
                                                     ("figures", args.figures)) if path]
     print_summary(rows)
+    failures = _failures(args, result, failed)
     if result.interrupted:
-        kept = (f"state saved to {result.checkpoint} (iteration {result.checkpoint_iteration}); continue with the "
-                f"same command and --resume {result.checkpoint}") if result.checkpoint else \
-            ("no checkpoint: a second signal stopped the iteration midway, and a torn state is not kept"
-             if result.interrupted_by == "KeyboardInterrupt" else
-             "no checkpoint (give --checkpoint FILE, --out or --report to keep the state)")
+        if result.checkpoint and "checkpoint" not in result.write_failures:
+            kept = (f"state saved to {result.checkpoint} (iteration {result.checkpoint_iteration}); continue with "
+                    f"the same command and --resume {result.checkpoint}")
+        elif result.iterations == result.resumed_from:
+            kept = "before the first iteration: nothing was computed"
+        elif result.interrupted_by == "KeyboardInterrupt":
+            kept = "no checkpoint: a second signal stopped the iteration midway, and a torn state is not kept"
+        elif policy is None:
+            kept = "no checkpoint (give --checkpoint FILE, --out or --report to keep the state)"
+        else:
+            kept = f"the checkpoint {str(policy.path)!r} could not be written"
         skipped = [flag for flag, asked in (("--analyze", args.analyze), ("--figures", args.figures)) if asked]
         if skipped:
             kept += f"; {' and '.join(skipped)} skipped (`warp-lattice analyze` runs them on the files)"
         print(f"warp-lattice: interrupted by {result.interrupted_by} at iteration {result.iterations}; {kept}",
               file=sys.stderr)
-        return 143 if result.interrupted_by == "SIGTERM" else 130
+        _print_failures(failures)
+        return EXIT_CODES.get(result.interrupted_by, 130)
+    if failures:
+        _print_failures(failures)
+        return EXIT_OUTPUT_FAILED
     return 0 if result.converged else 1
 
 
-def _after_run(args, scene, result, stage: list[str]) -> None:
+def _failures(args, result, failed: list[dict]) -> list[dict]:
+    """Every output that could not be written: the USD's recorder, the checkpoint, and those after the run."""
+    out = []
+    rec = getattr(args, "usd_recorder", None)
+    if rec is not None and rec.failure is not None:
+        out.append({**rec.failure, "what": "usd", "kept": rec.kept()})
+    for what, info in result.write_failures.items():
+        out.append({**info, "what": what})
+    seen = {f["path"] for f in out}
+    out += [f for f in failed if f["path"] not in seen]
+    return out
+
+
+def _print_failures(failures: list[dict]) -> None:
+    for f in failures:
+        kept = f" ({f['kept']})" if f.get("kept") else ""
+        print(f"warp-lattice: error: {f['message']}{kept}", file=sys.stderr)
+
+
+def _write_report(args, scene, result, analyses, failed: list[dict]) -> None:
+    """The report, with how the run ended, its USD against the plan and which outputs could not be written."""
+    from .record.report import report_dict, write_json
+
+    usd = _usd_outcome(args)
+    failures = _failures(args, result, failed)
+    outputs = {what: str(path) for what, path in (("usd", args.out), ("report", args.report),
+                                                     ("export", args.export), ("figures", args.figures),
+                                                     ("checkpoint", result.checkpoint or None)) if path}
+    write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result),
+                             **({"usd": usd} if usd else {}),
+                             "outputs": {"paths": outputs, "failed": [{k: v for k, v in f.items()} for f in failures]}})
+
+
+def _after_run(args, scene, result, stage: list[str], failed: list[dict]) -> None:
     """--export, --analyze (then the report again, with the analysis) and --figures, in that order; ``stage[0]``
     names the one under way. An interrupted run skips the analysis and the figures (they can take long; the
-    user asked to stop): ``warp-lattice analyze`` runs them on its files later."""
+    user asked to stop): ``warp-lattice analyze`` runs them on its files later. An output that cannot be written
+    is noted in ``failed`` and the others are still written (the report says which failed)."""
+    from .errors import OutputError
+    from .record.files import os_error_line
+
+    def attempt(what: str, path, write) -> None:
+        try:
+            write()
+        except (OSError, OutputError) as exc:
+            error = str(exc) if isinstance(exc, OutputError) else os_error_line(exc)
+            failed.append({"what": what, "path": str(path), "error": error,
+                           "message": f"{what} {str(path)!r} could not be written: {error}"})
+
     analyses = None
     if args.export and result.final is not None:
         from .record.export import export_all
 
-        export_all(args.export, result.final.lattice)
+        attempt("export", args.export, lambda: export_all(args.export, result.final.lattice))
     if args.analyze and result.states and not result.interrupted:
         from .analysis.summary import analyze_lattice
 
@@ -354,19 +454,22 @@ def _after_run(args, scene, result, stage: list[str]) -> None:
         analyses = {name: analyze_lattice(snap.lattice, l0=snap.l0, device=args.device, seed=seed)
                     for name, snap in result.states.items()}
     if args.report:
-        from .record.report import report_dict, write_json
-
         stage[0] = "the report"
-        usd = _usd_outcome(args)
-        write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result),
-                                 **({"usd": usd} if usd else {})})
+        attempt("report", args.report, lambda: _write_report(args, scene, result, analyses, failed))
     if args.figures and not result.interrupted:
         from .figures import write_figures
 
         stage[0] = "the figures"
-        for name, snap in result.states.items():
-            write_figures(snap.lattice, args.figures, prefix=f"{name}_",
-                          title=f"{scene.name}, {result.nodes} nodes, seed {result.seed}, {name.replace('_', ' ')}")
+
+        def figures():
+            for name, snap in result.states.items():
+                write_figures(snap.lattice, args.figures, prefix=f"{name}_", title=f"{scene.name}, {result.nodes} "
+                              f"nodes, seed {result.seed}, {name.replace('_', ' ')}")
+
+        before = len(failed)
+        attempt("figures", args.figures, figures)
+        if args.report and len(failed) > before and not any(f["what"] == "report" for f in failed):
+            attempt("report", args.report, lambda: _write_report(args, scene, result, analyses, failed))
 
 
 def _usd_outcome(args) -> dict | None:
@@ -378,7 +481,9 @@ def _usd_outcome(args) -> dict | None:
             "samples_received": rec.received, "stride": rec.stride, "timeline": rec.timeline,
             "budget_bytes": rec.budget, "budget_reached_at_iteration": rec.budget_hit_at,
             "planned_bytes": round(plan.total_bytes), "planned_samples": plan.samples,
-            "planned_sample_bytes": round(plan.sample_bytes), "expected_iterations": plan.expected_iterations}
+            "planned_sample_bytes": round(plan.sample_bytes), "expected_iterations": plan.expected_iterations,
+            "complete": rec.complete, "saved_iteration": rec.saved_iteration, "resumed_from": rec.resumed_from or None,
+            "missing_iterations": getattr(rec, "missing", None) or None}
 
 
 def _os_error(exc: OSError) -> str:
@@ -404,8 +509,8 @@ def _reliability_options(args, scene):
         path = args.resume
     if path is None:
         named = args.out or args.report
-        if named is not None:
-            path = named.with_name(f"{named.name.split('.')[0]}.ckpt.npz")
+        if named is not None:  # the whole name but its suffix: cube.n200.usda and cube.n40.usda never share one
+            path = named.with_name(f"{named.stem}.ckpt.npz")
         elif args.checkpoint_every:
             path = Path(f"{scene.name}.ckpt.npz")
     policy = None
@@ -415,7 +520,36 @@ def _reliability_options(args, scene):
         outputs = {k: v for k, v in (("usd", args.out), ("report", args.report), ("export", args.export)) if v}
         policy = CheckpointPolicy(path, every=args.checkpoint_every or 0, at_end=explicit, outputs=outputs)
     saved = read_checkpoint(args.resume) if args.resume is not None else None
+    if saved is not None:
+        _check_outputs_of(saved, args)
     return policy, checks, saved
+
+
+def _check_outputs_of(saved, args) -> None:
+    """A resume goes on with the outputs of the run it resumes: one that another run has written since (another
+    run identity in its metadata) is refused, before anything is overwritten."""
+    from .checkpoint import CheckpointError
+
+    if not saved.run_id:  # a checkpoint of an older version: nothing to compare
+        return
+    found = []
+    if args.out is not None and args.out.is_file():
+        from .usd_resume import usd_run_id
+
+        found.append(("USD", args.out, usd_run_id(args.out)))
+    if args.report is not None and args.report.is_file():
+        import json
+
+        try:
+            data = json.loads(args.report.read_text(encoding="utf-8"))
+            found.append(("report", args.report, str(data.get("run_id") or "") if isinstance(data, dict) else ""))
+        except (OSError, ValueError, RecursionError):
+            found.append(("report", args.report, None))
+    for what, path, run_id in found:
+        if run_id and run_id != saved.run_id:
+            raise CheckpointError(f"{what} {str(path)!r} was written by another run (run {run_id}) since the "
+                                  f"checkpoint {str(args.resume)!r} (run {saved.run_id}) was saved: resuming would mix "
+                                  "two runs in it; give another --out/--report, or remove the file")
 
 
 def _reliability(result) -> dict:

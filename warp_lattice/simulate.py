@@ -32,9 +32,6 @@ from .scene import Scene
 from .state import LatticeState
 from .validate import preflight
 
-FLUSH_SECONDS = 60.0
-"""At a checkpoint, recorders with a ``save()`` (the USD) write their files too, at most this often."""
-
 
 @dataclass(frozen=True)
 class Checks:
@@ -130,6 +127,10 @@ class Result:
     """How the lattice was compressed (the pad or the contracting envelope, and why)."""
     unfilled: list[str] = field(default_factory=list)
     """Why the final lattice fails the ``[fill]`` thresholds (then, with ``fill.gate``, ``converged`` is False)."""
+    run_id: str = ""
+    """This run's identity (kept by a resume): in its checkpoints, its USD's metadata and its report."""
+    write_failures: dict[str, dict] = field(default_factory=dict)
+    """Outputs of the loop itself (the checkpoint) that could not be written: {path, error, iteration, kept}."""
 
 
 class Recorder:
@@ -184,6 +185,7 @@ def simulate(
     saved = _load_resume(resume, scene)
     run = _Run(scene, dev, envelope, saved, use_graph)
     result = run.result
+    result.run_id = (saved.run_id if saved is not None else "") or ck.new_run_id()
     p, sim = scene.params, scene.params.simulation
     every = p.output.every
     for r in recorders:
@@ -197,11 +199,12 @@ def simulate(
     pad, inset = run.press.heights(run.ctrl.pad)
     violation: Violation | None = None
     torn = False
-    flushed = time.perf_counter()
     with StopOnSignals(handle_signals) as stop:
+        if stop.signal_name:  # it came while the run started up: stop before the first iteration
+            result.interrupted, result.interrupted_by = True, stop.signal_name
         try:
             try:
-                while it < sim.max_iterations and not run.ctrl.done:
+                while it < sim.max_iterations and not run.ctrl.done and not result.interrupted:
                     it += 1
                     phase = run.ctrl.phase.value
                     l0 = run.ctrl.l0
@@ -231,15 +234,10 @@ def simulate(
                         last = snap or run.snapshot(it, stats, l0, pad, inset)
                         _sample(result, recorders, last)
                     if saving:
-                        run.save(checkpoint, it, mean_valence, time.perf_counter() - t0, "periodic")
-                        if time.perf_counter() - flushed >= FLUSH_SECONDS:  # files on disk catch up (UsdRecorder.save)
-                            flushed = time.perf_counter()
-                            for r in recorders:
-                                if callable(getattr(r, "save", None)):
-                                    r.save()
+                        _checkpoint(run, recorders, checkpoint, it, mean_valence, time.perf_counter() - t0, "periodic")
                     if progress is not None and (it % progress_every == 0 or run.ctrl.done):
                         progress(it, run.ctrl, stats)
-                    if stop.signal_name:
+                    if stop.signal_name and not run.ctrl.done:  # (the last iteration done: the run is whole)
                         result.interrupted, result.interrupted_by = True, stop.signal_name
                         break
             finally:
@@ -252,8 +250,8 @@ def simulate(
         if violation is None and checkpoint is not None and not torn and not run.ctrl.done and it > run.iteration:
             # before the closing sample below: that one is off the --every schedule, a resumed run must not log it
             if (result.interrupted and checkpoint.on_interrupt) or (not result.interrupted and checkpoint.at_end):
-                run.save(checkpoint, it, mean_valence, time.perf_counter() - t0,
-                         "interrupt" if result.interrupted else "end")
+                _checkpoint(run, recorders, checkpoint, it, mean_valence, time.perf_counter() - t0,
+                            "interrupt" if result.interrupted else "end")
         if violation is None and stats is not None and (last is None or last.iteration != it):
             last = run.snapshot(it, stats, run.ctrl.l0, *run.press.heights(run.ctrl.pad))
             _sample(result, recorders, last)
@@ -276,7 +274,7 @@ def simulate(
             result.fault = _fault(violation, it, phase, last_good, last, checks, result)
         for r in recorders:
             r.end(result)
-    result.late_signal = stop.held[0] if stop.held else ""
+    result.late_signal = stop.held[0] if stop.held else ("" if result.interrupted else stop.signal_name)
     if result.fault:
         raise InvariantError(result.fault["message"], result, result.fault)
     return result
@@ -296,6 +294,7 @@ class _Run:
             self.state = LatticeState(positions, device, edge_capacity=capacity)
         else:  # the saved arrays replace every array, in slot order, before the stepper records its launches
             self.state = LatticeState(saved.state_arrays["x"], device, edge_capacity=capacity)
+            ck.check_shapes(saved, self.state)  # before any saved array reaches a kernel
             ck.restore_state(self.state, saved.state_arrays, saved.state_plain)
         constants = StepConstants.of(sim, scale.spacing)
         band = (p.controller.valence_min, p.controller.valence_max)
@@ -362,9 +361,36 @@ class _Run:
             log=self.result.log, snapshots=snapshots, wall_time_s=wall, scene=self.scene.name,
             params=self.scene.params.to_dict(), envelope_digest=ck.envelope_digest(self.envelope), nodes=sim.nodes,
             seed=sim.seed, device=self.result.device, reason=reason,
-            outputs={k: str(v) for k, v in policy.outputs.items()})
+            outputs={k: str(v) for k, v in policy.outputs.items()}, run_id=self.result.run_id)
         ck.write_checkpoint(policy.path, data)
         self.result.checkpoint, self.result.checkpoint_iteration = str(policy.path), it
+
+
+def _checkpoint(run: _Run, recorders: Sequence[Recorder], policy: CheckpointPolicy, it: int, mean_valence: float,
+                wall: float, reason: str) -> None:
+    """The recorders' files on disk catch up first (``save()``: the USD is never behind a checkpoint, so a resume
+    after a hard kill finds every sample), then the checkpoint; one that cannot be written is noted in the result,
+    warned about once, and the run goes on (the previous checkpoint stays)."""
+    for r in recorders:
+        if callable(getattr(r, "save", None)):
+            r.save()
+    try:
+        run.save(policy, it, mean_valence, wall, reason)
+    except OSError as exc:
+        from .record.files import os_error_line
+
+        failed = run.result.write_failures.get("checkpoint")
+        kept = (f"{run.result.checkpoint!r} holds iteration {run.result.checkpoint_iteration:,}"
+                if run.result.checkpoint else "no checkpoint of this run is on disk")
+        run.result.write_failures["checkpoint"] = {
+            "path": str(policy.path), "error": os_error_line(exc), "iteration": it,
+            "saved_iteration": run.result.checkpoint_iteration or None,
+            "message": f"checkpoint {str(policy.path)!r} could not be written at iteration {it:,}: "
+                       f"{exc.strerror or exc} ({kept})"}
+        if failed is None:
+            import warnings
+
+            warnings.warn(run.result.write_failures["checkpoint"]["message"] + "; the run goes on", stacklevel=2)
 
 
 def _use_graph(graph: bool | None, scene: Scene, device) -> bool:

@@ -22,6 +22,8 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
             states[name]["analysis"] = extra_states[name]
     return {
         "warp_lattice": __version__,
+        "run_id": result.run_id or None,
+        "resumed_from": result.resumed_from or None,
         "scene": result.scene,
         "scene_file": str(scene.path) if scene.path else None,
         "envelope": {"source": scene.envelope.source, "volume": scene.envelope.volume, "L": sc.L,
@@ -57,6 +59,7 @@ class ReportRecorder(Recorder):
         self.path = Path(path)
         self.scene = None
         self.extra_states: dict = {}
+        self.failure: dict | None = None
 
     def begin(self, scene, result: Result) -> None:
         self.scene = scene
@@ -65,7 +68,15 @@ class ReportRecorder(Recorder):
         pass
 
     def end(self, result: Result) -> None:
-        write_json(self.path, report_dict(result, self.scene, self.extra_states))
+        """Written at the end of the run; one that fails is noted in ``failure`` (the run's other files are still
+        written; the command line tries again, and says so)."""
+        from ..errors import OutputError
+        from .files import os_error_line
+
+        try:
+            write_json(self.path, report_dict(result, self.scene, self.extra_states))
+        except (OSError, OutputError) as exc:
+            self.failure = {"path": str(self.path), "error": os_error_line(exc)}
 
 
 def write_json(path: str | Path, data: dict) -> None:
