@@ -222,15 +222,18 @@ def primitive_envelope(name: str, size: float) -> Envelope:
     return validated_envelope(m, f"primitive:{name}", up_axis="z", repair=False)
 
 
+MAX_MESH_BYTES = 8e9
+"""The largest mesh file read (trimesh holds it in memory, several times over while loading)."""
+
+
 def load_envelope(path: str | Path, up_axis: str = "z", repair: bool = False) -> Envelope:
     """Read a mesh file, validate it (see :func:`validated_envelope`) and rotate it to Z-up."""
     path = Path(path)
     if path.is_dir():
         raise EnvelopeError(f"envelope mesh {str(path)!r} is a folder, not a mesh file")
-    if not path.is_file():
-        raise EnvelopeError(f"envelope mesh {str(path)!r} does not exist")
-    if path.stat().st_size == 0:
-        raise EnvelopeError(f"envelope mesh {str(path)!r} is an empty file")
+    from .record.files import check_input
+
+    check_input(path, "envelope mesh", EnvelopeError, MAX_MESH_BYTES)  # a FIFO or a device is refused unopened
     try:  # unprocessed first: processing would silently drop faces on non-finite vertices
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many kinds; all mean "cannot read"

@@ -340,9 +340,18 @@ def params_from_dict(data: dict[str, Any]) -> Params:
     return Params(**sections)
 
 
+MAX_SCENE_BYTES = 16e6
+"""The largest scene file read (a scene is a few hundred bytes)."""
+
+
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file; a syntax error becomes one line naming the file."""
+    from .record.files import check_input
+
     path = Path(path)
+    if path.is_dir():
+        raise ParamError(f"scene file {str(path)!r} is a folder, not a TOML file")
+    check_input(path, "scene file", ParamError, MAX_SCENE_BYTES, empty_ok=True)  # a FIFO would block the read
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
@@ -356,6 +365,8 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         raise ParamError(f"scene file {str(path)!r} is not a TOML text file (not UTF-8)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ParamError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ParamError(f"scene file {str(path)!r} is nested too deeply to be a scene") from None
 
 
 def _build(cls, values: dict[str, Any], section: str):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +24,10 @@ from ..lattice import Lattice
 
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 STATES_PATH = "/Lattice/States"
+MAX_INPUT_BYTES = 64e9
+"""The largest lattice file read (a 10^8-node USD sample is about 20 GB)."""
+MAX_COORDINATE = 1e150
+"""The largest |coordinate| the measurements can take: squared distances stay finite in float64."""
 
 
 class LatticeReadError(LatticeError):
@@ -66,6 +71,10 @@ def load_lattice(path: str | Path, *, state: str | None = None, time: float | No
     path = Path(path)
     if not path.exists():
         raise LatticeReadError(f"lattice file {str(path)!r} does not exist")
+    if not path.is_dir():  # a FIFO or a device would block the reader: refused by type, before it is opened
+        from ..record.files import check_input
+
+        check_input(path, "lattice file", LatticeReadError, MAX_INPUT_BYTES)
     suffix = path.suffix.lower()
     if suffix in USD_SUFFIXES:
         return read_usd(path, state=state, time=time)
@@ -105,6 +114,9 @@ def checked_lattice(positions, edges, envelope: Envelope | None, source: str) ->
         raise LatticeReadError(f"{source}: edges must be E x 2 (got shape {e.shape})")
     if not np.all(np.isfinite(p)):
         raise LatticeReadError(f"{source}: positions are not all finite")
+    if p.size and np.abs(p).max() > MAX_COORDINATE:
+        raise LatticeReadError(f"{source}: coordinates reach {np.abs(p).max():.3g}, beyond the {MAX_COORDINATE:.0e} "
+                               "whose distances float64 can still square: rescale the lattice")
     if not np.all(np.isfinite(e)) or np.any(e != np.round(e)):
         raise LatticeReadError(f"{source}: edge indices must be integers")
     n = len(p)
@@ -135,6 +147,8 @@ def read_json(path: str | Path) -> LoadedLattice:
     src = repr(str(path))
     try:
         data = json.loads(path.read_text())
+    except RecursionError:
+        raise LatticeReadError(f"{src} is nested too deeply to be a lattice JSON") from None
     except json.JSONDecodeError as exc:
         raise LatticeReadError(f"{src} is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -170,8 +184,11 @@ def read_csv_pair(path: str | Path) -> LoadedLattice:
     if not path.is_dir() and path.name not in ("nodes.csv", "edges.csv"):
         raise LatticeReadError(f"{str(path)!r}: a CSV lattice is the pair nodes.csv / edges.csv")
     for p in (nodes_path, edges_path):
-        if not p.is_file():
+        if not os.path.lexists(p):
             raise LatticeReadError(f"{str(p)!r} does not exist (a CSV lattice needs nodes.csv and edges.csv)")
+        from ..record.files import check_input
+
+        check_input(p, "lattice file", LatticeReadError, MAX_INPUT_BYTES, empty_ok=True)
     nodes = _load_table(nodes_path, 4)
     edges = _load_table(edges_path, 2)
     ids = nodes[:, 0]

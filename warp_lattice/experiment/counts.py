@@ -36,6 +36,7 @@ FIGURE13_COUNTS = (20, 67, 99, 180)
 """The single runs of figure 13 (deviation over runtime)."""
 
 MAX_NODES = 1_000_000
+MAX_SEEDS = 100_000
 """Largest node count ``parse_counts`` accepts (a typo guard, not a limit of the simulator)."""
 
 
@@ -57,6 +58,9 @@ def parse_counts(text: str) -> list[int]:
                 a, b = (int(x) for x in part.split(":"))
                 if b <= a:
                     raise ParamError(f"--counts range {part!r} is empty (write a:b with b > a; b is excluded)")
+                if a < 4 or b - 1 > MAX_NODES:  # checked before the range is expanded
+                    raise ParamError(f"--counts: node counts must be between 4 and {MAX_NODES} (got "
+                                     f"{a if a < 4 else b - 1})")
                 out.update(range(a, b))
             else:
                 out.add(int(part))
@@ -83,6 +87,8 @@ def parse_seeds(text: str | int) -> list[int]:
             raise ParamError(f"--seeds: {text!r} is not a number of seeds or a list 1,3,7") from None
         if k < 1:
             raise ParamError(f"--seeds must be at least 1 (got {k})")
+        if k > MAX_SEEDS:
+            raise ParamError(f"--seeds {k}: at most {MAX_SEEDS:,} seeds")
         return list(range(1, k + 1))
     out: set[int] = set()
     for part in (p.strip() for p in text.split(",")):
@@ -91,6 +97,8 @@ def parse_seeds(text: str | int) -> list[int]:
         try:
             if ":" in part:
                 a, b = (int(x) for x in part.split(":"))
+                if b - a > MAX_SEEDS:  # checked before the range is expanded
+                    raise ParamError(f"--seeds range {part!r}: at most {MAX_SEEDS:,} seeds")
                 out.update(range(a, b))
             else:
                 out.add(int(part))
