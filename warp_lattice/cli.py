@@ -510,7 +510,9 @@ def _reliability_options(args, scene):
     if path is None:
         named = args.out or args.report
         if named is not None:  # the whole name but its suffix: cube.n200.usda and cube.n40.usda never share one
-            path = named.with_name(f"{named.stem}.ckpt.npz")
+            from .record.files import fitting_name
+
+            path = named.with_name(fitting_name(named.parent, named.stem, ".ckpt.npz"))
         elif args.checkpoint_every:
             path = Path(f"{scene.name}.ckpt.npz")
     policy = None

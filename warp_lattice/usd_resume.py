@@ -22,7 +22,6 @@ from pathlib import Path
 from .record.usd import UsdRecorder
 
 _TIME_SAMPLED_PRIMS = ("/Lattice", "/Lattice/Nodes", "/Lattice/Struts")
-_METADATA = ("interpolation", "elementSize")
 
 
 class AppendingUsdRecorder(UsdRecorder):
@@ -78,33 +77,58 @@ class AppendingUsdRecorder(UsdRecorder):
         return stage
 
     def _copy_samples(self, old) -> int:
-        iteration = old.GetPrimAtPath("/Lattice").GetAttribute("warp_lattice:iteration")
-        keep = sorted(t for t in iteration.GetTimeSamples() if iteration.Get(t) in self.iterations)
-        have = {int(iteration.Get(t)) for t in keep}
+        """Copy, layer by layer (the file's own, then each of its clips: exactly the samples written, none that
+        composition would add at a clip's edge), the samples of the checkpoint's iterations, renumbered from 0."""
+        from pxr import Sdf
+
+        layers = _sample_layers(old)
+        key = "/Lattice.warp_lattice:iteration"
+        iteration_at = {t: int(layer.QueryTimeSample(key, t)) for layer in layers
+                        for t in layer.ListTimeSamplesForPath(key)}
+        keep = sorted(t for t, i in iteration_at.items() if i in self.iterations)
+        have = {iteration_at[t] for t in keep}
         self.missing = sorted(i for i in self.iterations if i > max(have, default=-1))  # a tail the file lacks
-        wanted = set(keep)
         renumber = {t: float(k) for k, t in enumerate(keep)}
-        for path in _TIME_SAMPLED_PRIMS:
-            src, dst = old.GetPrimAtPath(path), self.timeline_stage.GetPrimAtPath(path)
-            if not src or not dst:
-                continue
-            for attr in src.GetAttributes():
-                times = [t for t in attr.GetTimeSamples() if t in wanted]
-                if not times:
+        dst = self.timeline_stage.GetRootLayer()
+        for layer in layers:
+            for prim_path in _TIME_SAMPLED_PRIMS:
+                spec = layer.GetPrimAtPath(prim_path)
+                if not spec:
                     continue
-                target = dst.GetAttribute(attr.GetName())
-                if not target:
-                    target = dst.CreateAttribute(attr.GetName(), attr.GetTypeName())
-                for key in _METADATA:
-                    if attr.HasAuthoredMetadata(key):
-                        target.SetMetadata(key, attr.GetMetadata(key))
-                for t in times:
-                    target.Set(attr.Get(t), renumber[t])
-        self._iterations = [int(iteration.Get(t)) for t in keep]
+                target_prim = Sdf.CreatePrimInLayer(dst, prim_path)
+                for attr in spec.attributes:
+                    times = [t for t in layer.ListTimeSamplesForPath(attr.path) if t in renumber]
+                    if not times:
+                        continue
+                    target = dst.GetAttributeAtPath(target_prim.path.AppendProperty(attr.name))
+                    if not target:
+                        target = Sdf.AttributeSpec(target_prim, attr.name, attr.typeName)
+                    for t in times:
+                        dst.SetTimeSample(target.path, renumber[t], layer.QueryTimeSample(attr.path, t))
+        self._iterations = [iteration_at[t] for t in keep]
         self.frame = len(keep)
         if keep:
             self._save()
         return len(keep)
+
+
+def _sample_layers(stage) -> list:
+    """The layers that hold a warp_lattice USD's time samples: its own and those of its clips (a run that never
+    reached its end)."""
+    import os
+
+    from pxr import Sdf, Usd
+
+    root = stage.GetRootLayer()
+    layers = [root]
+    prim = stage.GetPrimAtPath("/Lattice")
+    base = os.path.dirname(root.realPath or "")
+    for asset in Usd.ClipsAPI(prim).GetClipAssetPaths() if prim else []:
+        found = asset.resolvedPath or os.path.normpath(os.path.join(base, asset.path))
+        layer = Sdf.Layer.FindOrOpen(found) if os.path.isfile(found) else None
+        if layer is not None:
+            layers.append(layer)
+    return layers
 
 
 def _clip_folders(stage, path: Path) -> list[Path]:

@@ -35,6 +35,14 @@ def _folder(path: Path) -> Path:
     return path.parent if str(path.parent) else Path(".")
 
 
+def fitting_name(folder: str | Path, stem: str, tail: str) -> str:
+    """``stem + tail``, the stem cut so that the name fits the folder's limit (a name derived from another)."""
+    limit = name_max(folder if Path(folder).is_dir() else ".")
+    while stem and len(os.fsencode(stem + tail)) > limit:
+        stem = stem[:-1]
+    return stem + tail
+
+
 def check_name(path: str | Path, what: str = "output") -> Path:
     """One line when the name of ``path`` is longer than its folder's file system allows."""
     path = Path(path)
@@ -52,12 +60,12 @@ def check_writable(path: str | Path, suffixes: tuple[str, ...] | None = None) ->
     path = Path(path)
     if suffixes and path.suffix.lower() not in suffixes:
         raise OutputError(f"output {str(path)!r} must end in one of {', '.join(suffixes)}")
+    check_name(path)
     if path.is_dir():
         raise OutputError(f"output {str(path)!r} is a folder, not a file")
     folder = _folder(path)
     if not folder.is_dir():
         raise OutputError(f"output folder {str(folder)!r} does not exist")
-    check_name(path)
     _check_folder_writable(folder, f"output {str(path)!r}")
     if os.path.lexists(path):
         mode = os.lstat(path).st_mode

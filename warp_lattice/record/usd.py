@@ -301,7 +301,10 @@ class UsdRecorder(Recorder):
         for name, type_name in (("iteration", "Int"), ("l0", "Double"), ("phase", "String")):
             out.attribute(out.root, f"warp_lattice:{name}", type_name)  # declared; the values are time samples
         out.write_envelope(scene.envelope)
-        out.define_lattice("/Lattice", result.nodes)
+        nodes, struts = out.define_lattice("/Lattice", result.nodes)
+        # every time-sampled attribute is declared here (clips give values, never attributes), without a value
+        UsdGeom.PrimvarsAPI(nodes).CreatePrimvar("valence", out._Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.vertex)
+        out.attribute(struts.GetPrim(), "warp_lattice:nodeIndices", "Int2Array")
         self.timeline_stage = ts = Usd.Stage.CreateInMemory()
         root = UsdGeom.Xform.Define(ts, "/Lattice").GetPrim()
         self.iteration_attr = out.attribute(root, "warp_lattice:iteration", "Int")
