@@ -306,7 +306,7 @@ def _run(args) -> int:
     if args.report:
         recorders.append(ReportRecorder(args.report))
 
-    from .errors import InvariantError
+    from .errors import CheckpointError, InvariantError
     from .interrupts import EXIT_CODES, Interrupted, take_pending
 
     options = {"checks": checks, "checkpoint": policy, "resume": saved,
@@ -328,6 +328,8 @@ def _run(args) -> int:
             except OSError as write_error:  # the fault is the line to give; the report's failure goes with it
                 raise RunFailure(f"{exc}; the report {str(args.report)!r} could not be written: "
                                  f"{_os_error(write_error)}") from exc
+        raise
+    except CheckpointError:  # the saved state, checked against the fresh one before any iteration: bad input
         raise
     except LatticeError as exc:  # the input was checked above: what fails from here on is the run (exit 3)
         raise RunFailure(f"run failed: {exc}") from exc
@@ -432,13 +434,13 @@ def _after_run(args, scene, result, stage: list[str], failed: list[dict]) -> Non
     user asked to stop): ``warp-lattice analyze`` runs them on its files later. An output that cannot be written
     is noted in ``failed`` and the others are still written (the report says which failed)."""
     from .errors import OutputError
-    from .record.files import os_error_line
+    from .record.files import os_error_words
 
     def attempt(what: str, path, write) -> None:
         try:
             write()
         except (OSError, OutputError) as exc:
-            error = str(exc) if isinstance(exc, OutputError) else os_error_line(exc)
+            error = str(exc) if isinstance(exc, OutputError) else os_error_words(exc)
             failed.append({"what": what, "path": str(path), "error": error,
                            "message": f"{what} {str(path)!r} could not be written: {error}"})
 
@@ -515,13 +517,13 @@ def _reliability_options(args, scene):
             path = named.with_name(fitting_name(named.parent, named.stem, ".ckpt.npz"))
         elif args.checkpoint_every:
             path = Path(f"{scene.name}.ckpt.npz")
+    saved = read_checkpoint(args.resume) if args.resume is not None else None  # an input: checked first
     policy = None
     if path is not None:
         check_writable(path, (".npz",))
         explicit = args.checkpoint is not None or bool(args.checkpoint_every)
         outputs = {k: v for k, v in (("usd", args.out), ("report", args.report), ("export", args.export)) if v}
         policy = CheckpointPolicy(path, every=args.checkpoint_every or 0, at_end=explicit, outputs=outputs)
-    saved = read_checkpoint(args.resume) if args.resume is not None else None
     if saved is not None:
         _check_outputs_of(saved, args)
     return policy, checks, saved

@@ -377,16 +377,16 @@ def _checkpoint(run: _Run, recorders: Sequence[Recorder], policy: CheckpointPoli
     try:
         run.save(policy, it, mean_valence, wall, reason)
     except OSError as exc:
-        from .record.files import os_error_line
+        from .record.files import os_error_words
 
         failed = run.result.write_failures.get("checkpoint")
         kept = (f"{run.result.checkpoint!r} holds iteration {run.result.checkpoint_iteration:,}"
                 if run.result.checkpoint else "no checkpoint of this run is on disk")
         run.result.write_failures["checkpoint"] = {
-            "path": str(policy.path), "error": os_error_line(exc), "iteration": it,
+            "path": str(policy.path), "error": os_error_words(exc), "iteration": it,
             "saved_iteration": run.result.checkpoint_iteration or None,
             "message": f"checkpoint {str(policy.path)!r} could not be written at iteration {it:,}: "
-                       f"{exc.strerror or exc} ({kept})"}
+                       f"{os_error_words(exc)} ({kept})"}
         if failed is None:
             import warnings
 

@@ -148,6 +148,13 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     atomic_write(path, lambda tmp, fh: fh.write(data))
 
 
+def os_error_words(exc: BaseException) -> str:
+    """What went wrong, without the file's name (the message names it already)."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    return os_error_line(exc)
+
+
 def os_error_line(exc: BaseException) -> str:
     """One line for a failed write: ``'F': the system's words`` (a library's long message cut to its cause)."""
     if isinstance(exc, OSError):

@@ -449,13 +449,13 @@ class UsdRecorder(Recorder):
             self.failure["saved_iteration"] = self.saved_iteration
 
     def _note(self, exc: BaseException) -> None:
-        from .files import os_error_line
+        from .files import os_error_words
 
         self.failures += 1
         if self.failure is not None:
             return
         iteration = self._iterations[-1] if self._iterations else None
-        error = str(exc) if isinstance(exc, OutputError) else os_error_line(exc)
+        error = str(exc) if isinstance(exc, OutputError) else os_error_words(exc)
         self.failure = {"path": str(self.path), "error": error, "iteration": iteration,
                         "saved_iteration": self.saved_iteration,
                         "message": f"USD {str(self.path)!r} could not be written"
