@@ -305,6 +305,7 @@ def _run(args) -> int:
     args.usd_plan, args.usd_recorder = usd_plan, (recorders[0] if args.out else None)
     if args.report:
         recorders.append(ReportRecorder(args.report))
+    args.report_recorder = recorders[-1] if args.report else None
 
     from .errors import CheckpointError, InvariantError
     from .interrupts import EXIT_CODES, Interrupted, take_pending
@@ -354,6 +355,10 @@ def _run(args) -> int:
         if result.late_signal:
             print(f"warp-lattice: interrupted by {exc.signal_name} while the run's files were written (they are "
                   "whole; nothing after the run was done)", file=sys.stderr)
+            rec = args.report_recorder
+            if rec is not None and rec.failure is not None:  # (not written again after the run)
+                failed.append({**rec.failure, "what": "report",
+                               "message": f"report {str(args.report)!r} could not be written: {rec.failure['error']}"})
         else:
             unanalysed = " without its analysis" if args.analyze and stage[0] in ("the analysis", "the report") else ""
             kept = f"; {args.report} holds the run{unanalysed}" if args.report else ""

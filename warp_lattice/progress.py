@@ -199,7 +199,7 @@ def print_lines(lines: list[str], stream: TextIO | None = None) -> None:
         for line in lines:
             print(line, file=stream)
         stream.flush()
-    except BrokenPipeError:
+    except (BrokenPipeError, OSError):  # a reader gone, or the terminal of a closed session (EIO)
         silence_stdout(stream)
 
 

@@ -26,6 +26,8 @@ USD_SUFFIXES = (".usd", ".usda", ".usdc")
 STATES_PATH = "/Lattice/States"
 MAX_INPUT_BYTES = 64e9
 """The largest lattice file read (a 10^8-node USD sample is about 20 GB)."""
+MAX_JSON_DEPTH = 64
+"""A lattice JSON is 3 levels deep; deeper ones are refused before they are parsed."""
 MAX_COORDINATE = 1e150
 """The largest |coordinate| the measurements can take: squared distances stay finite in float64."""
 
@@ -146,7 +148,11 @@ def read_json(path: str | Path) -> LoadedLattice:
     path = Path(path)
     src = repr(str(path))
     try:
-        data = json.loads(path.read_text())
+        text = path.read_text()
+        if _nesting(text) > MAX_JSON_DEPTH:  # before the parser recurses into it
+            raise LatticeReadError(f"{src} is nested too deeply to be a lattice JSON (more than {MAX_JSON_DEPTH} "
+                                   "levels)")
+        data = json.loads(text)
     except RecursionError:
         raise LatticeReadError(f"{src} is nested too deeply to be a lattice JSON") from None
     except json.JSONDecodeError as exc:
@@ -168,6 +174,18 @@ def read_json(path: str | Path) -> LoadedLattice:
         raise LatticeReadError(f"{src}: \"l0\" must be a number")
     lattice = checked_lattice(data["positions"], data["edges"], envelope, src)
     return LoadedLattice(lattice, str(path), "json", l0=None if l0 is None else float(l0))
+
+
+def _nesting(text: str, chunk: int = 1 << 24) -> int:
+    """The deepest nesting of brackets and braces in ``text`` (those inside strings count too: an upper bound)."""
+    deepest, depth = 0, 0
+    for start in range(0, len(text), chunk):
+        raw = np.frombuffer(text[start:start + chunk].encode("utf-8", "replace"), np.uint8)
+        step = np.isin(raw, (91, 123)).astype(np.int32) - np.isin(raw, (93, 125)).astype(np.int32)
+        if step.size:
+            levels = depth + np.cumsum(step)
+            deepest, depth = max(deepest, int(levels.max())), int(levels[-1])
+    return deepest
 
 
 # --- CSV ----------------------------------------------------------------------------------------

@@ -71,12 +71,12 @@ class ReportRecorder(Recorder):
         """Written at the end of the run; one that fails is noted in ``failure`` (the run's other files are still
         written; the command line tries again, and says so)."""
         from ..errors import OutputError
-        from .files import os_error_line
+        from .files import os_error_words
 
         try:
             write_json(self.path, report_dict(result, self.scene, self.extra_states))
         except (OSError, OutputError) as exc:
-            self.failure = {"path": str(self.path), "error": os_error_line(exc)}
+            self.failure = {"path": str(self.path), "error": os_error_words(exc)}
 
 
 def write_json(path: str | Path, data: dict) -> None:
