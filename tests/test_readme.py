@@ -51,11 +51,11 @@ def test_every_run_flag_in_the_readme_exists():
 
 
 @pytest.mark.parametrize("code,name", [(0, "EXIT_CONVERGED"), (1, "EXIT_NOT_CONVERGED"), (2, "EXIT_BAD_INPUT"),
-                                       (3, "EXIT_RUN_FAILED")])
+                                       (3, "EXIT_RUN_FAILED"), (4, "EXIT_OUTPUT_FAILED")])
 def test_the_exit_status_table(code, name):
     assert getattr(cli, name) == code
     assert re.search(rf"^\| {code} \| ", section("Command line"), re.M)
-    assert "| 130 / 143 |" in section("Command line")
+    assert "| 130 / 143 / 129 |" in section("Command line")
 
 
 def test_big_runs_quotes_the_size_model():

@@ -250,7 +250,7 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
     """Read a checkpoint; any problem (missing, not a checkpoint, truncated, another version) is one line."""
     from .record.files import check_input
 
-    path = check_input(Path(path), "checkpoint", CheckpointError)
+    path = check_input(Path(path), "checkpoint", CheckpointError, empty_ok=True)  # (empty: "not an .npz archive")
     try:
         with np.load(path, allow_pickle=False) as data:
             if "meta" not in data.files:

@@ -76,7 +76,7 @@ def load_lattice(path: str | Path, *, state: str | None = None, time: float | No
     if not path.is_dir():  # a FIFO or a device would block the reader: refused by type, before it is opened
         from ..record.files import check_input
 
-        check_input(path, "lattice file", LatticeReadError, MAX_INPUT_BYTES)
+        check_input(path, "lattice file", LatticeReadError, MAX_INPUT_BYTES, empty_ok=True)
     suffix = path.suffix.lower()
     if suffix in USD_SUFFIXES:
         return read_usd(path, state=state, time=time)
