@@ -135,6 +135,14 @@ class Controller:
     refill_target: float = 0.0
     """l0 that ``refill`` grows to in ``relax``: l0_before, raised by ``refill_growth`` each time the still lattice
     was found not to fill the envelope (``fill_probe``), up to the relax cap."""
+    relax_peak: float = 0.0
+    """The highest l0 of the current ``relax``..."""
+    relax_peak_iteration: int = 0
+    """...and the iteration it was reached at."""
+    refill_settled: bool = False
+    """The refill stopped where the valence band let it: its l0 had not passed its highest value for
+    ``refill_stall_windows`` jam windows (the refill and the band alternating without progress); the fill probe no
+    longer raises the target."""
     iteration: int = 0
     counters: ControllerCounters = field(default_factory=ControllerCounters)
     fill_probe: Callable[[], bool] | None = None
@@ -182,6 +190,7 @@ class Controller:
             self.lowered = True
             self.counters.lower += 1
             self._window_lowers += 1
+
         elif low:
             rule = "raise"
             self.l0 += step
@@ -199,6 +208,8 @@ class Controller:
             self.counters.equilibrium += 1
             self._on_equilibrium(events)
         self.l0 = max(self.l0, 0.0)
+        if self.phase is Phase.RELAX and not self.refill_settled:
+            self._track_refill()
         if travelling is not None:  # the pad moves after the rules judged the iteration it was used in
             self._move_pad(events)
 
@@ -270,11 +281,21 @@ class Controller:
             else:
                 self._enter(Phase.PAD_DOWN)
 
+    def _track_refill(self) -> None:
+        """The refill's progress: a new highest l0, or, after ``refill_stall_windows`` jam windows without one while
+        l0 is below its target, the refill stops at this l0 (``refill_settled``)."""
+        if self.l0 > self.relax_peak:
+            self.relax_peak, self.relax_peak_iteration = self.l0, self.iteration
+        elif self.l0 < self.refill_target and self.iteration - self.relax_peak_iteration >= (
+                self.params.refill_stall_windows * self.params.jam_window):
+            self.refill_settled = True
+            self.refill_target = self.l0
+
     def _refill_more(self) -> bool:
         """At the end of ``relax``: whether the still lattice misses the envelope (``fill_probe``) and l0 may grow
         further; then the refill target rises by ``refill_growth`` (at most to the relax cap) and ``relax`` goes on."""
         p = self.params
-        if not p.refill or self.fill_probe is None:
+        if not p.refill or self.fill_probe is None or self.refill_settled:
             return False
         cap = p.relax_l0_cap * self.l0_before if p.relax_l0_cap > 0 else math.inf
         if self.refill_target >= cap or self.fill_probe():
@@ -288,6 +309,7 @@ class Controller:
         self.lowered = False
         if phase is Phase.RELAX:
             self.refill_target = self.l0_before
+            self.relax_peak, self.relax_peak_iteration, self.refill_settled = self.l0, self.iteration, False
 
     def _jam_check(self) -> tuple[float, int]:
         p = self.params

@@ -172,6 +172,10 @@ class BatchController:
         self._lowered = flag(c.lowered for c in ctrls)
         self._l0_before = f64(c.l0_before for c in ctrls)
         self._refill_target = f64(c.refill_target for c in ctrls)
+        self._relax_peak = f64(c.relax_peak for c in ctrls)
+        self._relax_peak_it = i64(c.relax_peak_iteration for c in ctrls)
+        self._refill_settled = flag(c.refill_settled for c in ctrls)
+        self._stall = i64(p.refill_stall_windows * p.jam_window for p in params)
         self._fill_checks = i64(c.counters.fill_checks for c in ctrls)
         self._cap_l0 = self._relax_cap * self._l0_before
         self._iteration = i64(c.iteration for c in ctrls)
@@ -268,6 +272,7 @@ class BatchController:
         if np.count_nonzero(negative):
             l0[negative & active] = 0.0
         self._l0 = _readonly(l0)
+        self._track_refill(l0)
 
         if self._any_travel:  # the masks of the phases at the start of the update
             x = self._pad + self._pad_delta
@@ -290,6 +295,20 @@ class BatchController:
         return BatchDecision(self._l0, self._pad, _readonly(public), sigma, seed,
                              [(w, name) for w, _, name in events])
 
+    def _track_refill(self, l0: np.ndarray) -> None:
+        """The scalar ``_track_refill`` of the worlds in relax after this update's equilibria (before the pad's)."""
+        watch = (self._phase == RELAX) & ~self._refill_settled
+        if not np.count_nonzero(watch):
+            return
+        it = self._iteration
+        rise = watch & (l0 > self._relax_peak)
+        self._relax_peak = np.where(rise, l0, self._relax_peak)
+        self._relax_peak_it = np.where(rise, it, self._relax_peak_it)
+        stall = watch & ~rise & (l0 < self._refill_target) & (it - self._relax_peak_it >= self._stall)
+        if np.count_nonzero(stall):
+            self._refill_settled |= stall
+            self._refill_target = np.where(stall, l0, self._refill_target)
+
     def _on_equilibrium(self, idx: np.ndarray, l0: np.ndarray, events: list) -> None:
         """Equilibrium in grow, pad_hold or relax (worlds idx): the next phase; a world in relax that does not fill
         its envelope (``fill_probe``) refills further instead (the scalar ``Controller._refill_more``)."""
@@ -297,7 +316,7 @@ class BatchController:
         if self.fill_probe is not None:
             more = np.zeros(len(idx), dtype=bool)
             cap = np.where(self._cap_on, self._cap_l0, np.inf)
-            for k in np.flatnonzero((ph == RELAX) & self._refill_on[idx]).tolist():
+            for k in np.flatnonzero((ph == RELAX) & self._refill_on[idx] & ~self._refill_settled[idx]).tolist():
                 w = int(idx[k])
                 if self._refill_target[w] >= cap[w] or self.fill_probe(w):
                     continue
@@ -324,6 +343,9 @@ class BatchController:
         u = idx[top]
         self._compressions[u] += 1
         self._refill_target[u] = self._l0_before[u]
+        self._relax_peak[u] = self._l0[u]
+        self._relax_peak_it[u] = self._iteration[u]
+        self._refill_settled[u] = False
         self._phase[idx] = np.where(top, RELAX, PAD_HOLD)
         self._lowered[idx] = False
         events.extend((w, 2, "compression_done") for w in u.tolist())
@@ -366,6 +388,8 @@ class BatchController:
         hist, jam_kicks = self._hist.tolist(), self._jam_kicks.tolist()
         window = (self._window_counts(np.arange(len(self.controllers))) - self._window_start).tolist()
         targets, fill_checks = self._refill_target.tolist(), self._fill_checks.tolist()
+        peaks, peak_its = self._relax_peak.tolist(), self._relax_peak_it.tolist()
+        settled = self._refill_settled.tolist()
         window_l0, kick_level = self._window_l0.tolist(), self._kick_level.tolist()
         for w, c in enumerate(self.controllers):
             c.phase = PHASES[phase[w]]
@@ -376,6 +400,7 @@ class BatchController:
                     setattr(c.counters, name, hist[w][code])
             c.counters.jam_kicks = jam_kicks[w]
             c.refill_target, c.counters.fill_checks = targets[w], fill_checks[w]
+            c.relax_peak, c.relax_peak_iteration, c.refill_settled = peaks[w], peak_its[w], settled[w]
             c._window_breakers, c._window_lowers, c._window_raises = window[w]
             c._window_l0, c._kick_level = window_l0[w], kick_level[w]
 
