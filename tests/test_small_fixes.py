@@ -36,6 +36,17 @@ def test_analysis_table_rounds_float_noise_to_zero():
     assert dict(summary_table_rows({"geometry": geometry}))["length deviation"] == "21.9 (4.38%)"
 
 
+def test_a_top_gap_that_rounds_to_zero_shows_no_sign():
+    from warp_lattice.analysis.summary import summary_table_rows
+
+    fill = {"available": True, "coverage": 0.999, "void": 0.64, "top_gap": -0.001, "nodes_outside": 0,
+            "struts_outside": 0, "strut_exit": 0.0}
+    row = dict(summary_table_rows({"fill": fill}))["fill (s = mean strut)"]
+    assert "top gap 0.00 s" in row and "-0.00" not in row
+    fill["top_gap"] = -0.02
+    assert "top gap -0.02 s" in dict(summary_table_rows({"fill": fill}))["fill (s = mean strut)"]
+
+
 def test_forces_figure_names_the_load_case_and_unit(tmp_path, monkeypatch):
     pytest.importorskip("matplotlib")
     from matplotlib.figure import Figure

@@ -49,7 +49,7 @@ def test_sample_bytes_match_what_a_sample_adds_to_the_file(tmp_path, suffix, per
 
 
 def test_struts_per_node_follows_the_measured_valence():
-    assert struts_per_node(100) == pytest.approx(384 / 100, rel=0.05)  # the README's cube: 384 struts
+    assert struts_per_node(100) == pytest.approx(391 / 100, rel=0.05)  # the README's cube: 391 struts
     assert struts_per_node(1000) == pytest.approx(4230 / 1000, rel=0.05)
     assert struts_per_node(10**6) == pytest.approx(4_569_773 / 10**6, rel=0.05)  # bench/NOTES.md, 2E/N 9.14
 

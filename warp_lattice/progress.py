@@ -177,7 +177,7 @@ def summary_rows(report: dict) -> list[tuple[str, str]]:
             f = s.get("fill")
             if f and f.get("available"):
                 rows.append(("", f"fill: coverage {f['coverage']:.3f}  void {f['void']:.2f} s  top gap "
-                                 f"{f['top_gap']:.2f} s  struts outside {f.get('struts_outside', 0)} "
+                                 f"{round(f['top_gap'], 2) + 0.0:.2f} s  struts outside {f.get('struts_outside', 0)} "
                                  f"(up to {f.get('strut_exit', 0.0):.3f} s)"))
     return rows
 

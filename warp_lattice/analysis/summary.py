@@ -189,7 +189,7 @@ def summary_table_rows(analysis: Mapping) -> list[tuple[str, str]]:
     if f:
         if f.get("available"):
             rows.append(("fill (s = mean strut)", f"coverage {f['coverage']:.3f}, void {f['void']:.2f} s, top gap "
-                                                  f"{f['top_gap']:.2f} s, {f['nodes_outside']} nodes and "
+                                                  f"{round(f['top_gap'], 2) + 0.0:.2f} s, {f['nodes_outside']} nodes and "
                                                   f"{f['struts_outside']} struts outside (up to "
                                                   f"{f['strut_exit']:.3f} s)"))
         else:
