@@ -188,8 +188,9 @@ def summary_table_rows(analysis: Mapping) -> list[tuple[str, str]]:
     f = analysis.get("fill")
     if f:
         if f.get("available"):
+            top = round(f["top_gap"], 2) + 0.0  # no "-0.00"
             rows.append(("fill (s = mean strut)", f"coverage {f['coverage']:.3f}, void {f['void']:.2f} s, top gap "
-                                                  f"{round(f['top_gap'], 2) + 0.0:.2f} s, {f['nodes_outside']} nodes and "
+                                                  f"{top:.2f} s, {f['nodes_outside']} nodes and "
                                                   f"{f['struts_outside']} struts outside (up to "
                                                   f"{f['strut_exit']:.3f} s)"))
         else:
