@@ -1,5 +1,7 @@
 """The l0 controller and the compression process (SPEC.md, controller and compression), without Warp."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -42,6 +44,29 @@ def test_thesis_numbers_in_the_1000_cube():
     assert big.spacing == pytest.approx(50.0) and big.v_eps == pytest.approx(0.005)
     twice = run_scale(Params().replace(simulation={"nodes": 100}, compression={"pad_step_ratio": 3.0}), 8e9)
     assert twice.l0_step == pytest.approx(0.2) and twice.pad_step == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize("nodes", [8, 100, 1000, 8000, 10**7])
+def test_the_spacing_pace_ties_every_step_to_the_spacing(nodes):
+    p = Params().replace(simulation={"nodes": nodes}, controller={"pace": "spacing"},
+                         compression={"pad_step_ratio": 7.0})  # the thesis pace's ratio plays no part
+    s = run_scale(p, 2000.0**3)
+    assert s.spacing == pytest.approx(2000.0 / nodes ** (1 / 3))
+    assert (s.l0_step, s.v_eps, s.pad_step) == pytest.approx((1e-3 * s.spacing, 1e-3 * s.spacing, 1e-2 * s.spacing))
+    thesis = run_scale(p.replace(controller={"pace": "thesis"}), 2000.0**3)
+    assert (thesis.L, thesis.spacing, thesis.l0_start) == (s.L, s.spacing, s.l0_start)
+    if nodes == 1000:  # at the reference size the two paces share l0_step; the pad and v_eps are 10x / 10x
+        assert thesis.l0_step == pytest.approx(s.l0_step) and thesis.v_eps == pytest.approx(s.v_eps / 10)
+
+
+@pytest.mark.parametrize("field,value,words", [("pace", "fast", "must be one of thesis, spacing"),
+                                               ("spacing_pad_step", 0.0, "must lie in (0, 1]"),
+                                               ("spacing_v_eps", 2.0, "must lie in (0, 1]")])
+def test_a_bad_pace_is_one_line(field, value, words):
+    from warp_lattice.errors import ParamError
+
+    with pytest.raises(ParamError, match=re.escape(words)):
+        Params().replace(controller={field: value})
 
 
 def test_lower_raise_expand_equilibrium():

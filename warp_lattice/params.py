@@ -147,6 +147,16 @@ class ControllerParams:
     """Equilibrium speed, relative to L (thesis: 0.01 in the 1000-cube)."""
     step_reference_nodes: int = 1000
     """Above this N, l0_step, v_eps and the pad step shrink with the spacing, by (N_ref / N)^(1/3)."""
+    pace: str = "thesis"
+    """How far l0, the pad and the equilibrium speed step: "thesis": l0_step, v_eps and compression.pad_step_ratio
+    (relative to L, shrinking above step_reference_nodes); "spacing": the ``spacing_*`` fractions of the expected
+    spacing s at every N (see :mod:`warp_lattice.scale`)."""
+    spacing_l0_step: float = 1e-3
+    """With pace "spacing": l0 change per iteration, in s (the thesis's pace at step_reference_nodes)."""
+    spacing_v_eps: float = 1e-3
+    """With pace "spacing": equilibrium speed, in s per iteration."""
+    spacing_pad_step: float = 1e-2
+    """With pace "spacing": pad travel per iteration, in s."""
     breaker_min_steps: float = 2.0
     """Thesis jam breaker (a node < band and another > band): random step of this many l0_steps at least..."""
     breaker_max_steps: float = 10.0
@@ -195,6 +205,10 @@ class ControllerParams:
         # relative to L: a step of more than a tenth of the envelope an iteration is no controller
         _check(0 < self.l0_step <= 0.1, "controller.l0_step", self.l0_step, "must lie in (0, 0.1] (relative to L)")
         _check(0 < self.v_eps <= 0.1, "controller.v_eps", self.v_eps, "must lie in (0, 0.1] (relative to L)")
+        _check(self.pace in ("thesis", "spacing"), "controller.pace", self.pace, "must be one of thesis, spacing")
+        for name in ("spacing_l0_step", "spacing_v_eps", "spacing_pad_step"):
+            value = getattr(self, name)
+            _check(0 < value <= 1, f"controller.{name}", value, "must lie in (0, 1] (a fraction of the spacing)")
         _check(self.step_reference_nodes >= 1, "controller.step_reference_nodes", self.step_reference_nodes,
                "must be at least 1")
         _check(0 < self.breaker_min_steps <= self.breaker_max_steps, "controller.breaker_min_steps",

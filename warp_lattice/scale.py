@@ -13,6 +13,14 @@ numbers. For large N the expected spacing s = L / N^(1/3) is tiny against L; abo
 so the number of iterations that l0 needs to grow from 0 to the spacing stays about
 N_ref^(-1/3) / l0_step (1,000 iterations) at any N, and equilibrium is judged against
 the same fraction of the spacing.
+
+``controller.pace = "spacing"`` ties every step to the spacing at every N instead:
+
+    l0_step = spacing_l0_step * s,  v_eps = spacing_v_eps * s,  pad_step = spacing_pad_step * s
+
+(the defaults 1e-3, 1e-3, 1e-2: the thesis's l0 step at N_ref, an equilibrium judged 10 times less
+strictly and a pad 10 times faster), so a run's length no longer grows with N through its steps:
+the pad's travel is (height / 2) / pad_step = N^(1/3) / 2 / spacing_pad_step iterations in the cube.
 """
 
 from __future__ import annotations
@@ -46,14 +54,19 @@ def run_scale(params: Params, volume: float) -> Scale:
     n = params.simulation.nodes
     c = params.controller
     factor = min(1.0, (c.step_reference_nodes / n) ** (1.0 / 3.0))
-    l0_step = c.l0_step * L * factor
+    spacing = L / n ** (1.0 / 3.0)
+    if c.pace == "spacing":
+        l0_step, v_eps, pad_step = c.spacing_l0_step * spacing, c.spacing_v_eps * spacing, c.spacing_pad_step * spacing
+    else:
+        l0_step = c.l0_step * L * factor
+        v_eps, pad_step = c.v_eps * L * factor, params.compression.pad_step_ratio * l0_step
     return Scale(
         L=L,
         nodes=n,
-        spacing=L / n ** (1.0 / 3.0),
+        spacing=spacing,
         factor=factor,
         l0_step=l0_step,
-        v_eps=c.v_eps * L * factor,
-        pad_step=params.compression.pad_step_ratio * l0_step,
+        v_eps=v_eps,
+        pad_step=pad_step,
         l0_start=c.l0_start * L,
     )
