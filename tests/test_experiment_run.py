@@ -107,6 +107,7 @@ def test_reduced_experiment_writes_every_output(reduced):
     report = (out / "report.md").read_text()
     assert "| # | Fig. | The thesis says | This reproduction | Verdict | Criterion |" in report
     assert report.count("](figures/fig") == len(FIGURES)
+    assert "- Pace: the thesis's (`controller.pace = \"thesis\"`: l0 step 0.0001 L" in report
     verdicts = json.loads((out / "statements.json").read_text())
     assert len(verdicts) == len(STATEMENTS)
     assert {v["verdict"] for v in verdicts} <= {"agrees", "differs", "not testable"}

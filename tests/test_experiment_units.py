@@ -193,3 +193,14 @@ def test_local_workers_share_the_cores_for_blas():
     assert one_gpu[DEVICE_ENV] == "cuda:0" and one_gpu["OPENBLAS_NUM_THREADS"] == "16"
     assert worker_env("cpu", 2, cpus=2)["OMP_NUM_THREADS"] == "1"
     assert worker_env("cpu", 4, cpus=2)["MKL_NUM_THREADS"] == "1"
+
+
+def test_the_report_names_the_pace():
+    from warp_lattice.experiment.report import _pace_line
+    from warp_lattice.params import Params
+
+    d = Params().replace(controller={"pace": "spacing"}).to_dict()
+    line = _pace_line(d["controller"], d["compression"])
+    assert line.startswith("- Pace: `spacing` (l0 0.001 s, equilibrium speed 0.001 s and pad 0.01 s")
+    d = Params().to_dict()
+    assert "the thesis's" in _pace_line(d["controller"], d["compression"])

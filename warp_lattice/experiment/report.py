@@ -73,6 +73,8 @@ def _population_lines(ds: Dataset, run_info: dict) -> list[str]:
             for r in recs if not r.get("converged")) + "."),
     ]
     lines.extend(_fill_lines(recs))
+    lines.append(_pace_line(ds.manifest.get("parameters", {}).get("controller", {}),
+                            ds.manifest.get("parameters", {}).get("compression", {})))
     if cfg.get("overrides"):
         lines.append(f"- Parameters changed from the scene's defaults for every run: `{cfg['overrides']}`"
                      " (the thesis's experiment uses the defaults).")
@@ -90,6 +92,17 @@ def _population_lines(ds: Dataset, run_info: dict) -> list[str]:
     lines.append("- Averages per node count are over the seeds (the thesis's \"mean solution\"); a value a run "
                  "lacks (e.g. no compressed/tensioned ratio without tensioned struts) is left out of its mean.")
     return lines
+
+
+def _pace_line(controller: dict, compression: dict) -> str:
+    """Which pace the runs stepped at (``controller.pace``)."""
+    if controller.get("pace", "thesis") == "spacing":
+        return (f"- Pace: `spacing` (l0 {controller.get('spacing_l0_step'):g} s, equilibrium speed "
+                f"{controller.get('spacing_v_eps'):g} s and pad {controller.get('spacing_pad_step'):g} s an "
+                "iteration, s the expected spacing), not the thesis's.")
+    return (f"- Pace: the thesis's (`controller.pace = \"thesis\"`: l0 step {controller.get('l0_step', 1e-4):g} L, "
+            f"equilibrium speed {controller.get('v_eps', 1e-5):g} L, the pad {compression.get('pad_step_ratio', 1.0):g}"
+            " l0 step an iteration; 0.1, 0.01 and 0.1 in the cube of side 1000).")
 
 
 def _counts_text(counts: Sequence[int]) -> str:
