@@ -3,6 +3,9 @@
     python bench/converge.py --device cuda --sizes 1000,100000,1000000 --json converge.json
     python bench/converge.py --device cpu --sizes 240
     python bench/converge.py --device cuda --sizes 1000000 --batch   # one world of simulate_batch (graphs)
+    python bench/converge.py --device cpu --sizes 100,1000,8000 --pace thesis,spacing   # both paces, one run
+
+Each size runs at each pace of ``--pace`` (``controller.pace``; default the scene's), in the same process.
 
 Each row: nodes, iterations, converged, the phase it ended in, wall time, iterations per
 second, and the after-compression springs and average valence. Kernels are compiled before
@@ -30,6 +33,8 @@ def main() -> int:
     ap.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
                     help="simulate's stepping: from captured graphs or kernel by kernel (auto: simulate's choice)")
     ap.add_argument("--report-every", type=int, default=0, help="print the iteration, time and phase this often")
+    ap.add_argument("--pace", default="", help="comma-separated controller.pace values to run each size at "
+                                               "(thesis, spacing; default: the scene's)")
     args = ap.parse_args()
     import warp as wp
 
@@ -56,27 +61,33 @@ def main() -> int:
     run(load_scene(args.scene).replace(simulation={"nodes": 8, "max_iterations": 3}))
     name = wp.get_device(args.device).name
     rows = []
-    print(f"{'scene':<8} {'device':<22} {'N':>9} {'iterations':>10} {'conv':>5} {'phase':<9} {'wall s':>8} "
-          f"{'it/s':>8} {'springs':>9} {'avg val':>7}")
-    for n in (int(float(s)) for s in args.sizes.split(",")):
+    print(f"{'scene':<8} {'device':<22} {'pace':<8} {'N':>9} {'iterations':>10} {'conv':>5} {'phase':<9} "
+          f"{'wall s':>8} {'it/s':>8} {'springs':>9} {'avg val':>7} {'dev %':>6}")
+    paces = [p for p in args.pace.split(",") if p] or [None]
+    for n, pace in ((int(float(s)), pace) for s in args.sizes.split(",") for pace in paces):
         sim = {"nodes": n, "seed": args.seed}
         if args.max_iterations:
             sim["max_iterations"] = args.max_iterations
         scene = load_scene(args.scene).replace(simulation=sim, output={"every": 10**9})
+        if pace is not None:
+            scene = scene.replace(controller={"pace": pace})
+        pace = scene.params.controller.pace
         t = time.perf_counter()
         r = run(scene, args.report_every)
         wall = time.perf_counter() - t
         after = r.states.get("after_compression")
         m = after.measurements() if after else {}
-        row = {"scene": args.scene, "device": args.device, "device_name": name, "nodes": n, "seed": args.seed,
+        row = {"scene": args.scene, "device": args.device, "device_name": name, "pace": pace, "nodes": n,
+               "seed": args.seed, "mean_abs_deviation_pct": m.get("mean_abs_deviation_pct"),
+               "fill": r.fill.get("final"),
                "iterations": r.iterations, "converged": r.converged, "phase": r.phase, "wall_s": wall,
                "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate",
                "stepping": r.stepping, "springs": m.get("springs"),
                "average_valence": m.get("average_valence"), "l0_step": r.scale.l0_step, "rules": r.counters}
         rows.append(row)
-        print(f"{args.scene:<8} {name:<22} {n:>9} {r.iterations:>10} {str(r.converged):>5} {r.phase:<9} "
+        print(f"{args.scene:<8} {name:<22} {pace:<8} {n:>9} {r.iterations:>10} {str(r.converged):>5} {r.phase:<9} "
               f"{wall:8.1f} {row['iterations_per_s']:8.0f} {m.get('springs', 0):>9} "
-              f"{m.get('average_valence', 0):7.3f}", flush=True)
+              f"{m.get('average_valence', 0):7.3f} {m.get('mean_abs_deviation_pct', 0):6.2f}", flush=True)
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump(rows, fh, indent=1)
