@@ -52,11 +52,12 @@ def test_the_spacing_pace_ties_every_step_to_the_spacing(nodes):
                          compression={"pad_step_ratio": 7.0})  # the thesis pace's ratio plays no part
     s = run_scale(p, 2000.0**3)
     assert s.spacing == pytest.approx(2000.0 / nodes ** (1 / 3))
-    assert (s.l0_step, s.v_eps, s.pad_step) == pytest.approx((1e-3 * s.spacing, 1e-3 * s.spacing, 1e-2 * s.spacing))
+    assert (s.l0_step, s.v_eps, s.pad_step) == pytest.approx((1e-3 * s.spacing, 1e-4 * s.spacing, 1e-2 * s.spacing))
     thesis = run_scale(p.replace(controller={"pace": "thesis"}), 2000.0**3)
     assert (thesis.L, thesis.spacing, thesis.l0_start) == (s.L, s.spacing, s.l0_start)
-    if nodes == 1000:  # at the reference size the two paces share l0_step; the pad and v_eps are 10x / 10x
-        assert thesis.l0_step == pytest.approx(s.l0_step) and thesis.v_eps == pytest.approx(s.v_eps / 10)
+    if nodes == 1000:  # at the reference size the two paces share l0_step and v_eps; only the pads differ
+        assert (thesis.l0_step, thesis.v_eps) == pytest.approx((s.l0_step, s.v_eps))
+        assert (thesis.pad_step, s.pad_step) == pytest.approx((7 * thesis.l0_step, 10 * s.l0_step))
 
 
 @pytest.mark.parametrize("field,value,words", [("pace", "fast", "must be one of thesis, spacing"),

@@ -201,6 +201,6 @@ def test_the_report_names_the_pace():
 
     d = Params().replace(controller={"pace": "spacing"}).to_dict()
     line = _pace_line(d["controller"], d["compression"])
-    assert line.startswith("- Pace: `spacing` (l0 0.001 s, equilibrium speed 0.001 s and pad 0.01 s")
+    assert line.startswith("- Pace: `spacing` (l0 0.001 s, equilibrium speed 0.0001 s and pad 0.01 s")
     d = Params().to_dict()
     assert "the thesis's" in _pace_line(d["controller"], d["compression"])

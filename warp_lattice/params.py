@@ -153,8 +153,9 @@ class ControllerParams:
     spacing s at every N (see :mod:`warp_lattice.scale`)."""
     spacing_l0_step: float = 1e-3
     """With pace "spacing": l0 change per iteration, in s (the thesis's pace at step_reference_nodes)."""
-    spacing_v_eps: float = 1e-3
-    """With pace "spacing": equilibrium speed, in s per iteration."""
+    spacing_v_eps: float = 1e-4
+    """With pace "spacing": equilibrium speed, in s per iteration (the thesis's at step_reference_nodes; 1e-3 ended
+    the growth early: lattices 7 % shorter, the before-compression states short of the walls)."""
     spacing_pad_step: float = 1e-2
     """With pace "spacing": pad travel per iteration, in s."""
     breaker_min_steps: float = 2.0

@@ -18,8 +18,8 @@ the same fraction of the spacing.
 
     l0_step = spacing_l0_step * s,  v_eps = spacing_v_eps * s,  pad_step = spacing_pad_step * s
 
-(the defaults 1e-3, 1e-3, 1e-2: the thesis's l0 step at N_ref, an equilibrium judged 10 times less
-strictly and a pad 10 times faster), so a run's length no longer grows with N through its steps:
+(the defaults 1e-3, 1e-4, 1e-2: the thesis's l0 step and equilibrium speed at N_ref and a pad 10
+times faster), so a run's length no longer grows with N through its steps:
 the pad's travel is (height / 2) / pad_step = N^(1/3) / 2 / spacing_pad_step iterations in the cube.
 """
 
