@@ -65,11 +65,12 @@ def test_export_matches_the_final_state(full_run):
     _, _, out, r, export = full_run
     for name in ("nodes.csv", "edges.csv", "lattice.json", "lattice.obj"):
         assert (export / name).is_file()
-    lat = read_csv(export)
-    final = r["final"]
-    assert lat.n_nodes == 8 and lat.n_edges == final["springs"]
-    assert np.bincount(lat.valence()).tolist() == final["valence_histogram"]
-    assert lat.lengths().mean() == pytest.approx(final["mean_length"], rel=1e-6)
+    lat = read_csv(export)  # the final lattice and its bracing struts: the rigid frame the run ends with
+    final, braced = r["final"], r["bracing"]["lattice"]
+    assert lat.n_nodes == 8 and lat.n_edges == final["springs"] + r["bracing"]["added"] == braced["springs"]
+    assert r["bracing"]["rigid"] and lat.edges[final["springs"]:].tolist() == r["bracing"]["struts"]
+    assert np.bincount(lat.valence()).tolist() == braced["valence_histogram"]
+    assert lat.lengths().mean() == pytest.approx(braced["mean_length"], rel=1e-6)
     nodes = np.loadtxt(export / "nodes.csv", delimiter=",", skiprows=1)
     np.testing.assert_array_equal(nodes[:, 0], np.arange(8))
     np.testing.assert_array_equal(nodes[:, 4], lat.valence())
@@ -83,7 +84,9 @@ def test_export_matches_the_final_state(full_run):
     pts = np.asarray(stage.GetPrimAtPath("/Lattice/Nodes").GetAttribute("points").Get(end))
     idx = np.asarray(stage.GetPrimAtPath("/Lattice/Struts").GetAttribute("warp_lattice:nodeIndices").Get(end))
     np.testing.assert_allclose(lat.positions, pts, rtol=1e-6)
-    np.testing.assert_array_equal(lat.edges, idx)
+    np.testing.assert_array_equal(lat.edges[:final["springs"]], idx)  # the last sample: as the method made it
+    braced_idx = stage.GetPrimAtPath("/Lattice/States/braced/Struts").GetAttribute("warp_lattice:nodeIndices").Get()
+    np.testing.assert_array_equal(lat.edges, np.asarray(braced_idx))
     js = json.loads((export / "lattice.json").read_text())
     np.testing.assert_allclose(js["positions"], lat.positions, rtol=1e-6)
     assert js["edges"] == lat.edges.tolist()

@@ -103,7 +103,8 @@ def analyses():
 def test_analysis_is_json_ready(analyses):
     a = analyses[0]
     json.dumps(a, allow_nan=False)
-    assert set(a) == {"meta", "geometry", "topology", "rigidity", "considerations", "fill", "structure_dynamic", "truss"}
+    assert set(a) == {"meta", "geometry", "topology", "rigidity", "considerations", "fill", "structure_dynamic",
+                      "truss"}
     assert a["structure_dynamic"] == {"skipped": "disabled"} and a["truss"] == {"skipped": "disabled"}
     assert a["geometry"]["nodes"] == 27 and a["topology"]["average_valence"] == 4.0
     assert a["rigidity"]["mechanisms"] == 3 * 27 - 6 - 54

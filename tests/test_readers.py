@@ -63,12 +63,15 @@ def test_usd_states_and_time_samples(usd_run):
     for name in ("before_compression", "after_compression"):
         got = load_lattice(path, state=name)
         snap = result.states[name]
-        assert got.format == "usd" and got.state == name and set(got.states) == set(result.states)
+        assert got.format == "usd" and got.state == name and set(got.states) == {*result.states, "braced"}
         np.testing.assert_allclose(got.lattice.positions, snap.lattice.positions, atol=1e-3)  # float32 in USD
         assert np.array_equal(got.lattice.edges, snap.lattice.edges)
         assert got.iteration == snap.iteration and got.l0 == pytest.approx(snap.l0)
         assert got.lattice.n_edges == 12 and np.all(got.lattice.valence() == 3)
         assert got.lattice.envelope.volume == pytest.approx(1e9, rel=1e-6)
+    braced = load_lattice(path, state="braced")  # the cube's 12 edges and 6 braces: the frame the run ends with
+    assert np.array_equal(braced.lattice.edges, result.braced.lattice.edges) and braced.lattice.n_edges == 12 + 6
+    assert result.bracing["mechanisms_before"] == 6 and result.bracing["rigid"]
     last = load_lattice(path)  # default: the last time sample
     assert last.iteration == result.final.iteration and last.time is not None
     assert np.array_equal(last.lattice.edges, result.final.lattice.edges)

@@ -453,7 +453,8 @@ def _after_run(args, scene, result, stage: list[str], failed: list[dict]) -> Non
     if args.export and result.final is not None:
         from .record.export import export_all
 
-        attempt("export", args.export, lambda: export_all(args.export, result.final.lattice))
+        final = result.braced or result.final  # the rigid frame the run ends with
+        attempt("export", args.export, lambda: export_all(args.export, final.lattice))
     if args.analyze and result.states and not result.interrupted:
         from .analysis.summary import analyze_lattice
 

@@ -279,6 +279,32 @@ class FillParams:
 
 
 @dataclass(frozen=True)
+class StructureParams:
+    """What the run does to the final lattice after its last compression (see :mod:`warp_lattice.bracing`)."""
+
+    brace: bool = True
+    """Find the mechanisms of the final lattice and add the fewest, shortest struts that remove them (a rigid
+    frame); False keeps the lattice as the method made it (the mechanisms are still counted)."""
+    brace_radius: float = 1.5
+    """Bracing struts join nodes within this many mean strut lengths of each other..."""
+    brace_max_radius: float = 4.0
+    """...growing by half, up to this, while a mechanism has no candidate within the radius."""
+    brace_exit: float = 0.02
+    """Deepest a bracing strut may reach outside the envelope, in mean strut lengths."""
+    rigidity_method: str = "auto"
+    """"dense" (every eigenpair of R^T R), "lobpcg" (the iterative eigensolver) or "auto" (dense up to 400 nodes)."""
+
+    def __post_init__(self):
+        _check_fields(self)
+        _check(self.brace_radius > 1.0, "structure.brace_radius", self.brace_radius, "must be > 1 (mean lengths)")
+        _check(self.brace_max_radius >= self.brace_radius, "structure.brace_max_radius", self.brace_max_radius,
+               "must be >= structure.brace_radius")
+        _check(self.brace_exit >= 0, "structure.brace_exit", self.brace_exit, "must be >= 0")
+        _check(self.rigidity_method in ("auto", "dense", "lobpcg"), "structure.rigidity_method",
+               self.rigidity_method, "must be one of auto, dense, lobpcg")
+
+
+@dataclass(frozen=True)
 class OutputParams:
     """What the recorders keep."""
 
@@ -299,6 +325,7 @@ class Params:
     controller: ControllerParams = field(default_factory=ControllerParams)
     compression: CompressionParams = field(default_factory=CompressionParams)
     fill: FillParams = field(default_factory=FillParams)
+    structure: StructureParams = field(default_factory=StructureParams)
     output: OutputParams = field(default_factory=OutputParams)
 
     def replace(self, **sections: dict[str, Any]) -> Params:
@@ -322,6 +349,7 @@ _SECTIONS = {
     "controller": ControllerParams,
     "compression": CompressionParams,
     "fill": FillParams,
+    "structure": StructureParams,
     "output": OutputParams,
 }
 _TOP_LEVEL = ("name", "description")

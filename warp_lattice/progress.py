@@ -179,7 +179,29 @@ def summary_rows(report: dict) -> list[tuple[str, str]]:
                 rows.append(("", f"fill: coverage {f['coverage']:.3f}  void {f['void']:.2f} s  top gap "
                                  f"{f['top_gap']:.2f} s  struts outside {f.get('struts_outside', 0)} "
                                  f"(up to {f.get('strut_exit', 0.0):.3f} s)"))
+    b = report.get("bracing")
+    if b:
+        rows.append(("rigidity", bracing_line(b)))
     return rows
+
+
+def bracing_line(b: dict) -> str:
+    """One line of a report's ``bracing``: the rank before and after, the struts added and their lengths."""
+    check = b["check_before"]
+    how = f"[{check['method']}{'' if check['exact'] else ', not converged'}]"
+    if not b.get("braced"):
+        return (f"rank {b['rank_before']} of {b['needed']} needed, {b['mechanisms_before']} mechanisms, not braced "
+                f"(structure.brace = false) {how}")
+    if not b["added"]:
+        return f"rank {b['rank_before']} of {b['needed']} needed: rigid, no strut added {how}"
+    rel = b["lengths_rel"]
+    line = (f"rank {b['rank_before']} -> {b['rank_after']} of {b['needed']} needed: {b['added']} struts added for "
+            f"{b['mechanisms_before']} mechanisms, {min(rel):.2f}-{max(rel):.2f} mean lengths {how}")
+    if b["over_band"]:
+        line += f"; {len(b['over_band'])} nodes past the valence band (no brace within it)"
+    if b["mechanisms_after"]:
+        line += f"; {b['mechanisms_after']} mechanisms left (no candidate within {b['radius']:g} mean lengths)"
+    return line
 
 
 def print_summary(rows: list[tuple[str, str]], stream: TextIO | None = None) -> None:

@@ -131,6 +131,12 @@ class Result:
     """This run's identity (kept by a resume): in its checkpoints, its USD's metadata and its report."""
     write_failures: dict[str, dict] = field(default_factory=dict)
     """Outputs of the loop itself (the checkpoint) that could not be written: {path, error, iteration, kept}."""
+    bracing: dict | None = None
+    """The mechanisms of the final lattice and the struts that braced them (``Bracing.as_dict`` of
+    :mod:`warp_lattice.bracing`; with ``structure.brace = false`` only the check); None when the run did not finish
+    its last compression."""
+    braced: Snapshot | None = None
+    """The final lattice with its bracing struts (None without bracing): the rigid frame the run ends with."""
 
 
 class Recorder:
@@ -272,6 +278,11 @@ def simulate(
                              "inside_every": checks.inside_every, "tolerance": run.checker.tolerance}
         if violation is not None:
             result.fault = _fault(violation, it, phase, last_good, last, checks, result)
+        elif run.ctrl.done and last is not None:
+            result.bracing, result.braced = _brace(scene, last, str(dev))
+            if result.braced is not None:
+                for r in recorders:
+                    r.state("braced", result.braced)
         for r in recorders:
             r.end(result)
     result.late_signal = stop.held[0] if stop.held else ("" if result.interrupted else stop.signal_name)
@@ -382,6 +393,25 @@ def _checkpoint(run: _Run, recorders: Sequence[Recorder], policy: CheckpointPoli
             import warnings
 
             warnings.warn(run.result.write_failures["checkpoint"]["message"] + "; the run goes on", stacklevel=2)
+
+
+def _brace(scene: Scene, last: Snapshot, device: str) -> tuple[dict, Snapshot | None]:
+    """The report's ``bracing`` and the braced final lattice (None with ``structure.brace = false``: then only the
+    mechanisms are counted)."""
+    from .analysis.mechanisms import find_mechanisms
+    from .bracing import brace
+
+    st, lat = scene.params.structure, last.lattice
+    mean = float(lat.lengths().mean()) if lat.n_edges else None
+    if not st.brace:
+        check = find_mechanisms(lat, method=st.rigidity_method).summary(lat.n_nodes)
+        return {"braced": False, "rank_before": check["rank"], "needed": check["needed"],
+                "mechanisms_before": check["mechanisms"], "rigid": check["mechanisms"] == 0 and check["exact"],
+                "added": 0, "check_before": check}, None
+    b = brace(lat, valence_max=scene.params.controller.valence_max, radius=st.brace_radius,
+              max_radius=st.brace_max_radius, exit_tol=st.brace_exit, method=st.rigidity_method, device=device)
+    snap = Snapshot(last.iteration, "braced", last.l0, last.pad_height, b.lattice, last.max_speed, last.inset)
+    return {"braced": True, **b.as_dict(mean), "lattice": basic_measurements(b.lattice)}, snap
 
 
 def _use_graph(graph: bool | None, scene: Scene, device) -> bool:

@@ -48,6 +48,7 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
         "states": states,
         "final": ({**result.final.measurements(), "fill": result.fill.get("final")} if result.final else None),
         "unfilled": result.unfilled,
+        "bracing": result.bracing,
         "log": result.log,
     }
 
