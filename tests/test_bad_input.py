@@ -236,3 +236,14 @@ def test_resume_from_what_is_not_a_checkpoint(tmp_path, capsys):
     assert "allow_pickle" not in msg
     msg = one_error(capsys, "cube", "--nodes", 10, "--resume", tmp_path / "box.stl")
     assert msg.endswith("box.stl': a checkpoint is an .npz file (NAME.ckpt.npz)")
+
+
+@pytest.mark.parametrize("body,words", [
+    ("[structure]\nbrace_radius = 0.5\n", "structure.brace_radius = 0.5 must be > 1"),
+    ("[structure]\nbrace = \"yes\"\n", "structure.brace must be bool"),
+    ("[structure]\nrigidity_method = \"qr\"\n", "structure.rigidity_method = 'qr' must be one of auto, dense, lobpcg"),
+    ("[structure]\nbrace_max_radius = 1.2\n", "structure.brace_max_radius = 1.2 must be >= structure.brace_radius"),
+    ("[structure]\nbrac = false\n", "unknown key structure.brac (did you mean 'brace'?)"),
+])
+def test_bad_bracing_parameters(tmp_path, capsys, body, words):
+    assert words in one_error(capsys, write_scene(tmp_path, body=body))

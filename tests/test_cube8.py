@@ -15,3 +15,19 @@ def test_eight_nodes_become_the_cube():
         corners = np.abs(lat.positions)
         np.testing.assert_allclose(corners, 500.0, atol=2.0)
         np.testing.assert_allclose(lat.lengths(), 1000.0, atol=4.0)
+
+
+def test_the_cube_ends_braced_and_brace_false_keeps_it_as_made():
+    """The 8-node cube (12 struts, 6 mechanisms) ends as a rigid frame of 18; with brace = false it stays the cube,
+    its mechanisms counted."""
+    scene = load_scene("cube").replace(simulation={"nodes": 8, "seed": 1}, output={"every": 5000})
+    braced = simulate(scene, "cpu", handle_signals=False)
+    b = braced.bracing
+    assert (b["braced"], b["rank_before"], b["rank_after"], b["needed"], b["added"]) == (True, 12, 18, 18, 6)
+    assert b["rigid"] and braced.braced.lattice.n_edges == 18 and braced.final.lattice.n_edges == 12
+    np.testing.assert_allclose(b["lengths"], 1000.0 * np.sqrt(2.0), rtol=1e-2)  # face diagonals
+    kept = simulate(scene.replace(structure={"brace": False}), "cpu", handle_signals=False)
+    k = kept.bracing
+    assert kept.braced is None and (k["braced"], k["rank_before"], k["mechanisms_before"], k["rigid"]) == (
+        False, 12, 6, False)
+    np.testing.assert_array_equal(kept.final.lattice.edges, braced.final.lattice.edges)

@@ -88,10 +88,11 @@ def test_methods_agree_on_references(kind, per_side):
         assert r["largest_zero_rel"] is None or r["largest_zero_rel"] < 1e-6
 
 
-def test_auto_switches_to_sparse():
+def test_auto_switches_to_lobpcg():
     lat = reference_lattice("fcc", 1000, per_side=5)
     r = rigidity_analysis(lat, svd_max_nodes=10, dense_max_nodes=20)
-    assert r["method"] == "sparse" and r["rigid"]
+    assert r["method"] == "lobpcg" and r["rigid"]
+    assert rigidity_analysis(lat, method="sparse")["rank"] == r["rank"]
     assert rigidity_analysis(lat, svd_max_nodes=10)["method"] == "gram"
 
 
@@ -101,3 +102,11 @@ def test_degenerate_inputs():
     assert (r["rank"], r["mechanisms"]) == (0, 3)
     with pytest.raises(ValueError):
         rigidity_analysis(octahedron(), method="qr")
+
+
+def test_lobpcg_agrees_with_the_svd_on_a_lattice_with_mechanisms():
+    lat = reference_lattice("scp", 1000, per_side=7)  # 343 nodes, 147 mechanisms
+    svd, it = rigidity_analysis(lat, method="svd"), rigidity_analysis(lat, method="lobpcg")
+    assert it["method"] == "lobpcg" and it["exact"] and it["tolerance"] == 1e-8
+    assert (it["rank"], it["mechanisms"], it["self_stresses"]) == (svd["rank"], svd["mechanisms"], svd["self_stresses"])
+    assert it["largest_zero_rel"] < 1e-4 < it["smallest_nonzero_rel"]

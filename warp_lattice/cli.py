@@ -56,6 +56,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--max-iterations", type=int, help="stop (converged: false) after this many iterations")
     run.add_argument("--compressions", type=int, help="number of compressions (thesis: 3)")
     run.add_argument("--repair", action="store_true", help="try to repair a mesh that is not watertight")
+    run.add_argument("--brace", choices=("on", "off"),
+                     help="after the last compression add the fewest, shortest struts that make the final lattice "
+                          "rigid (default: the scene's structure.brace, on); off keeps it as the method made it")
     run.add_argument("--analyze", action="store_true",
                      help="measure the before/after states (geometry, topology, structure, rigidity) into the report")
     run.add_argument("--figures", type=Path, metavar="DIR", help="PNG figures of the before/after states")
@@ -218,7 +221,7 @@ def _run(args) -> int:
     from .simulate import simulate
 
     scene = load_scene(args.scene)
-    overrides: dict[str, dict] = {"simulation": {}, "output": {}, "envelope": {}, "compression": {}}
+    overrides: dict[str, dict] = {"simulation": {}, "output": {}, "envelope": {}, "compression": {}, "structure": {}}
     if args.nodes is not None:
         overrides["simulation"]["nodes"] = args.nodes
     if args.seed is not None:
@@ -233,6 +236,8 @@ def _run(args) -> int:
         overrides["compression"]["count"] = args.compressions
     if args.repair:
         overrides["envelope"]["repair"] = True
+    if args.brace is not None:
+        overrides["structure"]["brace"] = args.brace == "on"
     scene = scene.replace(**{k: v for k, v in overrides.items() if v})
     from .record.usd_size import expected_iterations, parse_size
 

@@ -7,7 +7,7 @@ motions always are (6 of them, 5 when all nodes are collinear, 3 for one node), 
 ``rank(R) <= 3N - trivial`` and the framework is infinitesimally rigid when equality holds; the
 internal mechanisms are ``3N - trivial - rank`` and the states of self-stress ``E - rank``.
 
-Rank, three methods (``method="auto"`` picks by size):
+Rank, four methods (``method="auto"`` picks by size: the SVD, the Gram matrix, then LOBPCG):
 
 * ``"svd"`` (N <= ``svd_max_nodes``, default 300): all singular values of the dense R (LAPACK
   gesdd); one counts when above ``rtol * sigma_max`` (default ``rtol`` 1e-10; float64 rounding
@@ -16,7 +16,11 @@ Rank, three methods (``method="auto"`` picks by size):
   of the smaller side (R^T R or R R^T, LAPACK syevr), several times faster than the SVD. Its
   zero eigenvalues come out near 1e-15 lambda_max (squaring halves the digits), so one counts
   when above ``gram_rtol * lambda_max`` (default 1e-10, singular values above 1e-5 sigma_max).
-* ``"sparse"`` (larger): the nullity of R is the number of zero eigenvalues of the sparse PSD
+* ``"lobpcg"`` (larger): the mechanisms found by SciPy's iterative block eigensolver on K = R^T R, matrix-free,
+  preconditioned, the rigid-body motions removed as constraints (:mod:`.mechanisms`, where its tolerance is
+  stated: eigenvalues below 1e-8 lambda_max are zero). Its cost grows about linearly: 100,000 perturbed FCC nodes
+  in about a minute on two CPU cores (``bench/rigidity_scaling.py``).
+* ``"sparse"`` (on request): the nullity of R is the number of zero eigenvalues of the sparse PSD
   matrix K = R^T R. ARPACK's Lanczos (``scipy.sparse.linalg.eigsh``) in shift-invert mode about
   ``-1e-8 lambda_max`` (K + shift is positive definite, so its sparse LU exists) returns the k
   smallest eigenvalues; those below ``gram_rtol * lambda_max`` are zero. k starts at 32 more than
@@ -45,6 +49,8 @@ DENSE_MAX_NODES = 1500
 RTOL = 1e-10
 GRAM_RTOL = 1e-10
 MAX_SPARSE_K = 4096
+ZERO_TOL = 1e-8
+"""The LOBPCG method's threshold on eigenvalues of R^T R / lambda_max (``mechanisms.ZERO_TOL``)."""
 
 
 def rigidity_matrix(lattice: Lattice) -> sp.csr_matrix:
@@ -135,20 +141,20 @@ def rigidity_analysis(
     """Rank of the rigidity matrix, mechanisms and self-stresses, JSON-ready.
 
     Args:
-        method: ``"auto"``, ``"svd"``, ``"gram"`` or ``"sparse"`` (module docstring).
+        method: ``"auto"``, ``"svd"``, ``"gram"``, ``"lobpcg"`` or ``"sparse"`` (module docstring).
         rtol: the SVD's relative singular-value threshold.
         gram_rtol: the Gram and sparse methods' relative eigenvalue threshold (on R^T R).
         svd_max_nodes, dense_max_nodes: ``"auto"`` uses the SVD up to the first, the dense Gram
-            matrix up to the second and the sparse method beyond.
+            matrix up to the second and LOBPCG beyond.
         max_sparse_k: most eigenvalues the sparse method asks for.
 
     Returns:
-        ``method`` ("svd", "gram" or "sparse"), ``tolerance`` (its threshold), ``rows`` (E),
+        ``method`` ("svd", "gram", "lobpcg" or "sparse"), ``tolerance`` (its threshold), ``rows`` (E),
         ``columns`` (3N), ``rank``, ``laman`` (3N - 6), ``dof`` (3N - 6 - rank, unclamped; for
         N >= 3 non-collinear nodes the internal mechanisms), ``trivial`` (6, 5, 3 or 0 rigid-body
         motions), ``mechanisms`` (3N - trivial - rank, clamped at 0), ``self_stresses``
         (E - rank), ``rigid`` (no mechanism), ``exact`` (False when the sparse method stopped at
-        ``max_sparse_k``: mechanisms is then a lower bound), ``sigma_max``,
+        ``max_sparse_k``, or LOBPCG before it settled), ``sigma_max``,
         ``smallest_nonzero_rel`` and ``largest_zero_rel`` (singular values / sigma_max; None
         when there is none).
     """
@@ -156,9 +162,9 @@ def rigidity_analysis(
     r = rigidity_matrix(lattice)
     trivial = trivial_motions(lattice.positions)
     if method == "auto":
-        method = "svd" if n <= svd_max_nodes else "gram" if n <= dense_max_nodes else "sparse"
-    if method not in ("svd", "gram", "sparse"):
-        raise ValueError(f"unknown rigidity method {method!r} (auto, svd, gram or sparse)")
+        method = "svd" if n <= svd_max_nodes else "gram" if n <= dense_max_nodes else "lobpcg"
+    if method not in ("svd", "gram", "sparse", "lobpcg"):
+        raise ValueError(f"unknown rigidity method {method!r} (auto, svd, gram, sparse or lobpcg)")
     exact = True
     if e == 0 or n < 2:
         rank, small_nz, large_z, smax = 0, None, None, 0.0
@@ -166,13 +172,20 @@ def rigidity_analysis(
         rank, small_nz, large_z, smax = _svd(r, rtol)
     elif method == "gram":
         rank, small_nz, large_z, smax = _gram(r, gram_rtol)
+    elif method == "lobpcg":
+        from .mechanisms import find_mechanisms
+
+        m = find_mechanisms(lattice, method="lobpcg")
+        rank, exact, smax = m.rank(n), m.exact, float(np.sqrt(m.lambda_max))
+        small_nz = float(np.sqrt(m.next_value)) if m.next_value is not None else None
+        large_z = float(np.sqrt(m.values.max())) if m.count else None
     else:
         floor = max(trivial, 3 * n - e)
         rank, small_nz, large_z, smax, exact = _sparse(r, floor, gram_rtol, max_sparse_k)
     mechanisms = 3 * n - trivial - rank
     return {
         "method": method,
-        "tolerance": rtol if method == "svd" else gram_rtol,
+        "tolerance": rtol if method == "svd" else ZERO_TOL if method == "lobpcg" else gram_rtol,
         "rows": e,
         "columns": 3 * n,
         "rank": int(rank),

@@ -66,7 +66,7 @@ def analyze_lattice(
     truss_kwargs: Mapping | None = None,
     samples: int = 20000,
     bins: int = 20,
-    rigidity_max_nodes: int = 20000,
+    rigidity_max_nodes: int = 200000,
 ) -> dict:
     """Every measurement family of one lattice, JSON-ready (lists, numbers, None for undefined).
 
@@ -81,9 +81,9 @@ def analyze_lattice(
         truss_kwargs: extra keyword arguments of ``solve_truss``.
         samples: surface samples of conformance.
         bins: histogram bins of the length distributions.
-        rigidity_max_nodes: above this many nodes the rigidity section is skipped (its sparse LU
-            grows faster than linearly: about 12 s for 10,000 FCC nodes on two cores); call
-            :func:`~.rigidity.rigidity_analysis` directly to force it.
+        rigidity_max_nodes: above this many nodes the rigidity section is skipped (LOBPCG grows about linearly:
+            about a minute for 100,000 perturbed FCC nodes on two CPU cores, ``bench/rigidity_scaling.py``);
+            call :func:`~.rigidity.rigidity_analysis` directly to force it.
 
     Returns:
         ``{"meta", "geometry", "topology", "rigidity", "considerations", "fill", "structure_dynamic",
