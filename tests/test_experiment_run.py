@@ -77,6 +77,7 @@ def test_reduced_experiment_writes_every_output(reduced):
     rec = json.loads((out / "runs" / "n0008_s001.json").read_text())
     assert rec["complete"] is True and rec["task"] == {"scene": "cube", "nodes": 8, "seed": 1}
     assert rec["log"] and rec["log"][0]["iteration"] == 500 and "mean_abs_deviation" in rec["log"][0]
+    assert rec["bracing"]["mechanisms_before"] == 6 and rec["bracing"]["added"] == 6 and rec["bracing"]["rigid"]
     for state in ("before_compression", "after_compression"):
         st = rec["states"][state]
         assert len(st["lattice"]["positions"]) == 8 and st["lattice"]["edges"]
@@ -107,6 +108,8 @@ def test_reduced_experiment_writes_every_output(reduced):
     report = (out / "report.md").read_text()
     assert "| # | Fig. | The thesis says | This reproduction | Verdict | Criterion |" in report
     assert report.count("](figures/fig") == len(FIGURES)
+    braced = [line for line in report.splitlines() if line.startswith("- Rigidity of the final lattices (3 checked)")]
+    assert len(braced) == 1 and "6 in all" in braced[0] and "3 of 3 rigid after" in braced[0], braced
     verdicts = json.loads((out / "statements.json").read_text())
     assert len(verdicts) == len(STATEMENTS)
     assert {v["verdict"] for v in verdicts} <= {"agrees", "differs", "not testable"}

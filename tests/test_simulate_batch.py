@@ -36,6 +36,10 @@ def test_batched_runs_equal_single_runs(device):
             assert np.array_equal(sa.lattice.edges, sb.lattice.edges)
         assert a.log == b.log
         assert np.array_equal(a.final.lattice.positions, b.final.lattice.positions)
+        assert (a.braced is None) == (b.braced is None)  # braced alike: the same struts added
+        if a.braced is not None:
+            assert np.array_equal(a.braced.lattice.edges, b.braced.lattice.edges)
+            assert a.bracing["struts"] == b.bracing["struts"] and a.bracing["rigid"] == b.bracing["rigid"]
     assert batch[0].converged and batch[1].converged
     assert not batch[2].converged and batch[2].iterations == 4000 and batch[2].phase == "grow"
 

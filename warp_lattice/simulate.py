@@ -279,7 +279,7 @@ def simulate(
         if violation is not None:
             result.fault = _fault(violation, it, phase, last_good, last, checks, result)
         elif run.ctrl.done and last is not None:
-            result.bracing, result.braced = _brace(scene, last, str(dev))
+            result.bracing, result.braced = brace_final(scene, last, str(dev))
             if result.braced is not None:
                 for r in recorders:
                     r.state("braced", result.braced)
@@ -395,7 +395,7 @@ def _checkpoint(run: _Run, recorders: Sequence[Recorder], policy: CheckpointPoli
             warnings.warn(run.result.write_failures["checkpoint"]["message"] + "; the run goes on", stacklevel=2)
 
 
-def _brace(scene: Scene, last: Snapshot, device: str) -> tuple[dict, Snapshot | None]:
+def brace_final(scene: Scene, last: Snapshot, device: str) -> tuple[dict, Snapshot | None]:
     """The report's ``bracing`` and the braced final lattice (None with ``structure.brace = false``: then only the
     mechanisms are counted)."""
     from .analysis.mechanisms import find_mechanisms

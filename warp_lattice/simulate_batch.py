@@ -31,7 +31,7 @@ from .lattice import Lattice
 from .memory import check_batch_memory, estimate
 from .scale import run_scale
 from .scene import Scene
-from .simulate import Result, Snapshot
+from .simulate import Result, Snapshot, brace_final
 from .validate import preflight
 from .worlds import WorldSpec, WorldsStepper
 
@@ -151,6 +151,8 @@ def simulate_batch(
             r.converged = r.converged and not (scenes[w].params.fill.gate and r.unfilled)
         r.phase, r.compressions = c.phase.value, c.compressions
         r.final = last_snap[w]
+        if c.done and r.fault is None and r.final is not None:
+            r.bracing, r.braced = brace_final(scenes[w], r.final, str(dev))
         r.counters = c.counters.as_dict()
         r.spring_buffer_regrowths = stepper.state.regrowths
         r.stepping = "graphs" if stepper.graph else "launches"

@@ -56,6 +56,27 @@ def _fill_lines(recs) -> list[str]:
     return lines
 
 
+def _bracing_lines(recs) -> list[str]:
+    """The final lattices' mechanisms and their bracing (the measurements above are of the lattices as the method
+    made them, as the thesis's; the braced frames are the ones a run hands on)."""
+    checked = [b for r in recs if (b := r.get("bracing"))]
+    if not checked:
+        return []
+    loose = [b for b in checked if b["mechanisms_before"]]
+    braced = [b for b in checked if b.get("braced")]
+    line = (f"- Rigidity of the final lattices ({len(checked)} checked): {len(checked) - len(loose)} rigid as the "
+            f"method made them, {len(loose)} with mechanisms ({sum(b['mechanisms_before'] for b in loose)} in all, "
+            f"at most {max((b['mechanisms_before'] for b in loose), default=0)} in one run)")
+    if braced:
+        added = [x for b in braced for x in b.get("lengths_rel") or []]
+        span = f", {min(added):.2f}-{max(added):.2f} mean strut lengths" if added else ""
+        line += (f"; braced: {sum(b['added'] for b in braced)} struts added{span}, "
+                 f"{sum(1 for b in braced if b['rigid'])} of {len(braced)} rigid after.")
+    else:
+        line += "; not braced (structure.brace = false)."
+    return [line]
+
+
 def _population_lines(ds: Dataset, run_info: dict) -> list[str]:
     counts, seeds = ds.counts, ds.seeds
     recs = ds.records
@@ -73,6 +94,7 @@ def _population_lines(ds: Dataset, run_info: dict) -> list[str]:
             for r in recs if not r.get("converged")) + "."),
     ]
     lines.extend(_fill_lines(recs))
+    lines.extend(_bracing_lines(recs))
     if cfg.get("overrides"):
         lines.append(f"- Parameters changed from the scene's defaults for every run: `{cfg['overrides']}`"
                      " (the thesis's experiment uses the defaults).")
