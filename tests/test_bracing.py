@@ -85,3 +85,15 @@ def test_mechanisms_no_candidate_can_remove_are_reported():
     b = brace(two, max_radius=2.0)  # the two cubes are 8 struts apart: their relative motions stay
     assert b.after["mechanisms"] == 6 and b.unbraced == 6 and b.as_dict()["rigid"] is False
     assert len(b.added) == 2 * 6  # each cube alone braced (6 mechanisms each)
+
+
+def test_the_summary_line_says_what_was_done():
+    from warp_lattice.progress import bracing_line
+
+    lat = grid(3)
+    line = bracing_line({"braced": True, **brace(lat).as_dict(500.0)})
+    assert line == "rank 54 -> 75 of 75 needed: 21 struts added for 21 mechanisms, 1.41-1.41 mean lengths [dense]"
+    stuck = brace(Lattice(np.vstack([grid(2).positions, grid(2).positions + [5000.0, 0, 0]]),
+                          np.vstack([grid(2).edges, grid(2).edges + 8])), max_radius=2.0)
+    assert bracing_line({"braced": True, **stuck.as_dict()}).endswith("6 mechanisms left (no candidate within 2 "
+                                                                      "mean lengths)")

@@ -192,11 +192,12 @@ def bracing_line(b: dict) -> str:
     if not b.get("braced"):
         return (f"rank {b['rank_before']} of {b['needed']} needed, {b['mechanisms_before']} mechanisms, not braced "
                 f"(structure.brace = false) {how}")
-    if not b["added"]:
+    if not b["mechanisms_before"]:
         return f"rank {b['rank_before']} of {b['needed']} needed: rigid, no strut added {how}"
     rel = b["lengths_rel"]
+    span = f", {min(rel):.2f}-{max(rel):.2f} mean lengths" if rel else ""
     line = (f"rank {b['rank_before']} -> {b['rank_after']} of {b['needed']} needed: {b['added']} struts added for "
-            f"{b['mechanisms_before']} mechanisms, {min(rel):.2f}-{max(rel):.2f} mean lengths {how}")
+            f"{b['mechanisms_before']} mechanisms{span} {how}")
     if b["over_band"]:
         line += f"; {len(b['over_band'])} nodes past the valence band (no brace within it)"
     if b["mechanisms_after"]:
