@@ -5,7 +5,8 @@ import warnings
 
 import pytest
 
-from warp_lattice.analysis.fill import fill_verdict
+from warp_lattice.analysis.fill import fill_verdict, strut_exit_depths
+from warp_lattice.analysis.rigidity import rigidity_analysis
 from warp_lattice.scene import builtin_scenes, load_scene
 from warp_lattice.simulate import simulate
 
@@ -30,6 +31,32 @@ def test_every_scene_converges_fills_and_stays_inside(name):
         assert f["nodes_outside"] == 0 and f["strut_exit"] <= thresholds.strut_exit_max, (state, f)
         assert f["coverage"] >= thresholds.coverage_min and f["top_gap"] <= thresholds.top_gap_max, (state, f)
     assert result.fill["final"] == result.fill["after_compression"]
+    assert_braced(result, scene)
+
+
+def assert_braced(result, scene):
+    """The run ends as a rigid frame: 3N - 6 by the bracing's own check and by a dense SVD, every added strut one
+    mechanism, and inside the envelope as the fill gate wants a strut."""
+    b = result.bracing
+    assert b is not None and b["rigid"] and b["rank_after"] == b["needed"] == 3 * result.nodes - 6, b
+    assert b["added"] == b["mechanisms_before"]
+    frame = (result.braced or result.final).lattice
+    assert rigidity_analysis(frame, method="svd")["mechanisms"] == 0
+    if b["added"]:
+        env, s = frame.envelope, frame.lengths()[: -b["added"]].mean()
+        depth = env.signed_distance(frame.positions)
+        exits = strut_exit_depths(frame.positions, frame.edges[-b["added"]:], env, depth)
+        assert exits.max() <= scene.params.fill.strut_exit_max * s
+
+
+@pytest.mark.parametrize("name", ["cube", "torus", "capsule", "lprism", "cavity"])  # (30 nodes never pass the neck)
+def test_small_lattices_of_the_gallery_end_rigid(name):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = load_scene(name).replace(simulation={"nodes": 30})
+    result = simulate(scene, "cpu", handle_signals=False)
+    assert result.compressions == scene.params.compression.count
+    assert_braced(result, scene)
 
 
 def test_two_disjoint_bodies_share_the_nodes_by_volume_and_both_fill(tmp_path):
