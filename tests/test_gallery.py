@@ -49,7 +49,7 @@ def assert_braced(result, scene):
         assert exits.max() <= scene.params.fill.strut_exit_max * s
 
 
-@pytest.mark.parametrize("name", ["cube", "torus", "capsule", "lprism", "cavity"])  # (30 nodes never pass the neck)
+@pytest.mark.parametrize("name", ["cube", "torus", "capsule", "lprism", "cavity"])  # (dumbbell: above, at 100)
 def test_small_lattices_of_the_gallery_end_rigid(name):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
