@@ -50,11 +50,12 @@ def test_run_then_analyze_each_state_and_formats(tmp_path, capsys):
         # the USD holds the envelope: the fill measures, the same as the run's report gave the state
         assert a["fill"]["available"] and a["fill"]["coverage"] == rep["states"][state]["fill"]["coverage"]
         assert a["fill"]["nodes_outside"] == 0 and a["fill"]["top_gap"] <= 0.25
-    for source in (export, export / "lattice.json"):
+    for source in (export, export / "lattice.json"):  # the export: the cube braced, its 12 struts and 6 more
         out = tmp_path / "x.json"
         assert main(["analyze", str(source), "--out", str(out), "--no-structure", "--no-truss"]) == 0
-        assert json.loads(out.read_text())["geometry"]["springs"] == 12
-        assert json.loads(out.read_text())["fill"] == {"available": False, "reason": "no envelope"}
+        got = json.loads(out.read_text())
+        assert got["geometry"]["springs"] == 12 + 6 and got["rigidity"]["mechanisms"] == 0
+        assert got["fill"] == {"available": False, "reason": "no envelope"}
 
 
 def test_analyze_unknown_state_is_one_line(tmp_path, capsys):

@@ -13,7 +13,9 @@ Two methods (``method="auto"`` picks by size):
   (``scipy.sparse.linalg.lobpcg``), matrix-free (K v = R^T (R v)), constrained to the complement of the rigid-body
   motions, preconditioned by a two-level method: the rigid-body motions of spatial aggregates of about
   ``AGGREGATE_NODES`` nodes as a coarse space (its Galerkin matrix factorised once by SuperLU) plus the 3 x 3 block
-  diagonal of K. The block starts at ``INITIAL_BLOCK`` vectors and doubles while every one of them is a mechanism.
+  diagonal of K. The block starts at ``INITIAL_BLOCK`` vectors (more where 3N - E says there are more mechanisms)
+  and doubles while every one of them is a mechanism; where it would pass a fifth of 3N (a tenth when it grows), the
+  dense method answers instead (SciPy's LOBPCG would then solve densely, without the constraints).
 
 The tolerance, one for both: a unit motion v is a mechanism when ``|R v|^2 <= ZERO_TOL * lambda_max`` (lambda_max
 the largest eigenvalue of K; singular values below 1e-4 sigma_max). The iterative method stops when each Ritz pair
