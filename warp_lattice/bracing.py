@@ -105,6 +105,23 @@ def brace(lattice: Lattice, *, valence_max: int = 12, radius: float = RADIUS, ma
                    used_radius, time.perf_counter() - t0)
 
 
+def brace_state(lattice: Lattice, params, device: str = "cpu") -> tuple[dict, Lattice | None]:
+    """A run's final lattice braced as ``params.structure`` says: (the report's ``bracing``, the braced lattice), or
+    with ``brace = false`` (the mechanisms counted, None)."""
+    from .analysis.basic import basic_measurements
+
+    st = params.structure
+    if not st.brace:
+        check = find_mechanisms(lattice, method=st.rigidity_method).summary(lattice.n_nodes)
+        return {"braced": False, "rank_before": check["rank"], "needed": check["needed"],
+                "mechanisms_before": check["mechanisms"], "rigid": check["mechanisms"] == 0 and check["exact"],
+                "added": 0, "check_before": check}, None
+    b = brace(lattice, valence_max=params.controller.valence_max, radius=st.brace_radius,
+              max_radius=st.brace_max_radius, exit_tol=st.brace_exit, method=st.rigidity_method, device=device)
+    mean = float(lattice.lengths().mean()) if lattice.n_edges else None
+    return {"braced": True, **b.as_dict(mean), "lattice": basic_measurements(b.lattice)}, b.lattice
+
+
 def _spacing(p: np.ndarray) -> float:
     if len(p) < 2:
         return 1.0

@@ -9,6 +9,7 @@ the CPU (:mod:`warp_lattice.checkpoint`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -396,22 +397,11 @@ def _checkpoint(run: _Run, recorders: Sequence[Recorder], policy: CheckpointPoli
 
 
 def brace_final(scene: Scene, last: Snapshot, device: str) -> tuple[dict, Snapshot | None]:
-    """The report's ``bracing`` and the braced final lattice (None with ``structure.brace = false``: then only the
-    mechanisms are counted)."""
-    from .analysis.mechanisms import find_mechanisms
-    from .bracing import brace
+    """The report's ``bracing`` and the braced final lattice (:func:`~warp_lattice.bracing.brace_state`)."""
+    from .bracing import brace_state
 
-    st, lat = scene.params.structure, last.lattice
-    mean = float(lat.lengths().mean()) if lat.n_edges else None
-    if not st.brace:
-        check = find_mechanisms(lat, method=st.rigidity_method).summary(lat.n_nodes)
-        return {"braced": False, "rank_before": check["rank"], "needed": check["needed"],
-                "mechanisms_before": check["mechanisms"], "rigid": check["mechanisms"] == 0 and check["exact"],
-                "added": 0, "check_before": check}, None
-    b = brace(lat, valence_max=scene.params.controller.valence_max, radius=st.brace_radius,
-              max_radius=st.brace_max_radius, exit_tol=st.brace_exit, method=st.rigidity_method, device=device)
-    snap = Snapshot(last.iteration, "braced", last.l0, last.pad_height, b.lattice, last.max_speed, last.inset)
-    return {"braced": True, **b.as_dict(mean), "lattice": basic_measurements(b.lattice)}, snap
+    bracing, lattice = brace_state(last.lattice, scene.params, device)
+    return bracing, (None if lattice is None else dataclasses.replace(last, phase="braced", lattice=lattice))
 
 
 def _use_graph(graph: bool | None, scene: Scene, device) -> bool:
