@@ -9,6 +9,7 @@ the CPU (:mod:`warp_lattice.checkpoint`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -131,6 +132,12 @@ class Result:
     """This run's identity (kept by a resume): in its checkpoints, its USD's metadata and its report."""
     write_failures: dict[str, dict] = field(default_factory=dict)
     """Outputs of the loop itself (the checkpoint) that could not be written: {path, error, iteration, kept}."""
+    bracing: dict | None = None
+    """The mechanisms of the final lattice and the struts that braced them (``Bracing.as_dict`` of
+    :mod:`warp_lattice.bracing`; with ``structure.brace = false`` only the check); None when the run did not finish
+    its last compression."""
+    braced: Snapshot | None = None
+    """The final lattice with its bracing struts (None without bracing): the rigid frame the run ends with."""
 
 
 class Recorder:
@@ -272,6 +279,11 @@ def simulate(
                              "inside_every": checks.inside_every, "tolerance": run.checker.tolerance}
         if violation is not None:
             result.fault = _fault(violation, it, phase, last_good, last, checks, result)
+        elif run.ctrl.done and last is not None:
+            result.bracing, result.braced = brace_final(scene, last, str(dev))
+            if result.braced is not None:
+                for r in recorders:
+                    r.state("braced", result.braced)
         for r in recorders:
             r.end(result)
     result.late_signal = stop.held[0] if stop.held else ("" if result.interrupted else stop.signal_name)
@@ -382,6 +394,14 @@ def _checkpoint(run: _Run, recorders: Sequence[Recorder], policy: CheckpointPoli
             import warnings
 
             warnings.warn(run.result.write_failures["checkpoint"]["message"] + "; the run goes on", stacklevel=2)
+
+
+def brace_final(scene: Scene, last: Snapshot, device: str) -> tuple[dict, Snapshot | None]:
+    """The report's ``bracing`` and the braced final lattice (:func:`~warp_lattice.bracing.brace_state`)."""
+    from .bracing import brace_state
+
+    bracing, lattice = brace_state(last.lattice, scene.params, device)
+    return bracing, (None if lattice is None else dataclasses.replace(last, phase="braced", lattice=lattice))
 
 
 def _use_graph(graph: bool | None, scene: Scene, device) -> bool:
