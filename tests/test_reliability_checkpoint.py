@@ -138,6 +138,24 @@ def test_another_run_is_refused(tmp_path):
         check_resumable(c, cube(n=8))
 
 
+def test_a_checkpoint_from_before_newer_parameters(tmp_path):
+    """A checkpoint that predates the bracing ([structure]: after the loop) or the pace (its default is the old
+    behaviour) resumes; one that predates a parameter of the iterations does not, nor a pace off its default."""
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    c = read_checkpoint(path)
+    c.params.pop("structure")
+    for key in ("pace", "spacing_l0_step", "spacing_v_eps", "spacing_pad_step"):
+        c.params["controller"].pop(key)
+    check_resumable(c, cube(n=8))
+    check_resumable(c, cube(n=8).replace(structure={"brace": False}))  # the bracing comes after the loop
+    with pytest.raises(CheckpointError, match="predates the parameter controller.pace"):
+        check_resumable(c, cube(n=8).replace(controller={"pace": "spacing"}))
+    c.params["controller"].pop("refill")
+    with pytest.raises(CheckpointError, match="predates the parameter controller.refill"):
+        check_resumable(c, cube(n=8))
+
+
 def test_cli_refuses_a_mismatched_resume(tmp_path, capsys):
     path = tmp_path / "c.npz"
     simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))

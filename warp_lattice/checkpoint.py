@@ -44,6 +44,12 @@ FORMAT = "warp_lattice.checkpoint"
 VERSION = 1
 RESUMABLE_CHANGES = ("simulation.max_iterations", "output.every")
 """Parameters a resumed run may change; every other one must equal the checkpoint's."""
+AFTER_THE_LOOP = ("structure",)
+"""Sections that act only once the iterations are over (the bracing): a checkpoint may predate them or differ."""
+NEWER_DEFAULTS = ("controller.pace", "controller.spacing_l0_step", "controller.spacing_v_eps",
+                  "controller.spacing_pad_step")
+"""Parameters whose default is the behaviour from before they existed: a checkpoint that predates one resumes
+exactly while this run keeps it at its default."""
 _CONTROLLER_SKIP = ("params", "compression", "scale", "rng", "fill_probe")
 
 
@@ -371,16 +377,25 @@ def check_resumable(ckpt: Checkpoint, scene, path: str | Path = "") -> None:
     where = f"checkpoint {str(path)!r}" if path else "the checkpoint"
     ours = scene.params.to_dict()
     for section, values in ckpt.params.items():
+        if section in AFTER_THE_LOOP:
+            continue
         for key, saved in values.items():
             name = f"{section}.{key}"
             current = ours.get(section, {}).get(key, saved)
             if name not in RESUMABLE_CHANGES and current != saved:
                 raise CheckpointError(f"{where} was written with {name} = {saved!r}, this run has {current!r}: "
                                       "resume with the parameters of the run that wrote it")
+    defaults = type(scene.params)().to_dict()
     for section, values in ours.items():
-        for key in values:
-            if key not in ckpt.params.get(section, {}) and f"{section}.{key}" not in RESUMABLE_CHANGES:
-                raise CheckpointError(f"{where} predates the parameter {section}.{key}: it cannot be resumed exactly")
+        if section in AFTER_THE_LOOP:
+            continue
+        for key, value in values.items():
+            name = f"{section}.{key}"
+            if key in ckpt.params.get(section, {}) or name in RESUMABLE_CHANGES:
+                continue
+            if name in NEWER_DEFAULTS and value == defaults[section][key]:
+                continue
+            raise CheckpointError(f"{where} predates the parameter {name}: it cannot be resumed exactly")
     if ckpt.envelope_digest != envelope_digest(scene.envelope):
         raise CheckpointError(f"{where} was written for another envelope (scene {ckpt.scene!r}); this run's envelope "
                               "differs")
