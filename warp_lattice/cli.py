@@ -1,4 +1,4 @@
-"""warp-lattice: run, scenes, analyze, reference, experiment (one subcommand each).
+"""warp-lattice: run, scenes, analyze, reference, experiment, view (one subcommand each).
 
 Exit status (``run``; the other commands use 0, 2, 3 and 130/143 alike):
 
@@ -69,8 +69,16 @@ def _parser() -> argparse.ArgumentParser:
                           "and --every may change); an existing --out USD is continued")
     run.add_argument("--check-every", type=int, metavar="K",
                      help="iterations between checks for NaN/Inf in positions and velocities (default 100)")
+    run.add_argument("--view", action="store_true",
+                     help="show the run live in a browser (a local page; pause, resume, stop); needs the view extra")
+    _view_flags(run)
 
     sub.add_parser("scenes", help="list the built-in scenes")
+
+    view = sub.add_parser("view", help="show an output in a browser (USD with a time slider, lattice JSON, export "
+                                       "folder); Ctrl-C closes it")
+    view.add_argument("file", type=Path, help=".usda/.usdc/.usd, .json ({positions, edges}), or an --export folder")
+    _view_flags(view)
 
     an = sub.add_parser("analyze", help="measure a lattice (USD from `run`, lattice JSON, or an export folder)")
     an.add_argument("file", type=Path, help=".usda/.usdc/.usd, .json ({positions, edges}), or a folder/CSV of --export")
@@ -103,6 +111,11 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _view_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--port", type=int, help="the page's port (default 8080, or the next free one)")
+    p.add_argument("--host", default="127.0.0.1", help="the address served (default 127.0.0.1: this machine only)")
+
+
 def _analysis_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="cpu", help="Warp device for the dynamic gravity test (default cpu)")
     p.add_argument("--no-structure", action="store_true", help="skip the dynamic gravity test")
@@ -129,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 with raise_on_signals():
                     code = {"scenes": _scenes, "analyze": _analyze, "reference": _reference,
-                            "experiment": _experiment}[args.command](args)
+                            "experiment": _experiment, "view": _view}[args.command](args)
         late = take_pending()  # a signal that a library swallowed: the command still ends as interrupted
         if late:
             print(f"warp-lattice: interrupted by {late}", file=sys.stderr)
@@ -209,6 +222,68 @@ def _scenes(args) -> int:
 
 
 def _run(args) -> int:
+    """The run, and with --view its page from before the run until after its files (on a terminal, until Enter)."""
+    try:
+        code = _run_lattice(args)
+    except BaseException:
+        _close_view(args)
+        raise
+    live = getattr(args, "live", None)
+    if live is not None and not args.quiet and sys.stdin is not None and sys.stdin.isatty():
+        from .interrupts import Interrupted, raise_on_signals, take_pending
+
+        print(f"warp-lattice: the run is over; its view stays at {live.url}: Enter or Ctrl-C closes it",
+              file=sys.stderr)
+        try:
+            with raise_on_signals():
+                input()
+        except (Interrupted, EOFError):
+            take_pending()
+    _close_view(args)
+    return code
+
+
+def _close_view(args) -> None:
+    live = getattr(args, "live", None)
+    if live is not None:
+        args.live = None
+        live.close()
+        print(f"warp-lattice: {live.summary()}", file=sys.stderr)
+
+
+def _start_view(args, scene):
+    """The live view's feed and page (before the kernels compile: the page shows the run from its start)."""
+    from .view.feed import LiveFeed
+    from .view.live import LiveView
+
+    feed = LiveFeed()
+    title = f"warp-lattice: {scene.name}, {scene.params.simulation.nodes:,} nodes"
+    args.live = LiveView(feed, args.host, args.port, title=title).start()
+    print(f"warp-lattice: view at {args.live.url} (pause, resume and stop in its panel)", file=sys.stderr, flush=True)
+    return feed
+
+
+def _view(args) -> int:
+    """``view FILE``: serve the file's lattice until Ctrl-C (then exit 0: closing the page is how a view ends)."""
+    _require("view", ("viser",), "view")
+    from .interrupts import Interrupted, take_pending
+    from .view.replay import FileView
+
+    shown = FileView(args.file, args.host, args.port)
+    print(f"warp-lattice: view of {args.file} ({shown.describe()}) at {shown.url}; Ctrl-C closes it",
+          file=sys.stderr, flush=True)
+    import threading
+
+    try:
+        threading.Event().wait()
+    except Interrupted:
+        take_pending()
+    finally:
+        shown.close()
+    return 0
+
+
+def _run_lattice(args) -> int:
     from .devices import resolve_device
     from .progress import LiveProgress, print_summary, summary_rows
     from .record.files import check_writable, check_writable_dir
@@ -256,6 +331,14 @@ def _run(args) -> int:
         check_writable_dir(args.figures)
     if args.analyze:
         _require("--analyze", ("scipy",), "analysis")
+    if args.view:
+        _require("--view", ("viser",), "view")
+        if args.port is not None:
+            from .view.server import check_port
+
+            check_port(args.host, args.port)
+    elif args.port is not None:
+        raise LatticeError("--port is the page of --view: give --view too")
     policy, checks, saved = _reliability_options(args, scene)
     if args.graph == "on":
         from .graph_stepper import graph_supported
@@ -306,12 +389,15 @@ def _run(args) -> int:
     if args.report:
         recorders.append(ReportRecorder(args.report))
     args.report_recorder = recorders[-1] if args.report else None
+    feed = _start_view(args, scene) if args.view else None
+    if feed is not None:
+        recorders.append(feed)
 
     from .errors import CheckpointError, InvariantError
     from .interrupts import EXIT_CODES, Interrupted, take_pending
 
     options = {"checks": checks, "checkpoint": policy, "resume": saved,
-               "graph": {"auto": None, "on": True, "off": False}[args.graph]}
+               "graph": {"auto": None, "on": True, "off": False}[args.graph], "watch": feed}
     late = take_pending()
     if late:  # a signal during the start-up: nothing was computed, nothing written
         raise Interrupted(late)

@@ -160,6 +160,7 @@ def simulate(
     resume: ck.Checkpoint | str | Path | None = None,
     handle_signals: bool = True,
     graph: bool | None = None,
+    watch=None,
 ) -> Result:
     """Run a scene to the end of its last compression (or ``max_iterations``).
 
@@ -176,6 +177,10 @@ def simulate(
     the same lattice bit for bit) instead of launching its kernels one by one (Verlet gather pass only).
     None (default): where it measured faster, on the CPU (complete runs of 20-1,000 nodes take 54-12 % less time);
     not on CUDA (15-68 % slower on an H100, 1e4-1e7 nodes).
+
+    ``watch`` (a :class:`~warp_lattice.view.feed.LiveFeed`): asked between iterations whether it wants the lattice
+    (``due()``), then handed it (``tick(...)``), which may hold the loop while a viewer pauses the run; it never
+    changes the lattice.
 
     Raises :class:`~warp_lattice.errors.InvariantError` (after the recorders have finished, with
     the result attached) when a runtime invariant fails.
@@ -237,6 +242,9 @@ def simulate(
                         _checkpoint(run, recorders, checkpoint, it, mean_valence, time.perf_counter() - t0, "periodic")
                     if progress is not None and (it % progress_every == 0 or run.ctrl.done):
                         progress(it, run.ctrl, stats)
+                    if watch is not None and watch.due():
+                        watch.tick(it, run.ctrl, stats, l0, pad, inset, run.state.positions, run.stepper.springs_now,
+                                   lambda: stop.signal_name)
                     if stop.signal_name and not run.ctrl.done:  # (the last iteration done: the run is whole)
                         result.interrupted, result.interrupted_by = True, stop.signal_name
                         break

@@ -1,0 +1,100 @@
+"""``run --view``: a server thread that draws the feed's latest frame, and the panel's pause, resume and stop.
+
+The thread takes the newest frame from the :class:`~warp_lattice.view.feed.LiveFeed` (frames the browser had
+no time for are skipped, never queued) and draws it; the run never waits for it.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from .feed import LiveFeed
+from .server import LatticeView
+
+
+def panel_lines(info: dict, frame) -> list[str]:
+    """The panel's lines for a live frame: phase, iteration, l0, valence range, max |v|, compressions."""
+    lines = [f"**{info.get('phase', '')}**" + ("  (paused)" if info.get("paused") else ""),
+             f"iteration {info.get('iteration', 0):,}"]
+    if frame.edges_iteration is not None and frame.edges_iteration != frame.iteration:
+        lines[-1] += f" (struts of {frame.edges_iteration:,})"
+    lines.append(f"l0 {info.get('l0', 0.0):.4g}")
+    if "valence" in info:
+        lines.append(f"valence {info['valence'][0]}..{info['valence'][1]}")
+    lines.append(f"max |v| {info.get('max_speed', 0.0):.3g}")
+    done, count = info.get("compressions", 0), info.get("count")
+    lines.append(f"compressions {done}" + (f" / {count}" if count is not None else ""))
+    if "converged" in info:
+        lines.append("converged" if info["converged"] else "not converged")
+    return lines
+
+
+class LiveView:
+    """The view of a running simulation: a :class:`LatticeView`, its buttons, and the thread that feeds it."""
+
+    def __init__(self, feed: LiveFeed, host: str = "127.0.0.1", port: int | None = None, title: str = "warp-lattice"):
+        self.feed = feed
+        self.view = LatticeView(host, port, title=title)
+        gui = self.view.server.gui
+        self.pause_button = gui.add_button("Pause")
+        self.resume_button = gui.add_button("Resume", visible=False)
+        self.stop_button = gui.add_button("Stop (as Ctrl-C: whole files, interrupted: true)", color="red")
+        self.pause_button.on_click(lambda _: self._pause())
+        self.resume_button.on_click(lambda _: self._resume())
+        self.stop_button.on_click(lambda _: self._stop())
+        self._thread = threading.Thread(target=self._pump, name="warp-lattice-view", daemon=True)
+        self._closing = threading.Event()
+        self._envelope_set = False
+        self._drawn = 0
+
+    @property
+    def url(self) -> str:
+        return self.view.url
+
+    def start(self) -> LiveView:
+        self._thread.start()
+        return self
+
+    def _pause(self) -> None:
+        self.feed.pause()
+        self.pause_button.visible, self.resume_button.visible = False, True
+
+    def _resume(self) -> None:
+        self.feed.resume()
+        self.pause_button.visible, self.resume_button.visible = True, False
+
+    def _stop(self) -> None:
+        if self.feed.stop():
+            self.stop_button.disabled = self.pause_button.disabled = self.resume_button.disabled = True
+
+    def _pump(self) -> None:
+        seen = 0
+        while not self._closing.is_set():
+            seen, frame = self.feed.take(seen, timeout=0.2)
+            if frame is None:
+                if self.feed.finished.is_set() and self.feed.sequence == seen:
+                    self.pause_button.disabled = self.stop_button.disabled = True
+                    self._closing.wait(0.2)
+                continue
+            if not self._envelope_set and self.feed.envelope is not None:
+                self.view.set_envelope(self.feed.envelope)
+                self._envelope_set = True
+            self.view.show(frame, panel_lines(frame.info, frame))
+            self._drawn = seen
+
+    def close(self) -> None:
+        """Draw what is left in the slot, stop the thread and the server."""
+        for _ in range(50):
+            if self._drawn >= self.feed.sequence or not self._thread.is_alive():
+                break
+            self._closing.wait(0.1)
+        self._closing.set()
+        self._thread.join(timeout=5)
+        self.view.close()
+
+    def summary(self) -> str:
+        """One line: frames sent, their rate, and what the last one held."""
+        s = self.view.shown
+        it = f" (iteration {s['iteration']:,})" if s["iteration"] is not None else ""
+        return (f"view: {self.view.sent:,} updates sent, {self.view.rate():.1f} a second; the last held "
+                f"{s['nodes']:,} of {s['nodes_total']:,} nodes, {s['struts']:,} of {s['struts_total']:,} struts{it}")
