@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 import pytest
-
 from run_helpers import cube, same_result
+
 from warp_lattice import cli
 from warp_lattice.record.usd import deviation_colors
 from warp_lattice.simulate import simulate
