@@ -52,7 +52,7 @@ class LatticeView:
         self.budgets = (node_budget, strut_budget)
         self.norm: Normaliser | None = None
         self._lock = threading.Lock()
-        self._nodes = self._struts = self._envelope = self._inset = self._pad = None
+        self.node_cloud = self._struts = self._envelope = self._inset = self._pad = None
         self._env = None
         self._inset_shown = None
         self.status = self.server.gui.add_markdown(f"**{title}**")
@@ -96,11 +96,11 @@ class LatticeView:
         arrays = draw_arrays(frame, self.norm, *self.budgets)
         scene = self.server.scene
         with self._lock, self.server.atomic():
-            if self._nodes is None:
-                self._nodes = scene.add_point_cloud("/nodes", arrays.points, NODE_RGB, point_size=0.006,
+            if self.node_cloud is None:
+                self.node_cloud = scene.add_point_cloud("/nodes", arrays.points, NODE_RGB, point_size=0.006,
                                                     point_shape="circle", precision="float16")
             else:
-                self._nodes.points = arrays.points
+                self.node_cloud.points = arrays.points
             if self._struts is None:
                 self._struts = scene.add_line_segments("/struts", arrays.segments, arrays.colors, thickness=1.5,
                                                        thickness_units="screen")
