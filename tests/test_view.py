@@ -32,8 +32,9 @@ def test_draw_arrays_within_budget_draw_everything_in_the_repository_colours():
     assert not arrays.subset and "subset" not in arrays.caption()
     assert np.abs(arrays.points).max() <= 0.5 + 1e-6  # the box's diagonal is 1: half of it from the centre
     lengths = np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1)
-    want = (deviation_colors(lengths) * 255).astype(np.uint8)
-    assert np.array_equal(arrays.colors[:, 0], want) and np.array_equal(arrays.colors[:, 1], want)
+    want = deviation_colors(lengths) * 255
+    assert np.abs(arrays.colors[:, 0] - want).max() <= 2 and np.array_equal(arrays.colors[:, 0], arrays.colors[:, 1])
+    assert len(np.unique(arrays.colors[:, 0], axis=0)) > 20  # a range of colours, not one
 
 
 def test_beyond_the_budget_a_stable_subset_is_drawn_and_said():

@@ -126,11 +126,11 @@ def test_the_view_command_serves_until_ctrl_c(run_usd, tmp_path):
 
 
 def test_a_live_run_in_the_browser_then_ctrl_c(tmp_path):
-    """A short `run --view`: the page shows the growing lattice, the server's last frame had every node, and the
+    """`run --view` (1,000 nodes: it is still growing when the page is taken): the page shows the lattice, the server's last frame had every node, and the
     interrupt leaves whole files and a report that says so."""
     port, report = free_port(), tmp_path / "run.json"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "warp_lattice.cli", "run", "cube", "--nodes", "200", "--seed", "1",
+    proc = subprocess.Popen([sys.executable, "-m", "warp_lattice.cli", "run", "cube", "--nodes", "1000", "--seed", "1",
                              "--view", "--port", str(port), "--report", str(report), "--out", str(tmp_path / "c.usda")],
                             stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
     try:
@@ -147,6 +147,9 @@ def test_a_live_run_in_the_browser_then_ctrl_c(tmp_path):
     assert proc.returncode == 130, err[-2000:]
     assert lattice_pixels(image) > 100
     summary = next(s for s in err.splitlines() if "view:" in s)
-    assert "the last held 200 of 200 nodes" in summary, summary
+    assert "the last held 1,000 of 1,000 nodes" in summary, summary
     data = json.loads(report.read_text())
     assert data["interrupted"] is True and data["reliability"]["interrupted_by"] == "SIGINT"
+    from warp_lattice.analysis.readers import read_usd
+
+    assert read_usd(tmp_path / "c.usda").lattice.n_nodes == 1000  # the file is whole

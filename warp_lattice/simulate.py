@@ -243,7 +243,7 @@ def simulate(
                     if progress is not None and (it % progress_every == 0 or run.ctrl.done):
                         progress(it, run.ctrl, stats)
                     if watch is not None and watch.due():
-                        watch.tick(it, run.ctrl, stats, l0, pad, inset, run.state.positions, run.stepper.springs_now,
+                        watch.tick(it, run.ctrl, stats, l0, pad, inset, run.state.positions32, run.stepper.springs_now,
                                    lambda: stop.signal_name)
                     if stop.signal_name and not run.ctrl.done:  # (the last iteration done: the run is whole)
                         result.interrupted, result.interrupted_by = True, stop.signal_name

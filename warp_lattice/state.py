@@ -136,6 +136,10 @@ class LatticeState:
         """(N, 3) float64 copy of x, in node order."""
         return self.node_order(self.x.numpy().astype(np.float64))
 
+    def positions32(self) -> np.ndarray:
+        """(N, 3) float32 copy of x, in node order (what a view draws: half the copy of :meth:`positions`)."""
+        return self.node_order(self.x.numpy())
+
     def velocities(self) -> np.ndarray:
         """(N, 3) float64 copy of v, in node order."""
         return self.node_order(self.v.numpy().astype(np.float64))

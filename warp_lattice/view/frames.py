@@ -69,11 +69,34 @@ def strut_subset(edges: np.ndarray, budget: int = STRUT_BUDGET) -> np.ndarray:
     return edges[h <= kth][:budget]
 
 
-def strut_colors(lengths: np.ndarray) -> np.ndarray:
-    """(E, 3) uint8: the repository's deviation colours (green at the mean length, blue shorter, red longer)."""
+PALETTE_LEVELS = 511
+"""Deviation levels of the palette (from full blue through green to full red): a lookup, within 2 of 255 of
+the exact colour."""
+
+
+def _palette() -> np.ndarray:
     from ..record.usd import deviation_colors
 
-    return (np.clip(deviation_colors(lengths), 0.0, 1.0) * 255).astype(np.uint8)
+    r = np.linspace(-1.0, 1.0, PALETTE_LEVELS)  # lengths 1 + r (mean 1) at span 1: relative deviations r
+    return (np.clip(deviation_colors(1.0 + r, span=1.0), 0.0, 1.0) * 255 + 0.5).astype(np.uint8)
+
+
+_PALETTE = None
+
+
+def strut_colors(lengths: np.ndarray, span: float = 0.1) -> np.ndarray:
+    """(E, 3) uint8: the repository's deviation colours (``record.usd.deviation_colors``: green at the mean length,
+    blue shorter, red longer, full at ``span``), by a palette lookup."""
+    global _PALETTE
+    if _PALETTE is None:
+        _PALETTE = _palette()
+    lengths = np.asarray(lengths, np.float32)
+    if len(lengths) == 0:
+        return np.zeros((0, 3), np.uint8)
+    mean = float(lengths.mean())
+    r = (lengths - mean) * np.float32(1.0 / (span * mean) if mean > 0 else 1.0)
+    index = np.rint((np.clip(r, -1.0, 1.0) + 1.0) * ((PALETTE_LEVELS - 1) / 2.0)).astype(np.intp)
+    return _PALETTE[index]
 
 
 @dataclass(frozen=True)
@@ -101,23 +124,25 @@ class DrawArrays:
 
 def draw_arrays(frame: Frame, norm: Normaliser, node_budget: int = NODE_BUDGET,
                 strut_budget: int = STRUT_BUDGET) -> DrawArrays:
-    """The frame's nodes and struts in view units, within the budgets; strut colours from the scene-unit lengths
-    of all struts (a subset keeps the colours of the whole)."""
-    pos = np.asarray(frame.positions, np.float64).reshape(-1, 3)
-    edges = np.asarray(frame.edges, np.int64).reshape(-1, 2)
+    """The frame's nodes and struts in view units, within the budgets; strut colours from the lengths of all the
+    struts (the view's scale is uniform: the relative deviations are the scene's; a subset keeps the colours of
+    the whole)."""
+    pos = np.asarray(frame.positions).reshape(-1, 3)
+    edges = np.asarray(frame.edges).reshape(-1, 2)
     if len(edges) and int(edges.max()) >= len(pos):  # struts of an older frame with more nodes: none drawn
         edges = edges[:0]
-    lengths = np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1)
-    colors = strut_colors(lengths)
-    nodes = node_subset(len(pos), node_budget)
-    if len(edges) > strut_budget:
-        shown = strut_subset(edges, strut_budget)
-        keep = np.isin(edges[:, 0] * len(pos) + edges[:, 1], shown[:, 0] * len(pos) + shown[:, 1])
-        edges, colors = edges[keep], colors[keep]
     view = norm(pos)
     segments = view[edges]
+    d = segments[:, 0] - segments[:, 1]
+    colors = strut_colors(np.sqrt(np.einsum("ij,ij->i", d, d)))
+    if len(edges) > strut_budget:
+        shown = strut_subset(edges, strut_budget)
+        keep = np.isin(edges[:, 0].astype(np.int64) * len(pos) + edges[:, 1],
+                       shown[:, 0].astype(np.int64) * len(pos) + shown[:, 1])
+        segments, colors = segments[keep], colors[keep]
+    nodes = node_subset(len(pos), node_budget)
     return DrawArrays(view if nodes is None else view[nodes], segments, np.repeat(colors[:, None, :], 2, axis=1),
-                      len(pos), len(frame.edges))
+                      len(pos), len(edges))
 
 
 def inset_vertices(vertices: np.ndarray, faces: np.ndarray, inset: float) -> np.ndarray:

@@ -1,15 +1,21 @@
 """``run --view``: a server thread that draws the feed's latest frame, and the panel's pause, resume and stop.
 
 The thread takes the newest frame from the :class:`~warp_lattice.view.feed.LiveFeed` (frames the browser had
-no time for are skipped, never queued) and draws it; the run never waits for it.
+no time for are skipped, never queued) and draws it, then rests so that drawing takes at most ``DUTY`` of its
+time; the run never waits for it.
 """
 
 from __future__ import annotations
 
 import threading
+import time
 
 from .feed import LiveFeed
 from .server import LatticeView
+
+DUTY = 0.04
+"""The share of the time the server thread may spend drawing (it waits after a dear frame): on a machine of few
+cores it competes with the run."""
 
 
 def panel_lines(info: dict, frame) -> list[str]:
@@ -79,8 +85,13 @@ class LiveView:
             if not self._envelope_set and self.feed.envelope is not None:
                 self.view.set_envelope(self.feed.envelope)
                 self._envelope_set = True
+            start = time.perf_counter()
             self.view.show(frame, panel_lines(frame.info, frame))
             self._drawn = seen
+            rest_until = start + (time.perf_counter() - start) / DUTY
+            while time.perf_counter() < rest_until and not self.feed.finished.is_set():
+                if self._closing.wait(min(0.1, max(rest_until - time.perf_counter(), 0.0))):
+                    break
 
     def close(self) -> None:
         """Draw what is left in the slot, stop the thread and the server."""

@@ -7,6 +7,8 @@ needs no network) and draws :class:`~warp_lattice.view.frames.Frame` s into it. 
 
 from __future__ import annotations
 
+import contextlib
+import io
 import socket
 import threading
 import time
@@ -43,8 +45,9 @@ class LatticeView:
 
         if port is not None:
             check_port(host, port)
-        self.server = viser.ViserServer(host=host, port=DEFAULT_PORT if port is None else port, label=title,
-                                        verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: stdout is the command's, the URL is ours
+            self.server = viser.ViserServer(host=host, port=DEFAULT_PORT if port is None else port, label=title,
+                                            verbose=False)
         self.server.scene.set_up_direction("+z")
         self.server.scene.configure_default_lights()
         self.server.initial_camera.position = (0.55, -0.75, 0.45)
@@ -139,8 +142,5 @@ class LatticeView:
 
     def close(self) -> None:
         """Stop the server (quietly: viser says so on stdout, which is the command's)."""
-        import contextlib
-        import io
-
         with contextlib.redirect_stdout(io.StringIO()):
             self.server.stop()
