@@ -191,3 +191,23 @@ def test_port_without_view_and_a_port_in_use_are_one_line(capsys):
         assert cli.main(["run", "cube", "--nodes", "8", "--view", "--port", str(port)]) == cli.EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"--port {port}: cannot serve on 127.0.0.1:{port}" in err[0]
+
+
+def test_view_of_an_export_folder_and_of_a_missing_file(tmp_path, capsys):
+    pytest.importorskip("viser")
+    from warp_lattice.lattice import Lattice
+    from warp_lattice.record.export import export_all
+    from warp_lattice.view.replay import FileView
+
+    pos, edges = _lattice(50)
+    export_all(tmp_path / "out", Lattice(pos, edges))
+    shown = FileView(tmp_path / "out", port=None)
+    try:
+        assert shown.view.shown == {"nodes": 50, "struts": len(edges), "nodes_total": 50, "struts_total": len(edges),
+                                    "iteration": None}
+        assert shown.view.node_cloud.points.shape == (50, 3)
+    finally:
+        shown.close()
+    assert cli.main(["view", str(tmp_path / "nothing.json")]) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not exist" in err[0]

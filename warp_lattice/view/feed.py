@@ -59,6 +59,11 @@ class LiveFeed(Recorder):
         self.envelope = scene.envelope
         self._t0 = self.clock()
 
+    def sample(self, snapshot) -> None:
+        """The run's own samples carry the struts: the feed takes them for nothing."""
+        if self._edges_iteration is None or snapshot.iteration >= self._edges_iteration:
+            self._edges, self._edges_iteration = snapshot.lattice.edges, snapshot.iteration
+
     def end(self, result) -> None:
         if result.final is not None:
             snap = result.final

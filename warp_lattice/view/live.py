@@ -13,7 +13,7 @@ import time
 from .feed import LiveFeed
 from .server import LatticeView
 
-DUTY = 0.04
+DUTY = 0.08
 """The share of the time the server thread may spend drawing (it waits after a dear frame): on a machine of few
 cores it competes with the run."""
 
