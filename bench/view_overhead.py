@@ -7,7 +7,9 @@
    browser), ``view+browser`` (headless Chromium, software WebGL, showing the page all the while: on a machine of
    few cores it competes with the run for them, so this is an upper bound). Also the process's CPU time (all its
    threads: the loop's hand-overs and the server's drawing; the browser is another process), steadier than the
-   wall time on a shared machine, and the updates the server sent a second.
+   wall time on a shared machine, the updates the server sent a second, the loop's hand-overs as a share of the
+   run's wall time (``hand-over``) and the drawing thread's CPU time as a share of it (``drawing``, mostly on
+   another core).
 2. ``--large`` (100,000) nodes: a whole run is too slow on a CPU, so a synthetic lattice is stepped: the nodes
    uniform in the cube at l0 = 1.1 L / N^(1/3) (as bench/step.py times iterations), ``--large-iterations`` times;
    timed are one iteration, the loop's hand-over (the positions; the struts, which a run refreshes less often
@@ -79,7 +81,8 @@ def timed_run(scene, device: str, mode: str) -> dict:
             proc.wait()
         live.close()
     return {"mode": mode, "s": s, "cpu_s": cpu, "iterations": result.iterations, "handed_over": feed.handed,
-            "handover_s": feed.spent, "updates_sent": sent, "updates_per_s": sent / s,
+            "handover_s": feed.spent, "handover_share_pct": 100 * feed.spent / s, "draw_cpu_s": live.draw_cpu_s,
+            "draw_cpu_share_pct": 100 * live.draw_cpu_s / s, "updates_sent": sent, "updates_per_s": sent / s,
             "clients": 1 if proc is not None else 0}
 
 
@@ -202,13 +205,18 @@ def main(argv=None) -> int:
         s = statistics.median(r["s"] for r in mine)
         cpu = statistics.median(r["cpu_s"] for r in mine)
         ups = statistics.median(r.get("updates_per_s", 0.0) for r in mine)
+        loop = statistics.median(r.get("handover_share_pct", 0.0) for r in mine)
+        draw = statistics.median(r.get("draw_cpu_share_pct", 0.0) for r in mine)
         table.append({"mode": mode, "median_s": s, "slowdown_pct": 100 * (s / base - 1), "median_cpu_s": cpu,
                       "cpu_more_pct": 100 * (cpu / base_cpu - 1), "updates_per_s": ups,
+                      "handover_share_pct": loop, "draw_cpu_share_pct": draw,
                       "runs_s": [round(r["s"], 3) for r in mine]})
-    print(f"\n{'mode':<13} {'median s':>9} {'slowdown':>9} {'cpu s':>7} {'cpu more':>9} {'updates/s':>10}   runs")
+    print(f"\n{'mode':<13} {'median s':>9} {'slowdown':>9} {'cpu s':>7} {'cpu more':>9} {'updates/s':>10} "
+          f"{'hand-over':>10} {'drawing':>8}   runs")
     for t in table:
         print(f"{t['mode']:<13} {t['median_s']:9.2f} {t['slowdown_pct']:8.1f}% {t['median_cpu_s']:7.2f} "
-              f"{t['cpu_more_pct']:8.1f}% {t['updates_per_s']:10.1f}   {t['runs_s']}")
+              f"{t['cpu_more_pct']:8.1f}% {t['updates_per_s']:10.1f} {t['handover_share_pct']:9.1f}% "
+              f"{t['draw_cpu_share_pct']:7.1f}%   {t['runs_s']}")
     big = None
     if args.large:
         print(f"\n{args.large:,} nodes (synthetic, {args.large_iterations} iterations):", flush=True)

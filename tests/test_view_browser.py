@@ -126,8 +126,8 @@ def test_the_view_command_serves_until_ctrl_c(run_usd, tmp_path):
 
 
 def test_a_live_run_in_the_browser_then_ctrl_c(tmp_path):
-    """`run --view` (1,000 nodes: it is still growing when the page is taken): the page shows the lattice, the server's last frame had every node, and the
-    interrupt leaves whole files and a report that says so."""
+    """`run --view` (1,000 nodes: still growing when the page is taken): the page shows the lattice, the
+    server's last frame had every node, and the interrupt leaves whole files and a report that says so."""
     port, report = free_port(), tmp_path / "run.json"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([sys.executable, "-m", "warp_lattice.cli", "run", "cube", "--nodes", "1000", "--seed", "1",

@@ -52,6 +52,8 @@ class LiveView:
         self._closing = threading.Event()
         self._envelope_set = False
         self._drawn = 0
+        self.draw_cpu_s = 0.0
+        """CPU seconds the thread spent drawing (its share of a core)."""
 
     @property
     def url(self) -> str:
@@ -85,8 +87,9 @@ class LiveView:
             if not self._envelope_set and self.feed.envelope is not None:
                 self.view.set_envelope(self.feed.envelope)
                 self._envelope_set = True
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.thread_time()
             self.view.show(frame, panel_lines(frame.info, frame))
+            self.draw_cpu_s += time.thread_time() - cpu
             self._drawn = seen
             rest_until = start + (time.perf_counter() - start) / DUTY
             while time.perf_counter() < rest_until and not self.feed.finished.is_set():
