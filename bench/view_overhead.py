@@ -36,17 +36,16 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def browser(url: str, seconds: float):
-    """Headless Chromium showing ``url`` for about ``seconds`` of real time (None without chromium): its frames come
-    at the display's pace, as in a user's browser (a virtual-time budget would draw them back to back)."""
+def browser(url: str):
+    """Headless Chromium showing ``url`` until killed (None without chromium): with a DevTools port it stays open and
+    draws at the display's pace, as a user's browser does (software WebGL here)."""
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
     if exe is None:
         return None
     profile = tempfile.mkdtemp(prefix="view-bench-")
     return subprocess.Popen([exe, "--headless", "--no-sandbox", "--use-angle=swiftshader",
-                             "--enable-unsafe-swiftshader", "--window-size=1000,700",
-                             f"--timeout={int(seconds * 1000)}",
-                             f"--user-data-dir={profile}", "--screenshot=" + profile + "/s.png", url],
+                             "--enable-unsafe-swiftshader", "--window-size=1000,700", "--remote-debugging-port=0",
+                             f"--user-data-dir={profile}", url],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
@@ -65,7 +64,7 @@ def timed_run(scene, device: str, mode: str) -> dict:
     live = LiveView(feed, port=free_port()).start()
     proc = None
     if mode == "view+browser":
-        proc = browser(live.url, 600)
+        proc = browser(live.url)
         deadline = time.time() + 60
         while not live.view.server.get_clients() and time.time() < deadline:
             time.sleep(0.1)
@@ -75,6 +74,8 @@ def timed_run(scene, device: str, mode: str) -> dict:
         result = simulate(scene, device, [feed], watch=feed)
         s, cpu = time.perf_counter() - t, time.process_time() - c
         sent = live.view.sent - sent
+        if proc is not None and (proc.poll() is not None or not live.view.server.get_clients()):
+            raise RuntimeError("the browser left the page during the run")
     finally:
         if proc is not None:
             proc.kill()
