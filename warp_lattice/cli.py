@@ -69,6 +69,12 @@ def _parser() -> argparse.ArgumentParser:
                           "and --every may change); an existing --out USD is continued")
     run.add_argument("--check-every", type=int, metavar="K",
                      help="iterations between checks for NaN/Inf in positions and velocities (default 100)")
+    from .solid.command import add_arguments as _solid_arguments
+    from .solid.command import add_solid_flags
+
+    run.add_argument("--solid", type=Path, metavar="FILE",
+                     help="also write the final lattice as a printable solid (.stl, .obj, .glb, .3mf; see solidify)")
+    add_solid_flags(run, required=False)
 
     sub.add_parser("scenes", help="list the built-in scenes")
 
@@ -79,6 +85,10 @@ def _parser() -> argparse.ArgumentParser:
     an.add_argument("--out", "-o", type=Path, help="analysis JSON output")
     an.add_argument("--figures", type=Path, metavar="DIR", help="write PNG figures here")
     _analysis_flags(an)
+
+    sol = sub.add_parser("solidify", help="a printable solid of a lattice: struts as cylinders, nodes as balls, "
+                                          "one watertight body (.stl, .obj, .glb, .3mf)", epilog=EPILOG)
+    _solid_arguments(sol)
 
     ref = sub.add_parser("reference", help="an engineered FCC / HCP / SCP lattice that fits a cube")
     ref.add_argument("kind", choices=("fcc", "hcp", "scp"))
@@ -129,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 with raise_on_signals():
                     code = {"scenes": _scenes, "analyze": _analyze, "reference": _reference,
-                            "experiment": _experiment}[args.command](args)
+                            "experiment": _experiment, "solidify": _solidify}[args.command](args)
         late = take_pending()  # a signal that a library swallowed: the command still ends as interrupted
         if late:
             print(f"warp-lattice: interrupted by {late}", file=sys.stderr)
@@ -271,6 +281,9 @@ def _run(args) -> int:
 
         set_deterministic(args.deterministic)
     _ = scene.envelope  # validate the mesh before anything is allocated
+    from .solid.command import check_before_run
+
+    check_before_run(args, scene.envelope)
     from .validate import preflight
 
     preflight(scene, args.device)  # float32 range and memory, before anything is allocated
@@ -372,7 +385,7 @@ def _run(args) -> int:
         rows.append(("usd", f"{args.out} ({human(usd['bytes'])}, {usd['samples']:,} samples; planned about "
                             f"{human(usd['planned_bytes'])}, {usd['planned_samples']:,} samples)"))
     rows += [(label, str(path)) for label, path in (("report", args.report), ("export", args.export),
-                                                    ("figures", args.figures)) if path]
+                                                    ("solid", args.solid), ("figures", args.figures)) if path]
     print_summary(rows)
     failures = _failures(args, result, failed)
     if result.interrupted:
@@ -426,7 +439,8 @@ def _write_report(args, scene, result, analyses, failed: list[dict]) -> None:
     usd = _usd_outcome(args)
     failures = _failures(args, result, failed)
     outputs = {what: str(path) for what, path in (("usd", args.out), ("report", args.report),
-                                                     ("export", args.export), ("figures", args.figures),
+                                                     ("export", args.export), ("solid", args.solid),
+                                                     ("figures", args.figures),
                                                      ("checkpoint", result.checkpoint or None)) if path}
     write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result),
                              **({"usd": usd} if usd else {}),
@@ -454,6 +468,12 @@ def _after_run(args, scene, result, stage: list[str], failed: list[dict]) -> Non
         from .record.export import export_all
 
         attempt("export", args.export, lambda: export_all(args.export, result.final.lattice))
+    if args.solid and result.final is not None:
+        from .solid.command import options_from, write_solid
+
+        stage[0] = "the solid"
+        attempt("solid", args.solid, lambda: write_solid(args.solid, result.final.lattice, options_from(args),
+                                                         args.device, scene.params.envelope.meters_per_unit))
     if args.analyze and result.states and not result.interrupted:
         from .analysis.summary import analyze_lattice
 
@@ -693,6 +713,12 @@ def _print_analysis(analysis: dict, out, figures, extra=()) -> None:
     rows = list(summary_table_rows(analysis)) + list(extra)
     rows += [(label, str(p)) for label, p in (("analysis", out), ("figures", figures)) if p]
     print_summary(rows)
+
+
+def _solidify(args) -> int:
+    from .solid.command import run_solidify
+
+    return run_solidify(args)
 
 
 def _experiment(args) -> int:

@@ -50,3 +50,7 @@ class InvariantError(RunFailure):
         super().__init__(message)
         self.result = result
         self.fault = fault or {}
+
+
+class SolidError(LatticeError):
+    """A solid lattice cannot be made as asked (a radius or a thickness out of range, no envelope to clip to)."""
