@@ -67,7 +67,8 @@ def test_the_core_imports_only_core_dependencies():
     """Outside the analysis, figures and experiment, nothing imports a package of an extra."""
     core = {_name(r) for r in _pyproject()["dependencies"]}
     extra_files = ("warp_lattice/analysis/", "warp_lattice/figures.py", "warp_lattice/experiment/",
-                   "warp_lattice/references.py", "warp_lattice/blender_import.py")
+                   "warp_lattice/references.py", "warp_lattice/blender_import.py", "warp_lattice/record/rhino.py",
+                   "warp_lattice/rhino_envelope.py")
     wrong = {m: sorted(f for f in files if not f.startswith(extra_files))
              for m, files in _imported_modules().items() if ALIASES.get(m, m).lower().replace("_", "-") not in core}
     wrong = {m: f for m, f in wrong.items() if f}

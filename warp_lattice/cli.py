@@ -40,9 +40,11 @@ def _parser() -> argparse.ArgumentParser:
                      help="Warp's deterministic mode for float atomics (the scatter pass on CUDA; default off)")
     run.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
                      help="replay each iteration from captured graphs (the same lattice; auto: on the CPU)")
-    run.add_argument("--out", "-o", type=Path, help="USD output (.usda text, .usdc/.usd binary)")
+    run.add_argument("--out", "-o", type=Path, help="USD output (.usda text, .usdc/.usd binary), or a Rhino .3dm of "
+                                                    "the final lattice and the states (no timeline)")
     run.add_argument("--report", type=Path, help="report JSON output")
-    run.add_argument("--export", type=Path, metavar="DIR", help="write nodes.csv, edges.csv, lattice.json, lattice.obj")
+    run.add_argument("--export", type=Path, metavar="DIR", help="write nodes.csv, edges.csv, lattice.json, lattice.obj "
+                                                                    "(and lattice.3dm with rhino3dm)")
     run.add_argument("--every", type=int, help="iterations between time samples and log rows")
     run.add_argument("--frames", type=int, help="aim at about this many time samples (sets --every after the run's "
                                                 "expected length); ignored when --every is given")
@@ -99,8 +101,9 @@ def _parser() -> argparse.ArgumentParser:
     ref.add_argument("--fit", choices=("span", "spheres"), default="span",
                      help="span: nodes span the cube; spheres: spheres of the strut diameter fit inside (App. I.1)")
     ref.add_argument("--layering", choices=("close_packed", "square", "cubic"), help="FCC orientation")
-    ref.add_argument("--out", "-o", type=Path, help="lattice output: .json, .usda/.usdc/.usd or .obj")
-    ref.add_argument("--export", type=Path, metavar="DIR", help="nodes.csv, edges.csv, lattice.json, lattice.obj")
+    ref.add_argument("--out", "-o", type=Path, help="lattice output: .json, .usda/.usdc/.usd, .obj or .3dm")
+    ref.add_argument("--export", type=Path, metavar="DIR",
+                     help="nodes.csv, edges.csv, lattice.json, lattice.obj (and lattice.3dm with rhino3dm)")
     ref.add_argument("--analyze", type=Path, metavar="JSON", help="also measure it and write the analysis here")
     ref.add_argument("--figures", type=Path, metavar="DIR", help="write PNG figures here")
     _analysis_flags(ref)
@@ -255,8 +258,11 @@ def _run(args) -> int:
 
     from .record.usd import USD_SUFFIXES
 
+    args.rhino_out = args.out is not None and args.out.suffix.lower() == ".3dm"
     if args.out:
-        check_writable(args.out, USD_SUFFIXES)
+        check_writable(args.out, USD_SUFFIXES + (".3dm",))
+    if args.rhino_out:
+        _require("--out .3dm", ("rhino3dm",), "rhino")
     if args.report:
         check_writable(args.report, (".json",))
     if args.export:
@@ -298,7 +304,7 @@ def _run(args) -> int:
               file=sys.stderr)
     recorders = []
     usd_plan = None
-    if args.out:
+    if args.out and not args.rhino_out:
         from .record.usd import UsdRecorder
         from .record.usd_size import plan_usd
 
@@ -315,7 +321,7 @@ def _run(args) -> int:
             recorders.append(AppendingUsdRecorder.for_checkpoint(args.out, saved, **kept))
         else:
             recorders.append(UsdRecorder(args.out, **kept))
-    args.usd_plan, args.usd_recorder = usd_plan, (recorders[0] if args.out else None)
+    args.usd_plan, args.usd_recorder = usd_plan, (recorders[0] if usd_plan is not None else None)
     if args.report:
         recorders.append(ReportRecorder(args.report))
     args.report_recorder = recorders[-1] if args.report else None
@@ -384,6 +390,7 @@ def _run(args) -> int:
     if usd:
         rows.append(("usd", f"{args.out} ({human(usd['bytes'])}, {usd['samples']:,} samples; planned about "
                             f"{human(usd['planned_bytes'])}, {usd['planned_samples']:,} samples)"))
+    rows += [("rhino", str(args.out))] if args.rhino_out else []
     rows += [(label, str(path)) for label, path in (("report", args.report), ("export", args.export),
                                                     ("solid", args.solid), ("figures", args.figures)) if path]
     print_summary(rows)
@@ -467,7 +474,15 @@ def _after_run(args, scene, result, stage: list[str], failed: list[dict]) -> Non
     if args.export and result.final is not None:
         from .record.export import export_all
 
-        attempt("export", args.export, lambda: export_all(args.export, result.final.lattice))
+        attempt("export", args.export, lambda: export_all(args.export, result.final.lattice,
+                                                          scene.params.envelope.meters_per_unit))
+    if getattr(args, "rhino_out", False) and result.final is not None:
+        from .record.rhino import write_3dm
+
+        stage[0] = "the Rhino file"
+        states = {name: snap.lattice for name, snap in result.states.items()}
+        attempt("rhino", args.out, lambda: write_3dm(args.out, result.final.lattice, states,
+                                                     scene.params.envelope.meters_per_unit))
     if args.solid and result.final is not None:
         from .solid.command import options_from, write_solid
 
@@ -562,7 +577,7 @@ def _check_outputs_of(saved, args) -> None:
     if not saved.run_id:  # a checkpoint of an older version: nothing to compare
         return
     found = []
-    if args.out is not None and args.out.is_file():
+    if args.out is not None and args.out.is_file() and args.out.suffix.lower() != ".3dm":
         from .usd_resume import usd_run_id
 
         found.append(("USD", args.out, usd_run_id(args.out)))
@@ -644,7 +659,7 @@ def _reference(args) -> int:
     from .record.report import write_json
     from .references import reference_lattice
 
-    suffixes = (".json", ".usda", ".usdc", ".usd", ".obj")
+    suffixes = (".json", ".usda", ".usdc", ".usd", ".obj", ".3dm")
     if args.out:
         check_writable(args.out, suffixes)
     if args.analyze:
@@ -700,6 +715,11 @@ def _write_lattice_file(path: Path, lattice) -> None:
         from .record.export import write_obj
 
         write_obj(path, lattice)
+    elif suffix == ".3dm":
+        _require("--out .3dm", ("rhino3dm",), "rhino")
+        from .record.rhino import write_3dm
+
+        write_3dm(path, lattice)
     else:
         from .record.usd import write_lattice_usd
 

@@ -235,7 +235,14 @@ def load_envelope(path: str | Path, up_axis: str = "z", repair: bool = False) ->
 
     check_input(path, "envelope mesh", EnvelopeError, MAX_MESH_BYTES)  # a FIFO or a device is refused unopened
     try:  # unprocessed first: processing would silently drop faces on non-finite vertices
-        loaded = trimesh.load(str(path), force="mesh", process=False)
+        if path.suffix.lower() == ".3dm":
+            from .rhino_envelope import read_3dm_mesh
+
+            loaded = read_3dm_mesh(path)
+        else:
+            loaded = trimesh.load(str(path), force="mesh", process=False)
+    except EnvelopeError:
+        raise
     except Exception as exc:  # trimesh raises many kinds; all mean "cannot read"
         raise EnvelopeError(f"envelope mesh {str(path)!r} cannot be read: {exc}") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:

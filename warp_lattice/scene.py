@@ -10,7 +10,7 @@ from .envelope import Envelope, load_envelope, primitive_envelope
 from .errors import ParamError
 from .params import Params, _suggest, load_toml, params_from_dict
 
-MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf", ".3mf", ".dae")
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf", ".3mf", ".dae", ".3dm")
 """File suffixes taken for a mesh given where a scene was expected (a one-line error says where it goes)."""
 
 

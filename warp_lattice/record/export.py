@@ -53,10 +53,18 @@ def write_obj(path: str | Path, lattice: Lattice) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
-def export_all(folder: str | Path, lattice: Lattice) -> list[Path]:
-    """nodes.csv, edges.csv, lattice.json and lattice.obj in ``folder``."""
+def export_all(folder: str | Path, lattice: Lattice, meters_per_unit: float = 0.001) -> list[Path]:
+    """nodes.csv, edges.csv, lattice.json and lattice.obj in ``folder``, and lattice.3dm where rhino3dm is installed
+    (the ``rhino`` extra)."""
+    import importlib.util
+
     folder = Path(folder)
     paths = list(write_csv(folder, lattice))
     write_lattice_json(folder / "lattice.json", lattice)
     write_obj(folder / "lattice.obj", lattice)
-    return [*paths, folder / "lattice.json", folder / "lattice.obj"]
+    paths += [folder / "lattice.json", folder / "lattice.obj"]
+    if importlib.util.find_spec("rhino3dm") is not None:
+        from .rhino import write_3dm
+
+        paths.append(write_3dm(folder / "lattice.3dm", lattice, meters_per_unit=meters_per_unit))
+    return paths
