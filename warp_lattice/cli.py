@@ -121,6 +121,9 @@ def _analysis_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-structure", action="store_true", help="skip the dynamic gravity test")
     p.add_argument("--no-truss", action="store_true", help="skip the truss solve")
     p.add_argument("--no-rigidity", action="store_true", help="skip the rigidity rank")
+    p.add_argument("--opensees", type=Path, metavar="DIR",
+                   help="write the truss as an OpenSees Python script (DIR/model.py); with openseespy installed, "
+                        "also solve it there and report the agreement")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -609,6 +612,12 @@ def _measure(lattice, args, l0=None, title=""):
 
     analysis = analyze_lattice(lattice, l0=l0, device=args.device, structure=not args.no_structure,
                                truss=not args.no_truss, rigidity=not args.no_rigidity)
+    if args.opensees:
+        from .analysis.opensees import cross_check, opensees_available, write_opensees
+
+        script = write_opensees(args.opensees, lattice, title)
+        analysis["opensees"] = {"script": str(script), **(cross_check(lattice, title) if opensees_available() else
+                                                          {"skipped": "openseespy is not installed"})}
     if args.figures:
         from .figures import write_figures
 
@@ -635,8 +644,9 @@ def _analyze(args) -> int:
         _require("--figures", ("matplotlib",), "analysis")
     if args.out:
         check_writable(args.out, (".json",))
-    if args.figures:
-        check_writable_dir(args.figures)
+    for folder in (args.figures, args.opensees):
+        if folder:
+            check_writable_dir(folder)
     if not args.no_structure:
         resolve_device(args.device)
     loaded = load_lattice(args.file, state=args.state, time=args.time)
@@ -664,7 +674,7 @@ def _reference(args) -> int:
         check_writable(args.out, suffixes)
     if args.analyze:
         check_writable(args.analyze, (".json",))
-    for folder in (args.export, args.figures):
+    for folder in (args.export, args.figures, args.opensees):
         if folder:
             check_writable_dir(folder)
     lattice = reference_lattice(args.kind, args.side, per_side=args.per_side, target_nodes=args.nodes, fit=args.fit,
@@ -676,7 +686,7 @@ def _reference(args) -> int:
 
         export_all(args.export, lattice)
     analysis = None
-    if args.analyze or args.figures:
+    if args.analyze or args.figures or args.opensees:
         if not args.no_structure:
             resolve_device(args.device)
         analysis = _measure(lattice, args, title=f"{args.kind.upper()} reference, {lattice.n_nodes} nodes")

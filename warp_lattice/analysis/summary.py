@@ -213,7 +213,22 @@ def summary_table_rows(analysis: Mapping) -> list[tuple[str, str]]:
                 if isinstance(sec, Mapping):
                     rows.append((f"truss {case.replace('_', ' ')}", ", ".join(
                         f"{label} {_fmt(sec.get(key))}" for key, label in _TRUSS_ROWS if key in sec)))
+    rows += _opensees_rows(analysis.get("opensees"))
     return rows
+
+
+def _opensees_rows(o) -> list[tuple[str, str]]:
+    """The OpenSees script and, where it ran, its agreement with the truss solve."""
+    if not isinstance(o, Mapping):
+        return []
+    if "skipped" in o:
+        return [("opensees", f"{o['script']} (not solved: {o['skipped']})")]
+    if o.get("mechanism"):
+        also = "cannot solve it either" if o.get("opensees_mechanism") else "solved it (ours did not)"
+        return [("opensees", f"{o['script']}; a mechanism: OpenSees {also}")]
+    agree = ", ".join(f"{case.replace('_', ' ')} u {o[case]['displacement_rel_error']:.1e} N "
+                      f"{o[case]['force_rel_error']:.1e}" for case in ("self_weight", "lateral") if case in o)
+    return [("opensees", f"{o['script']}; relative difference {agree}")]
 
 
 _STRUCTURE_ROWS = (("mean_abs_strain_pct", "mean |strain| %"), ("mean_displacement", "mean move"),

@@ -211,6 +211,31 @@ def _spans_triangle(xy: np.ndarray) -> bool:
     return bool(sv[1] > 1e-9 * max(sv[0], 1e-300))
 
 
+def truss_model(lattice: Lattice, *, E: float = STEEL_E, area: float = TUBE_AREA, density: float = STEEL_DENSITY,
+                g: float = GRAVITY, meters_per_unit: float = 0.001, lateral_load: float = 1.0,
+                support_tolerance: float | None = None) -> dict:
+    """The pinned-base truss that :func:`solve_truss` solves, in SI units: ``positions_m`` (N, 3), ``edges`` (E, 2),
+    ``fixed`` (N, 3) bool, ``ea_n`` (E * A, N), ``E_pa``, ``area_m2``, ``lengths_m`` (E,), ``loads`` (case name ->
+    (N, 3) N: ``self_weight``, ``lateral``), ``total_weight_n`` and ``lateral_total_n`` (see :func:`solve_truss`)."""
+    n, e = lattice.n_nodes, lattice.n_edges
+    supported = floor_supports(lattice, support_tolerance)
+    length_m = lattice.lengths() * meters_per_unit
+    weight = density * area * length_m * g  # (E,) N
+    f_sw = np.zeros((n, 3))
+    if e:
+        np.add.at(f_sw[:, 2], lattice.edges[:, 0], -0.5 * weight)
+        np.add.at(f_sw[:, 2], lattice.edges[:, 1], -0.5 * weight)
+    total_weight = float(weight.sum())
+    lateral_total = float(lateral_load) * total_weight
+    f_lat = np.zeros((n, 3))
+    if n:
+        f_lat[:, 0] = lateral_total / n
+    return {"positions_m": lattice.positions * meters_per_unit, "edges": lattice.edges.astype(np.int64),
+            "fixed": np.repeat(supported[:, None], 3, axis=1), "ea_n": float(E) * float(area), "E_pa": float(E),
+            "area_m2": float(area), "lengths_m": length_m, "loads": {"self_weight": f_sw, "lateral": f_lat},
+            "total_weight_n": total_weight, "lateral_total_n": lateral_total}
+
+
 def solve_truss(
     lattice: Lattice,
     *,
@@ -249,22 +274,12 @@ def solve_truss(
         NumPy array, N, + tension; drop it before writing JSON). For a mechanism every
         value of a section is ``None`` except ``mechanism: true``.
     """
-    n, e = lattice.n_nodes, lattice.n_edges
-    x = lattice.positions * meters_per_unit
-    supported = floor_supports(lattice, support_tolerance)
-    fixed = np.repeat(supported[:, None], 3, axis=1)
-    length_m = lattice.lengths() * meters_per_unit
-    weight = density * area * length_m * g  # (E,) N
-    f_sw = np.zeros((n, 3))
-    if e:
-        np.add.at(f_sw[:, 2], lattice.edges[:, 0], -0.5 * weight)
-        np.add.at(f_sw[:, 2], lattice.edges[:, 1], -0.5 * weight)
-    total_weight = float(weight.sum())
-    lateral_total = float(lateral_load) * total_weight
-    f_lat = np.zeros((n, 3))
-    if n:
-        f_lat[:, 0] = lateral_total / n
-    res = solve_pin_jointed(x, lattice.edges, fixed, {"self_weight": f_sw, "lateral": f_lat}, ea=E * area,
+    model = truss_model(lattice, E=E, area=area, density=density, g=g, meters_per_unit=meters_per_unit,
+                        lateral_load=lateral_load, support_tolerance=support_tolerance)
+    supported, length_m = model["fixed"][:, 0], model["lengths_m"]
+    f_sw, f_lat = model["loads"]["self_weight"], model["loads"]["lateral"]
+    total_weight, lateral_total = model["total_weight_n"], model["lateral_total_n"]
+    res = solve_pin_jointed(model["positions_m"], model["edges"], model["fixed"], model["loads"], ea=model["ea_n"],
                             tolerance=tolerance, dense_limit=dense_limit)
     out = {
         "E_pa": float(E),
