@@ -27,9 +27,12 @@ def _agrees(result):
         assert result[case]["force_rel_error"] < TOLERANCE, (case, result[case])
 
 
-@pytest.fixture(scope="module", params=[100], ids=lambda n: f"nodes={n}")
+@pytest.fixture(scope="module", params=[(100, 1), (1000, 2)], ids=lambda p: f"nodes={p[0]}-seed={p[1]}")
 def generated(request):
-    result = simulate(load_scene("cube").replace(simulation={"nodes": request.param, "seed": 1}), "cpu")
+    """A complete run of the cube (seed 1's 1,000-node lattice has a mechanism: two joined nodes of valence 3)."""
+    nodes, seed = request.param
+    result = simulate(load_scene("cube").replace(simulation={"nodes": nodes, "seed": seed}), "cpu")
+    assert result.converged
     return result.final.lattice
 
 

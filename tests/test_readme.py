@@ -73,3 +73,12 @@ def test_opening_the_usd_says_where_usdview_comes_from_and_what_blender_users_do
     assert "blender --python warp_lattice/blender_import.py -- cube100.usda" in opening
     assert "Attribute* node named\n  `displayColor`" in opening
     assert (ROOT / "docs" / "cube100_blender.png").is_file()
+
+
+def test_the_solid_section_names_its_methods_figures_and_exit_status():
+    text = section("A printable solid, Rhino and OpenSees")
+    assert "`boolean` (default)" in text and "`sdf`" in text and "exit status 2" in text
+    assert "docs/cube100_solid.png" in text and (ROOT / "docs" / "cube100_solid.png").is_file()
+    from warp_lattice.solid.options import METHODS
+
+    assert set(METHODS) == {"boolean", "sdf"}

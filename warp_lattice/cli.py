@@ -1,4 +1,4 @@
-"""warp-lattice: run, scenes, analyze, reference, experiment (one subcommand each).
+"""warp-lattice: run, scenes, analyze, solidify, reference, experiment (one subcommand each).
 
 Exit status (``run``; the other commands use 0, 2, 3 and 130/143 alike):
 

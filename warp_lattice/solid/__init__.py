@@ -60,7 +60,7 @@ def solidify(lattice: Lattice, options: SolidOptions, device="cpu") -> Solid:
     if options.shell is not None and not options.clip:
         options = SolidOptions(options.strut_radius, options.node_radius, options.shell, True, options.method,
                                options.segments, options.voxel)
-    method = options.chosen_method(lattice.n_edges)
+    method = options.method
     start = time.perf_counter()
     if method == "boolean":
         solid = boolean.boolean_lattice(lattice, options)

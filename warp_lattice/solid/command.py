@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import SolidError
 from ..lattice import Lattice
-from .options import BOOLEAN_MAX_STRUTS, DEFAULT_SEGMENTS, METHODS, SolidOptions, check_options
+from .options import DEFAULT_SEGMENTS, METHODS, SolidOptions, check_options
 from .writers import SUFFIXES
 
 
@@ -20,9 +20,9 @@ def add_solid_flags(p: argparse.ArgumentParser, required: bool) -> None:
     p.add_argument("--shell", type=float, metavar="T",
                    help="join the lattice to a skin of thickness T on the envelope's inside (implies --clip)")
     p.add_argument("--clip", action="store_true", help="cut the solid to the envelope")
-    p.add_argument("--solid-method", choices=METHODS, default="auto",
-                   help=f"boolean: exact union (manifold3d); sdf: marching cubes of the signed distance (Warp); "
-                        f"auto (default): boolean up to {BOOLEAN_MAX_STRUTS:,} struts")
+    p.add_argument("--solid-method", choices=METHODS, default="boolean",
+                   help="boolean (default): exact union of prisms and balls (manifold3d); sdf: marching cubes of the "
+                        "signed distance of capsules and balls (Warp; rounded joints, many more triangles)")
     p.add_argument("--segments", type=int, default=DEFAULT_SEGMENTS,
                    help=f"sides of a strut's prism, boolean method (default {DEFAULT_SEGMENTS})")
     p.add_argument("--voxel", type=float, metavar="H", help="grid step of the signed distance (default: the smallest "

@@ -10,9 +10,9 @@ import numpy as np
 from ..errors import SolidError
 from ..lattice import Lattice
 
-METHODS = ("auto", "boolean", "sdf")
-BOOLEAN_MAX_STRUTS = 20_000
-"""``auto`` unions the primitives exactly (manifold3d) up to this many struts, and meshes the signed distance above."""
+METHODS = ("boolean", "sdf")
+"""``boolean`` (the default) is the faster and the smaller on the CPU at every size measured (README, "Printable
+solid"); ``sdf`` gives rounded joints (capsules) and meshes any field, at a mesh of many more triangles."""
 DEFAULT_SEGMENTS = 16
 """Sides of a strut's prism (the ball has as many around its equator)."""
 DEFAULT_VOXELS_PER_RADIUS = 3.0
@@ -30,8 +30,8 @@ class SolidOptions:
         node_radius: every node is a ball of this radius (default: ``strut_radius``).
         shell: thickness of a skin on the envelope's inside joined to the lattice (None: no skin).
         clip: cut the lattice to the envelope.
-        method: ``boolean`` (exact union of prisms and polyhedral balls, manifold3d), ``sdf`` (marching cubes of
-            the signed distance, Warp), or ``auto`` (boolean up to :data:`BOOLEAN_MAX_STRUTS` struts).
+        method: ``boolean`` (exact union of prisms and polyhedral balls, manifold3d) or ``sdf`` (marching cubes of
+            the signed distance, Warp).
         segments: sides of a strut's prism (boolean), at least 3.
         voxel: the signed distance's grid step (sdf, and the skin's inner surface; default: the smallest radius
             over :data:`DEFAULT_VOXELS_PER_RADIUS`).
@@ -41,7 +41,7 @@ class SolidOptions:
     node_radius: float | None = None
     shell: float | None = None
     clip: bool = False
-    method: str = "auto"
+    method: str = "boolean"
     segments: int = DEFAULT_SEGMENTS
     voxel: float | None = None
 
@@ -55,11 +55,6 @@ class SolidOptions:
             return self.voxel
         thinnest = min(self.strut_radius, self.ball_radius, self.shell or math.inf)
         return thinnest / DEFAULT_VOXELS_PER_RADIUS
-
-    def chosen_method(self, struts: int) -> str:
-        if self.method != "auto":
-            return self.method
-        return "boolean" if struts <= BOOLEAN_MAX_STRUTS else "sdf"
 
 
 def _positive(name: str, value, limit: float | None = None, what: str = "") -> float:
@@ -106,7 +101,7 @@ def check_options(options: SolidOptions, lattice: Lattice) -> SolidOptions:
     if options.voxel is not None:
         voxel = _positive("--voxel", options.voxel, diagonal, bbox)
     checked = SolidOptions(strut, node, shell, bool(options.clip), options.method, options.segments, voxel)
-    if checked.chosen_method(lattice.n_edges) == "sdf" or shell is not None:
+    if checked.method == "sdf" or shell is not None:
         span = float(max(extent.max(), np.ptp(lattice.envelope.vertices, axis=0).max() if shell else 0.0))
         cells = (span + 2 * max(strut, checked.ball_radius)) / checked.grid_step
         if cells > MAX_SDF_CELLS:
