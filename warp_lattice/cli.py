@@ -301,7 +301,7 @@ def _run(args) -> int:
 
         check_resumable(saved, scene, args.resume)
 
-    if not any((args.out, args.report, args.export, args.figures, args.checkpoint, args.checkpoint_every)) \
+    if not any((args.out, args.report, args.export, args.solid, args.figures, args.checkpoint, args.checkpoint_every)) \
             and not args.quiet:
         print("warp-lattice: note: no --out, --report or --export: this run writes no file, only the summary below",
               file=sys.stderr)

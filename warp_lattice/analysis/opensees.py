@@ -20,8 +20,9 @@ from .truss import solve_pin_jointed, truss_model
 SCRIPT = '''"""OpenSees model of a warp_lattice truss: {title}.
 
 {nodes} nodes, {elements} pin-ended truss elements (E = {E:g} Pa, A = {A:g} m^2), the nodes of the floor pinned;
-load cases {cases} (N). Run it (pip install openseespy): python {name}. It prints each case's largest displacement
-and writes results.json beside itself (per case: displacements (N, 3) m and axial forces (E,) N, + tension).
+load cases {cases} (N).
+Run it (pip install openseespy): python {name}. It prints each case's largest displacement and writes results.json
+beside itself (per case: displacements (N, 3) m and axial forces (E,) N, + tension).
 
 To model the struts as frames (bending at rigid joints), build the model with 6 degrees of freedom per node
 (ops.model("basic", "-ndm", 3, "-ndf", 6), ops.fix(k, 1, 1, 1, 1, 1, 1) at a pinned node), define a geometric
