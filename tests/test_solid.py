@@ -30,7 +30,8 @@ def lattice():
 
 
 def union_volume_mc(lattice, r, r2, samples=400_000, seed=0):
-    """Monte Carlo volume of the union of the cylinders (r, node to node) and the balls (r2) of ``lattice``."""
+    """Monte Carlo volume of the union of the cylinders (r, node to node) and the balls (r2) of ``lattice``, and
+    its relative standard error (seeded: the same estimate every time)."""
     rng = np.random.default_rng(seed)
     pad = max(r, r2)
     lo, hi = lattice.positions.min(axis=0) - pad, lattice.positions.max(axis=0) + pad
@@ -44,7 +45,8 @@ def union_volume_mc(lattice, r, r2, samples=400_000, seed=0):
         inside |= (t >= 0) & (t <= 1) & (radial <= r)
     for q in lattice.positions:
         inside |= np.einsum("ij,ij->i", pts - q, pts - q) <= r2 * r2
-    return float(inside.mean() * np.prod(hi - lo)), float(np.sqrt(inside.mean() * (1 - inside.mean()) / samples))
+    p = float(inside.mean())
+    return p * float(np.prod(hi - lo)), float(np.sqrt((1 - p) / (p * samples)))  # (volume, its relative error)
 
 
 def winding_numbers(vertices, faces, points):
@@ -79,8 +81,8 @@ def test_solid_is_one_watertight_body_of_the_union_s_volume(lattice, method, nod
     solid = solidify(lattice, SolidOptions(strut_radius=r, node_radius=r2, method=method, voxel=r / 3))
     check_valid(solid)
     assert solid.method == method
-    expected, se = union_volume_mc(lattice, r, r2)
-    assert se < 0.004 * expected
+    expected, rel_se = union_volume_mc(lattice, r, r2)
+    assert rel_se < 0.005  # the estimate's own standard error, well inside the 2 % asked of the solid
     assert solid.volume == pytest.approx(expected, rel=0.02)
     assert np.all(winding_numbers(solid.vertices, solid.faces, lattice.positions) > 0.5)
     if node_factor == 1.0:  # no strut crosses another: the tubes of a connected graph have its cycle rank as genus
