@@ -1,4 +1,4 @@
-"""warp-lattice: run, scenes, analyze, reference, experiment, view (one subcommand each).
+"""warp-lattice: run, scenes, analyze, solidify, reference, experiment, view (one subcommand each).
 
 Exit status (``run``; the other commands use 0, 2, 3 and 130/143 alike):
 
@@ -40,9 +40,11 @@ def _parser() -> argparse.ArgumentParser:
                      help="Warp's deterministic mode for float atomics (the scatter pass on CUDA; default off)")
     run.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
                      help="replay each iteration from captured graphs (the same lattice; auto: on the CPU)")
-    run.add_argument("--out", "-o", type=Path, help="USD output (.usda text, .usdc/.usd binary)")
+    run.add_argument("--out", "-o", type=Path, help="USD output (.usda text, .usdc/.usd binary), or a Rhino .3dm of "
+                                                    "the final lattice and the states (no timeline)")
     run.add_argument("--report", type=Path, help="report JSON output")
-    run.add_argument("--export", type=Path, metavar="DIR", help="write nodes.csv, edges.csv, lattice.json, lattice.obj")
+    run.add_argument("--export", type=Path, metavar="DIR", help="write nodes.csv, edges.csv, lattice.json, lattice.obj "
+                                                                    "(and lattice.3dm with rhino3dm)")
     run.add_argument("--every", type=int, help="iterations between time samples and log rows")
     run.add_argument("--frames", type=int, help="aim at about this many time samples (sets --every after the run's "
                                                 "expected length); ignored when --every is given")
@@ -72,6 +74,12 @@ def _parser() -> argparse.ArgumentParser:
                           "and --every may change); an existing --out USD is continued")
     run.add_argument("--check-every", type=int, metavar="K",
                      help="iterations between checks for NaN/Inf in positions and velocities (default 100)")
+    from .solid.command import add_arguments as _solid_arguments
+    from .solid.command import add_solid_flags
+
+    run.add_argument("--solid", type=Path, metavar="FILE",
+                     help="also write the final lattice as a printable solid (.stl, .obj, .glb, .3mf; see solidify)")
+    add_solid_flags(run, required=False)
     run.add_argument("--view", action="store_true",
                      help="show the run live in a browser (a local page; pause, resume, stop); needs the view extra")
     _view_flags(run)
@@ -91,6 +99,10 @@ def _parser() -> argparse.ArgumentParser:
     an.add_argument("--figures", type=Path, metavar="DIR", help="write PNG figures here")
     _analysis_flags(an)
 
+    sol = sub.add_parser("solidify", help="a printable solid of a lattice: struts as cylinders, nodes as balls, "
+                                          "one watertight body (.stl, .obj, .glb, .3mf)", epilog=EPILOG)
+    _solid_arguments(sol)
+
     ref = sub.add_parser("reference", help="an engineered FCC / HCP / SCP lattice that fits a cube")
     ref.add_argument("kind", choices=("fcc", "hcp", "scp"))
     ref.add_argument("--side", type=float, default=1000.0, help="cube side (default 1000)")
@@ -100,8 +112,9 @@ def _parser() -> argparse.ArgumentParser:
     ref.add_argument("--fit", choices=("span", "spheres"), default="span",
                      help="span: nodes span the cube; spheres: spheres of the strut diameter fit inside (App. I.1)")
     ref.add_argument("--layering", choices=("close_packed", "square", "cubic"), help="FCC orientation")
-    ref.add_argument("--out", "-o", type=Path, help="lattice output: .json, .usda/.usdc/.usd or .obj")
-    ref.add_argument("--export", type=Path, metavar="DIR", help="nodes.csv, edges.csv, lattice.json, lattice.obj")
+    ref.add_argument("--out", "-o", type=Path, help="lattice output: .json, .usda/.usdc/.usd, .obj or .3dm")
+    ref.add_argument("--export", type=Path, metavar="DIR",
+                     help="nodes.csv, edges.csv, lattice.json, lattice.obj (and lattice.3dm with rhino3dm)")
     ref.add_argument("--analyze", type=Path, metavar="JSON", help="also measure it and write the analysis here")
     ref.add_argument("--figures", type=Path, metavar="DIR", help="write PNG figures here")
     _analysis_flags(ref)
@@ -124,6 +137,9 @@ def _analysis_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-structure", action="store_true", help="skip the dynamic gravity test")
     p.add_argument("--no-truss", action="store_true", help="skip the truss solve")
     p.add_argument("--no-rigidity", action="store_true", help="skip the rigidity rank")
+    p.add_argument("--opensees", type=Path, metavar="DIR",
+                   help="write the truss as an OpenSees Python script (DIR/model.py); with openseespy installed, "
+                        "also solve it there and report the agreement")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -145,7 +161,8 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 with raise_on_signals():
                     code = {"scenes": _scenes, "analyze": _analyze, "reference": _reference,
-                            "experiment": _experiment, "view": _view}[args.command](args)
+                            "experiment": _experiment, "solidify": _solidify,
+                            "view": _view}[args.command](args)
         late = take_pending()  # a signal that a library swallowed: the command still ends as interrupted
         if late:
             print(f"warp-lattice: interrupted by {late}", file=sys.stderr)
@@ -325,8 +342,11 @@ def _run_lattice(args) -> int:
 
     from .record.usd import USD_SUFFIXES
 
+    args.rhino_out = args.out is not None and args.out.suffix.lower() == ".3dm"
     if args.out:
-        check_writable(args.out, USD_SUFFIXES)
+        check_writable(args.out, USD_SUFFIXES + (".3dm",))
+    if args.rhino_out:
+        _require("--out .3dm", ("rhino3dm",), "rhino")
     if args.report:
         check_writable(args.report, (".json",))
     if args.export:
@@ -359,6 +379,9 @@ def _run_lattice(args) -> int:
 
         set_deterministic(args.deterministic)
     _ = scene.envelope  # validate the mesh before anything is allocated
+    from .solid.command import check_before_run
+
+    check_before_run(args, scene.envelope)
     from .validate import preflight
 
     preflight(scene, args.device)  # float32 range and memory, before anything is allocated
@@ -367,13 +390,13 @@ def _run_lattice(args) -> int:
 
         check_resumable(saved, scene, args.resume)
 
-    if not any((args.out, args.report, args.export, args.figures, args.checkpoint, args.checkpoint_every)) \
+    if not any((args.out, args.report, args.export, args.solid, args.figures, args.checkpoint, args.checkpoint_every)) \
             and not args.quiet:
         print("warp-lattice: note: no --out, --report or --export: this run writes no file, only the summary below",
               file=sys.stderr)
     recorders = []
     usd_plan = None
-    if args.out:
+    if args.out and not args.rhino_out:
         from .record.usd import UsdRecorder
         from .record.usd_size import plan_usd
 
@@ -390,7 +413,7 @@ def _run_lattice(args) -> int:
             recorders.append(AppendingUsdRecorder.for_checkpoint(args.out, saved, **kept))
         else:
             recorders.append(UsdRecorder(args.out, **kept))
-    args.usd_plan, args.usd_recorder = usd_plan, (recorders[0] if args.out else None)
+    args.usd_plan, args.usd_recorder = usd_plan, (recorders[0] if usd_plan is not None else None)
     if args.report:
         recorders.append(ReportRecorder(args.report))
     args.report_recorder = recorders[-1] if args.report else None
@@ -462,8 +485,9 @@ def _run_lattice(args) -> int:
     if usd:
         rows.append(("usd", f"{args.out} ({human(usd['bytes'])}, {usd['samples']:,} samples; planned about "
                             f"{human(usd['planned_bytes'])}, {usd['planned_samples']:,} samples)"))
+    rows += [("rhino", str(args.out))] if args.rhino_out else []
     rows += [(label, str(path)) for label, path in (("report", args.report), ("export", args.export),
-                                                    ("figures", args.figures)) if path]
+                                                    ("solid", args.solid), ("figures", args.figures)) if path]
     print_summary(rows)
     failures = _failures(args, result, failed)
     if result.interrupted:
@@ -517,7 +541,8 @@ def _write_report(args, scene, result, analyses, failed: list[dict]) -> None:
     usd = _usd_outcome(args)
     failures = _failures(args, result, failed)
     outputs = {what: str(path) for what, path in (("usd", args.out), ("report", args.report),
-                                                     ("export", args.export), ("figures", args.figures),
+                                                     ("export", args.export), ("solid", args.solid),
+                                                     ("figures", args.figures),
                                                      ("checkpoint", result.checkpoint or None)) if path}
     write_json(args.report, {**report_dict(result, scene, analyses), "reliability": _reliability(result),
                              **({"usd": usd} if usd else {}),
@@ -545,7 +570,23 @@ def _after_run(args, scene, result, stage: list[str], failed: list[dict]) -> Non
         from .record.export import export_all
 
         final = result.braced or result.final  # the rigid frame the run ends with
-        attempt("export", args.export, lambda: export_all(args.export, final.lattice))
+        attempt("export", args.export, lambda: export_all(args.export, final.lattice,
+                                                          scene.params.envelope.meters_per_unit))
+    if getattr(args, "rhino_out", False) and result.final is not None:
+        from .record.rhino import write_3dm
+
+        stage[0] = "the Rhino file"
+        states = {name: snap.lattice for name, snap in result.states.items()}
+        final = result.braced or result.final
+        attempt("rhino", args.out, lambda: write_3dm(args.out, final.lattice, states,
+                                                     scene.params.envelope.meters_per_unit))
+    if args.solid and result.final is not None:
+        from .solid.command import options_from, write_solid
+
+        stage[0] = "the solid"
+        final = result.braced or result.final
+        attempt("solid", args.solid, lambda: write_solid(args.solid, final.lattice, options_from(args),
+                                                         args.device, scene.params.envelope.meters_per_unit))
     if args.analyze and result.states and not result.interrupted:
         from .analysis.summary import analyze_lattice
 
@@ -634,7 +675,7 @@ def _check_outputs_of(saved, args) -> None:
     if not saved.run_id:  # a checkpoint of an older version: nothing to compare
         return
     found = []
-    if args.out is not None and args.out.is_file():
+    if args.out is not None and args.out.is_file() and args.out.suffix.lower() != ".3dm":
         from .usd_resume import usd_run_id
 
         found.append(("USD", args.out, usd_run_id(args.out)))
@@ -666,6 +707,12 @@ def _measure(lattice, args, l0=None, title=""):
 
     analysis = analyze_lattice(lattice, l0=l0, device=args.device, structure=not args.no_structure,
                                truss=not args.no_truss, rigidity=not args.no_rigidity)
+    if args.opensees:
+        from .analysis.opensees import cross_check, opensees_available, write_opensees
+
+        script = write_opensees(args.opensees, lattice, title)
+        analysis["opensees"] = {"script": str(script), **(cross_check(lattice, title) if opensees_available() else
+                                                          {"skipped": "openseespy is not installed"})}
     if args.figures:
         from .figures import write_figures
 
@@ -692,8 +739,9 @@ def _analyze(args) -> int:
         _require("--figures", ("matplotlib",), "analysis")
     if args.out:
         check_writable(args.out, (".json",))
-    if args.figures:
-        check_writable_dir(args.figures)
+    for folder in (args.figures, args.opensees):
+        if folder:
+            check_writable_dir(folder)
     if not args.no_structure:
         resolve_device(args.device)
     loaded = load_lattice(args.file, state=args.state, time=args.time)
@@ -716,12 +764,12 @@ def _reference(args) -> int:
     from .record.report import write_json
     from .references import reference_lattice
 
-    suffixes = (".json", ".usda", ".usdc", ".usd", ".obj")
+    suffixes = (".json", ".usda", ".usdc", ".usd", ".obj", ".3dm")
     if args.out:
         check_writable(args.out, suffixes)
     if args.analyze:
         check_writable(args.analyze, (".json",))
-    for folder in (args.export, args.figures):
+    for folder in (args.export, args.figures, args.opensees):
         if folder:
             check_writable_dir(folder)
     lattice = reference_lattice(args.kind, args.side, per_side=args.per_side, target_nodes=args.nodes, fit=args.fit,
@@ -733,7 +781,7 @@ def _reference(args) -> int:
 
         export_all(args.export, lattice)
     analysis = None
-    if args.analyze or args.figures:
+    if args.analyze or args.figures or args.opensees:
         if not args.no_structure:
             resolve_device(args.device)
         analysis = _measure(lattice, args, title=f"{args.kind.upper()} reference, {lattice.n_nodes} nodes")
@@ -772,6 +820,11 @@ def _write_lattice_file(path: Path, lattice) -> None:
         from .record.export import write_obj
 
         write_obj(path, lattice)
+    elif suffix == ".3dm":
+        _require("--out .3dm", ("rhino3dm",), "rhino")
+        from .record.rhino import write_3dm
+
+        write_3dm(path, lattice)
     else:
         from .record.usd import write_lattice_usd
 
@@ -785,6 +838,12 @@ def _print_analysis(analysis: dict, out, figures, extra=()) -> None:
     rows = list(summary_table_rows(analysis)) + list(extra)
     rows += [(label, str(p)) for label, p in (("analysis", out), ("figures", figures)) if p]
     print_summary(rows)
+
+
+def _solidify(args) -> int:
+    from .solid.command import run_solidify
+
+    return run_solidify(args)
 
 
 def _experiment(args) -> int:
