@@ -91,8 +91,9 @@ def test_the_states_come_in_hidden_when_asked(cube100, tmp_path):
         ": ", 1)[1])
     objects = info["objects"]
     assert {"before_compression", "after_compression"} <= set(objects)
+    saved = {"before_compression", "after_compression"} | ({"braced"} & set(objects))  # the rigid frame, when saved
     states = [name for name in objects if name.startswith(("Nodes.", "Struts."))]
-    assert len(states) == 4 and all(objects[name]["hidden"] for name in states)
+    assert len(states) == 2 * len(saved) and all(objects[name]["hidden"] for name in states)
     assert not objects["Struts"]["hidden"] and info["frame"] == 0
 
 
