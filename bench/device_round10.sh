@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Device call of the GPU rows the open issues ask for: both paces of complete runs (bench/converge.py), the suite's
+# CUDA cases, the live view's cost (bench/view_overhead.py), the rank check at 1e6 nodes (bench/rigidity_scaling.py;
+# scipy on the host's cores) and the field solid on the GPU (bench/solid.py). Parts: .wgpu_a/b/c from
+# ../shared/tools/gpu-warp-parts.sh (WITH_USD=0 WARP_VERSION=1.20.1, EXTRA="scipy pytest pluggy iniconfig packaging
+# hypothesis attrs sortedcontainers networkx charset-normalizer rich markdown-it-py mdurl pygments"), .wgpu_d (viser
+# and its wheels, manifold3d: pip download --no-deps, unzipped, tar | xz) and .wgpu_clang/warp-clang.so.xz. Calls:
+#   carry .wgpu_a: rm -rf ~/wcache && mkdir -p ~/wcache && cp .wgpu_a/p ~/wcache/a
+#   carry .wgpu_b .wgpu_d: cp .wgpu_b/p ~/wcache/b && cp .wgpu_d/p ~/wcache/extra
+#   carry .wgpu_c .wgpu_clang: bash bench/device_round10.sh pace
+#   later calls on the warm machine: bash bench/device_round10.sh tests,view | rigid,solid
+set -u
+if [ ! -d /tmp/site/warp ]; then
+  mkdir -p /tmp/site && cat ~/wcache/a ~/wcache/b .wgpu_c/p | xz -d | tar x -C /tmp/site
+  xz -d -c ~/wcache/extra | tar x -C /tmp/site
+  xz -d -c .wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so
+fi
+export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1 MPLBACKEND=Agg
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+quiet() { grep -v "Warning\|^Module\|^Warp\|^   "; }
+for mode in ${1//,/ }; do
+  echo "=== $mode $(date +%T)"
+  case $mode in
+    pace) timeout ${TP:-540} python bench/converge.py --device cuda --sizes ${SIZES:-100,10000,100000,1000000} \
+            --pace spacing,thesis --json $OUT/converge_paces_cuda.json 2>&1 | quiet ;;
+    tests) timeout ${T1:-260} python -m pytest -q -p no:cacheprovider --continue-on-collection-errors -k "cuda" tests \
+             2>&1 | grep -v "^Module\|^Warp\|^   " | tail -25 ;;
+    view) timeout ${TV:-150} python bench/view_overhead.py --device cuda --no-browser --nodes 1000 --iterations 8000 \
+            --large 100000 --large-iterations 400 --json $OUT/view_overhead_cuda.json 2>&1 | quiet ;;
+    rigid) timeout ${TR:-400} python bench/rigidity_scaling.py --sizes ${RSIZES:-100000,1000000} --plant 3 \
+             --machine "H100 host, $(nproc) CPU cores" --out $OUT/rigidity_scaling_h100host.json 2>&1 | quiet ;;
+    solid) timeout ${TS:-150} python bench/solid.py --fcc 100,10000,100000 --methods sdf --device cuda \
+             --voxel ${VOXEL:-0.5} --json $OUT/solid_sdf_cuda.json 2>&1 | quiet ;;
+  esac
+done
+echo "=== end $(date +%T)"
