@@ -54,7 +54,8 @@ def measure(path: str | Lattice, method: str, ratio: float, device: str, voxel: 
         start = time.perf_counter()
         write_mesh(out, solid.vertices, solid.faces)
         write_s, size = time.perf_counter() - start, out.stat().st_size
-    return {"lattice": path if isinstance(path, str) else f"fcc {lattice.n_edges}", "device": device, "nodes": lattice.n_nodes, "struts": lattice.n_edges, "strut_radius": r,
+    name = path if isinstance(path, str) else f"fcc {lattice.n_edges}"
+    return {"lattice": name, "device": device, "nodes": lattice.n_nodes, "struts": lattice.n_edges, "strut_radius": r,
             **solid.summary(), "stl_bytes": size, "write_seconds": round(write_s, 3)}
 
 

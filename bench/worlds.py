@@ -35,9 +35,10 @@ def main() -> int:
     args = ap.parse_args()
     import warp as wp
 
+    from warp_lattice.control import DeviceControl
     from warp_lattice.controller import Controller, Stats
-    from warp_lattice.controller_batch import BatchController
     from warp_lattice.devices import resolve_device
+    from warp_lattice.draws import stream_key
     from warp_lattice.iteration import StepConstants, Stepper, sample_inside
     from warp_lattice.scale import run_scale
     from warp_lattice.scene import load_scene
@@ -54,7 +55,7 @@ def main() -> int:
 
     def controller(seed: int) -> Controller:
         return Controller(p.controller, p.compression, scale, pad_top=500.0, pad_bottom=0.0,
-                          rng=np.random.default_rng(seed))
+                          key=stream_key(seed))
 
     def one_by_one() -> float:
         rng = np.random.default_rng(1)
@@ -79,7 +80,7 @@ def main() -> int:
         specs = [WorldSpec(sample_inside(env, args.nodes, np.random.default_rng(seed), dev), env, const, band)
                  for seed in range(1, b + 1)]
         ws = WorldsStepper(specs, dev, 16 * args.nodes * b)
-        bc = BatchController([controller(seed) for seed in range(1, b + 1)])
+        bc = DeviceControl([controller(seed) for seed in range(1, b + 1)], dev)
         mv = np.zeros(b)
         t, builds = 0.0, 0
         for it in range(args.settle + args.iterations):
@@ -88,7 +89,7 @@ def main() -> int:
                 t, builds = time.perf_counter(), ws.list_builds
             s = ws.step(bc.l0, bc.pad, mv)
             mv = 2.0 * s.springs / args.nodes
-            d = bc.update(s.min_valence, s.max_valence, s.max_speed, s.below, s.above)
+            d = bc.update(ws.stats, ws.motion)
             if np.any(d.kick_sigma > 0):
                 ws.kick(d.kick_sigma, d.kick_seed)
         dt = (time.perf_counter() - t) / args.iterations

@@ -15,6 +15,7 @@ from warp_lattice.kernels import boundary
 
 from warp_lattice import load_scene
 from warp_lattice.controller import Controller, Stats
+from warp_lattice.draws import stream_key
 from warp_lattice.envelope import Envelope, primitive_envelope
 from warp_lattice.iteration import BOUNDARY_ROUNDS, FEATURE_EPS, StepConstants, Stepper, sample_inside
 from warp_lattice.scale import run_scale
@@ -151,7 +152,7 @@ def drive(scene, device, iterations, pad_at=None):
                                                 sim.winding_accuracy, scale.spacing))
     lo, hi = env.bounds
     ctrl = Controller(p.controller, p.compression, scale, pad_top=float(hi[2]),
-                      pad_bottom=float(lo[2] + p.compression.depth * (hi[2] - lo[2])), rng=rng)
+                      pad_bottom=float(lo[2] + p.compression.depth * (hi[2] - lo[2])), key=stream_key(sim.seed))
     mean_valence = 0.0
     for it in range(1, iterations + 1):
         pad = ctrl.pad if pad_at is None else pad_at(it)

@@ -7,6 +7,7 @@ import pytest
 
 from warp_lattice import load_scene, simulate
 from warp_lattice.controller import Controller, Phase, Stats
+from warp_lattice.draws import stream_key
 from warp_lattice.params import CompressionParams, ControllerParams, Params
 from warp_lattice.scale import Scale, run_scale
 
@@ -23,7 +24,7 @@ def make(pad_step=50.0, l0_start=100.0, controller=None, compression=None, seed=
     scale = Scale(L=1000.0, spacing=100.0, factor=1.0, l0_step=STEP, v_eps=0.01, pad_step=pad_step,
                   l0_start=l0_start)
     return Controller(ControllerParams(**(controller or {})), CompressionParams(**(compression or {})), scale,
-                      pad_top=500.0, pad_bottom=0.0, rng=np.random.default_rng(seed))
+                      pad_top=500.0, pad_bottom=0.0, key=stream_key(seed))
 
 
 def to_phase(c, phase, limit=100):
@@ -309,7 +310,7 @@ def test_simulate_puts_the_pad_at_top_and_at_bottom_plus_depth_times_height():
 def test_band_rules_allow_a_fraction_of_outliers_in_large_lattices():
     scale = run_scale(Params().replace(simulation={"nodes": 100_000}), 1e9)
     c = Controller(Params().controller, Params().compression, scale, pad_top=500.0, pad_bottom=0.0,
-                   rng=np.random.default_rng(0))
+                   key=stream_key(0))
     assert c.outlier_allowance == 10  # 1e-4 of 100,000
     band = (3, 12)
     assert c.update(Stats(2, 13, 1.0, below=10, above=10, band=band)).rule == "expand"

@@ -19,6 +19,7 @@ from warp_lattice.checkpoint import (
     write_checkpoint,
 )
 from warp_lattice.cli import main
+from warp_lattice.draws import stream_key
 from warp_lattice.errors import CheckpointError
 from warp_lattice.record.usd import UsdRecorder
 from warp_lattice.simulate import CheckpointPolicy
@@ -84,27 +85,26 @@ def test_checkpoint_holds_the_full_state(tmp_path):
         assert len(c.state_arrays[name]) == 8, name
     ctrl = c.controller
     for name in ("phase", "l0", "pad", "compressions", "lowered", "l0_before", "iteration", "counters",
-                 "_window_raises", "_window_lowers", "_window_l0", "_kick_level", "rng"):
+                 "_window_raises", "_window_lowers", "_window_l0", "_kick_level", "key", "draws"):
         assert name in ctrl, name
-    assert ctrl["rng"]["bit_generator"] == "PCG64" and ctrl["phase"] != "grow"
+    assert ctrl["key"] == stream_key(1) and ctrl["draws"] >= 0 and ctrl["phase"] != "grow"
     assert "before_compression" in c.snapshots and c.snapshots["before_compression"]["positions"].shape == (8, 3)
     assert [row["iteration"] for row in c.log] == [4000, 8000, 12000]
     assert c.mean_valence > 0 and c.wall_time_s > 0
 
 
-def test_controller_round_trip_includes_the_generator():
+def test_controller_round_trip_includes_the_draws():
     from warp_lattice.controller import Controller
     from warp_lattice.params import CompressionParams, ControllerParams, Params
     from warp_lattice.scale import run_scale
 
     scale = run_scale(Params(), 1e9)
-    a = Controller(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, np.random.default_rng(5))
-    a.rng.random(17)
-    a.l0, a._window_raises = 123.5, 7
+    a = Controller(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, stream_key(5))
+    a.l0, a._window_raises, a.draws = 123.5, 7, 17
     saved = json.loads(json.dumps(capture_controller(a)))
-    b = Controller(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, np.random.default_rng(0))
+    b = Controller(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, stream_key(0))
     restore_controller(b, saved)
-    assert b.l0 == 123.5 and b._window_raises == 7 and b.rng.random() == a.rng.random()
+    assert b.l0 == 123.5 and b._window_raises == 7 and (b.key, b.draws) == (stream_key(5), 17)
 
 
 def test_write_is_atomic(tmp_path, monkeypatch):

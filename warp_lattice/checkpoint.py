@@ -9,7 +9,7 @@ What a checkpoint holds, so that a resumed run on the CPU is bit-identical to an
   bookkeeping, the last statistics); the hash grid is not saved (it is rebuilt from the
   temporary positions before every use);
 - every field of the :class:`~warp_lattice.controller.Controller` (phase, l0, pad, counters,
-  jam-window counters) and its NumPy Generator's ``bit_generator.state``;
+  jam-window counters, the key and counter of its draws);
 - the loop's own numbers (iteration, mean valence of the last iteration, wall time so far), the
   log and the before/after states reached so far;
 - the parameters, the scene's name and a digest of the envelope, checked on resume.
@@ -41,7 +41,9 @@ import numpy as np
 from .errors import CheckpointError
 
 FORMAT = "warp_lattice.checkpoint"
-VERSION = 1
+VERSION = 2
+_VERSION_NOTES = {1: " (version 1 drew the controller's random numbers from a NumPy Generator; this one's draws are "
+                     "counter-based and would not continue it exactly: rerun from the start)"}
 RESUMABLE_CHANGES = ("simulation.max_iterations", "output.every")
 """Parameters a resumed run may change; every other one must equal the checkpoint's."""
 AFTER_THE_LOOP = ("structure",)
@@ -50,7 +52,7 @@ NEWER_DEFAULTS = ("controller.pace", "controller.spacing_l0_step", "controller.s
                   "controller.spacing_pad_step")
 """Parameters whose default is the behaviour from before they existed: a checkpoint that predates one resumes
 exactly while this run keeps it at its default."""
-_CONTROLLER_SKIP = ("params", "compression", "scale", "rng", "fill_probe")
+_CONTROLLER_SKIP = ("params", "compression", "scale", "fill_probe")
 
 
 @dataclass
@@ -164,18 +166,17 @@ def restore_stepper(stepper, plain: dict[str, Any], rerecord: bool) -> None:
 
 
 def capture_controller(ctrl) -> dict[str, Any]:
-    """Every field of a Controller (enums by value, dataclasses as dicts) and ``rng`` as its bit-generator state."""
+    """Every field of a Controller (enums by value, dataclasses as dicts; its draws' key and counter among them)."""
     out = {}
     for f in dataclasses.fields(ctrl):
         if f.name in _CONTROLLER_SKIP:
             continue
         out[f.name] = _to_json(getattr(ctrl, f.name))
-    out["rng"] = ctrl.rng.bit_generator.state
     return out
 
 
 def restore_controller(ctrl, saved: dict[str, Any]) -> None:
-    """Put a Controller (built with the same parameters) into the saved state, its Generator included."""
+    """Put a Controller (built with the same parameters) into the saved state, its draws' counter included."""
     try:
         for f in dataclasses.fields(ctrl):
             if f.name in _CONTROLLER_SKIP or f.name not in saved:
@@ -186,7 +187,6 @@ def restore_controller(ctrl, saved: dict[str, Any]) -> None:
                     isinstance(value, bool) or not isinstance(value, (int, float))):
                 raise TypeError(f"{f.name} = {value!r} is not a number")
             setattr(ctrl, f.name, value)
-        ctrl.rng.bit_generator.state = saved["rng"]
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise CheckpointError(f"the checkpoint's controller state is not this version's ({exc})") from None
 
@@ -279,7 +279,7 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
         raise CheckpointError(f"{str(path)!r} is not a warp_lattice checkpoint")
     if meta.get("version") != VERSION:
         raise CheckpointError(f"checkpoint {str(path)!r} has version {meta.get('version')}; this warp_lattice reads "
-                              f"version {VERSION}")
+                              f"version {VERSION}{_VERSION_NOTES.get(meta.get('version'), '')}")
     try:
         return _checkpoint_of(meta, arrays)
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
@@ -407,8 +407,8 @@ def check_resumable(ckpt: Checkpoint, scene, path: str | Path = "") -> None:
         raise CheckpointError(f"{where} holds an unknown phase {ckpt.controller.get('phase')!r}") from None
     if phase is Phase.DONE:
         raise CheckpointError(f"{where} is of a finished run (iteration {ckpt.iteration}): nothing to resume")
-    if "rng" not in ckpt.controller:
-        raise CheckpointError(f"{where} lacks the controller's random generator")
+    if not isinstance(ckpt.controller.get("draws"), int) or not isinstance(ckpt.controller.get("key"), int):
+        raise CheckpointError(f"{where} lacks the controller's draw counter")
     n = scene.params.simulation.nodes
     x = ckpt.state_arrays.get("x")
     if ckpt.nodes != n or x is None or x.shape != (n, 3):

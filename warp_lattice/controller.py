@@ -45,8 +45,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 
-import numpy as np
-
+from . import draws
 from .params import CompressionParams, ControllerParams
 from .scale import Scale
 
@@ -125,7 +124,10 @@ class Controller:
     """Pad height at rest (top of the envelope along Z)."""
     pad_bottom: float
     """Lowest pad height: bottom + depth * height."""
-    rng: np.random.Generator
+    key: int
+    """The key of this run's draws (:func:`warp_lattice.draws.stream_key` of its seed)."""
+    draws: int = 0
+    """Draws taken so far: the counter of the next one."""
     phase: Phase = Phase.GROW
     l0: float = 0.0
     pad: float = 0.0
@@ -180,8 +182,10 @@ class Controller:
         low, high = self.out_of_band(s)
         if low and high:
             rule = "breaker"
-            size = self.rng.uniform(p.breaker_min_steps, p.breaker_max_steps) * step
-            self.l0 += size if self.rng.random() < 0.5 else -size
+            u, sign = draws.uniform(self.key, self.draws), draws.uniform(self.key, self.draws + 1)
+            self.draws += 2
+            size = (p.breaker_min_steps + (p.breaker_max_steps - p.breaker_min_steps) * u) * step
+            self.l0 += size if sign < 0.5 else -size
             self.counters.breaker += 1
             self._window_breakers += 1
         elif high:
@@ -334,7 +338,20 @@ class Controller:
         if not jammed:
             self._kick_level = max(self._kick_level - 1, 0)
             return 0.0, 0
-        fraction = min(p.kick_fraction * p.kick_growth**self._kick_level, p.kick_max_fraction)
+        fraction = kick_fraction(p, self._kick_level)
         self._kick_level += 1
         self.counters.jam_kicks += 1
-        return fraction * self.l0, int(self.rng.integers(1, 2**31 - 1))
+        u = draws.uniform(self.key, self.draws)
+        self.draws += 1
+        return fraction * self.l0, draws.kick_seed(u)
+
+
+def kick_fraction(p: ControllerParams, level: int) -> float:
+    """The jam kick's size over l0 at kick level ``level``: kick_fraction times kick_growth ``level`` times (one
+    product at a time, as the device computes it), at most kick_max_fraction."""
+    fraction = p.kick_fraction
+    for _ in range(level):
+        if fraction >= p.kick_max_fraction:
+            break
+        fraction *= p.kick_growth
+    return min(fraction, p.kick_max_fraction)

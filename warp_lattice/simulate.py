@@ -22,6 +22,7 @@ from .analysis.basic import basic_measurements
 from .analysis.fill import FillMeter, fill_verdict
 from .compression import Press, plan_press
 from .controller import Controller, Phase, Stats
+from .draws import stream_key
 from .errors import InvariantError, ParamError
 from .graph_stepper import GraphStepper, graph_supported
 from .interrupts import StopOnSignals
@@ -326,7 +327,7 @@ class _Run:
                                    verlet_skin=sim.verlet_skin, reorder_every=sim.reorder_every, valence_band=band)
         self.press = plan_press(envelope, p.compression, device=device)
         self.ctrl = Controller(p.controller, p.compression, scale, pad_top=self.press.top,
-                               pad_bottom=self.press.bottom, rng=rng)
+                               pad_bottom=self.press.bottom, key=stream_key(sim.seed))
         self.checker = InvariantChecker(self.state, envelope, scale.L, sim.winding_accuracy)
         self._meter = FillMeter(envelope, p.fill, self.state.device)
         self.fill = self._meter.measure

@@ -22,8 +22,9 @@ import numpy as np
 from .analysis.fill import FillMeter, fill_verdict
 from .checkpoint import envelope_digest
 from .compression import plan_press
+from .control import PHASES, DeviceControl
 from .controller import Controller
-from .controller_batch import PHASES, BatchController
+from .draws import stream_key
 from .errors import ParamError
 from .interrupts import StopOnSignals
 from .iteration import StepConstants, sample_inside
@@ -94,7 +95,7 @@ def simulate_batch(
                                (p.controller.valence_min, p.controller.valence_max)))
         press = presses.setdefault((id(env), p.compression), plan_press(env, p.compression, device=d))
         ctrls.append(Controller(p.controller, p.compression, scale, pad_top=press.top, pad_bottom=press.bottom,
-                                rng=rng))
+                                key=stream_key(sim.seed)))
         results.append(Result(scene.name, sim.nodes, sim.seed, str(d), scale, press=press))
     skins = {s.params.simulation.verlet_skin for s in scenes}
     reorders = {s.params.simulation.reorder_every for s in scenes}
@@ -103,7 +104,6 @@ def simulate_batch(
     capacity = int(sum(np.ceil(s.params.simulation.edge_capacity_per_node * s.params.simulation.nodes)
                        for s in scenes))
     stepper = WorldsStepper(specs, dev, capacity, verlet_skin=skins.pop(), reorder_every=reorders.pop())
-    batch = BatchController(ctrls)
     b = len(scenes)
     contract = np.array([r.press.mode == "contract" for r in results])
     ceiling = np.array([r.press.ceiling for r in results])
@@ -128,7 +128,7 @@ def simulate_batch(
         """The controller's fill probe for world ``w`` (as ``simulate``'s)."""
         return meter(w).fills(stepper.positions()[w], stepper.springs_now()[w])
 
-    batch.fill_probe = fills if any(s.params.fill.gate for s in scenes) else None
+    batch = DeviceControl(ctrls, dev, fill_probe=fills if any(s.params.fill.gate for s in scenes) else None)
     nodes = np.array([s.params.simulation.nodes for s in scenes], dtype=np.int64)
     every = np.array([s.params.output.every for s in scenes], dtype=np.int64)
     limit = np.array([s.params.simulation.max_iterations for s in scenes], dtype=np.int64)
@@ -193,7 +193,7 @@ def simulate_batch(
                 stats = stepper.step(l0, pad, mean_valence, inset)
                 iterations[act] = it
                 mean_valence = np.where(act, 2.0 * stats.springs / nodes, mean_valence)
-                d = batch.update(stats.min_valence, stats.max_valence, stats.max_speed, stats.below, stats.above)
+                d = batch.update(stepper.stats, stepper.motion)
                 if np.any(d.kick_sigma[act] > 0):
                     stepper.kick(np.where(act, d.kick_sigma, 0.0), np.where(act, d.kick_seed, 0))
                 states: dict[int, list[str]] = {}
@@ -257,7 +257,7 @@ def fill_of(envelope) -> float:
     return float(envelope.volume / max(float(np.prod(np.maximum(hi - lo, 1e-300))), 1e-300))
 
 
-def _phase_names(batch: BatchController) -> list[str]:
+def _phase_names(batch: DeviceControl) -> list[str]:
     return [_PHASE_NAMES[c] for c in batch.phase.tolist()]
 
 

@@ -1,0 +1,277 @@
+"""The controller's rules as kernels: one thread per world, its state in per-world rows of device arrays.
+
+The rules, phases, refill, jam detector and kicks of :class:`warp_lattice.controller.Controller`, in the same float64
+operations in the same order (the module is compiled without floating-point contraction, so no multiply-add is
+fused: each product and sum is rounded as Python rounds it) and with the same counter-based draws
+(:mod:`warp_lattice.draws`): a world's l0, pad and kick come out bit for bit as the scalar controller's, on any device.
+
+One update is two launches around the host's fill probe: :func:`control_rules` applies the band and motion rules to
+the iteration's statistics and, where a refilled lattice is still, asks for the probe (``SI_PROBE``);
+:func:`control_finish` takes the probe's answer and does the rest (the phase an equilibrium leads to, l0 >= 0, the
+refill's progress, the pad's travel, the jam window).
+
+Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: state):
+- ``cf`` float64 (B, CF_COLUMNS): l0 step, v_eps, pad step, pad top and bottom, relax cap, jam net limit, 1 + refill
+  growth, breaker min and span (in steps), kick fraction, growth and maximum (over l0), scene units per iteration;
+- ``ci`` int64 (B, CI_COLUMNS): outlier allowance, compressions asked, jam window, minimum flips, refill stall
+  (iterations), and the switches (expansion off during the pad, lock after lowering, jam judged while the pad
+  travels, refill, fill probe);
+- ``key`` uint64 (B,): the draws' key;
+- ``sf`` float64 (B, SF_COLUMNS): l0, pad height, l0 before compression, refill target, relax peak, l0 at the jam
+  window's start; scene units;
+- ``si`` int64 (B, SI_COLUMNS): phase, compressions, lowered, iteration, relax peak iteration, refill settled, kick
+  level, the window's raises, lowers and breakers, draws taken, this update's rule, events, equilibrium and pad
+  travel flags, probe asked, and the rule counters;
+- ``kick`` float64 (B, 2): this update's kick sigma (scene units per iteration) and seed.
+"""
+
+import warp as wp
+
+from .worlds import WM_SPEED, WS_ABOVE, WS_BELOW
+
+wp.set_module_options({"fuse_fp": False})
+
+# typed constants only: a literal cast inside a branch may be hoisted by the code generator and read where that
+# branch did not run
+GROW, PAD_DOWN, PAD_HOLD, PAD_UP, RELAX, DONE = (wp.constant(wp.int64(k)) for k in range(6))
+
+# public rule codes (warp_lattice.control.RULES)
+R_BREAKER, R_LOWER, R_RAISE, R_EXPAND, R_WAIT, R_EQUILIBRIUM, R_DONE, R_REFILL = (
+    wp.constant(wp.int64(k)) for k in range(8))
+
+# event bits, in the order of a scalar Decision's events
+E_BEFORE, E_AFTER, E_COMPRESSION, E_KICK = (wp.constant(wp.int64(1 << k)) for k in range(4))
+I0, I1, I2 = (wp.constant(wp.int64(k)) for k in range(3))
+F0, HALF = wp.constant(wp.float64(0.0)), wp.constant(wp.float64(0.5))
+
+CF_STEP, CF_V_EPS, CF_PAD_STEP, CF_PAD_TOP, CF_PAD_BOTTOM, CF_RELAX_CAP, CF_NET_LIMIT, CF_GROWTH1, CF_BREAK_MIN, \
+    CF_BREAK_SPAN, CF_KICK, CF_KICK_GROWTH, CF_KICK_MAX = (wp.constant(k) for k in range(13))
+CF_COLUMNS = 13
+
+CI_ALLOW, CI_COUNT, CI_WINDOW, CI_FLIPS, CI_STALL, CI_NO_PAD_EXPAND, CI_LOCK, CI_JAM_TRAVEL, CI_REFILL, \
+    CI_PROBE = (wp.constant(k) for k in range(10))
+CI_COLUMNS = 10
+
+SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0 = (wp.constant(k) for k in range(6))
+SF_COLUMNS = 6
+
+SI_PHASE, SI_COMPRESSIONS, SI_LOWERED, SI_ITERATION, SI_PEAK_IT, SI_SETTLED, SI_KICK_LEVEL, SI_W_RAISES, \
+    SI_W_LOWERS, SI_W_BREAKERS, SI_DRAWS, SI_RULE, SI_EVENTS, SI_EQUILIBRIUM, SI_TRAVEL, SI_PROBE = \
+    (wp.constant(k) for k in range(16))
+# rule counters (warp_lattice.controller.ControllerCounters)
+SI_C_BREAKER, SI_C_LOWER, SI_C_RAISE, SI_C_EXPAND, SI_C_CAPPED, SI_C_REFILL, SI_C_FILL_CHECKS, SI_C_WAIT, \
+    SI_C_EQUILIBRIUM, SI_C_JAM_KICKS = (wp.constant(16 + k) for k in range(10))
+SI_COLUMNS = 26
+
+GOLDEN = wp.constant(wp.uint64(0x9E3779B97F4A7C15))
+MIX1 = wp.constant(wp.uint64(0xBF58476D1CE4E5B9))
+MIX2 = wp.constant(wp.uint64(0x94D049BB133111EB))
+UNIT = wp.constant(wp.float64(2.0**-53))
+KICK_SEEDS = wp.constant(wp.float64(2**31 - 2))
+
+
+@wp.func
+def draw(key: wp.uint64, counter: wp.int64):
+    """Draw ``counter`` of stream ``key`` in [0, 1) (:func:`warp_lattice.draws.uniform`)."""
+    z = key + wp.uint64(counter + I1) * GOLDEN
+    z = (z ^ (z >> wp.uint64(30))) * MIX1
+    z = (z ^ (z >> wp.uint64(27))) * MIX2
+    z = z ^ (z >> wp.uint64(31))
+    return wp.float64(z >> wp.uint64(11)) * UNIT
+
+
+@wp.func
+def enter(si: wp.array2d(dtype=wp.int64), sf: wp.array2d(dtype=wp.float64), w: int, phase: wp.int64):
+    """The scalar ``Controller._enter``: a new phase, the lowering lock off; relax starts its refill."""
+    si[w, SI_PHASE] = phase
+    si[w, SI_LOWERED] = I0
+    if phase == RELAX:
+        sf[w, SF_TARGET] = sf[w, SF_L0_BEFORE]
+        sf[w, SF_PEAK] = sf[w, SF_L0]
+        si[w, SI_PEAK_IT] = si[w, SI_ITERATION]
+        si[w, SI_SETTLED] = I0
+
+
+@wp.kernel
+def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int64), key: wp.array(dtype=wp.uint64),
+                  stats: wp.array2d(dtype=wp.int32), motion: wp.array2d(dtype=wp.float32),
+                  sf: wp.array2d(dtype=wp.float64), si: wp.array2d(dtype=wp.int64),
+                  kick: wp.array2d(dtype=wp.float64)):
+    """The band and motion rules on one iteration's statistics (the first half of the scalar ``update``)."""
+    w = wp.tid()
+    zero = I0
+    one = I1
+    si[w, SI_EVENTS] = zero
+    si[w, SI_EQUILIBRIUM] = zero
+    si[w, SI_PROBE] = zero
+    kick[w, 0] = F0
+    kick[w, 1] = F0
+    phase = si[w, SI_PHASE]
+    if phase == DONE:
+        si[w, SI_RULE] = R_DONE
+        si[w, SI_TRAVEL] = zero
+        return
+    step = cf[w, CF_STEP]
+    si[w, SI_ITERATION] = si[w, SI_ITERATION] + one
+    travel = zero
+    if phase == PAD_DOWN or phase == PAD_UP:
+        travel = one
+    si[w, SI_TRAVEL] = travel
+    allow = ci[w, CI_ALLOW]
+    low = wp.int64(stats[w, WS_BELOW]) > allow
+    high = wp.int64(stats[w, WS_ABOVE]) > allow
+    l0 = sf[w, SF_L0]
+    rule = R_WAIT
+    if low and high:
+        rule = R_BREAKER
+        n = si[w, SI_DRAWS]
+        u = draw(key[w], n)
+        sign = draw(key[w], n + one)
+        si[w, SI_DRAWS] = n + I2
+        size = (cf[w, CF_BREAK_MIN] + cf[w, CF_BREAK_SPAN] * u) * step
+        if sign < HALF:
+            l0 = l0 + size
+        else:
+            l0 = l0 - size
+        si[w, SI_C_BREAKER] = si[w, SI_C_BREAKER] + one
+        si[w, SI_W_BREAKERS] = si[w, SI_W_BREAKERS] + one
+    elif high:
+        rule = R_LOWER
+        l0 = l0 - step
+        si[w, SI_LOWERED] = one
+        si[w, SI_C_LOWER] = si[w, SI_C_LOWER] + one
+        si[w, SI_W_LOWERS] = si[w, SI_W_LOWERS] + one
+    elif low:
+        rule = R_RAISE
+        l0 = l0 + step
+        si[w, SI_C_RAISE] = si[w, SI_C_RAISE] + one
+        si[w, SI_W_RAISES] = si[w, SI_W_RAISES] + one
+    elif phase == RELAX and ci[w, CI_REFILL] != zero and l0 < sf[w, SF_TARGET]:
+        rule = R_REFILL
+        l0 = wp.min(l0 + step, sf[w, SF_TARGET])
+        si[w, SI_C_REFILL] = si[w, SI_C_REFILL] + one
+        si[w, SI_W_RAISES] = si[w, SI_W_RAISES] + one
+    elif wp.float64(motion[w, WM_SPEED]) >= cf[w, CF_V_EPS]:
+        pad_lock = (phase == PAD_DOWN or phase == PAD_HOLD or phase == PAD_UP) and (
+            ci[w, CI_NO_PAD_EXPAND] != zero)
+        if pad_lock or (ci[w, CI_LOCK] != zero and si[w, SI_LOWERED] != zero):
+            si[w, SI_C_WAIT] = si[w, SI_C_WAIT] + one
+        elif phase == RELAX and cf[w, CF_RELAX_CAP] > F0 and (
+                l0 + step > cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE]):
+            si[w, SI_C_CAPPED] = si[w, SI_C_CAPPED] + one
+        else:
+            rule = R_EXPAND
+            l0 = l0 + step
+            si[w, SI_C_EXPAND] = si[w, SI_C_EXPAND] + one
+    else:
+        rule = R_EQUILIBRIUM
+        si[w, SI_C_EQUILIBRIUM] = si[w, SI_C_EQUILIBRIUM] + one
+        si[w, SI_EQUILIBRIUM] = one
+        if phase == RELAX and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (
+                si[w, SI_SETTLED] == zero):
+            cap = cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE]
+            if cf[w, CF_RELAX_CAP] <= F0 or sf[w, SF_TARGET] < cap:
+                si[w, SI_PROBE] = one
+    si[w, SI_RULE] = rule
+    sf[w, SF_L0] = l0
+
+
+@wp.kernel
+def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int64), key: wp.array(dtype=wp.uint64),
+                   fills: wp.array(dtype=wp.int32), sf: wp.array2d(dtype=wp.float64),
+                   si: wp.array2d(dtype=wp.int64), kick: wp.array2d(dtype=wp.float64)):
+    """The rest of the scalar ``update`` after the fill probe (``fills[w]``: 1 the still lattice fills its envelope,
+    read only where ``control_rules`` asked)."""
+    w = wp.tid()
+    zero = I0
+    one = I1
+    if si[w, SI_RULE] == R_DONE:
+        return
+    phase = si[w, SI_PHASE]
+    events = zero
+    if si[w, SI_EQUILIBRIUM] != zero:
+        if phase == GROW:
+            sf[w, SF_L0_BEFORE] = sf[w, SF_L0]
+            events = events | E_BEFORE
+            if ci[w, CI_COUNT] == zero:
+                events = events | E_AFTER
+                enter(si, sf, w, DONE)
+            else:
+                enter(si, sf, w, PAD_DOWN)
+        elif phase == PAD_HOLD:
+            enter(si, sf, w, PAD_UP)
+        elif phase == RELAX:
+            more = False
+            if si[w, SI_PROBE] != zero and fills[w] == 0:
+                grown = sf[w, SF_TARGET] * cf[w, CF_GROWTH1]
+                if cf[w, CF_RELAX_CAP] > F0:
+                    grown = wp.min(grown, cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE])
+                sf[w, SF_TARGET] = grown
+                si[w, SI_C_FILL_CHECKS] = si[w, SI_C_FILL_CHECKS] + one
+                more = True
+            if not more:
+                if si[w, SI_COMPRESSIONS] >= ci[w, CI_COUNT]:
+                    events = events | E_AFTER
+                    enter(si, sf, w, DONE)
+                else:
+                    enter(si, sf, w, PAD_DOWN)
+    l0 = wp.max(sf[w, SF_L0], F0)
+    sf[w, SF_L0] = l0
+    it = si[w, SI_ITERATION]
+    if si[w, SI_PHASE] == RELAX and si[w, SI_SETTLED] == zero:  # the refill's progress
+        if l0 > sf[w, SF_PEAK]:
+            sf[w, SF_PEAK] = l0
+            si[w, SI_PEAK_IT] = it
+        elif l0 < sf[w, SF_TARGET] and it - si[w, SI_PEAK_IT] >= ci[w, CI_STALL]:
+            si[w, SI_SETTLED] = one
+            sf[w, SF_TARGET] = l0
+    if si[w, SI_TRAVEL] != zero:  # the pad moves after the rules judged the iteration it was used in
+        if si[w, SI_PHASE] == PAD_DOWN:
+            pad = wp.max(sf[w, SF_PAD] - cf[w, CF_PAD_STEP], cf[w, CF_PAD_BOTTOM])
+            sf[w, SF_PAD] = pad
+            if pad <= cf[w, CF_PAD_BOTTOM]:
+                enter(si, sf, w, PAD_HOLD)
+        elif si[w, SI_PHASE] == PAD_UP:
+            pad = wp.min(sf[w, SF_PAD] + cf[w, CF_PAD_STEP], cf[w, CF_PAD_TOP])
+            sf[w, SF_PAD] = pad
+            if pad >= cf[w, CF_PAD_TOP]:
+                si[w, SI_COMPRESSIONS] = si[w, SI_COMPRESSIONS] + one
+                events = events | E_COMPRESSION
+                enter(si, sf, w, RELAX)
+    window = ci[w, CI_WINDOW]
+    if it % window == zero:  # the jam detector, at the end of a window
+        phase = si[w, SI_PHASE]
+        net = wp.abs(l0 - sf[w, SF_WINDOW_L0])
+        raises = si[w, SI_W_RAISES]
+        lowers = si[w, SI_W_LOWERS]
+        breakers = si[w, SI_W_BREAKERS]
+        si[w, SI_W_RAISES] = zero
+        si[w, SI_W_LOWERS] = zero
+        si[w, SI_W_BREAKERS] = zero
+        sf[w, SF_WINDOW_L0] = l0
+        if not ((phase == PAD_DOWN or phase == PAD_UP) and ci[w, CI_JAM_TRAVEL] == zero):
+            flips = ci[w, CI_FLIPS]
+            alternating = raises >= flips and lowers >= flips and net <= cf[w, CF_NET_LIMIT]
+            level = si[w, SI_KICK_LEVEL]
+            if alternating or breakers >= flips:
+                fraction = cf[w, CF_KICK]
+                k = zero
+                while k < level:
+                    if fraction >= cf[w, CF_KICK_MAX]:
+                        break
+                    fraction = fraction * cf[w, CF_KICK_GROWTH]
+                    k = k + one
+                fraction = wp.min(fraction, cf[w, CF_KICK_MAX])
+                si[w, SI_KICK_LEVEL] = level + one
+                si[w, SI_C_JAM_KICKS] = si[w, SI_C_JAM_KICKS] + one
+                n = si[w, SI_DRAWS]
+                u = draw(key[w], n)
+                si[w, SI_DRAWS] = n + one
+                sigma = fraction * l0
+                kick[w, 0] = sigma
+                kick[w, 1] = wp.float64(I1 + wp.int64(u * KICK_SEEDS))
+                if sigma > F0:
+                    events = events | E_KICK
+            elif level > zero:
+                si[w, SI_KICK_LEVEL] = level - one
+    si[w, SI_EVENTS] = events

@@ -1,0 +1,227 @@
+"""The device controller (kernels/control.py) against the scalar Controller: every decision bit for bit."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import warp as wp
+from controller_streams import StatsStream, check_same, make_world, probes, same_state, warmed_worlds
+from warp_lattice.kernels import control as kc
+from warp_lattice.kernels import worlds as kw
+
+from warp_lattice import draws
+from warp_lattice.control import PHASES, RULES, DeviceControl
+from warp_lattice.controller import Controller, Phase, Stats
+from warp_lattice.draws import stream_key
+from warp_lattice.params import CompressionParams, ControllerParams
+from warp_lattice.scale import Scale
+
+
+@wp.kernel
+def _draws(key: wp.array(dtype=wp.uint64), counter: wp.array(dtype=wp.int64), out: wp.array(dtype=wp.float64)):
+    i = wp.tid()
+    out[i] = kc.draw(key[i], counter[i])
+
+
+def test_draws_are_the_host_draws(device):
+    keys = [stream_key(s) for s in (0, 1, 2, 12345, 2**40 + 7)]
+    pairs = [(k, c) for k in keys for c in (0, 1, 2, 3, 1000, 2**31, 2**50)]
+    out = wp.zeros(len(pairs), dtype=wp.float64, device=device)
+    wp.launch(_draws, len(pairs), inputs=[wp.array(np.array([k for k, _ in pairs], dtype=np.uint64), dtype=wp.uint64,
+                                                   device=device),
+                                          wp.array(np.array([c for _, c in pairs], dtype=np.int64), dtype=wp.int64,
+                                                   device=device), out], device=device)
+    assert out.numpy().tolist() == [draws.uniform(k, c) for k, c in pairs]
+    assert all(1 <= draws.kick_seed(u) <= 2**31 - 2 for u in (0.0, 0.5, 1.0 - 2.0**-53))
+
+
+class Probe:
+    """The fill probe's answers for each world in turn (the same sequence whoever asks), and the asks counted."""
+
+    def __init__(self, worlds: int, seed: int):
+        rng = np.random.default_rng(seed)
+        self.answers = [iter(rng.random(100_000) < 0.6) for _ in range(worlds)]
+        self.asked = [0] * worlds
+
+    def __call__(self, w: int) -> bool:
+        self.asked[w] += 1
+        return bool(next(self.answers[w]))
+
+
+def rows(arrays, device):
+    """The stepper's rows of the statistics: int32 (B, WS) counts, float32 (B, WM) speed."""
+    min_valence, max_valence, speed, below, above = arrays
+    b = len(speed)
+    st = np.zeros((b, kw.WS_COLUMNS), dtype=np.int32)
+    st[:, kw.WS_MIN], st[:, kw.WS_MAX], st[:, kw.WS_BELOW], st[:, kw.WS_ABOVE] = min_valence, max_valence, below, above
+    mo = np.zeros((b, kw.WM_COLUMNS), dtype=np.float32)
+    mo[:, kw.WM_SPEED] = speed
+    return wp.array(st, dtype=wp.int32, device=device), wp.array(mo, dtype=wp.float32, device=device)
+
+
+def run_both(ref: list[Controller], mine: list[Controller], stream: StatsStream, iterations: int, device,
+             probe_seed: int | None = 5):
+    """Drive the scalar controllers ``ref`` and a DeviceControl of ``mine`` through the same statistics."""
+    probes = None
+    if probe_seed is not None:
+        probes = (Probe(len(ref), probe_seed), Probe(len(ref), probe_seed))
+        for w, c in enumerate(ref):
+            c.fill_probe = (lambda w=w: probes[0](w))
+    control = DeviceControl(mine, device, fill_probe=probes[1] if probes else None)
+    kicks = 0
+    for it in range(iterations):
+        arrays = f32(stream.next())
+        ds = [c.update(s) for c, s in zip(ref, stream.scalar(arrays), strict=True)]
+        bd = control.update(*rows(arrays, device))
+        check_same(ds, bd, it)
+        kicks += int((bd.kick_sigma > 0).sum())
+    control.sync_to()
+    for a, b in zip(ref, mine, strict=True):
+        a.fill_probe = None
+        assert same_state(a, b)
+    if probes:
+        assert probes[0].asked == probes[1].asked
+    return control, kicks, probes
+
+
+def test_worlds_equal_their_controllers(device):
+    b = 36
+    ref, mine = [make_world(i) for i in range(b)], [make_world(i) for i in range(b)]
+    control, kicks, probes = run_both(ref, mine, StatsStream(ref, seed=3), 2500, device)
+    phases = {c.phase for c in ref}
+    assert kicks > 0 and sum(probes[0].asked) > 0 and sum(c.counters.breaker for c in ref) > 0
+    assert sum(c.counters.refill for c in ref) > 0 and sum(c.counters.fill_checks for c in ref) > 0
+    assert len(phases) >= 3 and sum(c.compressions for c in ref) > 0
+    assert sum(c.counters.expand_capped for c in ref) > 0 and sum(c.refill_settled for c in ref) >= 0
+
+
+def test_part_way_and_done_worlds_go_on_alike(device):
+    """Built from controllers already advanced (as from a checkpoint), some done: the same continuation."""
+    b = 12
+    ref, mine = [make_world(i) for i in range(b)], [make_world(i) for i in range(b)]
+    warm = StatsStream(ref, seed=8)
+    for it in range(600):
+        stats = warm.scalar(warm.next())
+        for w in range(b):
+            if it < 50 * w:
+                ref[w].update(stats[w])
+                mine[w].update(stats[w])
+    for c in (ref[1], mine[1]):  # one world done
+        for _ in range(100_000):
+            if c.done:
+                break
+            c.update(Stats(4, 10, c.scale.v_eps * (2.0 if c.phase in (Phase.PAD_DOWN, Phase.PAD_UP) else 0.5)))
+    assert ref[1].done and same_state(ref[1], mine[1])
+    run_both(ref, mine, StatsStream(ref, seed=9), 800, device, probe_seed=None)
+
+
+def test_exact_thresholds(device):
+    """Speed exactly v_eps (float32-exact), counts at the allowance, the pad landing on its bottom, l0 on the cap."""
+    scale = Scale(L=1000.0, spacing=100.0, factor=1.0, l0_step=0.125, v_eps=0.25, pad_step=2.0, l0_start=100.0,
+                  nodes=20_000)
+
+    def world(i):
+        p = ControllerParams(relax_l0_cap=1.0625, expand_during_pad=i % 2 == 1, jam_window=10 + i)
+        return Controller(p, CompressionParams(count=1 + i // 2), scale, pad_top=64.0, pad_bottom=32.0,
+                          key=stream_key(i))
+
+    ref, mine = [world(i) for i in range(4)], [world(i) for i in range(4)]
+    control = DeviceControl(mine, device)
+    allow = ref[0].outlier_allowance
+    at_eps = Stats(3, 12, 0.25, allow, allow, (3, 12))
+    below_eps = Stats(3, 12, float(np.nextafter(np.float32(0.25), np.float32(0.0))), 0, 0, (3, 12))
+    schedule = ([below_eps] + [at_eps] * 16 + [below_eps] + [at_eps] * 16 + [at_eps] * 60 + [below_eps]) * 2
+    for it, s in enumerate(schedule):
+        ds = [c.update(s) for c in ref]
+        arrays = tuple(np.full(4, v) for v in (s.min_valence, s.max_valence, s.max_speed, s.below, s.above))
+        check_same(ds, control.update(*rows(arrays, device)), it)
+    assert all(c.done for c in ref) and control.done.all()
+    control.sync_to()
+    assert all(same_state(a, b) for a, b in zip(ref, mine, strict=True))
+
+
+def test_one_world(device):
+    for i in itertools.islice(range(40), 3, 40, 11):
+        ref, mine = [make_world(i)], [make_world(i)]
+        run_both(ref, mine, StatsStream(ref, seed=i, switch=0.01), 1200, device)
+
+
+def test_needs_a_controller():
+    with pytest.raises(ValueError, match="at least one"):
+        DeviceControl([], "cpu")
+    c = make_world(0)
+    with pytest.raises(ValueError, match="more than once"):
+        DeviceControl([c, c], "cpu")
+
+
+def test_event_bits_are_the_kernels():
+    from warp_lattice.control import _EVENTS
+
+    assert [bit for bit, _ in _EVENTS] == [int(kc.E_BEFORE), int(kc.E_AFTER), int(kc.E_COMPRESSION), int(kc.E_KICK)]
+
+
+def f32(arrays):
+    """The stream's arrays with the speed rounded as the stepper's float32 rows hold it."""
+    return arrays[:2] + (arrays[2].astype(np.float32).astype(np.float64),) + arrays[3:]
+
+
+def test_random_streams_cover_every_rule_phase_and_event(device):
+    b, iterations = 40, 5000
+    ref, mine = warmed_worlds(b, seed=5)
+    ask_ref, asked_ref = probes(ref)
+    for w, c in enumerate(ref):
+        c.fill_probe = (lambda w=w: ask_ref(w))
+    ask_dev, asked_dev = probes(mine)
+    control = DeviceControl(mine, device, fill_probe=ask_dev)
+    stream = StatsStream(ref, seed=6)
+    rules, phases = np.zeros(len(RULES), int), np.zeros(len(PHASES), int)
+    events, kicks, silent_jams, levels, zero_l0 = set(), 0, 0, set(), 0
+    for it in range(iterations):
+        arrays = f32(stream.next())
+        ds = [c.update(s) for c, s in zip(ref, stream.scalar(arrays), strict=True)]
+        bd = control.update(*rows(arrays, device))
+        check_same(ds, bd, it)
+        if it % 100 == 0 or bd.events:
+            assert [bd.decision(w) for w in range(b)] == ds
+        rules += np.bincount(bd.rule, minlength=len(RULES))
+        phases += np.bincount(control.phase, minlength=len(PHASES))
+        events.update(e for _, e in bd.events)
+        kicks += int(np.count_nonzero(bd.kick_sigma))
+        silent_jams += int(np.count_nonzero((bd.kick_seed > 0) & (bd.kick_sigma == 0)))
+        levels.update(c._kick_level for c in ref)
+        zero_l0 += int(np.count_nonzero((bd.l0 == 0) & (bd.rule == RULES.index("lower"))))
+    assert (rules > 0).all(), dict(zip(RULES, rules.tolist(), strict=True))
+    assert (phases > 0).all(), dict(zip(PHASES, phases.tolist(), strict=True))
+    assert events == {"before_compression", "compression_done", "after_compression", "jam_kick"}
+    assert kicks > 20 and silent_jams > 0 and max(levels) >= 3 and zero_l0 > 0
+    assert sum(c.counters.expand_capped for c in ref) > 0
+    assert 0 < control.done.sum() < b and (control.compressions == [c.compressions for c in ref]).all()
+    assert asked_dev == asked_ref and sum(asked_ref) > 10  # the fill probe asked of the same worlds, as often
+    assert sum(c.counters.refill for c in ref) > 0 and sum(c.counters.fill_checks for c in ref) > 0
+    assert any(c.refill_settled for c in ref)  # a refill stalled and stopped, on both sides
+    control.sync_to()
+    for c in ref:
+        c.fill_probe = None
+    assert all(same_state(a, c) for a, c in zip(ref, mine, strict=True))
+
+
+def test_sync_to_then_scalar_updates_continue_identically(device):
+    b, split, iterations = 40, 1200, 2400
+    ref, mine = warmed_worlds(b, seed=11)
+    control = DeviceControl(mine, device)
+    stream = StatsStream(ref, seed=12)
+    for it in range(iterations):
+        arrays = f32(stream.next())
+        if it == split:
+            control.sync_to()
+            assert all(same_state(a, c) for a, c in zip(ref, mine, strict=True))
+            assert all(type(c.l0) is float and type(c.iteration) is int and isinstance(c.phase, Phase) for c in mine)
+        ds = [c.update(s) for c, s in zip(ref, stream.scalar(arrays), strict=True)]
+        if it < split:
+            check_same(ds, control.update(*rows(arrays, device)), it)
+        else:
+            assert [c.update(s) for c, s in zip(mine, stream.scalar(arrays), strict=True)] == ds, f"iteration {it}"
+    assert all(same_state(a, c) for a, c in zip(ref, mine, strict=True))
+    assert sum(c.counters.jam_kicks for c in ref) > 0 and sum(c.compressions for c in ref) > 0

@@ -1,0 +1,228 @@
+"""The controller of B worlds on the device (``kernels/control.py``): one update is two launches around the fill probe.
+
+:class:`DeviceControl` holds the rows of every world (constants and state, laid out in the kernels' module
+docstring) and gives each world exactly the decisions of its own :class:`~warp_lattice.controller.Controller`: the
+same float64 operations, rules, phases, events, counters, draws and kicks, bit for bit. Its statistics are the
+worlds stepper's device arrays (valence counts, int32 (B, WS); the speed, float32 (B, WM)), read where they are;
+the host reads back the rows a loop needs (rules, events, the probe's request, l0 and pad).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from .controller import Controller, ControllerCounters, Decision, Phase
+from .kernels import control as kc
+
+PHASES = (Phase.GROW, Phase.PAD_DOWN, Phase.PAD_HOLD, Phase.PAD_UP, Phase.RELAX, Phase.DONE)
+"""Phase code (kernels/control.py's GROW ... DONE) -> :class:`~warp_lattice.controller.Phase`."""
+PHASE_CODES = {phase: code for code, phase in enumerate(PHASES)}
+"""Phase -> phase code."""
+RULES = ("breaker", "lower", "raise", "expand", "wait", "equilibrium", "done", "refill")
+"""Rule code (kernels/control.py's R_*) -> the scalar rule name."""
+
+_EVENTS = ((1, "before_compression"), (2, "after_compression"), (4, "compression_done"), (8, "jam_kick"))
+"""Event bit (kernels/control.py's E_*) -> name, in the order of a scalar Decision's events."""
+_COUNTER_COLUMNS = (("breaker", kc.SI_C_BREAKER), ("lower", kc.SI_C_LOWER), ("raise_", kc.SI_C_RAISE),
+                    ("expand", kc.SI_C_EXPAND), ("expand_capped", kc.SI_C_CAPPED), ("refill", kc.SI_C_REFILL),
+                    ("fill_checks", kc.SI_C_FILL_CHECKS), ("wait", kc.SI_C_WAIT),
+                    ("equilibrium", kc.SI_C_EQUILIBRIUM), ("jam_kicks", kc.SI_C_JAM_KICKS))
+"""ControllerCounters field -> its column of the state rows."""
+
+
+@dataclass
+class BatchDecision:
+    """What each world's next iteration uses, and what happened; arrays of length B."""
+
+    l0: np.ndarray
+    """float64[B], scene units."""
+    pad_height: np.ndarray
+    """float64[B], scene units."""
+    rule: np.ndarray
+    """int8[B], codes into :data:`RULES`."""
+    kick_sigma: np.ndarray
+    """float64[B], velocity kick std per axis (0: none)."""
+    kick_seed: np.ndarray
+    """int64[B] (0 where no jam was kicked)."""
+    events: list[tuple[int, str]] = field(default_factory=list)
+    """(world, event) pairs, in world order; per world the order of the scalar ``Decision.events``."""
+
+    def decision(self, w: int) -> Decision:
+        """World w's scalar :class:`~warp_lattice.controller.Decision`."""
+        return Decision(float(self.l0[w]), float(self.pad_height[w]), RULES[self.rule[w]],
+                        float(self.kick_sigma[w]), int(self.kick_seed[w]),
+                        tuple(name for i, name in self.events if i == w))
+
+
+def _rows(ctrls: Sequence[Controller], probe: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(cf, ci, sf, si) of the Controllers (their parameters, scales, pad limits and current state)."""
+    b = len(ctrls)
+    cf, ci = np.zeros((b, kc.CF_COLUMNS)), np.zeros((b, kc.CI_COLUMNS), dtype=np.int64)
+    sf, si = np.zeros((b, kc.SF_COLUMNS)), np.zeros((b, kc.SI_COLUMNS), dtype=np.int64)
+    for w, c in enumerate(ctrls):
+        p, s = c.params, c.scale
+        cf[w, [kc.CF_STEP, kc.CF_V_EPS, kc.CF_PAD_STEP, kc.CF_PAD_TOP, kc.CF_PAD_BOTTOM, kc.CF_RELAX_CAP,
+               kc.CF_NET_LIMIT, kc.CF_GROWTH1, kc.CF_BREAK_MIN, kc.CF_BREAK_SPAN, kc.CF_KICK, kc.CF_KICK_GROWTH,
+               kc.CF_KICK_MAX]] = (
+            s.l0_step, s.v_eps, s.pad_step, c.pad_top, c.pad_bottom, p.relax_l0_cap, p.jam_max_net_steps * s.l0_step,
+            1.0 + p.refill_growth, p.breaker_min_steps, p.breaker_max_steps - p.breaker_min_steps, p.kick_fraction,
+            p.kick_growth, p.kick_max_fraction)
+        ci[w, [kc.CI_ALLOW, kc.CI_COUNT, kc.CI_WINDOW, kc.CI_FLIPS, kc.CI_STALL, kc.CI_NO_PAD_EXPAND, kc.CI_LOCK,
+               kc.CI_JAM_TRAVEL, kc.CI_REFILL, kc.CI_PROBE]] = (
+            c.outlier_allowance, c.compression.count, p.jam_window, p.jam_min_flips,
+            p.refill_stall_windows * p.jam_window, not p.expand_during_pad, p.lock_expansion_after_lowering,
+            p.jam_during_pad_travel, p.refill, probe)
+        sf[w, [kc.SF_L0, kc.SF_PAD, kc.SF_L0_BEFORE, kc.SF_TARGET, kc.SF_PEAK, kc.SF_WINDOW_L0]] = (
+            c.l0, c.pad, c.l0_before, c.refill_target, c.relax_peak, c._window_l0)
+        si[w, [kc.SI_PHASE, kc.SI_COMPRESSIONS, kc.SI_LOWERED, kc.SI_ITERATION, kc.SI_PEAK_IT, kc.SI_SETTLED,
+               kc.SI_KICK_LEVEL, kc.SI_W_RAISES, kc.SI_W_LOWERS, kc.SI_W_BREAKERS, kc.SI_DRAWS]] = (
+            PHASE_CODES[Phase(c.phase)], c.compressions, c.lowered, c.iteration, c.relax_peak_iteration,
+            c.refill_settled, c._kick_level, c._window_raises, c._window_lowers, c._window_breakers, c.draws)
+        for name, col in _COUNTER_COLUMNS:
+            si[w, col] = getattr(c.counters, name)
+    return cf, ci, sf, si
+
+
+class DeviceControl:
+    """The controllers of B worlds as device rows, advanced by :meth:`update` once per iteration.
+
+    Built from Controllers in any state (fresh, part-way, restored from a checkpoint, done); :meth:`sync_to` writes
+    the state back into them. ``fill_probe(w)`` is asked where a refilled world is still (None: every world fills,
+    and no probe is asked).
+    """
+
+    def __init__(self, controllers: Sequence[Controller], device, fill_probe: Callable[[int], bool] | None = None):
+        ctrls = tuple(controllers)
+        if not ctrls:
+            raise ValueError("DeviceControl needs at least one Controller")
+        if len({id(c) for c in ctrls}) != len(ctrls):
+            raise ValueError("the same Controller appears more than once")
+        self.controllers = ctrls
+        self.device = wp.get_device(device)
+        self.fill_probe = fill_probe
+        b = self.b = len(ctrls)
+        cf, ci, sf, si = _rows(ctrls, fill_probe is not None)
+        d = self.device
+        self.cf = wp.array(cf, dtype=wp.float64, device=d)
+        """float64 (B, CF_COLUMNS): the constants."""
+        self.ci = wp.array(ci, dtype=wp.int64, device=d)
+        """int64 (B, CI_COLUMNS): the constants."""
+        self.key = wp.array(np.array([c.key for c in ctrls], dtype=np.uint64), dtype=wp.uint64, device=d)
+        """uint64 (B,): the draws' keys."""
+        self.sf = wp.array(sf, dtype=wp.float64, device=d)
+        """float64 (B, SF_COLUMNS): l0, pad, ... (scene units)."""
+        self.si = wp.array(si, dtype=wp.int64, device=d)
+        """int64 (B, SI_COLUMNS): phase, counters, this update's rule and events, ..."""
+        self.kick = wp.zeros((b, 2), dtype=wp.float64, device=d)
+        """float64 (B, 2): this update's kick sigma (scene units per iteration) and seed."""
+        self.fills = wp.ones(b, dtype=wp.int32, device=d)
+        """int32 (B,): the fill probe's answers (1: fills)."""
+        self._copies = d.is_cuda
+        """On the CPU the host reads the rows in place; from a GPU through pinned copies."""
+        if self._copies:
+            self._si_host = wp.zeros_like(self.si, device="cpu", pinned=True)
+            self._sf_host = wp.zeros_like(self.sf, device="cpu", pinned=True)
+            self._kick_host = wp.zeros_like(self.kick, device="cpu", pinned=True)
+            self._fills_host = wp.ones(b, dtype=wp.int32, device="cpu", pinned=True)
+        else:
+            self._si_host, self._sf_host, self._kick_host, self._fills_host = self.si, self.sf, self.kick, self.fills
+        self._si, self._sf, self._kick = self._si_host.numpy(), self._sf_host.numpy(), self._kick_host.numpy()
+        self._fills = self._fills_host.numpy()
+        self._finish = wp.launch(kc.control_finish, b, inputs=[self.cf, self.ci, self.key, self.fills, self.sf,
+                                                               self.si, self.kick], device=d, record_cmd=True)
+        self._rules = None
+        self._rules_key = None
+        self._read()
+
+    def _read(self) -> None:
+        if self._copies:
+            for dev, host in ((self.si, self._si_host), (self.sf, self._sf_host), (self.kick, self._kick_host)):
+                wp.copy(host, dev)
+        wp.synchronize_device(self.device)
+
+    def _rules_launch(self, stats: wp.array, motion: wp.array):
+        """The recorded launch of the rules on these statistics' arrays (recorded again for other arrays)."""
+        key = (stats.ptr, motion.ptr)
+        if key != self._rules_key:
+            self._rules = wp.launch(kc.control_rules, self.b, inputs=[self.cf, self.ci, self.key, stats, motion,
+                                                                      self.sf, self.si, self.kick],
+                                    device=self.device, record_cmd=True)
+            self._rules_key = key
+        return self._rules
+
+    def update(self, stats: wp.array, motion: wp.array) -> BatchDecision:
+        """Apply the rules to one iteration's statistics: ``stats`` int32 (B, WS_COLUMNS) of valence counts,
+        ``motion`` float32 (B, WM_COLUMNS) with the largest speed (kernels/worlds.py's rows)."""
+        d = self.device
+        self._rules_launch(stats, motion).launch()
+        if self.fill_probe is not None:
+            if self._copies:
+                wp.copy(self._si_host, self.si)
+            wp.synchronize_device(d)
+            asked = np.flatnonzero(self._si[:, kc.SI_PROBE])
+            if len(asked):
+                self._fills[:] = 1
+                for w in asked.tolist():
+                    self._fills[w] = int(bool(self.fill_probe(w)))
+                if self._copies:
+                    wp.copy(self.fills, self._fills_host)
+        self._finish.launch()
+        self._read()
+        si, sf, kick = self._si, self._sf, self._kick
+        rule = si[:, kc.SI_RULE].astype(np.int8)
+        events = []
+        for w in np.flatnonzero(si[:, kc.SI_EVENTS]).tolist():
+            bits = int(si[w, kc.SI_EVENTS])
+            events.extend((w, name) for bit, name in _EVENTS if bits & bit)
+        return BatchDecision(sf[:, kc.SF_L0].copy(), sf[:, kc.SF_PAD].copy(), rule, kick[:, 0].copy(),
+                             kick[:, 1].astype(np.int64), events)
+
+    def sync_to(self) -> None:
+        """Write each world's state into its Controller (Python numbers), so it reads, saves and updates on."""
+        self._read()
+        si, sf = self._si.tolist(), self._sf.tolist()
+        for w, c in enumerate(self.controllers):
+            r, f = si[w], sf[w]
+            c.phase = PHASES[r[kc.SI_PHASE]]
+            c.l0, c.pad, c.l0_before = f[kc.SF_L0], f[kc.SF_PAD], f[kc.SF_L0_BEFORE]
+            c.refill_target, c.relax_peak, c._window_l0 = f[kc.SF_TARGET], f[kc.SF_PEAK], f[kc.SF_WINDOW_L0]
+            c.compressions, c.lowered, c.iteration = r[kc.SI_COMPRESSIONS], bool(r[kc.SI_LOWERED]), r[kc.SI_ITERATION]
+            c.relax_peak_iteration, c.refill_settled = r[kc.SI_PEAK_IT], bool(r[kc.SI_SETTLED])
+            c._kick_level, c.draws = r[kc.SI_KICK_LEVEL], r[kc.SI_DRAWS]
+            c._window_raises, c._window_lowers, c._window_breakers = (
+                r[kc.SI_W_RAISES], r[kc.SI_W_LOWERS], r[kc.SI_W_BREAKERS])
+            c.counters = ControllerCounters(**{name: r[col] for name, col in _COUNTER_COLUMNS})
+
+    @property
+    def done(self) -> np.ndarray:
+        """bool[B]: the world has finished (phase done)."""
+        return self._si[:, kc.SI_PHASE] == PHASE_CODES[Phase.DONE]
+
+    @property
+    def l0(self) -> np.ndarray:
+        """float64[B], scene units (a copy)."""
+        return self._sf[:, kc.SF_L0].copy()
+
+    @property
+    def pad(self) -> np.ndarray:
+        """float64[B], pad heights, scene units (a copy)."""
+        return self._sf[:, kc.SF_PAD].copy()
+
+    @property
+    def phase(self) -> np.ndarray:
+        """int8[B], codes into ``PHASES`` (a copy)."""
+        return self._si[:, kc.SI_PHASE].astype(np.int8)
+
+    @property
+    def compressions(self) -> np.ndarray:
+        """int64[B], compressions done (a copy)."""
+        return self._si[:, kc.SI_COMPRESSIONS].copy()
+
+    @property
+    def iteration(self) -> np.ndarray:
+        """int64[B], updates applied to each world (a copy)."""
+        return self._si[:, kc.SI_ITERATION].copy()
