@@ -367,3 +367,17 @@ def cell_keys_worlds(
     i = wp.tid()
     keys[i] = world[i] * (dim_x * dim_y * dim_z) + cell_index(p[i], origin, inv_cell, dim_x, dim_y, dim_z)
     slots[i] = i
+
+
+@wp.kernel
+def stats_rows(stats: wp.array(dtype=wp.int32), counts: wp.array2d(dtype=wp.int32),
+               motion: wp.array2d(dtype=wp.float32)):
+    """One lattice's reductions (``stats`` of ``reduce.valence_stats``) as the one row of a worlds stepper's: valence
+    min, max, sum, below and above the band (WS columns), the largest speed and drift (WM)."""
+    counts[0, WS_MIN] = stats[1]
+    counts[0, WS_MAX] = stats[2]
+    counts[0, WS_DEGREE_SUM] = stats[3]
+    counts[0, WS_BELOW] = stats[4]
+    counts[0, WS_ABOVE] = stats[5]
+    motion[0, WM_SPEED] = wp.cast(stats[6], wp.float32)
+    motion[0, WM_DRIFT] = wp.cast(stats[7], wp.float32)

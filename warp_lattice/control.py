@@ -22,6 +22,7 @@ PHASES = (Phase.GROW, Phase.PAD_DOWN, Phase.PAD_HOLD, Phase.PAD_UP, Phase.RELAX,
 """Phase code (kernels/control.py's GROW ... DONE) -> :class:`~warp_lattice.controller.Phase`."""
 PHASE_CODES = {phase: code for code, phase in enumerate(PHASES)}
 """Phase -> phase code."""
+_DONE = PHASE_CODES[Phase.DONE]
 RULES = ("breaker", "lower", "raise", "expand", "wait", "equilibrium", "done", "refill")
 """Rule code (kernels/control.py's R_*) -> the scalar rule name."""
 
@@ -196,6 +197,22 @@ class DeviceControl:
             c._window_raises, c._window_lowers, c._window_breakers = (
                 r[kc.SI_W_RAISES], r[kc.SI_W_LOWERS], r[kc.SI_W_BREAKERS])
             c.counters = ControllerCounters(**{name: r[col] for name, col in _COUNTER_COLUMNS})
+
+    def phase_of(self, w: int = 0) -> Phase:
+        """World w's phase after the last update."""
+        return PHASES[int(self._si[w, kc.SI_PHASE])]
+
+    def l0_of(self, w: int = 0) -> float:
+        """World w's l0 after the last update, scene units."""
+        return float(self._sf[w, kc.SF_L0])
+
+    def pad_of(self, w: int = 0) -> float:
+        """World w's pad height after the last update, scene units."""
+        return float(self._sf[w, kc.SF_PAD])
+
+    def done_of(self, w: int = 0) -> bool:
+        """Whether world w has finished (phase done)."""
+        return int(self._si[w, kc.SI_PHASE]) == _DONE
 
     @property
     def done(self) -> np.ndarray:

@@ -66,6 +66,10 @@ class GraphStepper:
         self.last = IterationStats(springs, lo, hi, speed, below, above, self.valence_band)
         return self.last
 
+    def rows(self):
+        """The last iteration's reductions as the controller reads them: the worlds stepper's device rows."""
+        return self.worlds.stats, self.worlds.motion
+
     def kick(self, sigma: float, seed: int) -> None:
         """Add a Gaussian velocity (std ``sigma`` per axis) to every node (the plain Stepper's random stream)."""
         self.worlds.kick(np.array([sigma], dtype=np.float32), np.array([seed], dtype=np.int32))

@@ -16,6 +16,7 @@ from .devices import deterministic_records, more_deterministic_records, records_
 from .envelope import Envelope
 from .errors import CapacityError, EnvelopeError
 from .kernels import boundary, forces, integrate, reduce, reorder, springs, struts
+from .kernels import worlds as kworlds
 from .state import (
     STAT_ABOVE,
     STAT_BELOW,
@@ -193,6 +194,7 @@ class Stepper:
         self.pad_tolerance = 1e-6 * float(np.linalg.norm(hi - lo))
         self.force_scale = wp.float64(force_scale(envelope))
         self._stats_init = wp.array(stats_seed(), dtype=wp.int32, device=self.device)
+        self._rows: tuple[wp.array, wp.array] | None = None
         self._queue = wp.zeros(state.n, dtype=wp.int32, device=self.device) if self._boundary_queue else None
         pinned = self.device.is_cuda
         self._stats_host = wp.zeros(STAT_COUNT, dtype=wp.int32, device="cpu", pinned=pinned)
@@ -428,6 +430,15 @@ class Stepper:
             raise CapacityError(f"the valence sum of {self.state.n:,} nodes overflowed its int32 counter")
         return IterationStats(int(st[STAT_DEGREE_SUM]) // 2, int(st[STAT_MIN_VALENCE]), int(st[STAT_MAX_VALENCE]),
                               float(motion[0]), int(st[STAT_BELOW]), int(st[STAT_ABOVE]), self.valence_band)
+
+    def rows(self) -> tuple[wp.array, wp.array]:
+        """The last iteration's reductions as the controller reads them (on the device): int32 (1, WS) valence counts
+        and float32 (1, WM) speed and drift, the one row of a worlds stepper's (kernels/worlds.py)."""
+        if self._rows is None:
+            self._rows = (wp.zeros((1, kworlds.WS_COLUMNS), dtype=wp.int32, device=self.device),
+                          wp.zeros((1, kworlds.WM_COLUMNS), dtype=wp.float32, device=self.device))
+        wp.launch(kworlds.stats_rows, 1, inputs=[self.state.stats], outputs=list(self._rows), device=self.device)
+        return self._rows
 
     def kick(self, sigma: float, seed: int) -> None:
         """Add a Gaussian velocity (std ``sigma`` per axis) to every node."""

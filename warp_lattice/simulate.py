@@ -21,7 +21,8 @@ from . import checkpoint as ck
 from .analysis.basic import basic_measurements
 from .analysis.fill import FillMeter, fill_verdict
 from .compression import Press, plan_press
-from .controller import Controller, Phase, Stats
+from .control import DeviceControl
+from .controller import Controller, Phase
 from .draws import stream_key
 from .errors import InvariantError, ParamError
 from .graph_stepper import GraphStepper, graph_supported
@@ -217,18 +218,19 @@ def simulate(
             result.interrupted, result.interrupted_by = True, stop.signal_name
         try:
             try:
-                while it < sim.max_iterations and not run.ctrl.done and not result.interrupted:
+                control = run.control
+                while it < sim.max_iterations and not control.done_of() and not result.interrupted:
                     it += 1
-                    phase = run.ctrl.phase.value
-                    l0 = run.ctrl.l0
-                    pad, inset = run.press.heights(run.ctrl.pad)
+                    phase = control.phase_of().value
+                    l0 = control.l0_of()
+                    pad, inset = run.press.heights(control.pad_of())
                     stats = run.stepper.step(l0, pad, mean_valence, inset)
                     mean_valence = 2.0 * stats.springs / sim.nodes
-                    d = run.ctrl.update(Stats.of(stats))
+                    d = control.update(*run.stepper.rows()).decision(0)
                     if d.kick_sigma > 0:
                         run.stepper.kick(d.kick_sigma, d.kick_seed)
                     states = [name for name in ("before_compression", "after_compression") if name in d.events]
-                    sampled = it % every == 0 or run.ctrl.done
+                    sampled = it % every == 0 or control.done_of()
                     saving = checkpoint is not None and checkpoint.every > 0 and it % checkpoint.every == 0
                     if states or sampled or saving or it % checks.every == 0:
                         violation = run.checker.check(pad, inside=bool(states or sampled or saving
@@ -248,15 +250,18 @@ def simulate(
                         _sample(result, recorders, last)
                     if saving:
                         _checkpoint(run, recorders, checkpoint, it, mean_valence, time.perf_counter() - t0, "periodic")
-                    if progress is not None and (it % progress_every == 0 or run.ctrl.done):
+                    if progress is not None and (it % progress_every == 0 or control.done_of()):
+                        control.sync_to()
                         progress(it, run.ctrl, stats)
                     if watch is not None and watch.due():
+                        control.sync_to()
                         watch.tick(it, run.ctrl, stats, l0, pad, inset, run.state.positions32, run.stepper.springs_now,
                                    lambda: stop.signal_name)
-                    if stop.signal_name and not run.ctrl.done:  # (the last iteration done: the run is whole)
+                    if stop.signal_name and not control.done_of():  # (the last iteration done: the run is whole)
                         result.interrupted, result.interrupted_by = True, stop.signal_name
                         break
             finally:
+                run.control.sync_to()  # the Controller holds the state the loop reached
                 stop.hold()  # the closing files are written whole: a signal from here on is noted, never raised
         except KeyboardInterrupt:
             result.interrupted, result.interrupted_by, torn = True, "KeyboardInterrupt", True
@@ -332,8 +337,6 @@ class _Run:
         self._meter = FillMeter(envelope, p.fill, self.state.device)
         self.fill = self._meter.measure
         """The fill measures of a lattice in this run's envelope (:meth:`FillMeter.measure`)."""
-        if p.fill.gate:
-            self.ctrl.fill_probe = self.fills
         self.result = Result(scene.name, sim.nodes, sim.seed, str(device), scale, press=self.press)
         self.iteration, self.mean_valence = 0, 0.0
         if saved is not None:
@@ -348,6 +351,8 @@ class _Run:
                                                     Lattice(snap["positions"], snap["edges"], envelope),
                                                     float(snap["max_speed"]), float(snap.get("inset", 0.0)))
                 self.result.fill[name] = self.fill(self.result.states[name].lattice)
+        self.control = DeviceControl([self.ctrl], device, fill_probe=(lambda _w: self.fills()) if p.fill.gate else None)
+        """The controller on the device (a batch of one world); ``ctrl`` holds its state when synced."""
 
     def fills(self) -> bool:
         """The controller's ``fill_probe``: whether the lattice now fills the envelope (:meth:`FillMeter.fills`)."""
@@ -357,10 +362,11 @@ class _Run:
         """The lattice now (positions after the move, springs of this iteration), on the host."""
         lat = Lattice(self.state.positions(), self.stepper.springs_now(), self.envelope)
         self.checker.springs(stats.springs, lat.n_edges)
-        return Snapshot(it, self.ctrl.phase.value, l0, pad, lat, stats.max_speed, inset)
+        return Snapshot(it, self.control.phase_of().value, l0, pad, lat, stats.max_speed, inset)
 
     def save(self, policy: CheckpointPolicy, it: int, mean_valence: float, wall: float, reason: str) -> None:
         """Write the full state at the end of iteration ``it`` (atomically)."""
+        self.control.sync_to()
         arrays, plain = ck.capture_state(self.state)
         snapshots = {name: {"iteration": s.iteration, "phase": s.phase, "l0": s.l0, "pad_height": s.pad_height,
                             "inset": s.inset,
