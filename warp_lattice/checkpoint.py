@@ -338,7 +338,8 @@ def check_shapes(ckpt: Checkpoint, state, where: str = "the checkpoint") -> None
             raise CheckpointError(f"{where}: array {name!r} is {data.dtype}, the state's is {like.dtype}")
         if name == "candidates" and data.ndim == 1:  # the flat layout of older checkpoints
             ok = data.size % n == 0 or data.size == 1
-        elif name == "candidates":  # (slots, N) once built, (1, 1) before
+        elif name in ("candidates", "cut"):  # (slots, N) once built (cut: where the envelope needs the strut
+            # test), (1, 1) before
             ok = data.ndim == 2 and (data.shape == (1, 1) or data.shape[1] == n)
         elif name in _GROWABLE:
             ok = data.ndim == like.ndim and data.shape[1:] == like.shape[1:] and data.shape[0] >= 1
