@@ -16,6 +16,10 @@ SIGN_HYBRID = wp.constant(0)
 SIGN_WINDING = wp.constant(1)
 
 
+FAR = wp.constant(1.0e18)
+"""A query reach beyond any scene (its square stays finite in float32)."""
+
+
 @wp.func
 def clamp_below(p: wp.vec3, up: wp.vec3, pad_height: float):
     h = wp.dot(p, up)
@@ -27,8 +31,11 @@ def clamp_below(p: wp.vec3, up: wp.vec3, pad_height: float):
 @wp.func
 def closest_signed_normal(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: float, winding_accuracy: float,
                           sign_mode: int):
-    """(closest surface point, side, the closest face's outward normal): side > 0 outside, < 0 inside, 0 when no
-    face is within max_dist (then the normal is zero)."""
+    """(closest surface point, side, the closest face's outward normal): side > 0 outside, < 0 inside.
+
+    A point farther than ``max_dist`` (several envelope diagonals) from every face is outside: its closest point is
+    then found at any distance, so a node flung that far is brought back like any other (side 0 and a zero normal
+    only for a mesh without faces)."""
     side = float(0.0)
     cp = p
     normal = wp.vec3(0.0, 0.0, 0.0)
@@ -45,13 +52,19 @@ def closest_signed_normal(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_
                 cp = wp.mesh_eval_position(mesh, w.face, w.u, w.v)
                 normal = wp.mesh_eval_face_normal(mesh, w.face)
                 side = wp.where(w.sign >= 0.0, 1.0, -1.0)
+    else:
+        f = wp.mesh_query_point_no_sign(mesh, p, FAR)
+        if f.result:
+            cp = wp.mesh_eval_position(mesh, f.face, f.u, f.v)
+            normal = wp.mesh_eval_face_normal(mesh, f.face)
+            side = 1.0
     return cp, side, normal
 
 
 @wp.func
 def closest_signed(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: float, winding_accuracy: float,
                    sign_mode: int):
-    """(closest surface point, side) as a vec4: side > 0 outside, < 0 inside, 0 when no face is within max_dist."""
+    """(closest surface point, side) as a vec4: side > 0 outside, < 0 inside (``closest_signed_normal``)."""
     cp, side, normal = closest_signed_normal(mesh, p, max_dist, feature_eps, winding_accuracy, sign_mode)
     return wp.vec4(cp[0], cp[1], cp[2], side)
 

@@ -43,9 +43,9 @@ def check_inside(
 ):
     """Nodes farther than ``tolerance`` outside the envelope or above the pad plane (up . x <= pad_height).
 
-    count[0] += such nodes; excess[0] = the largest distance outside (scene units); first[0] = the
-    smallest such index (the host seeds 0, 0.0, INT32_MAX). A node within ``tolerance`` of the
-    surface passes without the winding-number query.
+    count[0] += such nodes; excess[0] = the largest distance outside (scene units; ``max_dist`` for a node farther
+    than it from every face); first[0] = the smallest such index (the host seeds 0, 0.0, INT32_MAX). A node within
+    ``tolerance`` of the surface passes without the winding-number query.
     """
     i = wp.tid()
     p = x[i]
@@ -57,6 +57,8 @@ def check_inside(
             w = wp.mesh_query_point_sign_winding_number(mesh, p, max_dist, winding_accuracy, 0.5)
             if w.result and w.sign > 0.0:
                 out = wp.max(out, d)
+    else:  # farther than max_dist (several envelope diagonals) from every face: outside by at least that
+        out = wp.max(out, max_dist)
     if out > tolerance:
         wp.atomic_add(count, 0, 1)
         wp.atomic_max(excess, 0, out)

@@ -366,3 +366,17 @@ def test_pad_pushes_a_node_out_of_the_tetrahedrons_top_corner(device):
     pad = float(top[2] - 10.0)
     v_new, _ = respond(env, x, np.zeros_like(x), device, pad_height=pad)
     assert (x + v_new)[0, 2] <= pad + 1e-3  # got pad + 3.1: the mesh projection lifted it back
+
+
+@SIGN_MODES
+def test_a_node_flung_beyond_the_query_reach_comes_back(device, sign_mode):
+    """A move that ends many diagonals outside: the response still finds the closest surface point (not left out)."""
+    from warp_lattice.envelope import primitive_envelope
+
+    env = primitive_envelope("box", 1000.0)
+    x = np.array([[0.0, 0.0, 0.0], [400.0, 0.0, 0.0]])
+    v = np.array([[3.0e4, 1000.0, 0.0], [-2.0e5, 0.0, 100.0]])
+    dv, c = respond(env, x, v, device, sign_mode=sign_mode)
+    p = x + dv
+    np.testing.assert_allclose(p, [[500.0, 500.0, 0.0], [-500.0, 0.0, 100.0]], atol=1e-2)
+    assert (c == 0.0).all()

@@ -156,3 +156,14 @@ def test_a_wrapped_valence_sum_raises(device):
     ws._stats_init.assign(init)
     with pytest.raises(CapacityError, match="valence sum overflowed"):
         ws.step(np.array([300.0]), np.array([1000.0]), np.zeros(1))
+
+
+def test_a_node_beyond_every_query_reach_is_escaped(device):
+    """A node farther from every face than the checker's query reach (several diagonals) is outside, not inside."""
+    from warp_lattice.envelope import primitive_envelope
+
+    env = primitive_envelope("box", 1000.0)
+    state = LatticeState(np.array([[0.0, 0.0, 0.0], [-1.0e5, 2.0e4, 100.0], [0.0, 0.0, -400.0]]), device, 8)
+    checker = InvariantChecker(state, env, L=1000.0)
+    v = checker.inside(pad_height=500.0)
+    assert v is not None and v.nodes == 1 and v.first == 1 and v.excess == pytest.approx(checker.max_dist, rel=1e-6)
