@@ -21,29 +21,10 @@ import numpy as np
 
 def planted(n: int, plant: int, seed: int = 1):
     """(lattice, planted nodes): perturbed FCC of about ``n`` nodes, ``plant`` nodes left with two struts."""
-    from warp_lattice.lattice import Lattice
-    from warp_lattice.references import reference_lattice
+    from warp_lattice.references import perturbed, reference_lattice, with_planted_mechanisms
 
-    lat = reference_lattice("fcc", 1000.0, target_nodes=n, envelope=False)
-    rng = np.random.default_rng(seed)
-    d = float(np.median(lat.lengths()))
-    pos = lat.positions + rng.normal(scale=0.05 * d, size=lat.positions.shape)
-    e = lat.edges
-    valence = np.bincount(e.ravel(), minlength=len(pos))
-    chosen: list[int] = []
-    blocked: set[int] = set()
-    for c in rng.permutation(np.flatnonzero(valence == 12)):
-        if len(chosen) == plant:
-            break
-        nb = set(e[e[:, 0] == c, 1].tolist()) | set(e[e[:, 1] == c, 0].tolist())
-        if int(c) in blocked:
-            continue
-        chosen.append(int(c))
-        blocked |= nb | {int(c)}
-    keep = np.ones(len(e), bool)
-    for c in chosen:
-        keep[np.flatnonzero((e[:, 0] == c) | (e[:, 1] == c))[2:]] = False
-    return Lattice(pos, e[keep]), chosen
+    lat = perturbed(reference_lattice("fcc", 1000.0, target_nodes=n, envelope=False), 0.05, seed)
+    return with_planted_mechanisms(lat, plant, seed)
 
 
 def main() -> None:

@@ -34,14 +34,12 @@ def warm_up(methods: list[str], device: str) -> None:
 
 def fcc(struts: int, seed: int = 1) -> Lattice:
     """The FCC reference of about ``struts`` struts (six a node) in the 1000-cube, nodes moved by 5 % of the spacing."""
-    from warp_lattice.references import reference_lattice
+    from warp_lattice.references import perturbed, reference_lattice
 
     lat = reference_lattice("fcc", 1000.0, target_nodes=max(4, struts // 6), envelope=False)
     lat = reference_lattice("fcc", 1000.0, target_nodes=max(4, round(lat.n_nodes * struts / lat.n_edges)),
                             envelope=False)  # the boundary's missing struts: once more, scaled
-    rng = np.random.default_rng(seed)
-    d = float(np.median(lat.lengths()))
-    return Lattice(lat.positions + rng.normal(scale=0.05 * d, size=lat.positions.shape), lat.edges)
+    return perturbed(lat, 0.05, seed)
 
 
 def measure(path: str | Lattice, method: str, ratio: float, device: str, voxel: float | None = None) -> dict:

@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 
 from warp_lattice.lattice import Lattice
-from warp_lattice.references import reference_lattice
+from warp_lattice.references import perturbed, reference_lattice, with_planted_mechanisms
 
 
 def grid(k: int = 3, spacing: float = 500.0) -> Lattice:
@@ -17,10 +17,7 @@ def grid(k: int = 3, spacing: float = 500.0) -> Lattice:
 
 def perturbed_fcc(per_side: int, seed: int = 1, jitter: float = 0.05, envelope: bool = False) -> Lattice:
     """An FCC reference with its nodes moved by ``jitter`` of the spacing (generic positions, rigid)."""
-    lat = reference_lattice("fcc", 1000.0, per_side=per_side, envelope=envelope)
-    rng = np.random.default_rng(seed)
-    d = float(np.median(lat.lengths()))
-    return Lattice(lat.positions + rng.normal(scale=jitter * d, size=lat.positions.shape), lat.edges, lat.envelope)
+    return perturbed(reference_lattice("fcc", 1000.0, per_side=per_side, envelope=envelope), jitter, seed)
 
 
 def with_hinged_flap(base: Lattice) -> tuple[Lattice, tuple[int, int]]:
@@ -41,21 +38,5 @@ def with_hinged_flap(base: Lattice) -> tuple[Lattice, tuple[int, int]]:
     return Lattice(np.vstack([p, a, b]), np.vstack([e, np.sort(np.array(new), axis=1)])), (n, n + 1)
 
 
-def with_valence_two(base: Lattice, count: int, seed: int = 0) -> tuple[Lattice, list[int]]:
-    """``base`` with ``count`` interior nodes, no two neighbours, stripped to 2 struts: one mechanism each."""
-    e = base.edges
-    rng = np.random.default_rng(seed)
-    val = base.valence()
-    chosen, blocked = [], set()
-    for c in rng.permutation(np.flatnonzero(val == val.max())):
-        if len(chosen) == count:
-            break
-        nb = set(e[e[:, 0] == c, 1].tolist()) | set(e[e[:, 1] == c, 0].tolist())
-        if c in blocked or nb & set(chosen):
-            continue
-        chosen.append(int(c))
-        blocked |= nb | {int(c)}
-    keep = np.ones(len(e), bool)
-    for c in chosen:
-        keep[np.flatnonzero((e[:, 0] == c) | (e[:, 1] == c))[2:]] = False
-    return Lattice(base.positions, e[keep], base.envelope), chosen
+with_valence_two = with_planted_mechanisms
+"""``base`` with ``count`` interior nodes, no two neighbours, stripped to 2 struts: one mechanism each."""

@@ -244,3 +244,34 @@ def reference_lattice(
     pts = _build(kind, float(side), d, fit, layering)
     env = primitive_envelope("box", float(side)) if envelope else None
     return Lattice(pts, nearest_neighbour_struts(pts, d), env)
+
+
+def perturbed(lattice: Lattice, jitter: float = 0.05, seed: int = 1) -> Lattice:
+    """``lattice`` with every node moved by a Gaussian of ``jitter`` times its median strut length per axis: generic
+    positions (no two struts parallel, no accidental flexibility), as test and benchmark lattices need."""
+    rng = np.random.default_rng(seed)
+    d = float(np.median(lattice.lengths()))
+    return Lattice(lattice.positions + rng.normal(scale=jitter * d, size=lattice.positions.shape), lattice.edges,
+                   lattice.envelope)
+
+
+def with_planted_mechanisms(base: Lattice, count: int, seed: int = 0) -> tuple[Lattice, list[int]]:
+    """``base`` with ``count`` of its highest-valence nodes, no two neighbours, stripped to 2 struts (one mechanism
+    each: the node swings about the line through its two partners). Returns the lattice and the stripped nodes."""
+    e = base.edges
+    rng = np.random.default_rng(seed)
+    val = base.valence()
+    chosen: list[int] = []
+    blocked: set[int] = set()
+    for c in rng.permutation(np.flatnonzero(val == val.max())):
+        if len(chosen) == count:
+            break
+        nb = set(e[e[:, 0] == c, 1].tolist()) | set(e[e[:, 1] == c, 0].tolist())
+        if int(c) in blocked or nb & set(chosen):
+            continue
+        chosen.append(int(c))
+        blocked |= nb | {int(c)}
+    keep = np.ones(len(e), bool)
+    for c in chosen:
+        keep[np.flatnonzero((e[:, 0] == c) | (e[:, 1] == c))[2:]] = False
+    return Lattice(base.positions, e[keep], base.envelope), chosen
