@@ -254,3 +254,20 @@ def test_resume_does_not_sample_initial_positions(tmp_path, monkeypatch):
     monkeypatch.setattr(sim_module, "sample_inside", no_sampling)
     resumed = simulate(cube(n=8, iterations=200), "cpu", resume=path)
     assert resumed.resumed_from == 100 and resumed.iterations == 200
+
+
+def test_a_checkpoint_of_the_generator_draws_is_refused_in_one_line(tmp_path):
+    """Format 1 held a NumPy Generator's state: the counter-based draws cannot continue it exactly."""
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(arrays["meta"].tobytes().decode())
+    meta["version"] = 1
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
+    old = tmp_path / "old.npz"
+    np.savez(old, **arrays)
+    with pytest.raises(CheckpointError) as info:
+        read_checkpoint(old)
+    msg = str(info.value)
+    assert "has version 1" in msg and "counter-based" in msg and "rerun" in msg and "\n" not in msg
