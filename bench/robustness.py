@@ -18,27 +18,6 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 
-def _value(text: str):
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
-
-
-def overrides(pairs: list[str]) -> dict[str, dict]:
-    """{"section": {"key": value}} from "section.key=value" strings."""
-    out: dict[str, dict] = {}
-    for pair in pairs:
-        name, _, text = pair.partition("=")
-        section, _, key = name.partition(".")
-        if not key or not text:
-            raise SystemExit(f"--set {pair!r}: expected section.key=value")
-        out.setdefault(section, {})[key] = _value(text)
-    return out
-
-
 def one(job: tuple[str, int, int, dict, int]) -> dict:
     scene_name, n, seed, changes, limit = job
     import warp as wp
@@ -85,7 +64,9 @@ def main() -> int:
         seeds = list(range(a, b + 1))
     else:
         seeds = [int(k) for k in args.seeds.split(",")]
-    changes = overrides(args.set)
+    from warp_lattice.params import parse_assignments
+
+    changes = parse_assignments(args.set)
     jobs = [(s, int(n), seed, changes, args.max_iterations) for s in scenes for n in args.nodes.split(",")
             for seed in seeds]
     print(f"{len(jobs)} runs, {args.workers} workers, changes {changes or 'none'}", flush=True)

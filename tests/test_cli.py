@@ -154,3 +154,18 @@ def test_a_missing_optional_dependency_is_one_line_before_the_run(tmp_path, caps
     err = capsys.readouterr().err
     assert code == 2 and "--figures needs matplotlib" in err and "pip install -e '.[analysis]'" in err
     assert len(err.strip().splitlines()) == 1 and not (tmp_path / "figs").exists()
+
+
+def test_run_sets_any_parameter(tmp_path, capsys):
+    """--set SECTION.KEY=VALUE reaches the run (the report's parameters); a misspelt one is one line, exit 2."""
+    report = tmp_path / "r.json"
+    code = main(["run", "cube", "--nodes", "8", "--max-iterations", "300", "--set", "controller.pace=spacing",
+                 "--set", "simulation.damping=0.99", "--set", "simulation.nodes=20", "--report", str(report)])
+    assert code == 1  # not converged in 300 iterations
+    params = json.loads(report.read_text())["parameters"]
+    assert params["controller"]["pace"] == "spacing" and params["simulation"]["damping"] == 0.99
+    assert params["simulation"]["nodes"] == 8  # the named flag wins
+    capsys.readouterr()
+    assert main(["run", "cube", "--set", "controler.pace=spacing"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "did you mean 'controller'" in err[0]

@@ -171,3 +171,21 @@ def test_a_scheduler_that_cannot_be_reached_is_one_line(tmp_path, capsys, monkey
     err = capsys.readouterr().err
     assert code == 2 and len(err.splitlines()) == 1, err
     assert err.startswith(f"warp-lattice: error: cannot connect to the scheduler '{scheduler}': ") and expect in err
+
+
+def test_cli_experiment_sets_a_parameter_of_every_run(tmp_path, capsys):
+    """--set: one switch of an ablation, applied to every run and stated in the report; a bad one is one line."""
+    out = tmp_path / "results"
+    argv = ["experiment", "--out", str(out), "--counts", "4", "--seeds", "1", "--compressions", "1",
+            "--no-truss", "--no-rigidity", "--set", "simulation.damping=0.99", "--set", "controller.refill=false"]
+    assert main(argv) == 0
+    run = json.loads((out / "runs" / "n0004_s001.json").read_text())
+    assert run["parameters"]["simulation"]["damping"] == 0.99 and run["parameters"]["controller"]["refill"] is False
+    report = (out / "report.md").read_text()
+    assert "simulation" in report and "'damping': 0.99" in report and "'refill': False" in report
+    capsys.readouterr()
+    assert main(["experiment", "--out", str(tmp_path / "bad"), "--counts", "4", "--set", "simulation.dampng=0.9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "dampng" in err[0] and "damping" in err[0]
+    assert main(["experiment", "--out", str(tmp_path / "bad2"), "--counts", "4", "--set", "damping"]) == 2
+    assert "SECTION.KEY=VALUE" in capsys.readouterr().err

@@ -35,6 +35,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scene", help="built-in scene name (see `warp-lattice scenes`) or path to a scene TOML")
     run.add_argument("--nodes", "-n", type=int, help="number of nodes N (overrides the scene)")
     run.add_argument("--seed", type=int, help="random seed (overrides the scene)")
+    run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                     help="any parameter of the scene (repeatable), e.g. controller.pace=spacing")
     run.add_argument("--device", default="cpu", help="Warp device: cpu, cuda or cuda:N (default cpu)")
     run.add_argument("--deterministic", choices=("off", "run-to-run", "gpu-to-gpu"), default="off",
                      help="Warp's deterministic mode for float atomics (the scatter pass on CUDA; default off)")
@@ -305,6 +307,7 @@ def _view(args) -> int:
 
 def _run_lattice(args) -> int:
     from .devices import resolve_device
+    from .params import parse_assignments
     from .progress import LiveProgress, print_summary, summary_rows
     from .record.files import check_writable, check_writable_dir
     from .record.report import ReportRecorder, report_dict
@@ -313,6 +316,8 @@ def _run_lattice(args) -> int:
     from .simulate import simulate
 
     scene = load_scene(args.scene)
+    for section, values in parse_assignments(args.set).items():  # the named flags below take precedence
+        scene = scene.replace(**{section: values})
     overrides: dict[str, dict] = {"simulation": {}, "output": {}, "envelope": {}, "compression": {}, "structure": {}}
     if args.nodes is not None:
         overrides["simulation"]["nodes"] = args.nodes

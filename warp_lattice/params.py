@@ -461,3 +461,21 @@ def _check(ok: bool, where: str, value: Any, what: str) -> None:
 def _suggest(key: str, options) -> str:
     close = difflib.get_close_matches(key, list(options), n=1)
     return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def parse_assignments(pairs) -> dict[str, dict[str, Any]]:
+    """``{"section": {"key": value}}`` from ``"section.key=value"`` strings (the CLI's ``--set``); the value is read
+    as TOML (``3``, ``0.05``, ``true``, ``"pad"``), a bare word as a string. Sections and keys are checked where
+    the parameters are built (one line, with a suggestion)."""
+    out: dict[str, dict[str, Any]] = {}
+    for pair in pairs:
+        name, eq, text = str(pair).partition("=")
+        section, dot, key = name.strip().partition(".")
+        if not eq or not dot or not section or not key or not text.strip():
+            raise ParamError(f"--set {pair!r}: expected SECTION.KEY=VALUE (e.g. controller.kick_max_fraction=0.05)")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        out.setdefault(section, {})[key.strip()] = value
+    return out

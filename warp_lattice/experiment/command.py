@@ -23,6 +23,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--every", type=int, help="iterations between log rows (default: the scene's, 500)")
     p.add_argument("--max-iterations", type=int, help="stop a run (converged: false) after this many iterations")
     p.add_argument("--compressions", type=int, help="compressions per run (thesis: 3)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="a parameter of every run (repeatable), e.g. controller.kick_max_fraction=0.05 or "
+                        "simulation.damping=0.99: one switch of an ablation, stated in the report")
     p.add_argument("--batch-size", type=int, default=0, help="runs per Dask task (default 0: one batch per worker "
                                                               "for worlds, 1 for each)")
     p.add_argument("--batch-fn", metavar="NAME|MODULE:FUNCTION", help="worlds (default: a batch's runs share "
@@ -46,7 +49,9 @@ def run_command(args) -> int:
             raise OutputError(f"{str(args.out)!r} holds no experiment (no experiment.json)")
         write_outputs(store, manifest["fingerprint"], device=args.device, progress=print)
         return 0
-    overrides: dict[str, dict] = {}
+    from ..params import parse_assignments
+
+    overrides: dict[str, dict] = parse_assignments(args.set)
     if args.every is not None:
         overrides.setdefault("output", {})["every"] = args.every
     if args.max_iterations is not None:
