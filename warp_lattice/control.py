@@ -217,7 +217,7 @@ class DeviceControl:
     @property
     def done(self) -> np.ndarray:
         """bool[B]: the world has finished (phase done)."""
-        return self._si[:, kc.SI_PHASE] == PHASE_CODES[Phase.DONE]
+        return self._si[:, kc.SI_PHASE] == _DONE
 
     @property
     def l0(self) -> np.ndarray:

@@ -434,10 +434,12 @@ class Stepper:
     def rows(self) -> tuple[wp.array, wp.array]:
         """The last iteration's reductions as the controller reads them (on the device): int32 (1, WS) valence counts
         and float32 (1, WM) speed and drift, the one row of a worlds stepper's (kernels/worlds.py)."""
-        if self._rows is None:
+        if self._rows is None:  # made and recorded once: this runs every iteration
             self._rows = (wp.zeros((1, kworlds.WS_COLUMNS), dtype=wp.int32, device=self.device),
                           wp.zeros((1, kworlds.WM_COLUMNS), dtype=wp.float32, device=self.device))
-        wp.launch(kworlds.stats_rows, 1, inputs=[self.state.stats], outputs=list(self._rows), device=self.device)
+            self._rows_launch = wp.launch(kworlds.stats_rows, 1, inputs=[self.state.stats], outputs=list(self._rows),
+                                          device=self.device, record_cmd=True)
+        self._rows_launch.launch()
         return self._rows
 
     def kick(self, sigma: float, seed: int) -> None:
