@@ -56,13 +56,15 @@ def first_hit(mesh: wp.uint64, p: wp.vec3, u: wp.vec3, length: float):
 @wp.func
 def half_leaves(mesh: wp.uint64, m: wp.vec3, end: wp.vec3, half: float, tolerance: float, max_dist: float,
                 feature_eps: float, winding_accuracy: float, sign_mode: int):
-    """Whether the half-segment from the midpoint ``m`` (inside) to ``end`` passes more than ``tolerance``
-    outside. The part outside begins at the first surface crossing from m towards the end; it ends where the
-    first crossing from the end towards m leaves the solid (a hit on a face's back), or at the end itself where
-    that crossing enters it (the end lies outside, or on the surface with the segment leaving through its
-    face). That part is sampled; a point of it lies no deeper than its distance to the crossing it begins at
-    (the signed distance changes by at most the distance moved), so a part within ``tolerance`` of it, as where
-    the end sits on the surface, is not."""
+    """Whether the part of a segment from ``m`` (inside or on the surface: the midpoint, or a crossing) to ``end``,
+    ``half`` long, passes more than ``tolerance`` outside. The part outside begins at the first surface crossing
+    from m towards the end; it ends where the first crossing from the end towards m leaves the solid (a hit on a
+    face's back), or at the end itself where that crossing enters it (the end lies outside, or on the surface with
+    the segment leaving through its face). That part is sampled; a point of it lies no deeper than its distance to
+    the crossing it begins at (the signed distance changes by at most the distance moved), so a part within
+    ``tolerance`` of it, as where the end sits on the surface, is not."""
+    if half <= tolerance:
+        return False
     u = (end - m) / half
     if not wp.mesh_query_ray_anyhit(mesh, m, u, half - tolerance):
         return False
@@ -124,10 +126,17 @@ def strut_inside(
         u = (tb - ta) / d
         lo = -first_hit(mesh, m, -u, half)
         hi = first_hit(mesh, m, u, half)
-        if hi - lo <= 2.0 * tolerance:  # no point of it is farther than the tolerance from a crossing
-            return True
-        return not interval_leaves(mesh, m, u, lo, hi, tolerance, max_dist, feature_eps, winding_accuracy,
-                                   sign_mode)
+        # no point of it is farther than the tolerance from a crossing where it is that short
+        if hi - lo > 2.0 * tolerance and interval_leaves(mesh, m, u, lo, hi, tolerance, max_dist, feature_eps,
+                                                         winding_accuracy, sign_mode):
+            return False
+        # beyond the crossings the segment may leave again: a strut lying in a face's plane has its midpoint on
+        # the surface (a hair outside), and the crossings next to it bound nothing of the part across an opening
+        if half_leaves(mesh, m + lo * u, ta, half + lo, tolerance, max_dist, feature_eps, winding_accuracy,
+                       sign_mode):
+            return False
+        return not half_leaves(mesh, m + hi * u, tb, half - hi, tolerance, max_dist, feature_eps, winding_accuracy,
+                               sign_mode)
     if half_leaves(mesh, m, ta, half, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode):
         return False
     return not half_leaves(mesh, m, tb, half, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode)

@@ -42,6 +42,13 @@ def torus_sd(p):
     return np.hypot(ring, p[..., 2]) - 1000.0 / 6.0
 
 
+def arch_sd(p):
+    """The arch: a block 1000 x 400 x 600 less a tunnel 400 wide and 300 high under it, through its depth (y)."""
+    block = box_sd(p, np.array([-500.0, -200, -300]), np.array([500.0, 200, 300]))
+    tunnel = box_sd(p, np.array([-200.0, -300, -400]), np.array([200.0, 300, 0]))
+    return np.maximum(block, -tunnel)
+
+
 SHAPES = {"lprism": lprism_sd, "cavity": cavity_sd, "torus": torus_sd}
 SLACK = {"torus": 1.5}
 """How far the reference may stand from the mesh (units): a smooth surface against its facets."""
@@ -110,6 +117,33 @@ def test_segment_test_agrees_with_a_dense_exact_reference(device, shape):
     # the kept ones: at most the tolerance outside, up to what 5 depth samples of a part outside can miss
     assert depth[inside].max() <= 2.0 * tolerance + slack
     assert np.mean(depth[inside] > tolerance + slack) < 0.02
+
+
+def test_a_strut_along_a_face_across_an_opening_is_cut(device):
+    """Nodes pressed on one planar face (the arch's front, arch-shaped): a strut between two of them lies in the
+    face's plane, so its midpoint is on the surface (a hair outside or inside in float32), and the strut crosses
+    the tunnel's opening beside the roof. Where the reference says it leaves by more than the tolerance it is cut,
+    whichever side of the surface the midpoint rounds to."""
+    env = load_scene("arch").envelope
+    rng = np.random.default_rng(7)
+    corners = np.array([[-200.0, 0.0], [200.0, 0.0]])  # (x, z) of the tunnel's top corners
+    a = corners[rng.integers(2, size=20000)] + rng.uniform(-150.0, 150.0, (20000, 2))
+    b = a + rng.uniform(-250.0, 250.0, (20000, 2))
+
+    def on_face(q):  # the front face: the block's outline less the tunnel
+        return (np.abs(q[:, 0]) <= 500) & (np.abs(q[:, 1]) <= 300) & ~((np.abs(q[:, 0]) < 200) & (q[:, 1] < 0))
+
+    keep = on_face(a) & on_face(b)
+    a, b = a[keep][:3000], b[keep][:3000]
+    t = np.empty((2 * len(a), 3))
+    for k, q in ((0, a), (1, b)):
+        t[k::2] = np.stack([q[:, 0], np.full(len(q), -200.0), q[:, 1]], axis=1)
+    tolerance = 5.0
+    inside = kernel_decisions(env, t, tolerance, device)
+    depth = reference_depth(arch_sd, t)
+    assert (depth > 2 * tolerance).sum() > 100, "the sample holds struts across the opening"
+    assert (depth[~inside] > tolerance).all()
+    assert depth[inside].max() <= 2.0 * tolerance
 
 
 @pytest.mark.parametrize("shape", sorted(SHAPES))
