@@ -70,8 +70,11 @@ class SimulationParams:
     """k_a = attraction_ratio * k."""
     damping: float = 0.95
     """v *= damping after the move (Appendix I.3: 0.95; the pseudocode: 0.99)."""
-    min_mean_valence: float = 1.0
-    """k = 1 / max(mean valence of the previous iteration, this): guards the first iterations."""
+    min_mean_valence: float = 3.0
+    """k = 1 / max(mean valence of the previous iteration, this). The step is stable for a pair of nodes only while
+    2k < 1 + 1 / (1 + 2 damping) (1.34 at 0.95): at 1, a lattice that a jam kick scatters into lone pairs (mean
+    valence < 1) throws every pair that meets apart faster than it came, and boils for ever; 3 keeps a pair and a
+    chain of three stable (the growth's first iterations, and any scattered lattice, condense)."""
     force_pass: str = "gather"
     """"gather": each node finds its springs and sums their forces in one pass (no atomics, deterministic;
     the spring buffer is filled only for snapshots); "scatter": every spring into the buffer each iteration,
