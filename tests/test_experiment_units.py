@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -144,6 +145,36 @@ def test_statements_agree_differ_or_say_why_not():
     few = {v.key: v for v in check_statements(_synthetic(3, 4))}
     assert few["connections_linear"].verdict == "not testable"
     assert all(v.verdict in ("agrees", "differs", "not testable") and v.criterion for v in few.values())
+
+
+def test_a_difference_carries_its_class_and_an_agreement_none():
+    from warp_lattice.experiment.explanations import CLASSES, EXPLANATIONS, Explanation
+    from warp_lattice.experiment.report import verdict_table, why_lines
+
+    differs = check_statements(_synthetic(8, -1))[0]
+    assert differs.verdict == "differs" and differs.why.startswith("(c) ") and "Appendix I.9" in differs.why
+    agrees = {v.key: v for v in check_statements(_synthetic(8, 4))}["laman"]
+    assert agrees.verdict == "agrees" and agrees.why == ""
+    assert all(e.kind in CLASSES and e.reason and e.evidence for e in EXPLANATIONS.values())
+    with pytest.raises(ValueError, match="explanation class 'e'"):
+        Explanation("e", "x", "y")
+    table = verdict_table([differs, agrees])
+    assert table[0].endswith("| Why it differs |") and "(c) " in table[2] and table[3].endswith("|  |")
+    assert "- (c) the thesis disagrees with itself: 1" in why_lines([differs, agrees])
+
+
+def test_every_difference_in_the_committed_report_has_an_explanation():
+    """docs/experiment: no statement differs without a class and the experiment behind it."""
+    import csv
+
+    from warp_lattice.experiment.explanations import EXPLANATIONS
+    from warp_lattice.experiment.statements import STATEMENTS
+
+    rows = list(csv.DictReader(open(Path(__file__).parents[1] / "docs" / "experiment" / "statements.csv")))
+    assert [r["key"] for r in rows] == [s[0] for s in STATEMENTS]
+    assert set(EXPLANATIONS) <= {s[0] for s in STATEMENTS}
+    unexplained = [r["key"] for r in rows if r["verdict"] == "differs" and r["key"] not in EXPLANATIONS]
+    assert not unexplained
 
 
 def test_worker_devices(monkeypatch):

@@ -138,12 +138,26 @@ def _md(text: str) -> str:
 
 
 def verdict_table(verdicts: Sequence[Verdict]) -> list[str]:
-    out = ["| # | Fig. | The thesis says | This reproduction | Verdict | Criterion |",
-           "| --- | --- | --- | --- | --- | --- |"]
+    out = ["| # | Fig. | The thesis says | This reproduction | Verdict | Criterion | Why it differs |",
+           "| --- | --- | --- | --- | --- | --- | --- |"]
     for k, v in enumerate(verdicts, 1):
         mark = {"agrees": "**agrees**", "differs": "**differs**"}.get(v.verdict, v.verdict)
-        out.append(f"| {k} | {v.figure} | {_md(v.claim)} | {_md(v.measured)} | {mark} | {_md(v.criterion)} |")
+        out.append(f"| {k} | {v.figure} | {_md(v.claim)} | {_md(v.measured)} | {mark} | {_md(v.criterion)} "
+                   f"| {_md(v.why)} |")
     return out
+
+
+def why_lines(verdicts: Sequence[Verdict]) -> list[str]:
+    """The differences by class (see :mod:`.explanations`)."""
+    from .explanations import CLASSES
+
+    differs = [(k, v) for k, v in enumerate(verdicts, 1) if v.verdict == "differs"]
+    lines = ["Each difference is classed: " + "; ".join(f"({c}) {t}" for c, t in CLASSES.items()) + ". The "
+             "ablations cited are in `ablations/`, each with the command that reproduces it.", ""]
+    for c, t in CLASSES.items():
+        nums = [str(k) for k, v in differs if v.why.startswith(f"({c})")]
+        lines.append(f"- ({c}) {t}: " + (", ".join(nums) if nums else "none"))
+    return lines
 
 
 def write_report(path: Path, ds: Dataset, verdicts: Sequence[Verdict], figures: Sequence[Path],
@@ -169,6 +183,7 @@ def write_report(path: Path, ds: Dataset, verdicts: Sequence[Verdict], figures: 
              "after-compression state unless said otherwise. The thresholds are constants of "
              "`warp_lattice/experiment/statements.py`.", "",
              *verdict_table(verdicts), "",
+             "## Why the differences", "", *why_lines(verdicts), "",
              "## Figures", ""]
     for p in figures:
         key = p.name.split("_")[0]

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dataset import CORRELATION_COLUMNS, GOOD_CORRELATION, Dataset, good_counts
+from .explanations import why
 
 AFTER, BEFORE = "after_compression", "before_compression"
 MIN_COUNTS = 5
@@ -75,6 +76,8 @@ class Verdict:
     verdict: str
     """``agrees``, ``differs`` or ``not testable``."""
     criterion: str
+    why: str = ""
+    """Where it differs: the class of the difference and the experiment that shows it (:mod:`.explanations`)."""
 
 
 class _Untestable(Exception):
@@ -495,7 +498,7 @@ def check_statements(ds: Dataset) -> list[Verdict]:
         try:
             measured, holds = fn(ds)
             verdict = "agrees" if holds else "differs"
-        except _Untestable as why:
-            measured, verdict = f"({why})", "not testable"
-        out.append(Verdict(key, fig, claim, measured, verdict, criterion))
+        except _Untestable as reason:
+            measured, verdict = f"({reason})", "not testable"
+        out.append(Verdict(key, fig, claim, measured, verdict, criterion, why(key, verdict)))
     return out

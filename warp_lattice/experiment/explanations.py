@@ -1,0 +1,100 @@
+"""Why a statement of the thesis differs here: the class of each difference and the experiment that shows it.
+
+Classes (the report's "why" column):
+
+* ``a``: caused by a rule or choice of this generator (the rule is named, and the statement agrees without it);
+* ``b``: a parameter the thesis leaves open or states two ways (the range over which the verdict flips is given);
+* ``c``: the thesis's own figures or text disagree with the statement (both are quoted);
+* ``d``: unexplained (what was tried is said).
+
+An explanation is a record of experiments, kept beside the statement it is about: the verdicts are computed by
+:mod:`.statements` on every run, the report prints the explanation only where a verdict is "differs", and a
+statement that differs with no entry here is reported as ``d``, "no experiment yet". The ablations cited live in
+``docs/experiment/ablations/``, each reproducible from the command in its README.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+CLASSES = {
+    "a": "a rule or choice of ours",
+    "b": "a parameter the thesis leaves open",
+    "c": "the thesis disagrees with itself",
+    "d": "unexplained",
+}
+
+
+@dataclass(frozen=True)
+class Explanation:
+    kind: str
+    """One of :data:`CLASSES`."""
+    reason: str
+    """What causes the difference, or what was tried."""
+    evidence: str
+    """The experiment (an ablation folder, a statement of this report, a passage of the thesis) that shows it."""
+
+    def __post_init__(self):
+        if self.kind not in CLASSES:
+            raise ValueError(f"explanation class {self.kind!r}: expected one of {', '.join(CLASSES)}")
+
+    def text(self) -> str:
+        return f"({self.kind}) {self.reason} [{self.evidence}]"
+
+
+DAMPING = "ablations/damping_seed1: damping 0.95 against 0.99, one seed of the population"
+
+EXPLANATIONS: dict[str, Explanation] = {
+    "laman": Explanation(
+        "c", "E > 3N-6 needs an average valence above 6 - 12/N, which the thesis's own small lattices do not "
+        "have: it finds 8 nodes end as the cube (12 struts, 3N-6 = 18) and 27 nodes near the SCP lattice (average "
+        "valence 4: 54 struts, 3N-6 = 75); the run states with E <= 3N-6 here are at small counts (the measured "
+        "column lists them)",
+        "statements 14 and 15 of this report; thesis Appendix I.9"),
+    "valence_below_8": Explanation(
+        "b", "the damping, which the thesis gives as 0.95 (Appendix I.3) and 0.99 (its pseudocode): the mean "
+        "average valence above 100 nodes is 7.93 at 0.95 and 8.06 at 0.99, either side of 8", DAMPING),
+    "valence_between": Explanation(
+        "b", "the damping (0.95 or 0.99, both the thesis's): the share of the counts with SCP < generated < "
+        "FCC, HCP is 73 % at 0.95 and 77 % at 0.99, either side of the 75 % criterion", DAMPING),
+    "valence_log": Explanation(
+        "d", "the fit a + b ln N keeps its sign (b > 0) but not R^2 >= 0.8: over one seed R^2 is 0.71 at damping "
+        "0.95 and 0.51 at 0.99; the small counts end as whole lattices (the cube at 8, SCP at 27) whose valences "
+        "jump", DAMPING),
+    "high_valence_rare": Explanation(
+        "d", "23 % of the nodes at valence 10-12 at damping 0.95, 25 % at 0.99 (one seed); not yet run: the "
+        "valence band's ceiling and c_D", DAMPING),
+    "pca_axes": Explanation(
+        "d", "the first two components load on valences 3 and 4 at both dampings; not yet run: the PCA over the "
+        "counts >= 100 only (where valences 3 and 4 are rare)", DAMPING),
+    "strain_between": Explanation(
+        "d", "the ordering HCP, SCP < generated < FCC holds at 3 % of the counts at damping 0.95 and 4 % at 0.99 "
+        "(one seed); not yet run: the structural test's gravity step over a decade each way (the thesis gives "
+        "none) and FCC's orientation", DAMPING),
+    "strain_per_node": Explanation(
+        "d", "below all three references at 23 % of the counts at damping 0.95, 21 % at 0.99 (one seed); not yet "
+        "run: the gravity step and FCC's orientation", DAMPING),
+    "reference_ratios": Explanation(
+        "d", "FCC's compressed/tensioned ratio is 1.02 against the thesis's 1.75 (HCP agrees, 0.95); it does "
+        "not depend on the generator; not yet run: FCC as the cubic cell instead of close-packed layers",
+        "references.csv of this report"),
+    "ratio_between": Explanation(
+        "d", "follows from FCC's ratio (statement 25): the generated ratio is near the thesis's 1.5 (statement 23) "
+        "and FCC's near 1, so the generated one lies above both references instead of between them",
+        "statements 23 and 25 of this report"),
+    "nodes_most_correlated": Explanation(
+        "d", "the thesis's own table does not give Nodes 6/8 either: counted from its values at |r| > 0.7 Nodes "
+        "has 5/8, as five other measures have; here Strain has 4/8 and Nodes 3/8 at both dampings",
+        "thesis figure 32 against its printed (k/8); statements.py THESIS_PRINTED_GOOD"),
+    "correlation_pattern": Explanation(
+        "d", "26 of the 36 pairs fall on the thesis's side of |r| = 0.7 at damping 0.95 and 24 at 0.99 (one seed), "
+        "short of 29; not yet run: the gravity step, which scales the strain and displacement columns", DAMPING),
+}
+
+
+def why(key: str, verdict: str) -> str:
+    """The report's "why" cell of a statement: its explanation where it differs, empty otherwise."""
+    if verdict != "differs":
+        return ""
+    e = EXPLANATIONS.get(key)
+    return e.text() if e is not None else "(d) no experiment yet"
