@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from ..analysis.structure import default_gravity
 from ..analysis.summary import analyze_lattice
 from ..errors import ParamError
 from ..references import reference_lattice
@@ -23,20 +24,24 @@ from .aggregate import analysis_row
 KINDS = ("fcc", "hcp", "scp")
 
 
-def reference_lattices(side: float, counts: Sequence[int]) -> dict[str, dict[int, object]]:
-    """``{kind: {nodes: Lattice}}`` of the references up to ``max(counts)`` nodes (see the module docstring)."""
+def reference_lattices(side: float, counts: Sequence[int], fcc_layering: str | None = None
+                       ) -> dict[str, dict[int, object]]:
+    """``{kind: {nodes: Lattice}}`` of the references up to ``max(counts)`` nodes (see the module docstring);
+    ``fcc_layering``: FCC's orientation in the cube (:data:`~warp_lattice.references.FCC_LAYERINGS`; default
+    close-packed layers)."""
     top = max(counts)
     out: dict[str, dict[int, object]] = {}
     for kind in KINDS:
+        layering = fcc_layering if kind == "fcc" else None
         found: dict[int, object] = {}
         for p in range(2, 64):
-            lat = reference_lattice(kind, side, per_side=p)
+            lat = reference_lattice(kind, side, per_side=p, layering=layering)
             if lat.n_nodes > top:
                 break
             found.setdefault(lat.n_nodes, lat)
         for n in sorted(set(counts)):
             try:
-                lat = reference_lattice(kind, side, target_nodes=n)
+                lat = reference_lattice(kind, side, target_nodes=n, layering=layering)
             except ParamError:  # fewer nodes than the smallest lattice of this kind
                 continue
             found.setdefault(lat.n_nodes, lat)
@@ -44,12 +49,16 @@ def reference_lattices(side: float, counts: Sequence[int]) -> dict[str, dict[int
     return out
 
 
-def reference_rows(side: float, counts: Sequence[int], device: str = "cpu") -> list[dict]:
-    """One row per reference lattice: ``kind``, ``nodes`` and the columns of :func:`.aggregate.analysis_row`."""
+def reference_rows(side: float, counts: Sequence[int], device: str = "cpu", fcc_layering: str | None = None,
+                   gravity_ratio: float | None = None) -> list[dict]:
+    """One row per reference lattice: ``kind``, ``nodes`` and the columns of :func:`.aggregate.analysis_row`
+    (``gravity_ratio``: the structural test's gravity step over the mean strut length; default the test's)."""
     rows = []
-    for kind, lattices in reference_lattices(side, counts).items():
+    for kind, lattices in reference_lattices(side, counts, fcc_layering).items():
         for n, lat in lattices.items():
-            a = analyze_lattice(lat, device=device, truss=False, rigidity=False, samples=2000)
+            extra = {} if gravity_ratio is None else {"gravity": default_gravity(lat, gravity_ratio)}
+            a = analyze_lattice(lat, device=device, truss=False, rigidity=False, samples=2000,
+                                structure_kwargs=extra)
             rows.append({"kind": kind, "nodes": n, **analysis_row(a, n)})
     return rows
 
