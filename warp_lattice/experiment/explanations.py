@@ -43,6 +43,8 @@ class Explanation:
 
 
 DAMPING = "ablations/damping_seed1: damping 0.95 against 0.99, one seed of the population"
+FCC = "ablations/fcc_orientation: FCC in close-packed layers, square layers and the cubic cell"
+GRAVITY = "ablations/gravity_step: the structural test's gravity step at 1e-5, 1e-4 and 1e-3 of the strut length"
 
 EXPLANATIONS: dict[str, Explanation] = {
     "laman": Explanation(
@@ -68,27 +70,31 @@ EXPLANATIONS: dict[str, Explanation] = {
         "d", "the first two components load on valences 3 and 4 at both dampings; not yet run: the PCA over the "
         "counts >= 100 only (where valences 3 and 4 are rare)", DAMPING),
     "strain_between": Explanation(
-        "d", "the ordering HCP, SCP < generated < FCC holds at 3 % of the counts at damping 0.95 and 4 % at 0.99 "
-        "(one seed); not yet run: the structural test's gravity step over a decade each way (the thesis gives "
-        "none) and FCC's orientation", DAMPING),
+        "d", "FCC's orientation explains most of it: HCP, SCP < generated < FCC holds at 1 % of the counts with "
+        "FCC in close-packed layers (the default), at 68 % in square layers and 67 % as the cubic cell, short "
+        "of 75 %; the damping moves it by a few points (3 % and 4 %, one seed); the gravity step not at all",
+        f"{FCC}; {DAMPING}; {GRAVITY}"),
     "strain_per_node": Explanation(
-        "d", "below all three references at 23 % of the counts at damping 0.95, 21 % at 0.99 (one seed); not yet "
-        "run: the gravity step and FCC's orientation", DAMPING),
+        "d", "below all three references at 19-23 % of the counts with every FCC orientation, at both dampings "
+        "and at every gravity step from 1e-5 to 1e-3 of the strut length", f"{FCC}; {DAMPING}; {GRAVITY}"),
     "reference_ratios": Explanation(
-        "d", "FCC's compressed/tensioned ratio is 1.02 against the thesis's 1.75 (HCP agrees, 0.95); it does "
-        "not depend on the generator; not yet run: FCC as the cubic cell instead of close-packed layers",
-        "references.csv of this report"),
+        "c", "FCC's compressed/tensioned ratio is a property of its orientation in the cube: 1.02 in "
+        "close-packed layers, 1.68 in square layers, 2.00 as the cubic cell; the thesis's 1.75 fits a cubic "
+        "orientation, but its 231 spheres in the 6 d cube (Appendix I.1) need close-packed layers (the cubic "
+        "ones give 244 and 256): its two FCC figures cannot come from one lattice", f"{FCC}; thesis App. I.1"),
     "ratio_between": Explanation(
-        "d", "follows from FCC's ratio (statement 25): the generated ratio is near the thesis's 1.5 (statement 23) "
-        "and FCC's near 1, so the generated one lies above both references instead of between them",
-        "statements 23 and 25 of this report"),
+        "b", "FCC's orientation, which the thesis does not give: the generated ratio lies between HCP's and "
+        "FCC's at 0 % of the counts with close-packed layers, 43 % with square layers and 88 % with the "
+        "cubic cell", FCC),
     "nodes_most_correlated": Explanation(
         "d", "the thesis's own table does not give Nodes 6/8 either: counted from its values at |r| > 0.7 Nodes "
-        "has 5/8, as five other measures have; here Strain has 4/8 and Nodes 3/8 at both dampings",
-        "thesis figure 32 against its printed (k/8); statements.py THESIS_PRINTED_GOOD"),
+        "has 5/8, as five other measures have; here Strain has 4/8 and Nodes 3/8 at both dampings and every "
+        "gravity step tried",
+        "thesis figure 32 against its printed (k/8); statements.py THESIS_PRINTED_GOOD; " + GRAVITY),
     "correlation_pattern": Explanation(
         "d", "26 of the 36 pairs fall on the thesis's side of |r| = 0.7 at damping 0.95 and 24 at 0.99 (one seed), "
-        "short of 29; not yet run: the gravity step, which scales the strain and displacement columns", DAMPING),
+        "short of 29; the gravity step, which scales the strain and displacement columns, leaves it at 24 from "
+        "1e-5 to 1e-3", f"{DAMPING}; {GRAVITY}"),
 }
 
 
