@@ -44,6 +44,7 @@ class Explanation:
 
 DAMPING = "ablations/damping_seed1: damping 0.95 against 0.99, one seed of the population"
 FCC = "ablations/fcc_orientation: FCC in close-packed layers, square layers and the cubic cell"
+PCA = "ablations/pca: the valence PCA over fractions and node counts, from 4, 30 and 100 nodes"
 GRAVITY = "ablations/gravity_step: the structural test's gravity step at 1e-5, 1e-4 and 1e-3 of the strut length"
 
 EXPLANATIONS: dict[str, Explanation] = {
@@ -67,8 +68,10 @@ EXPLANATIONS: dict[str, Explanation] = {
         "d", "23 % of the nodes at valence 10-12 at damping 0.95, 25 % at 0.99 (one seed); not yet run: the "
         "valence band's ceiling and c_D", DAMPING),
     "pca_axes": Explanation(
-        "d", "the first two components load on valences 3 and 4 at both dampings; not yet run: the PCA over the "
-        "counts >= 100 only (where valences 3 and 4 are rare)", DAMPING),
+        "d", "half explained by the rows' normalisation, which the thesis does not give: over node counts per "
+        "valence PC1 loads most on 8 (then 7), as the thesis says, at every range of counts; over fractions (the "
+        "experiment's) on 3 and 4, the small lattices' valences; PC2 is 12 over node counts, 5 over fractions "
+        "only for the counts >= 100; no one choice gives both", PCA),
     "strain_between": Explanation(
         "d", "FCC's orientation explains most of it: HCP, SCP < generated < FCC holds at 1 % of the counts with "
         "FCC in close-packed layers (the default), at 68 % in square layers and 67 % as the cubic cell, short "
