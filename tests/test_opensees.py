@@ -29,11 +29,12 @@ def _agrees(result):
 
 @pytest.fixture(scope="module", params=[(100, 1), (1000, 2)], ids=lambda p: f"nodes={p[0]}-seed={p[1]}")
 def generated(request):
-    """A complete run of the cube (seed 1's 1,000-node lattice has a mechanism: two joined nodes of valence 3)."""
+    """A complete run of the cube: the rigid frame it ends with (its final lattice, braced where that had a
+    mechanism: a truss solve needs a rigid frame, in either solver)."""
     nodes, seed = request.param
     result = simulate(load_scene("cube").replace(simulation={"nodes": nodes, "seed": seed}), "cpu")
     assert result.converged
-    return result.final.lattice
+    return (result.braced or result.final).lattice
 
 
 def test_generated_lattices_agree_with_opensees(generated):
