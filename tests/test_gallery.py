@@ -34,6 +34,20 @@ def test_every_scene_converges_fills_and_stays_inside(name):
     assert_braced(result, scene)
 
 
+@pytest.mark.parametrize("name,seed", [("dumbbell", 2), ("arch", 2)])
+def test_runs_that_once_failed_converge_and_fill_at_60_nodes(name, seed):
+    """The dumbbell, seed 2, boiled for ever after a large jam kick while k was held at 1 (the stable-step guard,
+    ``simulation.min_mean_valence``); the arch, seed 2, kept a strut along its front face across the tunnel's
+    opening (the strut test's midpoint on the surface)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = load_scene(name).replace(simulation={"nodes": 60, "seed": seed})
+    result = simulate(scene, "cpu", handle_signals=False)
+    assert result.converged, (result.phase, result.unfilled)
+    for state in ("before_compression", "after_compression"):
+        assert result.fill[state]["strut_exit"] <= scene.params.fill.strut_exit_max, (state, result.fill[state])
+
+
 def assert_braced(result, scene):
     """The run ends as a rigid frame: 3N - 6 by the bracing's own check and by a dense SVD, every added strut one
     mechanism, and inside the envelope as the fill gate wants a strut."""
