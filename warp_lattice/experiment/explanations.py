@@ -44,6 +44,7 @@ class Explanation:
 
 DAMPING = "ablations/damping_seed1: damping 0.95 against 0.99, one seed of the population"
 FCC = "ablations/fcc_orientation: FCC in close-packed layers, square layers and the cubic cell"
+C_D = "ablations/c_D_seed1: c_D 1.05, 1.15 and 1.25, one seed of the population"
 PCA = "ablations/pca: the valence PCA over fractions and node counts, from 4, 30 and 100 nodes"
 GRAVITY = "ablations/gravity_step: the structural test's gravity step at 1e-5, 1e-4 and 1e-3 of the strut length"
 
@@ -65,8 +66,9 @@ EXPLANATIONS: dict[str, Explanation] = {
         "0.95 and 0.51 at 0.99; the small counts end as whole lattices (the cube at 8, SCP at 27) whose valences "
         "jump", DAMPING),
     "high_valence_rare": Explanation(
-        "d", "23 % of the nodes at valence 10-12 at damping 0.95, 25 % at 0.99 (one seed); not yet run: the "
-        "valence band's ceiling and c_D", DAMPING),
+        "d", "22-27 % of the nodes at valence 10-12 over one seed at c_D 1.05, 1.15 and 1.25, and 23 % and 25 % "
+        "at damping 0.95 and 0.99: neither a node's reach nor the damping is the cause; not yet run: the valence "
+        "band's ceiling", f"{C_D}; {DAMPING}"),
     "pca_axes": Explanation(
         "d", "half explained by the rows' normalisation, which the thesis does not give: over node counts per "
         "valence PC1 loads most on 8 (then 7), as the thesis says, at every range of counts; over fractions (the "
