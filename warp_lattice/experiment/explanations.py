@@ -86,7 +86,7 @@ EXPLANATIONS: dict[str, Explanation] = {
         "c", "FCC's compressed/tensioned ratio is a property of its orientation in the cube: 1.02 in "
         "close-packed layers, 1.68 in square layers, 2.00 as the cubic cell; the thesis's 1.75 fits a cubic "
         "orientation, but its 231 spheres in the 6 d cube (Appendix I.1) need close-packed layers (the cubic "
-        "ones give 244 and 256): its two FCC figures cannot come from one lattice", f"{FCC}; thesis App. I.1"),
+        "ones give 244 and 256): its two FCC figures cannot come from one orientation", f"{FCC}; thesis App. I.1"),
     "ratio_between": Explanation(
         "b", "FCC's orientation, which the thesis does not give: the generated ratio lies between HCP's and "
         "FCC's at 0 % of the counts with close-packed layers, 43 % with square layers and 88 % with the "
