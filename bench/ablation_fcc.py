@@ -28,29 +28,26 @@ def main() -> int:
     import warp as wp
 
     wp.config.quiet = True
-    from warp_lattice.experiment.dataset import build_dataset
-    from warp_lattice.experiment.engineered import packing_threshold, reference_rows
-    from warp_lattice.experiment.outputs import cube_side
+    from warp_lattice.experiment.engineered import reference_rows
+    from warp_lattice.experiment.outputs import stored_population
     from warp_lattice.experiment.statements import check_statements
     from warp_lattice.experiment.store import ResultsStore
     from warp_lattice.references import FCC_LAYERINGS
 
-    store = ResultsStore(args.store)
-    manifest = store.manifest() or {}
-    records = list(store.records(manifest.get("fingerprint")))
-    if not records:
-        print(f"{args.store}: no complete runs in the store", file=sys.stderr)
+    pop = stored_population(ResultsStore(args.store))
+    if not pop.records or not pop.side:
+        print(f"{args.store}: " + ("no complete runs in the store" if not pop.records else
+                                   "not an experiment in the box primitive (no engineered references)"),
+              file=sys.stderr)
         return 2
-    side = cube_side(manifest)
-    counts = sorted({r["task"]["nodes"] for r in records})
-    threshold = packing_threshold(side)
+    records = pop.records
     out = {"store": str(args.store), "runs": len(records), "layerings": {}}
     reads_reference = ("connections_between", "length_above_engineered", "valence_between", "valence_converges",
                        "strain_between", "strain_per_node", "displacement", "reference_ratios", "ratio_between")
     for layering in FCC_LAYERINGS:
         t = time.perf_counter()
-        refs = reference_rows(side, counts, device=args.device, fcc_layering=layering)
-        ds = build_dataset(records, refs, threshold, manifest)
+        refs = reference_rows(pop.side, pop.counts, device=args.device, fcc_layering=layering)
+        ds = pop.dataset(refs)
         verdicts = {v.key: v for v in check_statements(ds)}
         fcc = [r for r in refs if r["kind"] == "fcc" and r["nodes"] >= 100]
         ratio = float(np.nanmean([r["compression_tension_ratio"] for r in fcc if r.get("compression_tension_ratio")

@@ -35,22 +35,19 @@ def main() -> int:
     wp.config.quiet = True
     from warp_lattice.analysis.structure import default_gravity, dynamic_gravity_test
     from warp_lattice.analysis.summary import jsonable
-    from warp_lattice.experiment.dataset import build_dataset
-    from warp_lattice.experiment.engineered import packing_threshold, reference_rows
-    from warp_lattice.experiment.outputs import cube_side
+    from warp_lattice.experiment.engineered import reference_rows
+    from warp_lattice.experiment.outputs import stored_population
     from warp_lattice.experiment.record import STATES, lattice_from_record
     from warp_lattice.experiment.statements import LARGE_N, check_statements
     from warp_lattice.experiment.store import ResultsStore
 
-    store = ResultsStore(args.store)
-    manifest = store.manifest() or {}
-    records = list(store.records(manifest.get("fingerprint")))
-    if not records:
-        print(f"{args.store}: no complete runs in the store", file=sys.stderr)
+    pop = stored_population(ResultsStore(args.store))
+    if not pop.records or not pop.side:
+        print(f"{args.store}: " + ("no complete runs in the store" if not pop.records else
+                                   "not an experiment in the box primitive (no engineered references)"),
+              file=sys.stderr)
         return 2
-    side = cube_side(manifest)
-    counts = sorted({r["task"]["nodes"] for r in records})
-    threshold = packing_threshold(side)
+    records = pop.records
     lattices = {(i, s): lattice_from_record(r["states"][s]) for i, r in enumerate(records) for s in STATES
                 if (r.get("states") or {}).get(s, {}).get("lattice")}
     out = {"store": str(args.store), "runs": len(records), "ratios": {}}
@@ -60,8 +57,8 @@ def main() -> int:
             analysis = records[i]["states"][s].setdefault("analysis", {})
             analysis["structure_dynamic"] = jsonable(dynamic_gravity_test(
                 lat, device=args.device, gravity=default_gravity(lat, ratio), iterations=1000))
-        refs = reference_rows(side, counts, device=args.device, gravity_ratio=ratio)
-        ds = build_dataset(records, refs, threshold, manifest)
+        refs = reference_rows(pop.side, pop.counts, device=args.device, gravity_ratio=ratio)
+        ds = pop.dataset(refs)
         verdicts = {v.key: v for v in check_statements(ds)}
         big = [m for m in ds.means if m["state"] == "after_compression" and m["nodes"] >= LARGE_N]
         fcc = [r for r in refs if r["kind"] == "fcc" and r["nodes"] >= LARGE_N]

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,19 +26,40 @@ def cube_side(manifest: dict) -> float | None:
     return float(env.get("size", 1000.0))
 
 
+@dataclass
+class StoredPopulation:
+    """A store's complete runs and what their engineered references are built from."""
+
+    manifest: dict
+    records: list[dict]
+    side: float | None
+    """The experiment's cube side (None: the envelope is not the box primitive, no references)."""
+    counts: list[int]
+    threshold: dict | None
+    """Appendix I.1's packing threshold in that cube (:func:`.engineered.packing_threshold`)."""
+
+    def dataset(self, references: Sequence[dict]) -> Dataset:
+        return build_dataset(self.records, references, self.threshold, self.manifest)
+
+
+def stored_population(store: ResultsStore, fingerprint: str | None = None) -> StoredPopulation:
+    """The complete runs of ``fingerprint`` (default: the store's own) with their cube and node counts."""
+    manifest = store.manifest() or {}
+    records = list(store.records(manifest.get("fingerprint") if fingerprint is None else fingerprint))
+    side = cube_side(manifest)
+    return StoredPopulation(manifest, records, side, sorted({r["task"]["nodes"] for r in records}),
+                            packing_threshold(side) if side else None)
+
+
 def write_outputs(store: ResultsStore, fingerprint: str, device: str = "cpu",
                   progress: Callable[[str], None] | None = None, run_info: dict | None = None) -> list[Path]:
     """Tables (CSV + JSON), references, PCA, correlations, statements, figures and ``report.md``."""
     say = progress or (lambda _line: None)
     root = store.root
-    manifest = store.manifest() or {}
-    records = list(store.records(fingerprint))
-    say(f"aggregating {len(records)} runs")
-    side = cube_side(manifest)
-    counts = sorted({r["task"]["nodes"] for r in records})
-    refs = reference_rows(side, counts, device=device) if side and counts else []
-    threshold = packing_threshold(side) if side else None
-    ds = build_dataset(records, refs, threshold, manifest)
+    pop = stored_population(store, fingerprint)
+    say(f"aggregating {len(pop.records)} runs")
+    refs = reference_rows(pop.side, pop.counts, device=device) if pop.side and pop.counts else []
+    ds = pop.dataset(refs)
     paths = []
     paths += write_table(root, "runs", ds.runs)
     paths += write_table(root, "means", ds.means)
