@@ -28,7 +28,7 @@ for mode in ${1//,/ }; do
     view) timeout ${TV:-150} python bench/view_overhead.py --device cuda --no-browser --nodes 1000 --iterations 8000 \
             --large 100000 --large-iterations 400 --json $OUT/view_overhead_cuda.json 2>&1 | quiet ;;
     rigid) timeout ${TR:-400} python bench/rigidity_scaling.py --sizes ${RSIZES:-100000,1000000} --plant 3 \
-             --machine "H100 host, $(nproc) CPU cores" --out $OUT/rigidity_scaling_h100host.json 2>&1 | quiet ;;
+             --machine "GPU host, $(nproc) CPU cores" --out $OUT/rigidity_scaling_h100host.json 2>&1 | quiet ;;
     solid) timeout ${TS:-150} python bench/solid.py --fcc 100,10000,100000 --methods sdf --device cuda \
              --voxel ${VOXEL:-0.5} --json $OUT/solid_sdf_cuda.json 2>&1 | quiet ;;
   esac
