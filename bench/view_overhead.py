@@ -11,7 +11,9 @@
    run's wall time (``hand-over``) and the drawing thread's CPU time as a share of it (``drawing``, mostly on
    another core).
 2. ``--large`` (100,000) nodes: a whole run is too slow on a CPU, so a synthetic lattice is stepped: the nodes
-   uniform in the cube at l0 = 1.1 L / N^(1/3) (as bench/step.py times iterations), ``--large-iterations`` times;
+   uniform in the cube at l0 = 1.1 L / N^(1/3) (as bench/step.py times iterations), ``--large-iterations`` times
+   (each block without and with the view at least ``--large-seconds``: a block of 400 iterations on a GPU, 66 ms,
+   measured only the first hand-over, which carries the struts);
    timed are one iteration, the loop's hand-over (the positions; the struts, which a run refreshes less often
    when dear), and the server's drawing of one frame (in its own thread, not in the loop). The share is the
    hand-over's cost per iteration were it made every iteration (the feed makes it far less often: within its budget).
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shutil
 import socket
 import statistics
@@ -102,7 +105,7 @@ def small(nodes: int, iterations: int, repeats: int, device: str, modes) -> list
     return rows
 
 
-def large(nodes: int, iterations: int, device: str) -> dict:
+def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0) -> dict:
     """One iteration, the hand-over and the server's frame at ``nodes`` nodes: uniform in the cube at
     l0 = 1.1 L / N^(1/3), as bench/step.py times its iterations (about a settled lattice's valence)."""
     import importlib
@@ -141,8 +144,9 @@ def large(nodes: int, iterations: int, device: str) -> dict:
         show_t.append(time.perf_counter() - t)
     shown = dict(view.shown)
     view.close()
-    blocks = _watched_blocks(run, l0, pad, mean_valence, iterations)
     it_s = statistics.median(steps[1:] if len(steps) > 1 else steps)
+    # blocks long enough for the feed's budget to act (a first hand-over carries the struts, as a run's does)
+    blocks = _watched_blocks(run, l0, pad, mean_valence, max(iterations, math.ceil(block_seconds / it_s)))
     pos_s, springs_s, show_s = (statistics.median(v) for v in (pos_t, springs_t, show_t))
     return {"nodes": nodes, "struts": int(len(edges)), "average_valence": 2.0 * len(edges) / nodes,
             "iteration_s": it_s, "iterations_s": steps, "positions_s": pos_s, "struts_s": springs_s,
@@ -192,6 +196,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--large", type=int, default=100_000)
     ap.add_argument("--large-iterations", type=int, default=4)
+    ap.add_argument("--large-seconds", type=float, default=20.0,
+                    help="each block without / with the view lasts at least this long (more iterations if needed)")
     ap.add_argument("--no-browser", action="store_true")
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args(argv)
@@ -221,7 +227,7 @@ def main(argv=None) -> int:
     big = None
     if args.large:
         print(f"\n{args.large:,} nodes (synthetic, {args.large_iterations} iterations):", flush=True)
-        big = large(args.large, args.large_iterations, args.device)
+        big = large(args.large, args.large_iterations, args.device, args.large_seconds)
         print(f"  iteration {big['iteration_s'] * 1e3:.0f} ms; hand-over: positions {big['positions_s'] * 1e3:.1f} ms "
               f"+ struts {big['struts_s'] * 1e3:.1f} ms ({big['struts']:,}) = "
               f"{100 * big['handover_share_every_iteration']:.1f}% of an iteration if handed over every one "

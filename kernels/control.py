@@ -12,16 +12,18 @@ refill's progress, the pad's travel, the jam window).
 
 Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: state):
 - ``cf`` float64 (B, CF_COLUMNS): l0 step, v_eps, pad step, pad top and bottom, relax cap, jam net limit, 1 + refill
-  growth, breaker min and span (in steps), kick fraction, growth and maximum (over l0), scene units per iteration;
+  growth, breaker min and span (in steps), kick fraction, growth and maximum (over l0), the lowering's follow
+  ratio, the compression's depth; scene units per iteration;
 - ``ci`` int64 (B, CI_COLUMNS): outlier allowance, compressions asked, jam window, minimum flips, refill stall
   (iterations), and the switches (expansion off during the pad, lock after lowering, jam judged while the pad
   travels, refill, fill probe);
 - ``key`` uint64 (B,): the draws' key;
 - ``sf`` float64 (B, SF_COLUMNS): l0, pad height, l0 before compression, refill target, relax peak, l0 at the jam
-  window's start; scene units;
+  window's start, l0 where the run of lowering began (-1: none); scene units;
 - ``si`` int64 (B, SI_COLUMNS): phase, compressions, lowered, iteration, relax peak iteration, refill settled, kick
   level, the window's raises, lowers and breakers, draws taken, this update's rule, events, equilibrium and pad
-  travel flags, probe asked, and the rule counters;
+  travel flags, probe asked, the nodes above when the run of lowering began and those let be, and the rule
+  counters;
 - ``kick`` float64 (B, 2): this update's kick sigma (scene units per iteration) and seed.
 """
 
@@ -42,26 +44,27 @@ R_BREAKER, R_LOWER, R_RAISE, R_EXPAND, R_WAIT, R_EQUILIBRIUM, R_DONE, R_REFILL =
 # event bits, in the order of a scalar Decision's events
 E_BEFORE, E_AFTER, E_COMPRESSION, E_KICK = (wp.constant(wp.int64(1 << k)) for k in range(4))
 I0, I1, I2 = (wp.constant(wp.int64(k)) for k in range(3))
-F0, HALF = wp.constant(wp.float64(0.0)), wp.constant(wp.float64(0.5))
+F0, HALF, ONE = wp.constant(wp.float64(0.0)), wp.constant(wp.float64(0.5)), wp.constant(wp.float64(1.0))
+NONE = wp.constant(wp.float64(-1.0))
 
 CF_STEP, CF_V_EPS, CF_PAD_STEP, CF_PAD_TOP, CF_PAD_BOTTOM, CF_RELAX_CAP, CF_NET_LIMIT, CF_GROWTH1, CF_BREAK_MIN, \
-    CF_BREAK_SPAN, CF_KICK, CF_KICK_GROWTH, CF_KICK_MAX = (wp.constant(k) for k in range(13))
-CF_COLUMNS = 13
+    CF_BREAK_SPAN, CF_KICK, CF_KICK_GROWTH, CF_KICK_MAX, CF_FOLLOW, CF_DEPTH = (wp.constant(k) for k in range(15))
+CF_COLUMNS = 15
 
 CI_ALLOW, CI_COUNT, CI_WINDOW, CI_FLIPS, CI_STALL, CI_NO_PAD_EXPAND, CI_LOCK, CI_JAM_TRAVEL, CI_REFILL, \
     CI_PROBE = (wp.constant(k) for k in range(10))
 CI_COLUMNS = 10
 
-SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0 = (wp.constant(k) for k in range(6))
-SF_COLUMNS = 6
+SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0, SF_LOWER_FROM = (wp.constant(k) for k in range(7))
+SF_COLUMNS = 7
 
 SI_PHASE, SI_COMPRESSIONS, SI_LOWERED, SI_ITERATION, SI_PEAK_IT, SI_SETTLED, SI_KICK_LEVEL, SI_W_RAISES, \
-    SI_W_LOWERS, SI_W_BREAKERS, SI_DRAWS, SI_RULE, SI_EVENTS, SI_EQUILIBRIUM, SI_TRAVEL, SI_PROBE = \
-    (wp.constant(k) for k in range(16))
+    SI_W_LOWERS, SI_W_BREAKERS, SI_DRAWS, SI_RULE, SI_EVENTS, SI_EQUILIBRIUM, SI_TRAVEL, SI_PROBE, \
+    SI_LOWER_ABOVE, SI_LET_BE = (wp.constant(k) for k in range(18))
 # rule counters (warp_lattice.controller.ControllerCounters)
 SI_C_BREAKER, SI_C_LOWER, SI_C_RAISE, SI_C_EXPAND, SI_C_CAPPED, SI_C_REFILL, SI_C_FILL_CHECKS, SI_C_WAIT, \
-    SI_C_EQUILIBRIUM, SI_C_JAM_KICKS = (wp.constant(16 + k) for k in range(10))
-SI_COLUMNS = 26
+    SI_C_EQUILIBRIUM, SI_C_JAM_KICKS, SI_C_FUTILE = (wp.constant(18 + k) for k in range(11))
+SI_COLUMNS = 29
 
 GOLDEN = wp.constant(wp.uint64(0x9E3779B97F4A7C15))
 MIX1 = wp.constant(wp.uint64(0xBF58476D1CE4E5B9))
@@ -85,11 +88,26 @@ def enter(si: wp.array2d(dtype=wp.int64), sf: wp.array2d(dtype=wp.float64), w: i
     """The scalar ``Controller._enter``: a new phase, the lowering lock off; relax starts its refill."""
     si[w, SI_PHASE] = phase
     si[w, SI_LOWERED] = I0
+    sf[w, SF_LOWER_FROM] = NONE
+    si[w, SI_LET_BE] = I0
     if phase == RELAX:
         sf[w, SF_TARGET] = sf[w, SF_L0_BEFORE]
         sf[w, SF_PEAK] = sf[w, SF_L0]
         si[w, SI_PEAK_IT] = si[w, SI_ITERATION]
         si[w, SI_SETTLED] = I0
+
+
+@wp.func
+def pressed_height(cf: wp.array2d(dtype=wp.float64), sf: wp.array2d(dtype=wp.float64), w: int, phase: wp.int64):
+    """The scalar ``Controller._pressed_height``: the height left under the pad over the full height."""
+    h = ONE
+    if phase == PAD_DOWN:
+        span = cf[w, CF_PAD_TOP] - cf[w, CF_PAD_BOTTOM]
+        if span > F0:
+            h = ONE - cf[w, CF_DEPTH] * ((cf[w, CF_PAD_TOP] - sf[w, SF_PAD]) / span)
+    elif phase == PAD_HOLD or phase == PAD_UP:
+        h = ONE - cf[w, CF_DEPTH]
+    return h
 
 
 @wp.kernel
@@ -119,7 +137,8 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
     si[w, SI_TRAVEL] = travel
     allow = ci[w, CI_ALLOW]
     low = wp.int64(stats[w, WS_BELOW]) > allow
-    high = wp.int64(stats[w, WS_ABOVE]) > allow
+    above = wp.int64(stats[w, WS_ABOVE]) - allow
+    high = above > si[w, SI_LET_BE]
     l0 = sf[w, SF_L0]
     rule = R_WAIT
     if low and high:
@@ -137,10 +156,20 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
         si[w, SI_W_BREAKERS] = si[w, SI_W_BREAKERS] + one
     elif high:
         rule = R_LOWER
+        judged = cf[w, CF_FOLLOW] > F0
+        height = pressed_height(cf, sf, w, phase)
+        if judged and (sf[w, SF_LOWER_FROM] < F0 or above < si[w, SI_LOWER_ABOVE]):
+            sf[w, SF_LOWER_FROM] = l0 / height
+            si[w, SI_LOWER_ABOVE] = above
         l0 = l0 - step
         si[w, SI_LOWERED] = one
         si[w, SI_C_LOWER] = si[w, SI_C_LOWER] + one
         si[w, SI_W_LOWERS] = si[w, SI_W_LOWERS] + one
+        if judged and l0 / height * cf[w, CF_FOLLOW] < sf[w, SF_LOWER_FROM]:  # futile: the lattice shrinks with l0
+            si[w, SI_LET_BE] = above
+            sf[w, SF_LOWER_FROM] = NONE
+            si[w, SI_LOWERED] = zero  # nor does it lock expansion
+            si[w, SI_C_FUTILE] = si[w, SI_C_FUTILE] + one
     elif low:
         rule = R_RAISE
         l0 = l0 + step

@@ -177,7 +177,7 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
     control = DeviceControl(mine, device, fill_probe=ask_dev)
     stream = StatsStream(ref, seed=6)
     rules, phases = np.zeros(len(RULES), int), np.zeros(len(PHASES), int)
-    events, kicks, silent_jams, levels, zero_l0 = set(), 0, 0, set(), 0
+    events, kicks, silent_jams, levels, zero_l0, let_be = set(), 0, 0, set(), 0, 0
     for it in range(iterations):
         arrays = f32(stream.next())
         ds = [c.update(s) for c, s in zip(ref, stream.scalar(arrays), strict=True)]
@@ -191,6 +191,7 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
         kicks += int(np.count_nonzero(bd.kick_sigma))
         silent_jams += int(np.count_nonzero((bd.kick_seed > 0) & (bd.kick_sigma == 0)))
         levels.update(c._kick_level for c in ref)
+        let_be = max(let_be, max(c.let_be for c in ref))
         zero_l0 += int(np.count_nonzero((bd.l0 == 0) & (bd.rule == RULES.index("lower"))))
     assert (rules > 0).all(), dict(zip(RULES, rules.tolist(), strict=True))
     assert (phases > 0).all(), dict(zip(PHASES, phases.tolist(), strict=True))
@@ -201,6 +202,7 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
     assert asked_dev == asked_ref and sum(asked_ref) > 10  # the fill probe asked of the same worlds, as often
     assert sum(c.counters.refill for c in ref) > 0 and sum(c.counters.fill_checks for c in ref) > 0
     assert any(c.refill_settled for c in ref)  # a refill stalled and stopped, on both sides
+    assert sum(c.counters.lower_futile for c in ref) > 0 and let_be > 0  # failure mode 6, on both sides
     control.sync_to()
     for c in ref:
         c.fill_probe = None

@@ -113,9 +113,11 @@ def test_breaker_is_reproducible_from_the_seed():
 
 
 def test_l0_never_negative():
-    c = make(l0_start=0.05)
+    c = make(l0_start=0.05, controller={"lower_follow_ratio": 0.0})
     assert c.update(HIGH).l0 == 0.0
     assert c.update(HIGH).l0 == 0.0
+    c = make(l0_start=0.05)  # with failure mode 6's rule a lowering to nothing is futile: the node is let be
+    assert c.update(HIGH).l0 == 0.0 and c.let_be == 1 and c.update(HIGH).rule == "expand"
 
 
 @pytest.mark.parametrize("phase", [Phase.PAD_DOWN, Phase.PAD_HOLD, Phase.PAD_UP])
@@ -414,3 +416,82 @@ def test_a_refill_that_makes_no_progress_stops_where_the_band_lets_it():
     assert asked == [] and c.phase is Phase.PAD_DOWN
     to_phase(c, Phase.RELAX)
     assert not c.refill_settled and c.relax_peak == c.l0 and c.refill_target == pytest.approx(c.l0_before)
+
+
+def above(count: int, speed: float = 1.0) -> Stats:
+    """Moving, every node at valence >= 3, ``count`` nodes above 12 (counted)."""
+    return Stats(4, 13 if count else 12, speed, 0, count, (3, 12))
+
+
+def test_a_lowering_the_lattice_follows_stops_and_lets_its_nodes_be():
+    """Failure mode 6: in relax a node stays above the band while l0 falls (a free cluster shrinks with l0): once
+    l0 is below 1 / lower_follow_ratio of where the lowering began, the node is let be and the refill goes on; a
+    second node above starts a new run of lowering, judged from where it begins; a new phase forgets both."""
+    c = make(controller={"lower_follow_ratio": 1.25})
+    to_phase(c, Phase.RELAX)
+    assert c.l0 == 100.0 and c.refill_target == 100.0
+    rules = [c.update(above(1)).rule for _ in range(260)]
+    lowered = rules.index("refill")
+    assert rules[:lowered] == ["lower"] * lowered and 199 <= lowered <= 201  # down to l0 < 100 / 1.25 = 80
+    assert c.counters.lower_futile == 1 and c.let_be == 1 and c.lower_from == -1.0
+    assert set(rules[lowered:]) == {"refill"} and c.l0 == pytest.approx(80.0 - STEP + (260 - lowered) * STEP, abs=0.2)
+    low = c.l0
+    assert [c.update(above(2)).rule for _ in range(3)] == ["lower"] * 3 and c.lower_from == pytest.approx(low)
+    assert c.update(above(1)).rule == "refill" and c.lower_from == pytest.approx(low)
+    to_phase(c, Phase.PAD_DOWN, limit=1000)
+    assert c.let_be == 0 and c.lower_from == -1.0 and c.update(above(1)).rule == "lower"
+
+
+def test_a_node_flickering_in_and_out_of_the_band_does_not_restart_the_run():
+    """The lattice follows each lowering after a few iterations (the node drops under 12, then comes back as the
+    lattice shrinks): the run still counts from where it began."""
+    c = make(controller={"lower_follow_ratio": 1.25})
+    to_phase(c, Phase.RELAX)
+    rules = [c.update(above(int(k % 3 < 2))).rule for k in range(700)]  # two lowerings, one refill, ...
+    assert rules[:3] == ["lower", "lower", "refill"] and c.counters.lower_futile == 1
+    futile = c.counters.lower
+    assert 398 <= futile <= 402 and rules[futile + futile // 2:] == ["refill"] * (700 - futile - futile // 2)
+
+
+def test_a_lowering_that_brings_nodes_back_into_the_band_goes_on():
+    """Each node that comes back into the band restarts the judged run: five nodes above, one coming in every 100
+    lowerings, take l0 from 100 down to 50, past 100 / 1.25, without a futile lowering."""
+    c = make(controller={"lower_follow_ratio": 1.25})
+    to_phase(c, Phase.RELAX)
+    for k in range(500):
+        assert c.update(above(5 - k // 100)).rule == "lower"
+    assert c.l0 == pytest.approx(50.0) and c.counters.lower_futile == 0
+    assert c.lower_from == pytest.approx(60.0)
+
+
+@pytest.mark.parametrize("pad_step, futile_after", [(1.0, None), (0.2, 238)])
+def test_a_lowering_is_judged_against_the_pads_travel(pad_step, futile_after):
+    """While the pad moves down, l0 may fall with the height left under it: a pad from 500 to 0 at depth 0.5 in steps
+    of 1 halves the height in 500 iterations, and 400 lowerings of 0.1 (l0 100 -> 60, height 0.6) follow it; with
+    steps of 0.2 the height is 0.92 after them, and l0 falls below 0.8 of it after about 238."""
+    c = make(pad_step=pad_step, controller={"lower_follow_ratio": 1.25})
+    to_phase(c, Phase.PAD_DOWN)
+    rules = [c.update(above(1)).rule for _ in range(400)]
+    if futile_after is None:
+        assert rules == ["lower"] * 400 and c.counters.lower_futile == 0 and c.l0 == pytest.approx(60.0)
+    else:
+        assert c.counters.lower_futile == 1 and abs(rules.index("wait") - futile_after) <= 2
+
+
+def test_lowering_is_not_judged_when_off():
+    c = make(controller={"lower_follow_ratio": 0.0})
+    to_phase(c, Phase.RELAX)
+    assert [c.update(above(1)).rule for _ in range(400)] == ["lower"] * 400
+    assert c.counters.lower_futile == 0 and c.let_be == 0 and c.l0 == pytest.approx(60.0)
+
+
+def test_a_cluster_that_shrank_with_l0_now_refills_the_cube():
+    """Cube, 46 nodes, seed 1, c_D = 1.25: after the first compression a node above 12 drove l0 from about 320 to
+    about 5 and the lattice ended 22 units across in the 1000-cube (coverage 0). With failure mode 6's rule the run
+    converges and fills; without it (lower_follow_ratio = 0) it does not."""
+    scene = load_scene("cube").replace(simulation={"nodes": 46, "seed": 1, "c_D": 1.25, "max_iterations": 150_000})
+    fixed = simulate(scene, "cpu")
+    assert fixed.converged and not fixed.unfilled and fixed.counters["lower_futile"] >= 1
+    assert fixed.final.l0 > 200.0
+    literal = simulate(scene.replace(controller={"lower_follow_ratio": 0.0}), "cpu")
+    assert not literal.converged and literal.unfilled and literal.final.l0 < 50.0

@@ -108,6 +108,7 @@ class ControllerCounters:
     wait: int = 0
     equilibrium: int = 0
     jam_kicks: int = 0
+    lower_futile: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {k.rstrip("_"): v for k, v in self.__dict__.items()}
@@ -145,6 +146,13 @@ class Controller:
     """The refill stopped where the valence band let it: its l0 had not passed its highest value for
     ``refill_stall_windows`` jam windows (the refill and the band alternating without progress); the fill probe no
     longer raises the target."""
+    lower_from: float = -1.0
+    """l0 where this phase's run of lowering began (-1: none), over the pressed height there (see
+    ``_pressed_height``); the run begins again where the count above the band has fallen."""
+    lower_from_above: int = 0
+    """Nodes above the band beyond the outlier allowance when that run began."""
+    let_be: int = 0
+    """Nodes above the band that this phase lets be: a run of lowering did not bring them in (failure mode 6)."""
     iteration: int = 0
     counters: ControllerCounters = field(default_factory=ControllerCounters)
     fill_probe: Callable[[], bool] | None = None
@@ -190,10 +198,18 @@ class Controller:
             self._window_breakers += 1
         elif high:
             rule = "lower"
+            above = self._above_allowed(s)
+            judged = p.lower_follow_ratio > 0
+            height = self._pressed_height()
+            if judged and (self.lower_from < 0 or above < self.lower_from_above):
+                self.lower_from, self.lower_from_above = self.l0 / height, above
             self.l0 -= step
             self.lowered = True
             self.counters.lower += 1
             self._window_lowers += 1
+            if judged and self.l0 / height * p.lower_follow_ratio < self.lower_from:
+                self.let_be, self.lower_from, self.lowered = above, -1.0, False  # nor does it lock expansion
+                self.counters.lower_futile += 1
 
         elif low:
             rule = "raise"
@@ -230,10 +246,33 @@ class Controller:
     def out_of_band(self, s: Stats) -> tuple[bool, bool]:
         """(too many nodes below the band, too many above it)."""
         p = self.params
-        allowance = self.outlier_allowance
-        if s.below is not None and s.above is not None and s.band == (p.valence_min, p.valence_max):
-            return s.below > allowance, s.above > allowance
-        return s.min_valence < p.valence_min, s.max_valence > p.valence_max
+        if self._counted(s):
+            allowance = self.outlier_allowance
+            return s.below > allowance, s.above > allowance + self.let_be
+        return s.min_valence < p.valence_min, s.max_valence > p.valence_max and self.let_be == 0
+
+    def _pressed_height(self) -> float:
+        """The envelope's height under the pad over its full height, as a lattice pressed into it shrinks: 1 - depth
+        times the pad's travel so far while it moves down (1 outside the compression, 1 - depth after)."""
+        if self.phase is Phase.PAD_DOWN:
+            span = self.pad_top - self.pad_bottom
+            if span > 0:
+                return 1.0 - self.compression.depth * ((self.pad_top - self.pad) / span)
+            return 1.0
+        if self.phase in (Phase.PAD_HOLD, Phase.PAD_UP):
+            return 1.0 - self.compression.depth
+        return 1.0
+
+    def _counted(self, s: Stats) -> bool:
+        """Whether the statistics count the nodes outside this band (else only the extreme valences are known)."""
+        p = self.params
+        return s.below is not None and s.above is not None and s.band == (p.valence_min, p.valence_max)
+
+    def _above_allowed(self, s: Stats) -> int:
+        """Nodes above the band beyond the outlier allowance (without counts: 1 where a node is above it)."""
+        if self._counted(s):
+            return s.above - self.outlier_allowance
+        return int(s.max_valence > self.params.valence_max)
 
     def _move_pad(self, events: list[str]) -> None:
         if self.phase is Phase.PAD_DOWN:
@@ -311,6 +350,7 @@ class Controller:
     def _enter(self, phase: Phase) -> None:
         self.phase = phase
         self.lowered = False
+        self.lower_from, self.let_be = -1.0, 0
         if phase is Phase.RELAX:
             self.refill_target = self.l0_before
             self.relax_peak, self.relax_peak_iteration, self.refill_settled = self.l0, self.iteration, False

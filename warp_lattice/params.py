@@ -175,6 +175,12 @@ class ControllerParams:
     """Failure mode 5: once the pad is back, l0 grows (one l0_step an iteration, while the valences stay in the
     band) back to the l0 before compression, whatever it lowered while the pad pressed, so that the lattice
     fills the envelope again; no other rule locks this out. False: the rules before this one (no refill)."""
+    lower_follow_ratio: float = 1.15
+    """Failure mode 6: lowering within a phase (the count above the band never falling below where it began)
+    that took l0 below 1 / lower_follow_ratio of where it began, the pad's travel allowed for (l0 over the height
+    left under the pad), is futile: the lattice no longer presses on the envelope and shrinks with l0, so no
+    valence falls; the nodes above are let be for the rest of the phase, the expansion lock of failure mode 2 is
+    lifted, and the refill goes on. 0: off (lowering goes on, down to l0 = 0)."""
     refill_growth: float = 0.01
     """When the lattice is still after its refill but does not fill the envelope (the ``[fill]`` thresholds), the
     refill target rises by this fraction and relax goes on, up to relax_l0_cap times the l0 before compression."""
@@ -209,6 +215,8 @@ class ControllerParams:
         # relative to L: a step of more than a tenth of the envelope an iteration is no controller
         _check(0 < self.l0_step <= 0.1, "controller.l0_step", self.l0_step, "must lie in (0, 0.1] (relative to L)")
         _check(0 < self.v_eps <= 0.1, "controller.v_eps", self.v_eps, "must lie in (0, 0.1] (relative to L)")
+        _check(self.lower_follow_ratio == 0 or self.lower_follow_ratio > 1, "controller.lower_follow_ratio",
+               self.lower_follow_ratio, "must be 0 (off) or > 1")
         _check(self.pace in ("thesis", "spacing"), "controller.pace", self.pace, "must be one of thesis, spacing")
         for name in ("spacing_l0_step", "spacing_v_eps", "spacing_pad_step"):
             value = getattr(self, name)
