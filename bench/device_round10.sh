@@ -9,6 +9,8 @@
 #   carry .wgpu_b .wgpu_d: cp .wgpu_b/p ~/wcache/b && cp .wgpu_d/p ~/wcache/extra
 #   carry .wgpu_c .wgpu_clang: bash bench/device_round10.sh pace
 #   later calls on the warm machine: bash bench/device_round10.sh tests,view | rigid,solid
+# Each mode writes its JSON under $OUT as it goes; a mode cut off by its timeout keeps only what it wrote (the
+# filtered console lines arrive only when a mode ends).
 set -u
 if [ ! -d /tmp/site/warp ]; then
   mkdir -p /tmp/site && cat ~/wcache/a ~/wcache/b .wgpu_c/p | xz -d | tar x -C /tmp/site
@@ -26,7 +28,7 @@ for mode in ${1//,/ }; do
     tests) timeout ${T1:-260} python -m pytest -q -p no:cacheprovider --continue-on-collection-errors -k "cuda" tests \
              2>&1 | grep -v "^Module\|^Warp\|^   " | tail -25 ;;
     view) timeout ${TV:-150} python bench/view_overhead.py --device cuda --no-browser --nodes 1000 --iterations 8000 \
-            --large 100000 --large-iterations 400 --json $OUT/view_overhead_cuda.json 2>&1 | quiet ;;
+            --large 100000 --large-iterations 400 --large-seconds ${LS:-10} --json $OUT/view_overhead_cuda.json 2>&1 | quiet ;;
     rigid) timeout ${TR:-400} python bench/rigidity_scaling.py --sizes ${RSIZES:-100000,1000000} --plant 3 \
              --machine "GPU host, $(nproc) CPU cores" --out $OUT/rigidity_scaling_h100host.json 2>&1 | quiet ;;
     solid) timeout ${TS:-150} python bench/solid.py --fcc 100,10000,100000 --methods sdf --device cuda \

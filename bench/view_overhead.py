@@ -110,6 +110,8 @@ def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0)
     l0 = 1.1 L / N^(1/3), as bench/step.py times its iterations (about a settled lattice's valence)."""
     import importlib
 
+    import warp as wp
+
     from warp_lattice import load_scene
     from warp_lattice.validate import preflight
     from warp_lattice.view.frames import Frame
@@ -145,8 +147,15 @@ def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0)
     shown = dict(view.shown)
     view.close()
     it_s = statistics.median(steps[1:] if len(steps) > 1 else steps)
-    # blocks long enough for the feed's budget to act (a first hand-over carries the struts, as a run's does)
-    blocks = _watched_blocks(run, l0, pad, mean_valence, max(iterations, math.ceil(block_seconds / it_s)))
+    # blocks long enough for the feed's budget to act (a first hand-over carries the struts, as a run's does),
+    # sized by a timed block that ends on the device (a step may return before its kernels are done)
+    wp.synchronize_device(run.stepper.device)
+    t = time.perf_counter()
+    for _ in range(iterations):
+        run.stepper.step(l0, pad, mean_valence, 0.0)
+    wp.synchronize_device(run.stepper.device)
+    per_iteration = (time.perf_counter() - t) / iterations
+    blocks = _watched_blocks(run, l0, pad, mean_valence, max(iterations, math.ceil(block_seconds / per_iteration)))
     pos_s, springs_s, show_s = (statistics.median(v) for v in (pos_t, springs_t, show_t))
     return {"nodes": nodes, "struts": int(len(edges)), "average_valence": 2.0 * len(edges) / nodes,
             "iteration_s": it_s, "iterations_s": steps, "positions_s": pos_s, "struts_s": springs_s,
@@ -158,6 +167,8 @@ def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0)
 def _watched_blocks(run, l0: float, pad: float, mean_valence: float, iterations: int, repeats: int = 2) -> dict:
     """Blocks of ``iterations`` iterations without and with the live view (feed and server, no browser),
     interleaved: the slowdown of the loop, and the updates the server sent."""
+    import warp as wp
+
     from warp_lattice.view.feed import LiveFeed
     from warp_lattice.view.live import LiveView
 
@@ -170,6 +181,7 @@ def _watched_blocks(run, l0: float, pad: float, mean_valence: float, iterations:
         t = time.perf_counter()
         for _ in range(iterations):
             run.stepper.step(l0, pad, mean_valence, 0.0)
+        wp.synchronize_device(run.stepper.device)
         plain.append(time.perf_counter() - t)
         feed = LiveFeed()
         live = LiveView(feed, port=free_port()).start()
@@ -179,6 +191,7 @@ def _watched_blocks(run, l0: float, pad: float, mean_valence: float, iterations:
             stats = run.stepper.step(l0, pad, mean_valence, 0.0)
             if feed.due():
                 feed.tick(it, Ctrl, stats, l0, pad, 0.0, run.state.positions32, run.stepper.springs_now)
+        wp.synchronize_device(run.stepper.device)
         watched.append(time.perf_counter() - t)
         time.sleep(0.5)
         sent += live.view.sent

@@ -161,14 +161,15 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
         if judged and (sf[w, SF_LOWER_FROM] < F0 or above < si[w, SI_LOWER_ABOVE]):
             sf[w, SF_LOWER_FROM] = l0 / height
             si[w, SI_LOWER_ABOVE] = above
+        elif judged:  # judged from the highest l0 of the run (the refill may have raised it since)
+            sf[w, SF_LOWER_FROM] = wp.max(sf[w, SF_LOWER_FROM], l0 / height)
         l0 = l0 - step
         si[w, SI_LOWERED] = one
         si[w, SI_C_LOWER] = si[w, SI_C_LOWER] + one
         si[w, SI_W_LOWERS] = si[w, SI_W_LOWERS] + one
         if judged and l0 / height * cf[w, CF_FOLLOW] < sf[w, SF_LOWER_FROM]:  # futile: the lattice shrinks with l0
             si[w, SI_LET_BE] = above
-            sf[w, SF_LOWER_FROM] = NONE
-            si[w, SI_LOWERED] = zero  # nor does it lock expansion
+            si[w, SI_LOWERED] = zero  # nor does a futile lowering lock expansion
             si[w, SI_C_FUTILE] = si[w, SI_C_FUTILE] + one
     elif low:
         rule = R_RAISE

@@ -426,18 +426,21 @@ def above(count: int, speed: float = 1.0) -> Stats:
 def test_a_lowering_the_lattice_follows_stops_and_lets_its_nodes_be():
     """Failure mode 6: in relax a node stays above the band while l0 falls (a free cluster shrinks with l0): once
     l0 is below 1 / lower_follow_ratio of where the lowering began, the node is let be and the refill goes on; a
-    second node above starts a new run of lowering, judged from where it begins; a new phase forgets both."""
+    second node above, while l0 is still below that bound, is let be at once; a new phase forgets both."""
     c = make(controller={"lower_follow_ratio": 1.25})
     to_phase(c, Phase.RELAX)
     assert c.l0 == 100.0 and c.refill_target == 100.0
-    rules = [c.update(above(1)).rule for _ in range(260)]
-    lowered = rules.index("refill")
-    assert rules[:lowered] == ["lower"] * lowered and 199 <= lowered <= 201  # down to l0 < 100 / 1.25 = 80
-    assert c.counters.lower_futile == 1 and c.let_be == 1 and c.lower_from == -1.0
-    assert set(rules[lowered:]) == {"refill"} and c.l0 == pytest.approx(80.0 - STEP + (260 - lowered) * STEP, abs=0.2)
-    low = c.l0
-    assert [c.update(above(2)).rule for _ in range(3)] == ["lower"] * 3 and c.lower_from == pytest.approx(low)
-    assert c.update(above(1)).rule == "refill" and c.lower_from == pytest.approx(low)
+    rules = []
+    while not c.counters.lower_futile:
+        rules.append(c.update(above(1)).rule)
+    assert set(rules) == {"lower"} and 199 <= len(rules) <= 201 and c.l0 < 80.0  # l0 < 100 / 1.25
+    assert c.let_be == 1 and c.lower_from == 100.0 and not c.lowered
+    # l0 is still below the bound: a second node above costs one step and is let be too
+    assert [c.update(above(2)).rule for _ in range(3)] == ["lower", "refill", "refill"] and c.let_be == 2
+    rules = [c.update(above(2)).rule for _ in range(300)]
+    assert rules[0] == "refill" and set(rules) == {"refill", "expand"} and c.l0 > 100.0  # expansion unlocked
+    # l0 back over the bound: a third node above is lowered for again
+    assert [c.update(above(3)).rule for _ in range(3)] == ["lower"] * 3 and c.counters.lower_futile == 2
     to_phase(c, Phase.PAD_DOWN, limit=1000)
     assert c.let_be == 0 and c.lower_from == -1.0 and c.update(above(1)).rule == "lower"
 
@@ -451,6 +454,20 @@ def test_a_node_flickering_in_and_out_of_the_band_does_not_restart_the_run():
     assert rules[:3] == ["lower", "lower", "refill"] and c.counters.lower_futile == 1
     futile = c.counters.lower
     assert 398 <= futile <= 402 and rules[futile + futile // 2:] == ["refill"] * (700 - futile - futile // 2)
+
+
+def test_a_lowering_is_judged_from_the_highest_l0_of_its_run():
+    """A lowering early in relax (l0 95, the pad's doing) and the refill back to 100 in between: the run is judged
+    from 100, the highest l0 it had at a lowering, so a node above is let be once l0 is below 80 (not 76)."""
+    c = make(controller={"lower_follow_ratio": 1.25})
+    press_down_lowering(c)
+    assert c.phase is Phase.RELAX and c.l0 == pytest.approx(95.0)
+    assert c.update(above(1)).rule == "lower" and c.lower_from == pytest.approx(95.0)
+    while c.l0 < 100.0:
+        assert c.update(above(0)).rule == "refill"
+    while not c.counters.lower_futile:
+        assert c.update(above(1)).rule == "lower"
+    assert c.lower_from == pytest.approx(100.0) and 79.8 < c.l0 < 80.0
 
 
 def test_a_lowering_that_brings_nodes_back_into_the_band_goes_on():

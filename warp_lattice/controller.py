@@ -147,7 +147,7 @@ class Controller:
     ``refill_stall_windows`` jam windows (the refill and the band alternating without progress); the fill probe no
     longer raises the target."""
     lower_from: float = -1.0
-    """l0 where this phase's run of lowering began (-1: none), over the pressed height there (see
+    """The highest l0 at a lowering of this phase's run of lowering (-1: none), over the pressed height there (see
     ``_pressed_height``); the run begins again where the count above the band has fallen."""
     lower_from_above: int = 0
     """Nodes above the band beyond the outlier allowance when that run began."""
@@ -203,12 +203,15 @@ class Controller:
             height = self._pressed_height()
             if judged and (self.lower_from < 0 or above < self.lower_from_above):
                 self.lower_from, self.lower_from_above = self.l0 / height, above
+            elif judged:  # judged from the highest l0 of the run (the refill may have raised it since)
+                self.lower_from = max(self.lower_from, self.l0 / height)
             self.l0 -= step
             self.lowered = True
             self.counters.lower += 1
             self._window_lowers += 1
             if judged and self.l0 / height * p.lower_follow_ratio < self.lower_from:
-                self.let_be, self.lower_from, self.lowered = above, -1.0, False  # nor does it lock expansion
+                # l0 stays judged from where the run began: a node that passes 12 later is let be at once
+                self.let_be, self.lowered = above, False  # nor does a futile lowering lock expansion
                 self.counters.lower_futile += 1
 
         elif low:
