@@ -177,11 +177,11 @@ class ControllerParams:
     fills the envelope again; no other rule locks this out. False: the rules before this one (no refill)."""
     lower_follow_ratio: float = 1.15
     """Failure mode 6: lowering within a phase (the count above the band never falling below where it began)
-    that took l0 below 1 / lower_follow_ratio of its highest value at a lowering, the pad's travel allowed for (l0 over the height
-    left under the pad), is futile: the lattice no longer presses on the envelope and shrinks with l0, so no
-    valence falls. The nodes above are let be for the rest of the phase (and any node that passes the band later
-    while l0 is still below that bound), the expansion lock of failure mode 2 is lifted, and the refill goes on.
-    0: off (lowering goes on, down to l0 = 0)."""
+    that took l0 below 1 / lower_follow_ratio of its highest value at a lowering, the pad's travel allowed for
+    (l0 over the height left under the pad), is futile: the lattice no longer presses on the envelope and shrinks
+    with l0, so no valence falls. The nodes above are let be for the rest of the phase (and any node that passes
+    the band later while l0 is still below that bound), the expansion lock of failure mode 2 is lifted, and the
+    refill goes on. 0: off (lowering goes on, down to l0 = 0)."""
     refill_growth: float = 0.01
     """When the lattice is still after its refill but does not fill the envelope (the ``[fill]`` thresholds), the
     refill target rises by this fraction and relax goes on, up to relax_l0_cap times the l0 before compression."""
