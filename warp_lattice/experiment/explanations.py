@@ -66,7 +66,7 @@ EXPLANATIONS: dict[str, Explanation] = {
         "0.95 and 0.51 at 0.99; the small counts end as whole lattices (the cube at 8, SCP at 27) whose valences "
         "jump", DAMPING),
     "high_valence_rare": Explanation(
-        "d", "22-27 % of the nodes at valence 10-12 over one seed at c_D 1.05, 1.15 and 1.25, and 23 % and 25 % "
+        "d", "22-28 % of the nodes at valence 10-12 over one seed at c_D 1.05, 1.15 and 1.25, and 23 % and 25 % "
         "at damping 0.95 and 0.99: neither a node's reach nor the damping is the cause; not yet run: the valence "
         "band's ceiling", f"{C_D}; {DAMPING}"),
     "pca_axes": Explanation(
