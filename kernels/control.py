@@ -19,7 +19,7 @@ Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: 
   travels, refill, fill probe);
 - ``key`` uint64 (B,): the draws' key;
 - ``sf`` float64 (B, SF_COLUMNS): l0, pad height, l0 before compression, refill target, relax peak, l0 at the jam
-  window's start, l0 where the run of lowering began (-1: none); scene units;
+  window's start, the highest l0 of the phase's run of lowering over the pressed height (-1: none); scene units;
 - ``si`` int64 (B, SI_COLUMNS): phase, compressions, lowered, iteration, relax peak iteration, refill settled, kick
   level, the window's raises, lowers and breakers, draws taken, this update's rule, events, equilibrium and pad
   travel flags, probe asked, the nodes above when the run of lowering began and those let be, and the rule

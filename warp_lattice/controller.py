@@ -210,7 +210,7 @@ class Controller:
             self.counters.lower += 1
             self._window_lowers += 1
             if judged and self.l0 / height * p.lower_follow_ratio < self.lower_from:
-                # l0 stays judged from where the run began: a node that passes 12 later is let be at once
+                # lower_from stays: a node that passes 12 later, while l0 is still below the bound, is let be at once
                 self.let_be, self.lowered = above, False  # nor does a futile lowering lock expansion
                 self.counters.lower_futile += 1
 
@@ -248,11 +248,8 @@ class Controller:
 
     def out_of_band(self, s: Stats) -> tuple[bool, bool]:
         """(too many nodes below the band, too many above it)."""
-        p = self.params
-        if self._counted(s):
-            allowance = self.outlier_allowance
-            return s.below > allowance, s.above > allowance + self.let_be
-        return s.min_valence < p.valence_min, s.max_valence > p.valence_max and self.let_be == 0
+        low = s.below > self.outlier_allowance if self._counted(s) else s.min_valence < self.params.valence_min
+        return low, self._above_allowed(s) > self.let_be
 
     def _pressed_height(self) -> float:
         """The envelope's height under the pad over its full height, as a lattice pressed into it shrinks: 1 - depth
