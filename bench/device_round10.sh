@@ -9,8 +9,8 @@
 #   carry .wgpu_b .wgpu_d: cp .wgpu_b/p ~/wcache/b && cp .wgpu_d/p ~/wcache/extra
 #   carry .wgpu_c .wgpu_clang: bash bench/device_round10.sh pace
 #   later calls on the warm machine: bash bench/device_round10.sh tests,view | rigid,solid
-# Each mode writes its JSON under $OUT as it goes; a mode cut off by its timeout keeps only what it wrote (the
-# filtered console lines arrive only when a mode ends).
+# Each mode writes its JSON and its whole output (MODE.log) under $OUT as it goes, and prints the log's last lines
+# when it ends; a mode cut off by its timeout, or a call cut off by its limit, keeps what it wrote there.
 set -u
 if [ ! -d /tmp/site/warp ]; then
   mkdir -p /tmp/site && cat ~/wcache/a ~/wcache/b .wgpu_c/p | xz -d | tar x -C /tmp/site
@@ -19,20 +19,25 @@ if [ ! -d /tmp/site/warp ]; then
 fi
 export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1 MPLBACKEND=Agg
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-quiet() { grep -v "Warning\|^Module\|^Warp\|^   "; }
+log() { echo "--- $1: $OUT/$1.log (its last lines)"; grep -v "Warning\|^Module\|^Warp\|^   " "$OUT/$1.log" | tail -n ${2:-30}; }
 for mode in ${1//,/ }; do
   echo "=== $mode $(date +%T)"
   case $mode in
+    none) ;;
     pace) timeout ${TP:-540} python bench/converge.py --device cuda --sizes ${SIZES:-100,10000,100000,1000000} \
-            --pace spacing,thesis --json $OUT/converge_paces_cuda.json 2>&1 | quiet ;;
+            --pace spacing,thesis --json $OUT/converge_paces_cuda.json > $OUT/pace.log 2>&1; log pace ;;
     tests) timeout ${T1:-260} python -m pytest -q -p no:cacheprovider --continue-on-collection-errors -k "cuda" tests \
-             2>&1 | grep -v "^Module\|^Warp\|^   " | tail -25 ;;
+             > $OUT/tests.log 2>&1; log tests 25 ;;
     view) timeout ${TV:-150} python bench/view_overhead.py --device cuda --no-browser --nodes 1000 --iterations 8000 \
-            --large 100000 --large-iterations 400 --large-seconds ${LS:-10} --json $OUT/view_overhead_cuda.json 2>&1 | quiet ;;
+            --large 100000 --large-iterations 400 --large-seconds ${LS:-10} --json $OUT/view_overhead_cuda.json \
+            > $OUT/view.log 2>&1; log view ;;
     rigid) timeout ${TR:-400} python bench/rigidity_scaling.py --sizes ${RSIZES:-100000,1000000} --plant 3 \
-             --machine "GPU host, $(nproc) CPU cores" --out $OUT/rigidity_scaling_h100host.json 2>&1 | quiet ;;
-    solid) timeout ${TS:-150} python bench/solid.py --fcc 100,10000,100000 --methods sdf --device cuda \
-             --voxel ${VOXEL:-0.5} --json $OUT/solid_sdf_cuda.json 2>&1 | quiet ;;
+             --machine "GPU host, $(nproc) CPU cores" --out $OUT/rigidity_scaling_gpuhost.json > $OUT/rigid.log 2>&1
+           log rigid ;;
+    solid) for voxel in ${VOXELS:-1.0:100,10000,100000 0.5:100000}; do  # grid step / radius : strut counts
+             timeout ${TS:-150} python bench/solid.py --fcc ${voxel#*:} --methods sdf --device cuda --voxel ${voxel%%:*} \
+               --json $OUT/solid_sdf_cuda_voxel${voxel%%:*}.json > $OUT/solid_${voxel%%:*}.log 2>&1; log solid_${voxel%%:*}
+           done ;;
   esac
 done
 echo "=== end $(date +%T)"
