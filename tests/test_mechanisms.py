@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from lattices import grid, perturbed_fcc, with_hinged_flap, with_valence_two
 
-from warp_lattice.analysis.mechanisms import find_mechanisms, rigid_motions
+from warp_lattice.analysis.mechanisms import RESIDUAL_TOL, find_mechanisms, rigid_motions
 from warp_lattice.analysis.rigidity import rigidity_analysis, rigidity_matrix
 from warp_lattice.lattice import Lattice
 from warp_lattice.references import reference_lattice
@@ -64,3 +64,33 @@ def test_an_unconnected_lattice_and_a_bad_method():
     assert find_mechanisms(lat).count == 9 - 6
     with pytest.raises(ValueError, match="unknown mechanism method"):
         find_mechanisms(lat, method="qr")
+
+
+def test_the_multilevel_preconditioner_is_symmetric_positive_definite_over_several_levels():
+    from warp_lattice.analysis import mechanisms
+
+    lat, _ = with_valence_two(perturbed_fcc(6), 2)
+    r = rigidity_matrix(lat)
+    lmax = float(np.linalg.eigvalsh((r.T @ r).toarray())[-1])
+    op = mechanisms.multilevel_preconditioner(lat, r, lmax, aggregate_nodes=4, level_ratio=3, coarse_direct=12)
+    assert op.levels >= 3  # block Jacobi on two levels at least, the exact solve at the last
+    m = op.matmat(np.eye(3 * lat.n_nodes))
+    assert np.allclose(m, m.T, atol=1e-10 * np.abs(m).max())
+    assert np.linalg.eigvalsh((m + m.T) / 2).min() > 0
+
+
+def test_mechanisms_are_found_through_several_levels_as_the_dense_method_finds_them(monkeypatch):
+    import functools
+
+    from warp_lattice.analysis import mechanisms
+
+    lat, planted = with_valence_two(perturbed_fcc(9), 3)
+    deep = functools.partial(mechanisms.multilevel_preconditioner, aggregate_nodes=10, level_ratio=4, coarse_direct=60)
+    monkeypatch.setattr(mechanisms, "multilevel_preconditioner", deep)
+    m = find_mechanisms(lat, method="lobpcg")
+    dense = find_mechanisms(lat, method="dense", dense_max_nodes=10_000)
+    assert m.count == dense.count == 3 and m.exact
+    moved = np.linalg.norm(m.basis.reshape(lat.n_nodes, 3, -1), axis=(1, 2))
+    assert set(np.argsort(moved)[-3:]) == set(planted)
+    # the same null space, within the bound residual / gap on the angle between them (1e-6 / 3.5e-3 here)
+    assert np.abs(dense.basis - m.basis @ (m.basis.T @ dense.basis)).max() < RESIDUAL_TOL / m.next_value

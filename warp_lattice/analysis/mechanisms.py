@@ -11,11 +11,13 @@ Two methods (``method="auto"`` picks by size):
   rounding (about 1e-15 lambda_max, far below the threshold).
 * ``"lobpcg"`` (larger): the smallest eigenpairs of K = R^T R by SciPy's block eigensolver
   (``scipy.sparse.linalg.lobpcg``), matrix-free (K v = R^T (R v)), constrained to the complement of the rigid-body
-  motions, preconditioned by a two-level method: the rigid-body motions of spatial aggregates of about
-  ``AGGREGATE_NODES`` nodes as a coarse space (its Galerkin matrix factorised once by SuperLU) plus the 3 x 3 block
-  diagonal of K. The block starts at ``INITIAL_BLOCK`` vectors (more where 3N - E says there are more mechanisms)
-  and doubles while every one of them is a mechanism; where it would pass a fifth of 3N (a tenth when it grows), the
-  dense method answers instead (SciPy's LOBPCG would then solve densely, without the constraints).
+  motions, preconditioned by an additive multilevel method (:func:`multilevel_preconditioner`): the 3 x 3 block
+  diagonal of K plus, at each level, the rigid-body motions of spatial aggregates (about ``AGGREGATE_NODES`` nodes,
+  then ``LEVEL_RATIO`` times as many at each coarser level), with a block Jacobi of each level's Galerkin matrix
+  and an exact solve at the coarsest (at most ``COARSE_DIRECT`` columns); its cost grows linearly with N. The
+  block starts at ``INITIAL_BLOCK`` vectors (more where 3N - E says there are more mechanisms) and doubles while
+  every one of them is a mechanism; where it would pass a fifth of 3N (a tenth when it grows), the dense method
+  answers instead (SciPy's LOBPCG would then solve densely, without the constraints).
 
 The tolerance, one for both: a unit motion v is a mechanism when ``|R v|^2 <= ZERO_TOL * lambda_max`` (lambda_max
 the largest eigenvalue of K; singular values below 1e-4 sigma_max). The iterative method stops when each Ritz pair
@@ -46,6 +48,8 @@ MAX_BLOCK = 512
 MAX_ITERATIONS = 600
 CHUNK = 15
 AGGREGATE_NODES = 40
+LEVEL_RATIO = 8
+COARSE_DIRECT = 6000
 
 
 @dataclass(frozen=True)
@@ -161,7 +165,7 @@ def _iterative(lattice: Lattice, r: sp.csr_matrix, rigid: np.ndarray, zero_tol: 
     rng = np.random.default_rng(seed)
     lmax = float(eigsh(op, k=1, which="LA", tol=1e-3, ncv=20, return_eigenvectors=False,
                        v0=rng.standard_normal(ncols))[0])
-    precond = two_level_preconditioner(lattice, r, lmax)
+    precond = multilevel_preconditioner(lattice, r, lmax)
     x = rng.standard_normal((ncols, block))
     its, exact = 0, False
     while True:
@@ -192,14 +196,20 @@ def _iterative(lattice: Lattice, r: sp.csr_matrix, rigid: np.ndarray, zero_tol: 
     return basis, np.clip(lam[zero] / lmax, 0.0, None), lmax, nxt, exact, its
 
 
-def two_level_preconditioner(lattice: Lattice, r: sp.csr_matrix, lmax: float,
-                             aggregate_nodes: int = AGGREGATE_NODES) -> LinearOperator:
-    """An SPD approximate inverse of K = R^T R: coarse correction on aggregates' rigid motions + 3 x 3 block Jacobi.
+def multilevel_preconditioner(lattice: Lattice, r: sp.csr_matrix, lmax: float,
+                              aggregate_nodes: int = AGGREGATE_NODES, level_ratio: int = LEVEL_RATIO,
+                              coarse_direct: int = COARSE_DIRECT) -> LinearOperator:
+    """An SPD approximate inverse of K = R^T R: additive over the scales, 3 x 3 block Jacobi on the nodes plus, at
+    each level, the rigid-body motions of spatial aggregates.
 
-    Aggregates are the nodes of the cells of a grid over the bounding box with about ``aggregate_nodes`` nodes a
-    cell; each contributes the orthonormalised rigid-body motions of its nodes (up to 6 columns) to P, and the
-    coarse matrix P^T K P + 1e-6 lambda_max I is factorised once. The block diagonal is shifted by
-    1e-3 lambda_max. Both shifts keep the operator positive definite on mechanisms, where K is singular.
+    Level 1 aggregates the nodes of grid cells of about ``aggregate_nodes`` nodes, each later level cells of
+    ``level_ratio`` times as many. Each level contributes P_l S_l P_l^T, where P_l's columns are the orthonormalised
+    rigid-body motions of each aggregate's nodes (up to 6 a cell) and S_l approximates (P_l^T K P_l)^-1: its 6 x 6
+    block Jacobi, shifted by 1e-3 lambda_max, while the level has more than ``coarse_direct`` columns, and its
+    exact inverse (factorised once by SuperLU, shifted by 1e-6 lambda_max) at the last, coarsest level. Every term is
+    positive definite, so their sum is, also on the mechanisms where K is singular. The cost of an application and
+    of the set-up grows linearly with N (a single factorised coarse level, as before, grew much faster: its
+    factorisation alone took most of the time at 1e5 nodes and did not finish at 1e6).
     """
     p, e = lattice.positions, lattice.edges.astype(np.int64)
     n = len(p)
@@ -210,23 +220,59 @@ def two_level_preconditioner(lattice: Lattice, r: sp.csr_matrix, lmax: float,
     np.add.at(diag, e[:, 0], uu)
     np.add.at(diag, e[:, 1], uu)
     inv = np.linalg.inv(diag + 1e-3 * lmax * np.eye(3))
-    prolong = _aggregate_motions(p, aggregate_nodes)
-    kc = (r @ prolong)
-    kc = (kc.T @ kc + 1e-6 * lmax * sp.identity(prolong.shape[1])).tocsc()
-    lu = splu(kc)
+    levels = []
+    size = float(aggregate_nodes)
+    while True:
+        prolong, starts = _aggregate_motions(p, size)
+        rp = (r @ prolong).tocsc()
+        coarse = (rp.T @ rp).tocsr()
+        cols = prolong.shape[1]
+        last = cols <= coarse_direct or len(starts) <= 2
+        if last:
+            solve = splu((coarse + 1e-6 * lmax * sp.identity(cols)).tocsc()).solve
+        else:
+            solve = _block_jacobi(coarse, starts, 1e-3 * lmax).__matmul__
+        levels.append((prolong.tocsr(), prolong.T.tocsr(), solve))
+        if last:
+            break
+        size *= level_ratio
 
     def apply(x):
         x = np.asarray(x)
         xx = x.reshape(-1, 1) if x.ndim == 1 else x
-        out = prolong @ lu.solve(np.asarray(prolong.T @ xx)) + np.einsum("nij,njk->nik", inv,
-                                                                          xx.reshape(n, 3, -1)).reshape(3 * n, -1)
+        out = np.einsum("nij,njk->nik", inv, xx.reshape(n, 3, -1)).reshape(3 * n, -1)
+        for prolong, restrict, solve in levels:
+            out += prolong @ np.asarray(solve(np.asarray(restrict @ xx)))
         return out.ravel() if x.ndim == 1 else out
 
-    return LinearOperator((3 * n, 3 * n), matvec=apply, matmat=apply, dtype=np.float64)
+    op = LinearOperator((3 * n, 3 * n), matvec=apply, matmat=apply, dtype=np.float64)
+    op.levels = len(levels)
+    return op
 
 
-def _aggregate_motions(p: np.ndarray, aggregate_nodes: int) -> sp.csr_matrix:
-    """(3N, C) sparse: per grid cell, an orthonormal basis of the rigid-body motions of its nodes."""
+def _block_jacobi(coarse: sp.csr_matrix, starts: np.ndarray, shift: float) -> sp.csr_matrix:
+    """The inverse of ``coarse``'s diagonal blocks (columns ``starts[k]:starts[k+1]``, at most 6), each shifted."""
+    cols = coarse.shape[0]
+    block = np.repeat(np.arange(len(starts) - 1), np.diff(starts))
+    local = np.arange(cols) - starts[block]
+    c = coarse.tocoo()
+    keep = block[c.row] == block[c.col]
+    dense = np.zeros((len(starts) - 1, 6, 6))
+    dense[block[c.row[keep]], local[c.row[keep]], local[c.col[keep]]] = c.data[keep]
+    width = np.diff(starts)
+    pad = np.arange(6)[None, :] >= width[:, None]  # unused slots of blocks under 6 columns: identity
+    dense += shift * np.eye(6) + pad[:, :, None] * np.eye(6)[None]
+    inverse = np.linalg.inv(dense)
+    rows = np.repeat(np.arange(cols), width[block])
+    cols_ = starts[block][:, None] + np.arange(6)[None, :]
+    mask = np.arange(6)[None, :] < width[block][:, None]
+    values = inverse[block, local][mask]
+    return sp.csr_matrix((values, (rows, cols_[mask])), shape=(cols, cols))
+
+
+def _aggregate_motions(p: np.ndarray, aggregate_nodes: float) -> tuple[sp.csr_matrix, np.ndarray]:
+    """(3N, C) sparse, per grid cell an orthonormal basis of the rigid-body motions of its nodes; and (cells + 1,)
+    the first column of each cell (its columns are contiguous)."""
     n = len(p)
     lo, hi = p.min(axis=0), p.max(axis=0)
     extent = np.maximum(hi - lo, 1e-12 * max(float(np.abs(p).max()), 1.0))
@@ -237,7 +283,7 @@ def _aggregate_motions(p: np.ndarray, aggregate_nodes: int) -> sp.csr_matrix:
     _, agg = np.unique(ijk[:, 0] * (1 << 42) + ijk[:, 1] * (1 << 21) + ijk[:, 2], return_inverse=True)
     order = np.argsort(agg, kind="stable")
     bounds = np.flatnonzero(np.diff(agg[order])) + 1
-    rows, cols, vals, col = [], [], [], 0
+    rows, cols, vals, starts, col = [], [], [], [0], 0
     for idx in np.split(order, bounds):
         q = (p[idx] - p[idx].mean(axis=0)) / h
         b = np.zeros((3 * len(idx), 6))
@@ -251,4 +297,6 @@ def _aggregate_motions(p: np.ndarray, aggregate_nodes: int) -> sp.csr_matrix:
         cols.append(np.tile(np.arange(col, col + w.shape[1]), len(dof)))
         vals.append(w.ravel())
         col += w.shape[1]
-    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, col))
+        starts.append(col)
+    matrix = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, col))
+    return matrix, np.asarray(starts)
