@@ -211,3 +211,33 @@ def test_view_of_an_export_folder_and_of_a_missing_file(tmp_path, capsys):
     assert cli.main(["view", str(tmp_path / "nothing.json")]) == cli.EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "does not exist" in err[0]
+
+
+def test_dear_struts_space_their_own_refreshes_not_the_positions_updates():
+    """100,000 nodes on a GPU: an iteration 0.12 ms, the positions 2.2 ms, the struts 118 ms (bench/view_overhead.py
+    on an H200): the positions still go at least 5 times a second, the struts come every few seconds, and the whole
+    keeps within the budget."""
+    clock = _Clock()
+    feed = LiveFeed(rate=10.0, budget=0.04, clock=clock, stop_signal=False)
+    feed._t0 = 0.0
+    struts_at = []
+
+    def positions():
+        clock.t += 0.0022
+        return np.zeros((1, 3))
+
+    def springs():
+        struts_at.append(clock.t)
+        clock.t += 0.118
+        return np.zeros((0, 2), np.int32)
+
+    while clock.t < 60.0:  # a minute of the run
+        clock.t += 0.00012
+        if feed.due():
+            feed.tick(1, _Ctrl, _Stats, 1.0, 0.0, 0.0, positions, springs)
+    assert feed.handed >= 5 * clock.t
+    assert feed.spent <= 0.04 * (clock.t - feed.spent) + 0.118 + 0.0022
+    gaps = np.diff(struts_at)
+    assert len(struts_at) >= 8 and np.median(gaps) < 8.0 and gaps.max() < 15.0  # every few seconds (the first
+    # waits longest: the positions take half the budget from the start, and the first struts' cost is repaid first)
+    assert abs(feed.spent_positions + 0.118 * len(struts_at) - feed.spent) < 1e-6

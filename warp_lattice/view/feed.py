@@ -4,8 +4,10 @@
 envelope at the start and the final lattice at the end). Between iterations the loop asks :meth:`LiveFeed.due`
 (a clock read); when it is due, :meth:`LiveFeed.tick` copies the positions (and the struts, when their cost fits)
 into the slot, replacing what the server has not taken yet: the loop never waits for the browser. What the
-hand-overs cost is kept within ``budget`` of the run's time: at most ``rate`` a second, fewer when one costs more
-(large lattices), and the struts are refreshed less often than the positions when they are the dearer part.
+hand-overs cost is kept within ``budget`` of the run's time: the positions at most ``rate`` a second and within
+half the budget on their own (fewer a second only where copying them is dear), the struts refreshed from what the
+positions leave of it. So a strut refresh dearer than the rest (a spring pass of its own at 100,000 nodes: 120 ms
+against 2 ms on a GPU) spaces the refreshes of the struts, never the updates of the positions.
 
 Pause holds the loop between iterations in short waits, so signals still reach the run; stop sends the process
 SIGINT, the same clean interrupt as Ctrl-C (the run finishes the iteration, writes whole files, reports
@@ -46,6 +48,8 @@ class LiveFeed(Recorder):
         self.press = None
         self.spent = 0.0
         """Seconds the hand-overs took, in the loop."""
+        self.spent_positions = 0.0
+        """Of which the positions' copies (the rest: the struts')."""
         self.handed = 0
         self._t0 = None
         self._next = 0.0
@@ -90,7 +94,9 @@ class LiveFeed(Recorder):
         if start >= self._next or paused:
             elapsed = max(start - (self._t0 if self._t0 is not None else start), 1e-9)
             x = positions()
-            if self._edges is None or paused or self.spent + self._edge_cost <= self.budget * elapsed:
+            self.spent_positions += self.clock() - start
+            if self._edges is None or paused or (self.spent + self.clock() - start + self._edge_cost
+                                                 <= self.budget * elapsed):
                 t = self.clock()
                 self._edges, self._edges_iteration = springs(), iteration
                 self._edge_cost = self.clock() - t
@@ -103,8 +109,9 @@ class LiveFeed(Recorder):
             self._put(Frame(x, self._edges, iteration, self._edges_iteration, pad, inset, info))
             self.spent += self.clock() - start
             self.handed += 1
-            # the next one: at least an interval on, and late enough that the hand-overs keep within the budget
-            self._next = start + max(self.interval, self.spent / self.budget - elapsed)
+            # the next one: at least an interval on, and late enough that the positions keep within half the budget
+            # (the struts are refreshed above only while the whole keeps within it)
+            self._next = start + max(self.interval, self.spent_positions / (0.5 * self.budget) - elapsed)
         if paused:
             self._hold(stopped)
 
