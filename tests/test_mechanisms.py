@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from lattices import grid, perturbed_fcc, with_hinged_flap, with_valence_two
 
-from warp_lattice.analysis.mechanisms import RESIDUAL_TOL, find_mechanisms, rigid_motions
+from warp_lattice.analysis.mechanisms import QUOTIENT_TOL, RESIDUAL_TOL, find_mechanisms, rigid_motions
 from warp_lattice.analysis.rigidity import rigidity_analysis, rigidity_matrix
 from warp_lattice.lattice import Lattice
 from warp_lattice.references import reference_lattice
@@ -92,5 +92,7 @@ def test_mechanisms_are_found_through_several_levels_as_the_dense_method_finds_t
     assert m.count == dense.count == 3 and m.exact
     moved = np.linalg.norm(m.basis.reshape(lat.n_nodes, 3, -1), axis=(1, 2))
     assert set(np.argsort(moved)[-3:]) == set(planted)
-    # the same null space, within the bound residual / gap on the angle between them (1e-6 / 3.5e-3 here)
-    assert np.abs(dense.basis - m.basis @ (m.basis.T @ dense.basis)).max() < RESIDUAL_TOL / m.next_value
+    # the same null space, within the bound residual / gap on the angle between them (the residual: at most
+    # RESIDUAL_TOL, or sqrt(QUOTIENT_TOL) where the Ritz value settled the pair; over a gap of 3.5e-3 here)
+    bound = max(RESIDUAL_TOL, QUOTIENT_TOL**0.5) / m.next_value
+    assert np.abs(dense.basis - m.basis @ (m.basis.T @ dense.basis)).max() < bound

@@ -22,8 +22,11 @@ Two methods (``method="auto"`` picks by size):
 The tolerance, one for both: a unit motion v is a mechanism when ``|R v|^2 <= ZERO_TOL * lambda_max`` (lambda_max
 the largest eigenvalue of K; singular values below 1e-4 sigma_max). The iterative method stops when each Ritz pair
 up to the first non-zero one is either a mechanism whose residual |K v - theta v| is at most
-``RESIDUAL_TOL * lambda_max`` or lies above the threshold by more than its residual (an eigenvalue lies within the
-residual of every Ritz value); ``exact`` is False when it stopped at ``MAX_ITERATIONS`` or ``MAX_BLOCK`` instead.
+``RESIDUAL_TOL * lambda_max`` or whose Ritz value is at most ``QUOTIENT_TOL * lambda_max`` (the k-th Ritz value bounds
+the k-th eigenvalue from above, so the count is certain, and the residual is then at most sqrt(theta lambda_max),
+3e-5 lambda_max: on a million nodes the residuals fall far more slowly than the Ritz values), or lies above the
+threshold by more than its residual (an eigenvalue lies within the residual of every Ritz value); ``exact`` is False
+when it stopped at ``MAX_ITERATIONS`` or ``MAX_BLOCK`` instead.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from .rigidity import rigidity_matrix, trivial_motions
 DENSE_MAX_NODES = 400
 ZERO_TOL = 1e-8
 RESIDUAL_TOL = 1e-6
+QUOTIENT_TOL = 1e-9
 INITIAL_BLOCK = 8
 MAX_BLOCK = 512
 MAX_ITERATIONS = 600
@@ -184,7 +188,9 @@ def _iterative(lattice: Lattice, r: sp.csr_matrix, rigid: np.ndarray, zero_tol: 
             x, block = np.hstack([v, rng.standard_normal((ncols, grow))]), block + grow
             continue
         first = int(np.argmin(zero)) if not zero.all() else len(lam)
-        settled = bool(np.all(res[:first] <= residual_tol * lmax)) and (
+        # a mechanism pair is settled by its residual, or by a Rayleigh quotient so far below the threshold that
+        # the count is certain (min-max) and the residual bounded anyway: |K v - theta v|^2 <= lambda_max theta
+        settled = bool(np.all((res[:first] <= residual_tol * lmax) | (lam[:first] <= QUOTIENT_TOL * lmax))) and (
             first == len(lam) or lam[first] - res[first] > zero_tol * lmax)
         if settled or its >= max_iterations:
             exact = settled and first < len(lam)
@@ -220,6 +226,7 @@ def multilevel_preconditioner(lattice: Lattice, r: sp.csr_matrix, lmax: float,
     np.add.at(diag, e[:, 0], uu)
     np.add.at(diag, e[:, 1], uu)
     inv = np.linalg.inv(diag + 1e-3 * lmax * np.eye(3))
+    jacobi = sp.bsr_matrix((inv, np.arange(n), np.arange(n + 1)), shape=(3 * n, 3 * n)).tocsr()
     levels = []
     size = float(aggregate_nodes)
     while True:
@@ -240,7 +247,7 @@ def multilevel_preconditioner(lattice: Lattice, r: sp.csr_matrix, lmax: float,
     def apply(x):
         x = np.asarray(x)
         xx = x.reshape(-1, 1) if x.ndim == 1 else x
-        out = np.einsum("nij,njk->nik", inv, xx.reshape(n, 3, -1)).reshape(3 * n, -1)
+        out = jacobi @ xx
         for prolong, restrict, solve in levels:
             out += prolong @ np.asarray(solve(np.asarray(restrict @ xx)))
         return out.ravel() if x.ndim == 1 else out
