@@ -95,5 +95,22 @@ def test_the_summary_line_says_what_was_done():
     assert line == "rank 54 -> 75 of 75 needed: 21 struts added for 21 mechanisms, 1.41-1.41 mean lengths [dense]"
     stuck = brace(Lattice(np.vstack([grid(2).positions, grid(2).positions + [5000.0, 0, 0]]),
                           np.vstack([grid(2).edges, grid(2).edges + 8])), max_radius=2.0)
-    assert bracing_line({"braced": True, **stuck.as_dict()}).endswith("6 mechanisms left (no candidate within 2 "
-                                                                      "mean lengths)")
+    assert stuck.unbraced_reason == "none_independent"
+    assert bracing_line({"braced": True, **stuck.as_dict()}).endswith(
+        "6 mechanisms left: no strut between nodes within reach removes it (each lies in the span of the struts "
+        "there) (candidates within 2 mean lengths)")
+
+
+def test_a_flat_frame_with_every_pair_joined_is_reported_as_flat():
+    """The 4-node population run of seed 4 ends with its nodes at four corners of the cube in one diagonal plane,
+    all six pairs joined: rank 5 of 6, one flex out of the plane that no strut between its nodes can remove."""
+    from warp_lattice.progress import bracing_line
+
+    p = np.array([[500.0, 500, 500], [-500, -500, -500], [-500, -500, 500], [500, 500, -500]])
+    flat = Lattice(p, np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]]))
+    b = brace(flat)
+    assert (b.before["rank"], b.unbraced, len(b.added), b.unbraced_reason) == (5, 1, 0, "all_joined")
+    assert b.as_dict()["unbraced_reason"] == "all_joined" and not b.as_dict()["rigid"]
+    assert "a frame flat or straight there flexes out of its plane" in bracing_line({"braced": True, **b.as_dict()})
+    lifted = Lattice(p + [[0, 0, 0], [0, 0, 0], [0, 0, 0], [100.0, -100.0, 0]], flat.edges)  # off the plane: rigid
+    assert brace(lifted).unbraced == 0

@@ -29,6 +29,15 @@ from scipy.spatial import cKDTree
 from .analysis.mechanisms import find_mechanisms
 from .lattice import Lattice
 
+REASONS = {
+    "all_joined": "every pair of its moving nodes within reach is a strut already: a frame flat or straight there "
+                  "flexes out of its plane or line, and no strut between its own nodes stiffens that",
+    "none_independent": "no strut between nodes within reach removes it (each lies in the span of the struts there)",
+    "outside": "the struts that would remove it leave the envelope",
+    "weak": "the braces that should remove it are too weak to count at the check's tolerance",
+}
+"""Why mechanisms are left after bracing: the report's ``unbraced_reason`` and the summary's words."""
+
 RADIUS = 1.5
 MAX_RADIUS = 4.0
 EQUAL_TOL = 0.05
@@ -56,7 +65,9 @@ class Bracing:
     over_band: list[int] = field(default_factory=list)
     """Nodes the bracing took past ``valence_max`` (no strut within the band removed their mechanism)."""
     unbraced: int = 0
-    """Mechanisms left (none removed by a candidate within ``max_radius``, or a brace too weak to count)."""
+    """Mechanisms left (none removed by a candidate within ``max_radius``, or a brace too weak to count)..."""
+    unbraced_reason: str | None = None
+    """...and why (:data:`REASONS`), None when none is left."""
     radius: float = 0.0
     """The largest candidate radius used, in mean strut lengths."""
     seconds: float = 0.0
@@ -69,7 +80,8 @@ class Bracing:
                 "rigid": self.after["mechanisms"] == 0 and self.after["exact"], "added": len(self.added),
                 "struts": self.added.tolist(), "lengths": self.lengths.tolist(),
                 "lengths_rel": (self.lengths / s).tolist(), "projections": self.projections.tolist(),
-                "over_band": self.over_band, "unbraced": self.unbraced, "radius": self.radius,
+                "over_band": self.over_band, "unbraced": self.unbraced, "unbraced_reason": self.unbraced_reason,
+                "radius": self.radius,
                 "method": self.before["method"], "tolerance": self.before["tolerance"],
                 "check_before": self.before, "check_after": self.after, "seconds": self.seconds}
 
@@ -82,12 +94,12 @@ def brace(lattice: Lattice, *, valence_max: int = 12, radius: float = RADIUS, ma
     mech = find_mechanisms(lattice, method=method)
     before = mech.summary(lattice.n_nodes)
     mean = float(lattice.lengths().mean()) if lattice.n_edges else _spacing(lattice.positions)
-    current, added, proj, over, used_radius = lattice, [], [], set(), 0.0
+    current, added, proj, over, used_radius, why = lattice, [], [], set(), 0.0, None
     for _ in range(rounds):
         if mech.count == 0:
             break
-        new, scores, hot, r_used, left = _greedy(current, mech.basis, mean, valence_max, radius, max_radius,
-                                                 equal_tol, exit_tol, device)
+        new, scores, hot, r_used, left, why = _greedy(current, mech.basis, mean, valence_max, radius, max_radius,
+                                                      equal_tol, exit_tol, device)
         used_radius = max(used_radius, r_used)
         added += new
         proj += scores
@@ -102,7 +114,7 @@ def brace(lattice: Lattice, *, valence_max: int = 12, radius: float = RADIUS, ma
     lengths = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1) if len(pairs) else np.zeros(0)
     return Bracing(current, pairs, lengths, np.asarray(proj, dtype=np.float64), before,
                    mech.summary(lattice.n_nodes) if added else before, sorted(int(i) for i in over), mech.count,
-                   used_radius, time.perf_counter() - t0)
+                   (why or "weak") if mech.count else None, used_radius, time.perf_counter() - t0)
 
 
 def brace_state(lattice: Lattice, params, device: str = "cpu") -> tuple[dict, Lattice | None]:
@@ -131,7 +143,8 @@ def _spacing(p: np.ndarray) -> float:
 
 def _greedy(lattice: Lattice, basis: np.ndarray, mean: float, valence_max: int, radius: float, max_radius: float,
             equal_tol: float, exit_tol: float, device: str):
-    """(added pairs, their projections, nodes over the band, the radius used, mechanisms left) for one basis."""
+    """(added pairs, their projections, nodes over the band, the radius used, mechanisms left, why (a key of
+    :data:`REASONS`, None when none is left)) for one basis."""
     p, n = lattice.positions, lattice.n_nodes
     u = basis.reshape(n, 3, -1)
     valence = lattice.valence().copy()
@@ -139,14 +152,16 @@ def _greedy(lattice: Lattice, basis: np.ndarray, mean: float, valence_max: int, 
     tree = cKDTree(p)
     envelope = lattice.envelope if lattice.envelope is not None and not lattice.envelope.convex else None
     added, scores, over = [], [], set()
-    rad = radius
+    rad, why = radius, None
     while u.shape[2] > 0:
         pairs, dist, c = _candidates(p, u, tree, joined, rad * mean)
         inside = np.zeros(len(pairs), np.int8)  # 0 not tested, 1 inside, -1 leaves the envelope
+        why = "all_joined" if not len(pairs) else None
         while u.shape[2] > 0 and len(pairs):
             score = np.linalg.norm(c, axis=1) / np.sqrt(2.0)
             ranked = _ranked(pairs, dist, score, valence, valence_max, equal_tol)
             if ranked is None:
+                why = "outside" if (inside < 0).any() else "none_independent"
                 break
             if envelope is not None:
                 untested = ranked[inside[ranked] == 0][:256]
@@ -169,7 +184,7 @@ def _greedy(lattice: Lattice, basis: np.ndarray, mean: float, valence_max: int, 
         if u.shape[2] == 0 or rad >= max_radius:
             break
         rad = min(rad * 1.5, max_radius)
-    return added, scores, over, rad, int(u.shape[2])
+    return added, scores, over, rad, int(u.shape[2]), (why if u.shape[2] else None)
 
 
 def _candidates(p: np.ndarray, u: np.ndarray, tree: cKDTree, joined: set, r: float):
