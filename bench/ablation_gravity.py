@@ -1,13 +1,17 @@
-"""Ablation: the structural test's gravity step (the thesis gives "a small amount of gravity", no number).
+"""Ablation: the structural test's gravity step and its iterations (the thesis gives "a small amount of gravity",
+no number, and 1000 iterations).
 
     python bench/ablation_gravity.py --store results --ratios 1e-5,1e-4,1e-3 --json gravity.json
+    python bench/ablation_gravity.py --store results --ratios 1e-4 --iterations 300,1000,3000 --json iterations.json
 
 The test (Appendix I.10: k = 1/12, no envelope, a floor at the lowest node, 1000 iterations) moves every node by
 a gravity step an iteration; the experiment takes 1e-4 of the mean strut length. This repeats the test on the
 store's lattices (both states of every run; an experiment's --out folder with its runs kept) and on the
 engineered references at each ratio, judges the statements again, and prints per ratio the generated and FCC
 mean |strain| and compressed/tensioned ratio over the counts >= 100 and the verdict of every statement that
-reads the structural test. The store's own ratio reproduces its report (a check of this script).
+reads the structural test. The store's own ratio and iterations reproduce its report (a check of this script).
+Each combination of ``--ratios`` and ``--iterations`` is one row (keyed ``"RATIO"`` at 1000 iterations, as before,
+and ``"RATIO@ITERATIONS"`` otherwise).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--store", required=True, help="an experiment's --out folder, with its runs/ kept")
     ap.add_argument("--ratios", default="1e-5,1e-4,1e-3", help="gravity steps over the mean strut length")
+    ap.add_argument("--iterations", default="1000", help="the test's iterations (comma-separated)")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--json", default="")
     args = ap.parse_args()
@@ -51,13 +56,15 @@ def main() -> int:
     lattices = {(i, s): lattice_from_record(r["states"][s]) for i, r in enumerate(records) for s in STATES
                 if (r.get("states") or {}).get(s, {}).get("lattice")}
     out = {"store": str(args.store), "runs": len(records), "ratios": {}}
-    for ratio in (float(x) for x in args.ratios.split(",")):
+    combos = [(float(r), int(n)) for r in args.ratios.split(",") for n in args.iterations.split(",")]
+    for ratio, iterations in combos:
         t = time.perf_counter()
         for (i, s), lat in lattices.items():
             analysis = records[i]["states"][s].setdefault("analysis", {})
             analysis["structure_dynamic"] = jsonable(dynamic_gravity_test(
-                lat, device=args.device, gravity=default_gravity(lat, ratio), iterations=1000))
-        refs = reference_rows(pop.side, pop.counts, device=args.device, gravity_ratio=ratio)
+                lat, device=args.device, gravity=default_gravity(lat, ratio), iterations=iterations))
+        refs = reference_rows(pop.side, pop.counts, device=args.device, gravity_ratio=ratio,
+                              structure_iterations=iterations)
         ds = pop.dataset(refs)
         verdicts = {v.key: v for v in check_statements(ds)}
         big = [m for m in ds.means if m["state"] == "after_compression" and m["nodes"] >= LARGE_N]
@@ -66,12 +73,14 @@ def main() -> int:
         def mean(rows, key):
             return float(np.nanmean([np.nan if r.get(key) is None else r[key] for r in rows]))
 
-        row = {"generated_strain_pct": mean(big, "strain_pct"), "fcc_strain_pct": mean(fcc, "strain_pct"),
+        row = {"iterations": iterations, "generated_strain_pct": mean(big, "strain_pct"),
+               "fcc_strain_pct": mean(fcc, "strain_pct"),
                "generated_ratio": mean(big, "compression_tension_ratio"),
                "fcc_ratio": mean(fcc, "compression_tension_ratio"), "seconds": time.perf_counter() - t,
                "verdicts": {k: {"verdict": verdicts[k].verdict, "measured": verdicts[k].measured} for k in STRUCTURAL}}
-        out["ratios"][f"{ratio:g}"] = row
-        print(f"\ngravity {ratio:g} of the mean strut length ({row['seconds']:.0f} s): counts >= {LARGE_N}: mean "
+        out["ratios"][f"{ratio:g}" if iterations == 1000 else f"{ratio:g}@{iterations}"] = row
+        print(f"\ngravity {ratio:g} of the mean strut length, {iterations} iterations ({row['seconds']:.0f} s): "
+              f"counts >= {LARGE_N}: mean "
               f"|strain| generated {row['generated_strain_pct']:.4f} %, FCC {row['fcc_strain_pct']:.4f} %; "
               f"compressed/tensioned generated {row['generated_ratio']:.2f}, FCC {row['fcc_ratio']:.2f}", flush=True)
         for k in STRUCTURAL:

@@ -121,3 +121,14 @@ def test_population_of_references(analyses):
     assert c["matrix"][k] > 0.9  # struts grow with nodes
     pca = valence_pca([a["topology"]["valence_histogram"] for a in analyses])
     assert pca["components"].shape[1] == 13  # valences 0..12
+
+
+def test_the_structural_tests_iterations_reach_the_references():
+    """``reference_rows(structure_iterations=...)`` runs the test that long (the iterations ablation): no second
+    ``iterations`` keyword, and a test of 5 iterations has not yet moved the lattice as far as one of 1000."""
+    from warp_lattice.experiment.engineered import reference_rows
+
+    short, default = (reference_rows(1000.0, [27], structure_iterations=k) for k in (5, None))
+    assert [r["kind"] for r in short] == [r["kind"] for r in default]
+    for s, d in zip(short, default, strict=True):
+        assert s["displacement"] < d["displacement"]

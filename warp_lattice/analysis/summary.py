@@ -77,7 +77,7 @@ def analyze_lattice(
         device: Warp device of the dynamic structural test.
         structure, truss, rigidity: compute those sections (False: ``{"skipped": ...}``).
         seed: seed of the surface sampling (conformance).
-        structure_kwargs: extra keyword arguments of ``dynamic_gravity_test`` (e.g. ``gravity``).
+        structure_kwargs: extra keyword arguments of ``dynamic_gravity_test`` (e.g. ``gravity``, ``iterations``).
         truss_kwargs: extra keyword arguments of ``solve_truss``.
         samples: surface samples of conformance.
         bins: histogram bins of the length distributions.
@@ -107,8 +107,8 @@ def analyze_lattice(
     }
     if structure:
         fn, reason = _optional("structure", "dynamic_gravity_test")
-        out["structure_dynamic"] = (fn(lattice, device=device, iterations=1000, **dict(structure_kwargs or {}))
-                                    if fn is not None else {"skipped": reason})
+        kwargs = {"iterations": 1000, **dict(structure_kwargs or {})}
+        out["structure_dynamic"] = fn(lattice, device=device, **kwargs) if fn is not None else {"skipped": reason}
     else:
         out["structure_dynamic"] = {"skipped": "disabled"}
     if truss:

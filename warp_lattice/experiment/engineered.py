@@ -50,13 +50,16 @@ def reference_lattices(side: float, counts: Sequence[int], fcc_layering: str | N
 
 
 def reference_rows(side: float, counts: Sequence[int], device: str = "cpu", fcc_layering: str | None = None,
-                   gravity_ratio: float | None = None) -> list[dict]:
+                   gravity_ratio: float | None = None, structure_iterations: int | None = None) -> list[dict]:
     """One row per reference lattice: ``kind``, ``nodes`` and the columns of :func:`.aggregate.analysis_row`
-    (``gravity_ratio``: the structural test's gravity step over the mean strut length; default the test's)."""
+    (``gravity_ratio``: the structural test's gravity step over the mean strut length, ``structure_iterations`` its
+    iterations; default the test's)."""
     rows = []
     for kind, lattices in reference_lattices(side, counts, fcc_layering).items():
         for n, lat in lattices.items():
             extra = {} if gravity_ratio is None else {"gravity": default_gravity(lat, gravity_ratio)}
+            if structure_iterations is not None:
+                extra["iterations"] = int(structure_iterations)
             a = analyze_lattice(lat, device=device, truss=False, rigidity=False, samples=2000,
                                 structure_kwargs=extra)
             rows.append({"kind": kind, "nodes": n, **analysis_row(a, n)})

@@ -47,6 +47,7 @@ FCC = "ablations/fcc_orientation: FCC in close-packed layers, square layers and 
 C_D = "ablations/c_D_seed1: c_D 1.05, 1.15 and 1.25, one seed of the population"
 PCA = "ablations/pca: the valence PCA over fractions and node counts, from 4, 30 and 100 nodes"
 GRAVITY = "ablations/gravity_step: the structural test's gravity step at 1e-5, 1e-4 and 1e-3 of the strut length"
+ITERATIONS = "ablations/structural_iterations: the structural test run 300, 1000 and 3000 iterations"
 
 EXPLANATIONS: dict[str, Explanation] = {
     "laman": Explanation(
@@ -77,11 +78,12 @@ EXPLANATIONS: dict[str, Explanation] = {
     "strain_between": Explanation(
         "d", "FCC's orientation explains most of it: HCP, SCP < generated < FCC holds at 1 % of the counts with "
         "FCC in close-packed layers (the default), at 68 % in square layers and 67 % as the cubic cell, short "
-        "of 75 %; the damping moves it by a few points (3 % and 4 %, one seed); the gravity step not at all",
-        f"{FCC}; {DAMPING}; {GRAVITY}"),
+        "of 75 %; the damping moves it by a few points (3 % and 4 %, one seed); the gravity step and the test's "
+        "iterations not at all", f"{FCC}; {DAMPING}; {GRAVITY}; {ITERATIONS}"),
     "strain_per_node": Explanation(
         "d", "below all three references at 19-23 % of the counts with every FCC orientation, at both dampings "
-        "and at every gravity step from 1e-5 to 1e-3 of the strut length", f"{FCC}; {DAMPING}; {GRAVITY}"),
+        "and at every gravity step from 1e-5 to 1e-3 of the strut length and 300 to 3000 iterations of the test",
+        f"{FCC}; {DAMPING}; {GRAVITY}; {ITERATIONS}"),
     "reference_ratios": Explanation(
         "c", "FCC's compressed/tensioned ratio is a property of its orientation in the cube: 1.02 in "
         "close-packed layers, 1.68 in square layers, 2.00 as the cubic cell; the thesis's 1.75 fits a cubic "
@@ -93,13 +95,13 @@ EXPLANATIONS: dict[str, Explanation] = {
         "cubic cell", FCC),
     "nodes_most_correlated": Explanation(
         "d", "the thesis's own table does not give Nodes 6/8 either: counted from its values at |r| > 0.7 Nodes "
-        "has 5/8, as five other measures have; here Strain has 4/8 and Nodes 3/8 at both dampings and every "
-        "gravity step tried",
-        "thesis figure 32 against its printed (k/8); statements.py THESIS_PRINTED_GOOD; " + GRAVITY),
+        "has 5/8, as five other measures have; here Strain has 4/8 and Nodes 3/8 at both dampings, every "
+        "gravity step and every length of the test tried",
+        f"thesis figure 32 against its printed (k/8); statements.py THESIS_PRINTED_GOOD; {GRAVITY}; {ITERATIONS}"),
     "correlation_pattern": Explanation(
         "d", "26 of the 36 pairs fall on the thesis's side of |r| = 0.7 at damping 0.95 and 24 at 0.99 (one seed), "
         "short of 29; the gravity step, which scales the strain and displacement columns, leaves it at 24 from "
-        "1e-5 to 1e-3", f"{DAMPING}; {GRAVITY}"),
+        "1e-5 to 1e-3, and so do 300 and 3000 iterations of the test", f"{DAMPING}; {GRAVITY}; {ITERATIONS}"),
 }
 
 
