@@ -235,3 +235,15 @@ def test_the_report_names_the_pace():
     assert line.startswith("- Pace: `spacing` (l0 0.001 s, equilibrium speed 0.0001 s and pad 0.01 s")
     d = Params().to_dict()
     assert "the thesis's" in _pace_line(d["controller"], d["compression"])
+
+
+def test_the_report_says_why_a_braced_run_is_not_rigid():
+    from warp_lattice.experiment.report import _bracing_lines
+
+    rigid = {"braced": True, "mechanisms_before": 1, "added": 1, "rigid": True, "lengths_rel": [1.3]}
+    flat = {"braced": True, "mechanisms_before": 1, "added": 0, "rigid": False, "lengths_rel": [],
+            "unbraced_reason": "all_joined"}
+    (line,) = _bracing_lines([{"bracing": rigid}, {"bracing": flat}, {"bracing": dict(flat)}])
+    assert "1 of 3 rigid after (not: 2 runs: every pair of its moving nodes within reach is a strut already" in line
+    (line,) = _bracing_lines([{"bracing": rigid}])
+    assert line.endswith("1 of 1 rigid after.")

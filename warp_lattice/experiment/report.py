@@ -71,7 +71,18 @@ def _bracing_lines(recs) -> list[str]:
         added = [x for b in braced for x in b.get("lengths_rel") or []]
         span = f", {min(added):.2f}-{max(added):.2f} mean strut lengths" if added else ""
         line += (f"; braced: {sum(b['added'] for b in braced)} struts added{span}, "
-                 f"{sum(1 for b in braced if b['rigid'])} of {len(braced)} rigid after.")
+                 f"{sum(1 for b in braced if b['rigid'])} of {len(braced)} rigid after")
+        left = [b for b in braced if not b["rigid"]]
+        if left:
+            from ..bracing import REASONS
+
+            reasons: dict[str, int] = {}
+            for b in left:
+                key = b.get("unbraced_reason") or "not recorded"
+                reasons[key] = reasons.get(key, 0) + 1
+            line += " (not: " + "; ".join(f"{k} run{'s' if k != 1 else ''}: {REASONS.get(r, r)}"
+                                        for r, k in sorted(reasons.items())) + ")"
+        line += "."
     else:
         line += "; not braced (structure.brace = false)."
     return [line]
