@@ -8,7 +8,8 @@
 #   carry .wgpu_a: rm -rf ~/wcache && mkdir -p ~/wcache && cp .wgpu_a/p ~/wcache/a
 #   carry .wgpu_b .wgpu_d: cp .wgpu_b/p ~/wcache/b && cp .wgpu_d/p ~/wcache/extra
 #   carry .wgpu_c .wgpu_clang: bash bench/device_round10.sh pace
-#   later calls on the warm machine: bash bench/device_round10.sh tests,view | rigid,solid
+#   later calls on the warm machine: bash bench/device_round10.sh tests,view | rigid,solid | determinism (alone:
+#   deterministic mode recompiles the spring module for each doubling of its record bound, minutes on a fresh machine)
 # Each mode writes its JSON and its whole output (MODE.log) under $OUT as it goes, and prints the log's last lines
 # when it ends; a mode cut off by its timeout, or a call cut off by its limit, keeps what it wrote there.
 set -u
@@ -26,8 +27,10 @@ for mode in ${1//,/ }; do
     none) ;;
     pace) timeout ${TP:-540} python bench/converge.py --device cuda --sizes ${SIZES:-100,10000,100000,1000000} \
             --pace spacing,thesis --json $OUT/converge_paces_cuda.json > $OUT/pace.log 2>&1; log pace ;;
-    tests) timeout ${T1:-260} python -m pytest -q -p no:cacheprovider --continue-on-collection-errors -k "cuda" tests \
-             > $OUT/tests.log 2>&1; log tests 25 ;;
+    tests) timeout ${T1:-260} python -m pytest -q -rfE -p no:cacheprovider --continue-on-collection-errors \
+             -k "cuda and not real_deterministic" tests > $OUT/tests.log 2>&1; log tests 25 ;;
+    determinism) timeout ${TD:-500} python -m pytest -q -rfE -p no:cacheprovider -k real_deterministic \
+             tests/test_deterministic_records.py > $OUT/determinism.log 2>&1; log determinism 25 ;;  # recompiles
     view) timeout ${TV:-150} python bench/view_overhead.py --device cuda --no-browser --nodes 1000 --iterations 8000 \
             --large 100000 --large-iterations 400 --large-seconds ${LS:-10} --json $OUT/view_overhead_cuda.json \
             > $OUT/view.log 2>&1; log view ;;

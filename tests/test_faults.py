@@ -466,14 +466,21 @@ def test_a_signal_in_the_last_iteration_leaves_a_converged_run_converged(tmp_pat
 
 
 def test_a_signal_during_analyze(tmp_path):
-    (tmp_path / "l.json").write_text(json.dumps({"positions": np.random.default_rng(1).random((400, 3)).tolist(),
-                                                 "edges": [[i, i + 1] for i in range(399)]}))
-    proc = subprocess.Popen([*CLI, "analyze", "l.json"], cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    time.sleep(1.5)
-    proc.send_signal(signal.SIGTERM)
-    out, err = proc.communicate(timeout=120)
+    # a chain of 1,200 nodes: its rank check (dense: 3,597 mechanisms) keeps the analysis busy for a second or two
+    (tmp_path / "l.json").write_text(json.dumps({"positions": np.random.default_rng(1).random((1200, 3)).tolist(),
+                                                 "edges": [[i, i + 1] for i in range(1199)]}))
+    for delay in (1.5, 3.0, 6.0):
+        proc = subprocess.Popen([*CLI, "analyze", "l.json"], cwd=tmp_path, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=120)
+        if proc.returncode != -signal.SIGTERM:
+            break
+        # killed by the platform's default action: on a loaded machine the interpreter had not yet reached the
+        # package (which defers signals from its first import; test_a_signal_during_start_up covers that), so the
+        # signal came before any command of ours: try again later in the start-up
     if proc.returncode == 0:
         pytest.skip("the analysis ended before the signal")
-    assert proc.returncode == 143 and clean(err)
+    assert proc.returncode == 143 and clean(err), (proc.returncode, err)
     assert err.strip().splitlines()[-1] == "warp-lattice: interrupted by SIGTERM"
