@@ -74,12 +74,11 @@ def _bracing_lines(recs) -> list[str]:
                  f"{sum(1 for b in braced if b['rigid'])} of {len(braced)} rigid after")
         left = [b for b in braced if not b["rigid"]]
         if left:
+            from collections import Counter
+
             from ..bracing import REASONS
 
-            reasons: dict[str, int] = {}
-            for b in left:
-                key = b.get("unbraced_reason") or "not recorded"
-                reasons[key] = reasons.get(key, 0) + 1
+            reasons = Counter(b.get("unbraced_reason") or "not recorded" for b in left)
             line += " (not: " + "; ".join(f"{k} run{'s' if k != 1 else ''}: {REASONS.get(r, r)}"
                                         for r, k in sorted(reasons.items())) + ")"
         line += "."

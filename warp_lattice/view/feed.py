@@ -28,6 +28,8 @@ RATE = 10.0
 """Hand-overs a second at most."""
 BUDGET = 0.04
 """The share of the run's time the hand-overs may take."""
+POSITIONS_SHARE = 0.5
+"""The part of the budget the positions' copies may take on their own; the struts refresh from the rest."""
 
 
 class LiveFeed(Recorder):
@@ -94,9 +96,9 @@ class LiveFeed(Recorder):
         if start >= self._next or paused:
             elapsed = max(start - (self._t0 if self._t0 is not None else start), 1e-9)
             x = positions()
-            self.spent_positions += self.clock() - start
-            if self._edges is None or paused or (self.spent + self.clock() - start + self._edge_cost
-                                                 <= self.budget * elapsed):
+            copied = self.clock() - start
+            self.spent_positions += copied
+            if self._edges is None or paused or self.spent + copied + self._edge_cost <= self.budget * elapsed:
                 t = self.clock()
                 self._edges, self._edges_iteration = springs(), iteration
                 self._edge_cost = self.clock() - t
@@ -109,9 +111,9 @@ class LiveFeed(Recorder):
             self._put(Frame(x, self._edges, iteration, self._edges_iteration, pad, inset, info))
             self.spent += self.clock() - start
             self.handed += 1
-            # the next one: at least an interval on, and late enough that the positions keep within half the budget
-            # (the struts are refreshed above only while the whole keeps within it)
-            self._next = start + max(self.interval, self.spent_positions / (0.5 * self.budget) - elapsed)
+            # the next one: at least an interval on, and late enough that the positions keep within their share of
+            # the budget (the struts are refreshed above only while the whole keeps within it)
+            self._next = start + max(self.interval, self.spent_positions / (POSITIONS_SHARE * self.budget) - elapsed)
         if paused:
             self._hold(stopped)
 
