@@ -139,11 +139,14 @@ def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0)
         springs_t.append(time.perf_counter() - t)
     view = LatticeView(port=free_port())
     view.set_envelope(envelope)
-    show_t = []
+    show_t, nodes_t = [], []
     for _ in range(3):
         t = time.perf_counter()
         view.show(Frame(x, edges, 1, 1, pad), ["bench"])
         show_t.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        view.show(Frame(x, edges, 1, 1, pad), ["bench"], struts=False)
+        nodes_t.append(time.perf_counter() - t)
     shown = dict(view.shown)
     view.close()
     it_s = statistics.median(steps[1:] if len(steps) > 1 else steps)
@@ -156,10 +159,11 @@ def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0)
     wp.synchronize_device(run.stepper.device)
     per_iteration = (time.perf_counter() - t) / iterations
     blocks = _watched_blocks(run, l0, pad, mean_valence, max(iterations, math.ceil(block_seconds / per_iteration)))
-    pos_s, springs_s, show_s = (statistics.median(v) for v in (pos_t, springs_t, show_t))
+    pos_s, springs_s, show_s, nodes_s = (statistics.median(v) for v in (pos_t, springs_t, show_t, nodes_t))
     return {"nodes": nodes, "struts": int(len(edges)), "average_valence": 2.0 * len(edges) / nodes,
             "iteration_s": it_s, "iterations_s": steps, "positions_s": pos_s, "struts_s": springs_s,
             "handover_s": pos_s + springs_s, "server_frame_s": show_s,
+            "server_nodes_frame_s": nodes_s,
             "handover_share_every_iteration": (pos_s + springs_s) / it_s,
             "positions_share_every_iteration": pos_s / it_s, "drawn": shown, **blocks}
 
@@ -176,7 +180,7 @@ def _watched_blocks(run, l0: float, pad: float, mean_valence: float, iterations:
         compressions, phase = 0, type("P", (), {"value": "grow"})
         compression = type("C", (), {"count": 3})
 
-    plain, watched, sent = [], [], 0
+    plain, watched, sent, struts_sent, refreshed = [], [], 0, 0, 0
     for _ in range(repeats):
         t = time.perf_counter()
         for _ in range(iterations):
@@ -193,12 +197,15 @@ def _watched_blocks(run, l0: float, pad: float, mean_valence: float, iterations:
                 feed.tick(it, Ctrl, stats, l0, pad, 0.0, run.state.positions32, run.stepper.springs_now)
         wp.synchronize_device(run.stepper.device)
         watched.append(time.perf_counter() - t)
-        time.sleep(0.5)
         sent += live.view.sent
+        struts_sent += live.view.struts_sent
+        refreshed += feed.struts_handed
         live.close()
+    seconds = sum(watched)
     return {"plain_block_s": plain, "watched_block_s": watched, "block_iterations": iterations,
-            "block_slowdown_pct": 100 * (sum(watched) / sum(plain) - 1), "block_updates_sent": sent,
-            "block_struts_refreshed": None}
+            "block_slowdown_pct": 100 * (seconds / sum(plain) - 1), "block_updates_sent": sent,
+            "block_updates_per_s": sent / seconds, "block_struts_drawn": struts_sent,
+            "block_struts_drawn_per_s": struts_sent / seconds, "block_struts_refreshed": refreshed}
 
 
 def main(argv=None) -> int:
@@ -248,7 +255,9 @@ def main(argv=None) -> int:
               f"{big['server_frame_s'] * 1e3:.0f} ms (its own thread)")
         print(f"  {big['block_iterations']} iterations without / with the view: {big['plain_block_s']} / "
               f"{big['watched_block_s']} s: {big['block_slowdown_pct']:.1f}% slower; {big['block_updates_sent']} "
-              "updates sent")
+              f"updates sent ({big['block_updates_per_s']:.1f} a second), the struts drawn {big['block_struts_drawn']} "
+              f"times ({big['block_struts_drawn_per_s']:.2f} a second) from {big['block_struts_refreshed']} "
+              "refreshes")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"device": args.device, "python": sys.version.split()[0], "small": {"rows": rows,

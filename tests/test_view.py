@@ -204,7 +204,7 @@ def test_view_of_an_export_folder_and_of_a_missing_file(tmp_path, capsys):
     shown = FileView(tmp_path / "out", port=None)
     try:
         assert shown.view.shown == {"nodes": 50, "struts": len(edges), "nodes_total": 50, "struts_total": len(edges),
-                                    "iteration": None}
+                                    "iteration": None, "struts_iteration": None}
         assert shown.view.node_cloud.points.shape == (50, 3)
     finally:
         shown.close()
@@ -241,3 +241,48 @@ def test_dear_struts_space_their_own_refreshes_not_the_positions_updates():
     assert len(struts_at) >= 8 and np.median(gaps) < 8.0 and gaps.max() < 15.0  # every few seconds (the first
     # waits longest: the positions take half the budget from the start, and the first struts' cost is repaid first)
     assert abs(feed.spent_positions + 0.118 * len(struts_at) - feed.spent) < 1e-6
+
+
+class _TimedView:
+    """A view whose draws cost what 100,000 nodes cost on a GPU host (the nodes 3 ms, the struts 33 ms more)."""
+
+    def __init__(self):
+        self.shown = {"struts_iteration": None}
+        self.draws, self.strut_draws, self.busy = [], [], 0.0
+
+    def show(self, frame, lines, struts=True):
+        start = time.perf_counter()
+        time.sleep(0.003)
+        if struts:
+            time.sleep(0.033)
+            self.strut_draws.append(start)
+            self.shown["struts_iteration"] = frame.edges_iteration
+        self.draws.append(start)
+        self.busy += time.perf_counter() - start
+        return time.perf_counter() - start - 0.003 if struts else 0.0
+
+    def close(self):
+        pass
+
+
+def test_the_view_draws_the_nodes_at_the_feeds_rate_and_spaces_dear_struts():
+    from warp_lattice.view import live
+
+    feed = LiveFeed(stop_signal=False)
+    view = live.LiveView(feed, port=None)
+    view.view.close()
+    view.view = _TimedView()
+    view.start()
+    t0 = time.perf_counter()
+    k = 0
+    while time.perf_counter() - t0 < 3.0:  # a run handing a frame over every 50 ms (the feed's rate is 10 a second)
+        k += 1
+        feed._put(Frame(np.zeros((4, 3)), np.zeros((0, 2), np.int32), k, k - k % 20, info={"iteration": k}))
+        time.sleep(0.05)
+    wall = time.perf_counter() - t0
+    view._closing.set()
+    view._thread.join(timeout=5)
+    drawn = view.view
+    assert len(drawn.draws) >= 5 * wall  # the nodes: at least 5 updates a second, near every frame handed over
+    assert 2 <= len(drawn.strut_draws) <= wall / (0.033 / (live.STRUT_SHARE * live.DUTY)) + 2  # ~ every 0.8 s
+    assert drawn.busy <= live.DUTY * wall + 0.04  # the whole within the duty (one draw's cost of slack)

@@ -53,6 +53,8 @@ class LiveFeed(Recorder):
         self.spent_positions = 0.0
         """Of which the positions' copies (the rest: the struts')."""
         self.handed = 0
+        self.struts_handed = 0
+        """Hand-overs, and of them those that refreshed the struts."""
         self._t0 = None
         self._next = 0.0
         self._edges = None
@@ -102,6 +104,7 @@ class LiveFeed(Recorder):
                 t = self.clock()
                 self._edges, self._edges_iteration = springs(), iteration
                 self._edge_cost = self.clock() - t
+                self.struts_handed += 1
             from ..progress import phase_label
 
             info = {"phase": phase_label(controller), "iteration": iteration, "l0": l0,

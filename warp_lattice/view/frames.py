@@ -115,34 +115,52 @@ class DrawArrays:
 
     def caption(self) -> str:
         """The panel's line about what is drawn (and that it is a subset, if it is)."""
-        text = f"{len(self.points):,} nodes, {len(self.segments):,} struts"
-        if self.subset:
-            text = (f"subset drawn: {len(self.points):,} of {self.nodes_total:,} nodes, "
-                    f"{len(self.segments):,} of {self.struts_total:,} struts")
-        return text
+        return drawn_caption(len(self.points), self.nodes_total, len(self.segments), self.struts_total)
 
 
-def draw_arrays(frame: Frame, norm: Normaliser, node_budget: int = NODE_BUDGET,
-                strut_budget: int = STRUT_BUDGET) -> DrawArrays:
-    """The frame's nodes and struts in view units, within the budgets; strut colours from the lengths of all the
-    struts (the view's scale is uniform: the relative deviations are the scene's; a subset keeps the colours of
-    the whole)."""
+def drawn_caption(nodes: int, nodes_total: int, struts: int, struts_total: int) -> str:
+    """The panel's line about what is drawn, and that it is a subset where it is."""
+    if nodes < nodes_total or struts < struts_total:
+        return f"subset drawn: {nodes:,} of {nodes_total:,} nodes, {struts:,} of {struts_total:,} struts"
+    return f"{nodes:,} nodes, {struts:,} struts"
+
+
+def node_points(frame: Frame, norm: Normaliser, node_budget: int = NODE_BUDGET) -> tuple[np.ndarray, int]:
+    """The frame's nodes in view units (a fixed subset beyond ``node_budget``), and how many there are."""
+    view = norm(np.asarray(frame.positions).reshape(-1, 3))
+    nodes = node_subset(len(view), node_budget)
+    return (view if nodes is None else view[nodes]), len(view)
+
+
+def strut_arrays(frame: Frame, norm: Normaliser, strut_budget: int = STRUT_BUDGET) -> tuple[np.ndarray, np.ndarray,
+                                                                                           int]:
+    """The frame's struts as segments (S, 2, 3) in view units and their colours (S, 2, 3) uint8, within
+    ``strut_budget``, and how many struts there are. The colours come from the lengths of all the struts (the
+    view's scale is uniform: the relative deviations are the scene's; a subset keeps the colours of the whole)."""
     pos = np.asarray(frame.positions).reshape(-1, 3)
     edges = np.asarray(frame.edges).reshape(-1, 2)
     if len(edges) and int(edges.max()) >= len(pos):  # struts of an older frame with more nodes: none drawn
         edges = edges[:0]
     view = norm(pos)
-    segments = view[edges]
-    d = segments[:, 0] - segments[:, 1]
+    ends = np.take(view, edges, axis=0)  # (E, 2, 3); a take is several times faster than view[edges]
+    d = np.subtract(ends[:, 0], ends[:, 1])
     colors = strut_colors(np.sqrt(np.einsum("ij,ij->i", d, d)))
     if len(edges) > strut_budget:
         shown = strut_subset(edges, strut_budget)
         keep = np.isin(edges[:, 0].astype(np.int64) * len(pos) + edges[:, 1],
                        shown[:, 0].astype(np.int64) * len(pos) + shown[:, 1])
-        segments, colors = segments[keep], colors[keep]
-    nodes = node_subset(len(pos), node_budget)
-    return DrawArrays(view if nodes is None else view[nodes], segments, np.repeat(colors[:, None, :], 2, axis=1),
-                      len(pos), len(edges))
+        ends, colors = ends[keep], colors[keep]
+    pair = np.empty((len(colors), 2, 3), np.uint8)
+    pair[:, 0] = pair[:, 1] = colors
+    return ends, pair, len(edges)
+
+
+def draw_arrays(frame: Frame, norm: Normaliser, node_budget: int = NODE_BUDGET,
+                strut_budget: int = STRUT_BUDGET) -> DrawArrays:
+    """The frame's nodes and struts in view units, within the budgets (:func:`node_points`, :func:`strut_arrays`)."""
+    points, nodes_total = node_points(frame, norm, node_budget)
+    segments, colors, struts_total = strut_arrays(frame, norm, strut_budget)
+    return DrawArrays(points, segments, colors, nodes_total, struts_total)
 
 
 def inset_vertices(vertices: np.ndarray, faces: np.ndarray, inset: float) -> np.ndarray:

@@ -2,7 +2,9 @@
 
 The thread takes the newest frame from the :class:`~warp_lattice.view.feed.LiveFeed` (frames the browser had
 no time for are skipped, never queued) and draws it, then rests so that drawing takes at most ``DUTY`` of its
-time; the run never waits for it.
+time; the run never waits for it. The nodes are drawn from every frame it takes; the struts (some 40 times
+dearer at 100,000 nodes) are redrawn from a frame only where their own share of the duty allows, so a large
+lattice's nodes move at the feed's rate while its struts follow every second or so.
 """
 
 from __future__ import annotations
@@ -16,14 +18,18 @@ from .server import LatticeView
 DUTY = 0.08
 """The share of the time the server thread may spend drawing (it waits after a dear frame): on a machine of few
 cores it competes with the run."""
+STRUT_SHARE = 0.5
+"""The part of ``DUTY`` the struts' redraws may take; the nodes' draws keep to the rest."""
 
 
-def panel_lines(info: dict, frame) -> list[str]:
-    """The panel's lines for a live frame: phase, iteration, l0, valence range, max |v|, compressions."""
+def panel_lines(info: dict, frame, struts_iteration: int | None = None) -> list[str]:
+    """The panel's lines for a live frame: phase, iteration, l0, valence range, max |v|, compressions; the
+    iteration of the struts drawn (``struts_iteration``, else the frame's) where it is older."""
     lines = [f"**{info.get('phase', '')}**" + ("  (paused)" if info.get("paused") else ""),
              f"iteration {info.get('iteration', 0):,}"]
-    if frame.edges_iteration is not None and frame.edges_iteration != frame.iteration:
-        lines[-1] += f" (struts of {frame.edges_iteration:,})"
+    struts_of = frame.edges_iteration if struts_iteration is None else struts_iteration
+    if struts_of is not None and frame.iteration is not None and struts_of < frame.iteration:
+        lines[-1] += f" (struts of {struts_of:,})"
     lines.append(f"l0 {info.get('l0', 0.0):.4g}")
     if "valence" in info:
         lines.append(f"valence {info['valence'][0]}..{info['valence'][1]}")
@@ -52,6 +58,7 @@ class LiveView:
         self._closing = threading.Event()
         self._envelope_set = False
         self._drawn = 0
+        self._next_struts = 0.0
         self.draw_cpu_s = 0.0
         """CPU seconds the thread spent drawing (its share of a core)."""
 
@@ -88,10 +95,16 @@ class LiveView:
                 self.view.set_envelope(self.feed.envelope)
                 self._envelope_set = True
             start, cpu = time.perf_counter(), time.thread_time()
-            self.view.show(frame, panel_lines(frame.info, frame))
+            struts = start >= self._next_struts or self.feed.finished.is_set()
+            edges_iteration = frame.edges_iteration if frame.edges_iteration is not None else frame.iteration
+            struts_of = edges_iteration if struts else self.view.shown["struts_iteration"]
+            strut_s = self.view.show(frame, panel_lines(frame.info, frame, struts_of), struts=struts)
+            spent = time.perf_counter() - start
             self.draw_cpu_s += time.thread_time() - cpu
             self._drawn = seen
-            rest_until = start + (time.perf_counter() - start) / DUTY
+            if struts:
+                self._next_struts = start + strut_s / (STRUT_SHARE * DUTY)
+            rest_until = start + max(spent - strut_s, 0.0) / ((1.0 - STRUT_SHARE) * DUTY)
             while time.perf_counter() < rest_until and not self.feed.finished.is_set():
                 if self._closing.wait(min(0.1, max(rest_until - time.perf_counter(), 0.0))):
                     break

@@ -16,7 +16,16 @@ import time
 import numpy as np
 
 from ..errors import LatticeError
-from .frames import NODE_BUDGET, STRUT_BUDGET, Frame, Normaliser, draw_arrays, inset_vertices
+from .frames import (
+    NODE_BUDGET,
+    STRUT_BUDGET,
+    Frame,
+    Normaliser,
+    drawn_caption,
+    inset_vertices,
+    node_points,
+    strut_arrays,
+)
 
 ENVELOPE_RGB, ENVELOPE_OPACITY = (153, 178, 217), 0.15
 PAD_RGB, PAD_OPACITY = (230, 140, 40), 0.35
@@ -60,9 +69,13 @@ class LatticeView:
         self._inset_shown = None
         self.status = self.server.gui.add_markdown(f"**{title}**")
         self.caption = self.server.gui.add_markdown("")
-        self.shown = {"nodes": 0, "struts": 0, "nodes_total": 0, "struts_total": 0, "iteration": None}
-        """What the scene holds now."""
+        self.shown = {"nodes": 0, "struts": 0, "nodes_total": 0, "struts_total": 0, "iteration": None,
+                      "struts_iteration": None}
+        """What the scene holds now: the nodes of ``iteration``, the struts of ``struts_iteration`` (the older of
+        their positions' and their pairs' iteration when they were drawn)."""
         self.sent = 0
+        self.struts_sent = 0
+        """Frames sent, and of them those that redrew the struts."""
         self._times: list[float] = []
 
     @property
@@ -91,32 +104,48 @@ class LatticeView:
             self._pad = self.server.scene.add_box("/pad", color=PAD_RGB, dimensions=size, opacity=PAD_OPACITY,
                                                   position=(0.0, 0.0, float(hi_v[2])), visible=False)
 
-    def show(self, frame: Frame, lines: list[str]) -> None:
-        """Draw ``frame`` and put ``lines`` (markdown) in the panel."""
+    def show(self, frame: Frame, lines: list[str], struts: bool = True) -> float:
+        """Draw ``frame`` and put ``lines`` (markdown) in the panel; with ``struts`` False only its nodes (the
+        struts drawn last stay: at 100,000 nodes they cost some 40 times the nodes). Returns the seconds the
+        struts took (0 without them)."""
         if self.norm is None:
             p = np.asarray(frame.positions).reshape(-1, 3)
             self.set_envelope(None, p.min(axis=0) if len(p) else np.zeros(3), p.max(axis=0) if len(p) else np.ones(3))
-        arrays = draw_arrays(frame, self.norm, *self.budgets)
+        node_budget, strut_budget = self.budgets
+        points, nodes_total = node_points(frame, self.norm, node_budget)
+        struts = struts or self._struts is None
+        start = time.perf_counter()
+        if struts:
+            segments, colors, struts_total = strut_arrays(frame, self.norm, strut_budget)
+        strut_s = time.perf_counter() - start
         scene = self.server.scene
         with self._lock, self.server.atomic():
             if self.node_cloud is None:
-                self.node_cloud = scene.add_point_cloud("/nodes", arrays.points, NODE_RGB, point_size=0.006,
-                                                    point_shape="circle", precision="float16")
+                self.node_cloud = scene.add_point_cloud("/nodes", points, NODE_RGB, point_size=0.006,
+                                                        point_shape="circle", precision="float16")
             else:
-                self.node_cloud.points = arrays.points
+                self.node_cloud.points = points
+            start = time.perf_counter()
             if self._struts is None:
-                self._struts = scene.add_line_segments("/struts", arrays.segments, arrays.colors, thickness=1.5,
+                self._struts = scene.add_line_segments("/struts", segments, colors, thickness=1.5,
                                                        thickness_units="screen")
-            else:
-                self._struts.points = arrays.segments
-                self._struts.colors = arrays.colors
+            elif struts:
+                self._struts.points = segments
+                self._struts.colors = colors
+            strut_s += time.perf_counter() - start
             self._show_press(frame)
+            s = self.shown
+            if struts:
+                drawn_at = frame.iteration if frame.edges_iteration is None else frame.edges_iteration
+                s.update(struts=len(segments), struts_total=struts_total, struts_iteration=drawn_at)
+            s.update(nodes=len(points), nodes_total=nodes_total, iteration=frame.iteration)
+            caption = drawn_caption(s["nodes"], s["nodes_total"], s["struts"], s["struts_total"])
             self.status.content = "  \n".join(lines)
-            self.caption.content = ("**" + arrays.caption() + "**") if arrays.subset else arrays.caption()
-        self.shown = {"nodes": len(arrays.points), "struts": len(arrays.segments), "nodes_total": arrays.nodes_total,
-                      "struts_total": arrays.struts_total, "iteration": frame.iteration}
+            self.caption.content = f"**{caption}**" if "subset" in caption else caption
         self.sent += 1
+        self.struts_sent += struts
         self._times.append(time.perf_counter())
+        return strut_s
 
     def _show_press(self, frame: Frame) -> None:
         """The pad at its height (below the envelope's top), or the contracted envelope's picture."""
