@@ -18,7 +18,7 @@ if [ ! -d /tmp/site/warp ]; then
   xz -d -c ~/wcache/extra | tar x -C /tmp/site
   xz -d -c .wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so
 fi
-export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1 MPLBACKEND=Agg
+export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1 MPLBACKEND=Agg PYTHONFAULTHANDLER=1  # SIGABRT: every thread's stack
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 log() { echo "--- $1: $OUT/$1.log (its last lines)"; grep -v "Warning\|^Module\|^Warp\|^   " "$OUT/$1.log" | tail -n ${2:-30}; }
 for mode in ${1//,/ }; do
@@ -31,10 +31,10 @@ for mode in ${1//,/ }; do
              -k "cuda and not real_deterministic" tests > $OUT/tests.log 2>&1; log tests 25 ;;
     determinism) timeout ${TD:-500} python -m pytest -q -rfE -p no:cacheprovider -k real_deterministic \
              tests/test_deterministic_records.py > $OUT/determinism.log 2>&1; log determinism 25 ;;  # recompiles
-    view) timeout ${TV:-150} python bench/view_overhead.py --device cuda --no-browser --nodes 1000 --iterations 8000 \
-            --large 100000 --large-iterations 400 --large-seconds ${LS:-10} --json $OUT/view_overhead_cuda.json \
+    view) timeout -s ABRT ${TV:-150} python bench/view_overhead.py --device cuda --no-browser --nodes 1000 --iterations 8000 \
+            --large 100000 --large-iterations 400 --large-seconds ${LS:-10} --large-repeats ${LR:-2} --json $OUT/view_overhead_cuda.json \
             > $OUT/view.log 2>&1; log view ;;
-    rigid) timeout ${TR:-400} python bench/rigidity_scaling.py --sizes ${RSIZES:-100000,1000000} --plant 3 \
+    rigid) timeout -s ABRT ${TR:-400} python bench/rigidity_scaling.py --sizes ${RSIZES:-100000,1000000} --plant 3 \
              --machine "GPU host, $(nproc) CPU cores" --out $OUT/rigidity_scaling_gpuhost.json > $OUT/rigid.log 2>&1
            log rigid ;;
     solid) for voxel in ${VOXELS:-1.0:100,10000,100000 0.5:100000}; do  # grid step / radius : strut counts

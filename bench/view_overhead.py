@@ -105,7 +105,7 @@ def small(nodes: int, iterations: int, repeats: int, device: str, modes) -> list
     return rows
 
 
-def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0) -> dict:
+def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0, repeats: int = 2) -> dict:
     """One iteration, the hand-over and the server's frame at ``nodes`` nodes: uniform in the cube at
     l0 = 1.1 L / N^(1/3), as bench/step.py times its iterations (about a settled lattice's valence)."""
     import importlib
@@ -158,7 +158,8 @@ def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0)
         run.stepper.step(l0, pad, mean_valence, 0.0)
     wp.synchronize_device(run.stepper.device)
     per_iteration = (time.perf_counter() - t) / iterations
-    blocks = _watched_blocks(run, l0, pad, mean_valence, max(iterations, math.ceil(block_seconds / per_iteration)))
+    blocks = _watched_blocks(run, l0, pad, mean_valence, max(iterations, math.ceil(block_seconds / per_iteration)),
+                             repeats)
     pos_s, springs_s, show_s, nodes_s = (statistics.median(v) for v in (pos_t, springs_t, show_t, nodes_t))
     return {"nodes": nodes, "struts": int(len(edges)), "average_valence": 2.0 * len(edges) / nodes,
             "iteration_s": it_s, "iterations_s": steps, "positions_s": pos_s, "struts_s": springs_s,
@@ -218,6 +219,7 @@ def main(argv=None) -> int:
     ap.add_argument("--large-iterations", type=int, default=4)
     ap.add_argument("--large-seconds", type=float, default=20.0,
                     help="each block without / with the view lasts at least this long (more iterations if needed)")
+    ap.add_argument("--large-repeats", type=int, default=2, help="interleaved block pairs at the large size")
     ap.add_argument("--no-browser", action="store_true")
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args(argv)
@@ -247,12 +249,13 @@ def main(argv=None) -> int:
     big = None
     if args.large:
         print(f"\n{args.large:,} nodes (synthetic, {args.large_iterations} iterations):", flush=True)
-        big = large(args.large, args.large_iterations, args.device, args.large_seconds)
+        big = large(args.large, args.large_iterations, args.device, args.large_seconds, args.large_repeats)
         print(f"  iteration {big['iteration_s'] * 1e3:.0f} ms; hand-over: positions {big['positions_s'] * 1e3:.1f} ms "
               f"+ struts {big['struts_s'] * 1e3:.1f} ms ({big['struts']:,}) = "
               f"{100 * big['handover_share_every_iteration']:.1f}% of an iteration if handed over every one "
               f"(positions alone {100 * big['positions_share_every_iteration']:.1f}%); the server's frame "
-              f"{big['server_frame_s'] * 1e3:.0f} ms (its own thread)")
+              f"{big['server_frame_s'] * 1e3:.0f} ms, of its nodes alone {big['server_nodes_frame_s'] * 1e3:.1f} ms "
+              "(its own thread)")
         print(f"  {big['block_iterations']} iterations without / with the view: {big['plain_block_s']} / "
               f"{big['watched_block_s']} s: {big['block_slowdown_pct']:.1f}% slower; {big['block_updates_sent']} "
               f"updates sent ({big['block_updates_per_s']:.1f} a second), the struts drawn {big['block_struts_drawn']} "

@@ -243,6 +243,13 @@ def test_dear_struts_space_their_own_refreshes_not_the_positions_updates():
     assert abs(feed.spent_positions + 0.118 * len(struts_at) - feed.spent) < 1e-6
 
 
+def _work(seconds):
+    """Spend ``seconds`` of this thread's CPU time (the view's duty counts CPU time, not waits)."""
+    end = time.thread_time() + seconds
+    while time.thread_time() < end:
+        pass
+
+
 class _TimedView:
     """A view whose draws cost what 100,000 nodes cost on a GPU host (the nodes 3 ms, the struts 33 ms more)."""
 
@@ -251,15 +258,15 @@ class _TimedView:
         self.draws, self.strut_draws, self.busy = [], [], 0.0
 
     def show(self, frame, lines, struts=True):
-        start = time.perf_counter()
-        time.sleep(0.003)
+        start = time.thread_time()
+        _work(0.003)
         if struts:
-            time.sleep(0.033)
-            self.strut_draws.append(start)
+            _work(0.033)
+            self.strut_draws.append(time.perf_counter())
             self.shown["struts_iteration"] = frame.edges_iteration
-        self.draws.append(start)
-        self.busy += time.perf_counter() - start
-        return time.perf_counter() - start - 0.003 if struts else 0.0
+        self.draws.append(time.perf_counter())
+        self.busy += time.thread_time() - start
+        return time.thread_time() - start - 0.003 if struts else 0.0
 
     def close(self):
         pass
@@ -285,4 +292,4 @@ def test_the_view_draws_the_nodes_at_the_feeds_rate_and_spaces_dear_struts():
     drawn = view.view
     assert len(drawn.draws) >= 5 * wall  # the nodes: at least 5 updates a second, near every frame handed over
     assert 2 <= len(drawn.strut_draws) <= wall / (0.033 / (live.STRUT_SHARE * live.DUTY)) + 2  # ~ every 0.8 s
-    assert drawn.busy <= live.DUTY * wall + 0.04  # the whole within the duty (one draw's cost of slack)
+    assert drawn.busy <= live.DUTY * wall + 0.04  # the whole within the duty, in CPU time (one draw of slack)

@@ -2,8 +2,8 @@
 
 The thread takes the newest frame from the :class:`~warp_lattice.view.feed.LiveFeed` (frames the browser had
 no time for are skipped, never queued) and draws it, then rests so that drawing takes at most ``DUTY`` of its
-time; the run never waits for it. The nodes are drawn from every frame it takes; the struts (some 40 times
-dearer at 100,000 nodes) are redrawn from a frame only where their own share of the duty allows, so a large
+time (its CPU time); the run never waits for it. The nodes are drawn from every frame it takes; the struts
+(some 10 times dearer at 100,000 nodes) are redrawn only where their own share of the duty allows, so a large
 lattice's nodes move at the feed's rate while its struts follow every second or so.
 """
 
@@ -99,8 +99,8 @@ class LiveView:
             edges_iteration = frame.edges_iteration if frame.edges_iteration is not None else frame.iteration
             struts_of = edges_iteration if struts else self.view.shown["struts_iteration"]
             strut_s = self.view.show(frame, panel_lines(frame.info, frame, struts_of), struts=struts)
-            spent = time.perf_counter() - start
-            self.draw_cpu_s += time.thread_time() - cpu
+            spent = time.thread_time() - cpu  # the thread's CPU time: what it takes from the run (its waits for
+            self.draw_cpu_s += spent  # the interpreter beside a busy loop are not)
             self._drawn = seen
             if struts:
                 self._next_struts = start + strut_s / (STRUT_SHARE * DUTY)

@@ -106,18 +106,19 @@ class LatticeView:
 
     def show(self, frame: Frame, lines: list[str], struts: bool = True) -> float:
         """Draw ``frame`` and put ``lines`` (markdown) in the panel; with ``struts`` False only its nodes (the
-        struts drawn last stay: at 100,000 nodes they cost some 40 times the nodes). Returns the seconds the
-        struts took (0 without them)."""
+        struts drawn last stay: at 100,000 nodes they cost some 10 times the nodes). Returns the CPU seconds of
+        this thread the struts took (0 without them; CPU time, not wall: a thread beside a busy loop waits for
+        the interpreter far longer than it works)."""
         if self.norm is None:
             p = np.asarray(frame.positions).reshape(-1, 3)
             self.set_envelope(None, p.min(axis=0) if len(p) else np.zeros(3), p.max(axis=0) if len(p) else np.ones(3))
         node_budget, strut_budget = self.budgets
         points, nodes_total = node_points(frame, self.norm, node_budget)
         struts = struts or self._struts is None
-        start = time.perf_counter()
+        start = time.thread_time()
         if struts:
             segments, colors, struts_total = strut_arrays(frame, self.norm, strut_budget)
-        strut_s = time.perf_counter() - start
+        strut_s = time.thread_time() - start
         scene = self.server.scene
         with self._lock, self.server.atomic():
             if self.node_cloud is None:
@@ -125,14 +126,14 @@ class LatticeView:
                                                         point_shape="circle", precision="float16")
             else:
                 self.node_cloud.points = points
-            start = time.perf_counter()
+            start = time.thread_time()
             if self._struts is None:
                 self._struts = scene.add_line_segments("/struts", segments, colors, thickness=1.5,
                                                        thickness_units="screen")
             elif struts:
                 self._struts.points = segments
                 self._struts.colors = colors
-            strut_s += time.perf_counter() - start
+            strut_s += time.thread_time() - start
             self._show_press(frame)
             s = self.shown
             if struts:
