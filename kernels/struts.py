@@ -8,7 +8,7 @@ within the clearance ball of one of its ends cannot leave; nor can one with an e
 from the concave region (``Envelope.concave_region``: the part of the surface that has surface in front of it
 within reach), nor one within the ball of half its length around its midpoint when that ball is clear of the
 surface. The others are tested up to ``tolerance`` (scene units): the midpoint's side and depth, then the parts
-of the segment outside, bounded by ray casts, sampled at a few points for their depth.
+of the segment outside, bounded by ray casts, walked for their depth.
 """
 
 import warp as wp
@@ -25,21 +25,27 @@ def outside_depth(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: flo
     return r, wp.where(q[3] > 0.0, r, -r)
 
 
-INTERVAL_SAMPLES = wp.constant(5)
-"""Points at which a part of a segment found outside is sampled for its depth."""
+INTERVAL_STEPS = wp.constant(256)
+"""Most depth samples of a part of a segment (the walk's step is at least the part's length / INTERVAL_STEPS; a strut
+within the threshold is some 40 tolerances long at the defaults, and the walk's steps are at least 2 tolerances)."""
 
 
 @wp.func
 def interval_leaves(mesh: wp.uint64, p: wp.vec3, u: wp.vec3, lo: float, hi: float, tolerance: float, max_dist: float,
                     feature_eps: float, winding_accuracy: float, sign_mode: int):
-    """Whether a point of the part p + s u, lo < s < hi, lies more than ``tolerance`` outside (sampled at
-    INTERVAL_SAMPLES evenly spaced points)."""
+    """Whether a point of the part p + s u, lo < s < hi, lies more than ``tolerance`` outside. Walked from lo by
+    steps of 2 tolerance - depth (depth signed, < 0 inside): the depth is 1-Lipschitz along the line, so a point
+    deeper than 2 tolerance has every point within a tolerance of it deeper than one, and no step jumps that
+    stretch; a step from a point inside skips what lies within its distance to the surface. A part is cut only
+    where a sample lies more than ``tolerance`` outside."""
     leaves = bool(False)
-    for k in range(INTERVAL_SAMPLES):
-        s = lo + (hi - lo) * (float(k) + 1.0) / (float(INTERVAL_SAMPLES) + 1.0)
+    s = lo
+    least = (hi - lo) / float(INTERVAL_STEPS)
+    while s < hi and not leaves:
         r, depth = outside_depth(mesh, p + s * u, max_dist, feature_eps, winding_accuracy, sign_mode)
         if depth > tolerance:
             leaves = True
+        s += wp.max(2.0 * tolerance - depth, least)
     return leaves
 
 
@@ -122,21 +128,12 @@ def strut_inside(
         return False
     if r >= half and depth < 0.0:
         return True
-    if depth > 0.0:  # the midpoint is outside: the part outside around it, bounded by the crossings either way
-        u = (tb - ta) / d
-        lo = -first_hit(mesh, m, -u, half)
-        hi = first_hit(mesh, m, u, half)
-        # no point of it is farther than the tolerance from a crossing where it is that short
-        if hi - lo > 2.0 * tolerance and interval_leaves(mesh, m, u, lo, hi, tolerance, max_dist, feature_eps,
-                                                         winding_accuracy, sign_mode):
-            return False
-        # beyond the crossings the segment may leave again: a strut lying in a face's plane has its midpoint on
-        # the surface (a hair outside), and the crossings next to it bound nothing of the part across an opening
-        if half_leaves(mesh, m + lo * u, ta, half + lo, tolerance, max_dist, feature_eps, winding_accuracy,
-                       sign_mode):
-            return False
-        return not half_leaves(mesh, m + hi * u, tb, half - hi, tolerance, max_dist, feature_eps, winding_accuracy,
-                               sign_mode)
+    if r <= tolerance:
+        # the midpoint on the surface or near it, as where a strut lies in a face's plane between nodes pressed on
+        # it: casts along the face graze its edges (a hair to either side decides whether a wall beside an opening
+        # is hit), so the whole segment is walked for its depth instead
+        return not interval_leaves(mesh, m, (tb - ta) / d, -half, half, tolerance, max_dist, feature_eps,
+                                   winding_accuracy, sign_mode)
     if half_leaves(mesh, m, ta, half, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode):
         return False
     return not half_leaves(mesh, m, tb, half, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode)

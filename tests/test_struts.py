@@ -119,11 +119,14 @@ def test_segment_test_agrees_with_a_dense_exact_reference(device, shape):
     assert np.mean(depth[inside] > tolerance + slack) < 0.02
 
 
-def test_a_strut_along_a_face_across_an_opening_is_cut(device):
+@pytest.mark.parametrize("offset", [0.0, -1e-5, 1e-5, -1e-3, 1e-3, -0.03, 0.03])
+def test_a_strut_along_a_face_across_an_opening_is_cut(device, offset):
     """Nodes pressed on one planar face (the arch's front, arch-shaped): a strut between two of them lies in the
     face's plane, so its midpoint is on the surface (a hair outside or inside in float32), and the strut crosses
     the tunnel's opening beside the roof. Where the reference says it leaves by more than the tolerance it is cut,
-    whichever side of the surface the midpoint rounds to."""
+    whichever side of the surface the midpoint rounds to: the plane is moved by ``offset`` either way (a CUDA
+    device rounds otherwise than the CPU; casts along the face from a midpoint a hair in front of it missed the
+    tunnel's walls, and 5 samples of the segment missed the opening)."""
     env = load_scene("arch").envelope
     rng = np.random.default_rng(7)
     corners = np.array([[-200.0, 0.0], [200.0, 0.0]])  # (x, z) of the tunnel's top corners
@@ -137,7 +140,7 @@ def test_a_strut_along_a_face_across_an_opening_is_cut(device):
     a, b = a[keep][:3000], b[keep][:3000]
     t = np.empty((2 * len(a), 3))
     for k, q in ((0, a), (1, b)):
-        t[k::2] = np.stack([q[:, 0], np.full(len(q), -200.0), q[:, 1]], axis=1)
+        t[k::2] = np.stack([q[:, 0], np.full(len(q), -200.0 + offset), q[:, 1]], axis=1)
     tolerance = 5.0
     inside = kernel_decisions(env, t, tolerance, device)
     depth = reference_depth(arch_sd, t)
