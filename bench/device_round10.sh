@@ -28,7 +28,7 @@ for mode in ${1//,/ }; do
     pace) timeout ${TP:-540} python bench/converge.py --device cuda --sizes ${SIZES:-100,10000,100000,1000000} \
             --pace spacing,thesis --json $OUT/converge_paces_cuda.json > $OUT/pace.log 2>&1; log pace ;;
     tests) timeout ${T1:-260} python -m pytest -q -rfE -p no:cacheprovider --continue-on-collection-errors \
-             -k "cuda and not real_deterministic" tests > $OUT/tests.log 2>&1; log tests 25 ;;
+             -k "${TK:-cuda and not real_deterministic}" ${TPATH:-tests} > $OUT/tests.log 2>&1; log tests 25 ;;
     determinism) timeout ${TD:-500} python -m pytest -q -rfE -p no:cacheprovider -k real_deterministic \
              tests/test_deterministic_records.py > $OUT/determinism.log 2>&1; log determinism 25 ;;  # recompiles
     view) timeout -s ABRT ${TV:-150} python bench/view_overhead.py --device cuda --no-browser --nodes 1000 --iterations 8000 \
