@@ -52,8 +52,8 @@ CF_STEP, CF_V_EPS, CF_PAD_STEP, CF_PAD_TOP, CF_PAD_BOTTOM, CF_RELAX_CAP, CF_NET_
 CF_COLUMNS = 15
 
 CI_ALLOW, CI_COUNT, CI_WINDOW, CI_FLIPS, CI_STALL, CI_NO_PAD_EXPAND, CI_LOCK, CI_JAM_TRAVEL, CI_REFILL, \
-    CI_PROBE = (wp.constant(k) for k in range(10))
-CI_COLUMNS = 10
+    CI_PROBE, CI_LET_BE_LEVEL = (wp.constant(k) for k in range(11))
+CI_COLUMNS = 11
 
 SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0, SF_LOWER_FROM = (wp.constant(k) for k in range(7))
 SF_COLUMNS = 7
@@ -64,7 +64,10 @@ SI_PHASE, SI_COMPRESSIONS, SI_LOWERED, SI_ITERATION, SI_PEAK_IT, SI_SETTLED, SI_
 # rule counters (warp_lattice.controller.ControllerCounters)
 SI_C_BREAKER, SI_C_LOWER, SI_C_RAISE, SI_C_EXPAND, SI_C_CAPPED, SI_C_REFILL, SI_C_FILL_CHECKS, SI_C_WAIT, \
     SI_C_EQUILIBRIUM, SI_C_JAM_KICKS, SI_C_FUTILE = (wp.constant(18 + k) for k in range(11))
-SI_COLUMNS = 29
+# failure mode 7: the nodes below the band let be, its counter, and this update's nodes above and below the band
+# beyond the allowance (for the jam detector in control_finish)
+SI_LET_BE_LOW, SI_C_LET_BE, SI_NOW_ABOVE, SI_NOW_BELOW = (wp.constant(29 + k) for k in range(4))
+SI_COLUMNS = 33
 
 GOLDEN = wp.constant(wp.uint64(0x9E3779B97F4A7C15))
 MIX1 = wp.constant(wp.uint64(0xBF58476D1CE4E5B9))
@@ -90,6 +93,7 @@ def enter(si: wp.array2d(dtype=wp.int64), sf: wp.array2d(dtype=wp.float64), w: i
     si[w, SI_LOWERED] = I0
     sf[w, SF_LOWER_FROM] = NONE
     si[w, SI_LET_BE] = I0
+    si[w, SI_LET_BE_LOW] = I0
     if phase == RELAX:
         sf[w, SF_TARGET] = sf[w, SF_L0_BEFORE]
         sf[w, SF_PEAK] = sf[w, SF_L0]
@@ -136,9 +140,12 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
         travel = one
     si[w, SI_TRAVEL] = travel
     allow = ci[w, CI_ALLOW]
-    low = wp.int64(stats[w, WS_BELOW]) > allow
+    below = wp.int64(stats[w, WS_BELOW]) - allow
+    low = below > si[w, SI_LET_BE_LOW]
     above = wp.int64(stats[w, WS_ABOVE]) - allow
     high = above > si[w, SI_LET_BE]
+    si[w, SI_NOW_ABOVE] = above
+    si[w, SI_NOW_BELOW] = below
     l0 = sf[w, SF_L0]
     rule = R_WAIT
     if low and high:
@@ -283,7 +290,13 @@ def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int
             flips = ci[w, CI_FLIPS]
             alternating = raises >= flips and lowers >= flips and net <= cf[w, CF_NET_LIMIT]
             level = si[w, SI_KICK_LEVEL]
-            if alternating or breakers >= flips:
+            give_up = ci[w, CI_LET_BE_LEVEL]
+            if (alternating or breakers >= flips) and give_up > zero and level >= give_up:
+                # failure mode 7: the kicks did not free it; its nodes outside the band are let be
+                si[w, SI_LET_BE] = wp.max(si[w, SI_LET_BE], si[w, SI_NOW_ABOVE])
+                si[w, SI_LET_BE_LOW] = wp.max(si[w, SI_LET_BE_LOW], si[w, SI_NOW_BELOW])
+                si[w, SI_C_LET_BE] = si[w, SI_C_LET_BE] + one
+            elif alternating or breakers >= flips:
                 fraction = cf[w, CF_KICK]
                 k = zero
                 while k < level:

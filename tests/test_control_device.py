@@ -227,3 +227,42 @@ def test_sync_to_then_scalar_updates_continue_identically(device):
             assert [c.update(s) for c, s in zip(mine, stream.scalar(arrays), strict=True)] == ds, f"iteration {it}"
     assert all(same_state(a, c) for a, c in zip(ref, mine, strict=True))
     assert sum(c.counters.jam_kicks for c in ref) > 0 and sum(c.compressions for c in ref) > 0
+
+
+def test_a_jam_the_kicks_do_not_free_lets_its_nodes_be(device):
+    """Failure mode 7: one node below the band and one above it for ever (the breaker every iteration). The kicks
+    grow to their largest; at ``jam_let_be_level`` the two nodes are let be, no kick, and the phase comes to rest;
+    the device decides every step alike, and 0 keeps the kicks for ever."""
+    scale = Scale(L=1000.0, spacing=100.0, factor=1.0, l0_step=0.125, v_eps=0.25, pad_step=2.0, l0_start=100.0,
+                  nodes=100)
+
+    def world(level):
+        p = ControllerParams(jam_window=10, jam_min_flips=5, jam_let_be_level=level)
+        return Controller(p, CompressionParams(count=0), scale, pad_top=64.0, pad_bottom=32.0, key=stream_key(3))
+
+    jammed, still = Stats(2, 13, 1.0, 1, 1, (3, 12)), Stats(2, 13, 0.1, 1, 1, (3, 12))
+    for level in (8, 0):
+        ref, mine = [world(level)], [world(level)]
+        control = DeviceControl(mine, device)
+        rules, kicks = [], 0
+        for it in range(200):
+            s = jammed if it < 150 else still
+            ds = [ref[0].update(s)]
+            arrays = tuple(np.full(1, v) for v in (s.min_valence, s.max_valence, s.max_speed, s.below, s.above))
+            bd = control.update(*rows(arrays, device))
+            check_same(ds, bd, it)
+            rules.append(ds[0].rule)
+            kicks += ds[0].kick_sigma > 0
+            if it == 100:
+                let_be = (ref[0].let_be, ref[0].let_be_below)
+            if ref[0].done:
+                break
+        control.sync_to()
+        assert same_state(ref[0], mine[0])
+        if level:  # 8 kicks (the level 0..7), the ninth jammed window lets the two be: the breaker stops
+            assert kicks == 8 and ref[0].counters.jam_let_be == 1 and let_be == (1, 1)
+            assert rules[89] == "breaker" and set(rules[90:150]) == {"expand"} and rules[150] == "equilibrium"
+            assert ref[0].done and (ref[0].let_be, ref[0].let_be_below) == (0, 0)  # the next phase's own
+        else:
+            assert kicks == 20 and ref[0].counters.jam_let_be == 0 and not ref[0].done  # every window
+            assert set(rules) == {"breaker"}

@@ -158,6 +158,20 @@ def test_a_checkpoint_from_before_newer_parameters(tmp_path):
         check_resumable(c, cube(n=8))
 
 
+def test_a_checkpoint_from_before_rule_7_resumes_with_its_behaviour(tmp_path):
+    """controller.jam_let_be_level changed the behaviour when it came (default 8): a checkpoint that predates it
+    resumes only where the run sets it to 0, the behaviour it was written with, and the refusal says so."""
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    c = read_checkpoint(path)
+    c.params["controller"].pop("jam_let_be_level")
+    c.controller.pop("let_be_below")
+    with pytest.raises(CheckpointError, match=r"predates the parameter controller.jam_let_be_level: .* unless this "
+                                              r"run sets it .* \(--set controller.jam_let_be_level=0\)"):
+        check_resumable(c, cube(n=8))
+    check_resumable(c, cube(n=8).replace(controller={"jam_let_be_level": 0}))
+
+
 def test_cli_refuses_a_mismatched_resume(tmp_path, capsys):
     path = tmp_path / "c.npz"
     simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))

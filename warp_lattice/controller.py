@@ -35,7 +35,12 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
   pad travels: ``jam_during_pad_travel``); every node then gets a Gaussian velocity kick of
   ``kick_fraction`` l0, growing by ``kick_growth`` for each consecutive jammed window up to
   ``kick_max_fraction`` l0; each window without a jam steps the kick back down one level (a jam
-  that pauses for a window does not restart from the smallest kick).
+  that pauses for a window does not restart from the smallest kick);
+- a jam the kicks do not free (the kick level at ``jam_let_be_level``: four windows at the largest kick
+  by default) is the lattice's, not l0's: the nodes outside the band at that window's end are let be
+  for the rest of the phase, without a kick, and each further jammed window adds those it then finds
+  (failure mode 7: a cube of 3,000 nodes kept one node below the band and one above it through its last
+  relax, kicked every window at a quarter of l0, and never came to rest).
 """
 
 from __future__ import annotations
@@ -109,6 +114,7 @@ class ControllerCounters:
     equilibrium: int = 0
     jam_kicks: int = 0
     lower_futile: int = 0
+    jam_let_be: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {k.rstrip("_"): v for k, v in self.__dict__.items()}
@@ -152,7 +158,10 @@ class Controller:
     lower_from_above: int = 0
     """Nodes above the band beyond the outlier allowance when that run began."""
     let_be: int = 0
-    """Nodes above the band that this phase lets be: a run of lowering did not bring them in (failure mode 6)."""
+    """Nodes above the band that this phase lets be: a run of lowering did not bring them in (failure mode 6), or
+    a jam the kicks did not free (failure mode 7)."""
+    let_be_below: int = 0
+    """Nodes below the band that this phase lets be: a jam the kicks did not free (failure mode 7)."""
     iteration: int = 0
     counters: ControllerCounters = field(default_factory=ControllerCounters)
     fill_probe: Callable[[], bool] | None = None
@@ -236,7 +245,7 @@ class Controller:
         if travelling is not None:  # the pad moves after the rules judged the iteration it was used in
             self._move_pad(events)
 
-        sigma, seed = self._jam_check()
+        sigma, seed = self._jam_check(s)
         if sigma > 0:
             events.append("jam_kick")
         return Decision(self.l0, self.pad, rule, sigma, seed, tuple(events))
@@ -248,8 +257,7 @@ class Controller:
 
     def out_of_band(self, s: Stats) -> tuple[bool, bool]:
         """(too many nodes below the band, too many above it)."""
-        low = s.below > self.outlier_allowance if self._counted(s) else s.min_valence < self.params.valence_min
-        return low, self._above_allowed(s) > self.let_be
+        return self._below_allowed(s) > self.let_be_below, self._above_allowed(s) > self.let_be
 
     def _pressed_height(self) -> float:
         """The envelope's height under the pad over its full height, as a lattice pressed into it shrinks: 1 - depth
@@ -267,6 +275,12 @@ class Controller:
         """Whether the statistics count the nodes outside this band (else only the extreme valences are known)."""
         p = self.params
         return s.below is not None and s.above is not None and s.band == (p.valence_min, p.valence_max)
+
+    def _below_allowed(self, s: Stats) -> int:
+        """Nodes below the band beyond the outlier allowance (without counts: 1 where a node is below it)."""
+        if self._counted(s):
+            return s.below - self.outlier_allowance
+        return int(s.min_valence < self.params.valence_min)
 
     def _above_allowed(self, s: Stats) -> int:
         """Nodes above the band beyond the outlier allowance (without counts: 1 where a node is above it)."""
@@ -350,12 +364,12 @@ class Controller:
     def _enter(self, phase: Phase) -> None:
         self.phase = phase
         self.lowered = False
-        self.lower_from, self.let_be = -1.0, 0
+        self.lower_from, self.let_be, self.let_be_below = -1.0, 0, 0
         if phase is Phase.RELAX:
             self.refill_target = self.l0_before
             self.relax_peak, self.relax_peak_iteration, self.refill_settled = self.l0, self.iteration, False
 
-    def _jam_check(self) -> tuple[float, int]:
+    def _jam_check(self, s: Stats) -> tuple[float, int]:
         p = self.params
         if self.iteration % p.jam_window:
             return 0.0, 0
@@ -377,6 +391,11 @@ class Controller:
         self._window_l0 = self.l0
         if not jammed:
             self._kick_level = max(self._kick_level - 1, 0)
+            return 0.0, 0
+        if 0 < p.jam_let_be_level <= self._kick_level:  # failure mode 7: the kicks did not free it
+            self.let_be = max(self.let_be, self._above_allowed(s))
+            self.let_be_below = max(self.let_be_below, self._below_allowed(s))
+            self.counters.jam_let_be += 1
             return 0.0, 0
         fraction = kick_fraction(p, self._kick_level)
         self._kick_level += 1

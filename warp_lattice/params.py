@@ -202,6 +202,11 @@ class ControllerParams:
     """Each consecutive jammed window multiplies the kick by this..."""
     kick_max_fraction: float = 0.25
     """...up to this fraction of l0."""
+    jam_let_be_level: int = 8
+    """Failure mode 7: a jam the kicks do not free, the kick level (one up for each jammed window, one down for each
+    free one) at ``jam_let_be_level``, is the lattice's, not l0's: the nodes then outside the band are let be for
+    the rest of the phase (no kick; the count grows with each such window), so the phase can reach its
+    equilibrium. 0: never (kicks for ever)."""
 
     def __post_init__(self):
         _check_fields(self)
@@ -238,6 +243,7 @@ class ControllerParams:
         _check(self.jam_max_net_steps >= 0, "controller.jam_max_net_steps", self.jam_max_net_steps, "must be >= 0")
         _check(self.kick_fraction >= 0, "controller.kick_fraction", self.kick_fraction, "must be >= 0")
         _check(self.kick_growth >= 1, "controller.kick_growth", self.kick_growth, "must be >= 1")
+        _check(self.jam_let_be_level >= 0, "controller.jam_let_be_level", self.jam_let_be_level, "must be >= 0")
         _check(self.kick_max_fraction >= self.kick_fraction, "controller.kick_max_fraction", self.kick_max_fraction,
                "must be >= kick_fraction")
 
