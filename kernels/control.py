@@ -64,9 +64,9 @@ SI_PHASE, SI_COMPRESSIONS, SI_LOWERED, SI_ITERATION, SI_PEAK_IT, SI_SETTLED, SI_
 # rule counters (warp_lattice.controller.ControllerCounters)
 SI_C_BREAKER, SI_C_LOWER, SI_C_RAISE, SI_C_EXPAND, SI_C_CAPPED, SI_C_REFILL, SI_C_FILL_CHECKS, SI_C_WAIT, \
     SI_C_EQUILIBRIUM, SI_C_JAM_KICKS, SI_C_FUTILE = (wp.constant(18 + k) for k in range(11))
-# failure mode 7: the nodes below the band let be, its counter, and this update's nodes above and below the band
-# beyond the allowance (for the jam detector in control_finish)
-SI_LET_BE_LOW, SI_C_LET_BE, SI_NOW_ABOVE, SI_NOW_BELOW = (wp.constant(29 + k) for k in range(4))
+# failure mode 7: the nodes below the band let be, its counter, and the most nodes above and below the band (beyond
+# the allowance) in an iteration of this jam window
+SI_LET_BE_LOW, SI_C_LET_BE, SI_W_ABOVE, SI_W_BELOW = (wp.constant(29 + k) for k in range(4))
 SI_COLUMNS = 33
 
 GOLDEN = wp.constant(wp.uint64(0x9E3779B97F4A7C15))
@@ -144,8 +144,8 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
     low = below > si[w, SI_LET_BE_LOW]
     above = wp.int64(stats[w, WS_ABOVE]) - allow
     high = above > si[w, SI_LET_BE]
-    si[w, SI_NOW_ABOVE] = above
-    si[w, SI_NOW_BELOW] = below
+    si[w, SI_W_ABOVE] = wp.max(si[w, SI_W_ABOVE], above)
+    si[w, SI_W_BELOW] = wp.max(si[w, SI_W_BELOW], below)
     l0 = sf[w, SF_L0]
     rule = R_WAIT
     if low and high:
@@ -282,6 +282,10 @@ def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int
         raises = si[w, SI_W_RAISES]
         lowers = si[w, SI_W_LOWERS]
         breakers = si[w, SI_W_BREAKERS]
+        most_above = si[w, SI_W_ABOVE]
+        most_below = si[w, SI_W_BELOW]
+        si[w, SI_W_ABOVE] = zero
+        si[w, SI_W_BELOW] = zero
         si[w, SI_W_RAISES] = zero
         si[w, SI_W_LOWERS] = zero
         si[w, SI_W_BREAKERS] = zero
@@ -293,8 +297,8 @@ def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int
             give_up = ci[w, CI_LET_BE_LEVEL]
             if (alternating or breakers >= flips) and give_up > zero and level >= give_up:
                 # failure mode 7: the kicks did not free it; its nodes outside the band are let be
-                si[w, SI_LET_BE] = wp.max(si[w, SI_LET_BE], si[w, SI_NOW_ABOVE])
-                si[w, SI_LET_BE_LOW] = wp.max(si[w, SI_LET_BE_LOW], si[w, SI_NOW_BELOW])
+                si[w, SI_LET_BE] = wp.max(si[w, SI_LET_BE], most_above)
+                si[w, SI_LET_BE_LOW] = wp.max(si[w, SI_LET_BE_LOW], most_below)
                 si[w, SI_C_LET_BE] = si[w, SI_C_LET_BE] + one
             elif alternating or breakers >= flips:
                 fraction = cf[w, CF_KICK]

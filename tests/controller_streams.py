@@ -37,6 +37,7 @@ def make_world(i: int) -> Controller:
         "breaker_min_steps": [2.0, 1.5][i % 2],
         "breaker_max_steps": [10.0, 7.25][i % 2],
         "lower_follow_ratio": [0.0, 1.001][(i // 7) % 2],
+        "jam_let_be_level": 8 if i % 4 == 1 else (2 if i % 7 == 5 else 0),
     }
     compression = {"count": i % 4, "depth": float(r.uniform(0.3, 0.7)), "pad_step_ratio": [1.0, 0.5, 3.0][i % 3]}
     params = Params().replace(simulation={"nodes": nodes}, controller=controller, compression=compression)

@@ -203,6 +203,7 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
     assert sum(c.counters.refill for c in ref) > 0 and sum(c.counters.fill_checks for c in ref) > 0
     assert any(c.refill_settled for c in ref)  # a refill stalled and stopped, on both sides
     assert sum(c.counters.lower_futile for c in ref) > 0 and let_be > 0  # failure mode 6, on both sides
+    assert sum(c.counters.jam_let_be for c in ref) > 0  # failure mode 7, on both sides
     control.sync_to()
     for c in ref:
         c.fill_probe = None

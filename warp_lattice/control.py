@@ -82,10 +82,10 @@ def _rows(ctrls: Sequence[Controller], probe: bool) -> tuple[np.ndarray, np.ndar
             c.l0, c.pad, c.l0_before, c.refill_target, c.relax_peak, c._window_l0, c.lower_from)
         si[w, [kc.SI_PHASE, kc.SI_COMPRESSIONS, kc.SI_LOWERED, kc.SI_ITERATION, kc.SI_PEAK_IT, kc.SI_SETTLED,
                kc.SI_KICK_LEVEL, kc.SI_W_RAISES, kc.SI_W_LOWERS, kc.SI_W_BREAKERS, kc.SI_DRAWS, kc.SI_LOWER_ABOVE,
-               kc.SI_LET_BE, kc.SI_LET_BE_LOW]] = (
+               kc.SI_LET_BE, kc.SI_LET_BE_LOW, kc.SI_W_ABOVE, kc.SI_W_BELOW]] = (
             PHASE_CODES[Phase(c.phase)], c.compressions, c.lowered, c.iteration, c.relax_peak_iteration,
             c.refill_settled, c._kick_level, c._window_raises, c._window_lowers, c._window_breakers, c.draws,
-            c.lower_from_above, c.let_be, c.let_be_below)
+            c.lower_from_above, c.let_be, c.let_be_below, c._window_above, c._window_below)
         for name, col in _COUNTER_COLUMNS:
             si[w, col] = getattr(c.counters, name)
     return cf, ci, sf, si
@@ -198,7 +198,7 @@ class DeviceControl:
             c.relax_peak_iteration, c.refill_settled = r[kc.SI_PEAK_IT], bool(r[kc.SI_SETTLED])
             c._kick_level, c.draws = r[kc.SI_KICK_LEVEL], r[kc.SI_DRAWS]
             c.lower_from, c.lower_from_above, c.let_be = f[kc.SF_LOWER_FROM], r[kc.SI_LOWER_ABOVE], r[kc.SI_LET_BE]
-            c.let_be_below = r[kc.SI_LET_BE_LOW]
+            c.let_be_below, c._window_above, c._window_below = r[kc.SI_LET_BE_LOW], r[kc.SI_W_ABOVE], r[kc.SI_W_BELOW]
             c._window_raises, c._window_lowers, c._window_breakers = (
                 r[kc.SI_W_RAISES], r[kc.SI_W_LOWERS], r[kc.SI_W_BREAKERS])
             c.counters = ControllerCounters(**{name: r[col] for name, col in _COUNTER_COLUMNS})

@@ -37,7 +37,8 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
   ``kick_max_fraction`` l0; each window without a jam steps the kick back down one level (a jam
   that pauses for a window does not restart from the smallest kick);
 - a jam the kicks do not free (the kick level at ``jam_let_be_level``: four windows at the largest kick
-  by default) is the lattice's, not l0's: the nodes outside the band at that window's end are let be
+  by default) is the lattice's, not l0's: the most nodes outside the band in an iteration of that
+  window are let be
   for the rest of the phase, without a kick, and each further jammed window adds those it then finds
   (failure mode 7: a cube of 3,000 nodes kept one node below the band and one above it through its last
   relax, kicked every window at a quarter of l0, and never came to rest).
@@ -169,6 +170,11 @@ class Controller:
     _window_raises: int = 0
     _window_breakers: int = 0
     _window_lowers: int = 0
+    _window_above: int = 0
+    """The most nodes above the band (beyond the allowance) in an iteration of this jam window..."""
+    _window_below: int = 0
+    """...and below it: what rule 7 lets be (a jam's count at the window's end alone can miss it: a node that
+    passes 12 every other iteration is below it at every even one)."""
     _window_l0: float = 0.0
     _kick_level: int = 0
 
@@ -197,6 +203,8 @@ class Controller:
         travelling = self.phase if self.phase in (Phase.PAD_DOWN, Phase.PAD_UP) else None
 
         low, high = self.out_of_band(s)
+        self._window_above = max(self._window_above, self._above_allowed(s))
+        self._window_below = max(self._window_below, self._below_allowed(s))
         if low and high:
             rule = "breaker"
             u, sign = draws.uniform(self.key, self.draws), draws.uniform(self.key, self.draws + 1)
@@ -245,7 +253,7 @@ class Controller:
         if travelling is not None:  # the pad moves after the rules judged the iteration it was used in
             self._move_pad(events)
 
-        sigma, seed = self._jam_check(s)
+        sigma, seed = self._jam_check()
         if sigma > 0:
             events.append("jam_kick")
         return Decision(self.l0, self.pad, rule, sigma, seed, tuple(events))
@@ -369,7 +377,7 @@ class Controller:
             self.refill_target = self.l0_before
             self.relax_peak, self.relax_peak_iteration, self.refill_settled = self.l0, self.iteration, False
 
-    def _jam_check(self, s: Stats) -> tuple[float, int]:
+    def _jam_check(self) -> tuple[float, int]:
         p = self.params
         if self.iteration % p.jam_window:
             return 0.0, 0
@@ -377,6 +385,7 @@ class Controller:
         if self.phase in (Phase.PAD_DOWN, Phase.PAD_UP) and not self.params.jam_during_pad_travel:
             # the pad drives the lattice: flips while it travels are its doing, and end when it stops
             self._window_raises = self._window_lowers = self._window_breakers = 0
+            self._window_above = self._window_below = 0
             self._window_l0 = self.l0
             return 0.0, 0
         alternating = (
@@ -387,14 +396,16 @@ class Controller:
         # the breaker fires only while a node is below the band and another above it: firing that
         # often in one window is a jam its random l0 steps are not freeing (their walk is no progress)
         jammed = alternating or self._window_breakers >= p.jam_min_flips
+        above, below = self._window_above, self._window_below
         self._window_raises = self._window_lowers = self._window_breakers = 0
+        self._window_above = self._window_below = 0
         self._window_l0 = self.l0
         if not jammed:
             self._kick_level = max(self._kick_level - 1, 0)
             return 0.0, 0
         if 0 < p.jam_let_be_level <= self._kick_level:  # failure mode 7: the kicks did not free it
-            self.let_be = max(self.let_be, self._above_allowed(s))
-            self.let_be_below = max(self.let_be_below, self._below_allowed(s))
+            self.let_be = max(self.let_be, above)
+            self.let_be_below = max(self.let_be_below, below)
             self.counters.jam_let_be += 1
             return 0.0, 0
         fraction = kick_fraction(p, self._kick_level)
