@@ -204,9 +204,9 @@ class ControllerParams:
     """...up to this fraction of l0."""
     jam_let_be_level: int = 8
     """Failure mode 7: a jam the kicks do not free, the kick level (one up for each jammed window, one down for each
-    free one) at ``jam_let_be_level``, is the lattice's, not l0's: the nodes then outside the band are let be for
-    the rest of the phase (no kick; the count grows with each such window), so the phase can reach its
-    equilibrium. 0: never (kicks for ever)."""
+    free one) at ``jam_let_be_level``, is the lattice's, not l0's: the most nodes outside the band in an iteration
+    of that window are let be for the rest of the phase (no kick; the count grows with each such window), so the
+    phase can reach its equilibrium. 0: never (kicks for ever)."""
 
     def __post_init__(self):
         _check_fields(self)
