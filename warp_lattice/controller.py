@@ -38,10 +38,9 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
   that pauses for a window does not restart from the smallest kick);
 - a jam the kicks do not free (the kick level at ``jam_let_be_level``: four windows at the largest kick
   by default) is the lattice's, not l0's: the most nodes outside the band in an iteration of that
-  window are let be
-  for the rest of the phase, without a kick, and each further jammed window adds those it then finds
-  (failure mode 7: a cube of 3,000 nodes kept one node below the band and one above it through its last
-  relax, kicked every window at a quarter of l0, and never came to rest).
+  window are let be for the rest of the phase, without a kick, and each further jammed window adds
+  those it then finds (failure mode 7: a cube of 3,000 nodes kept one node below the band and one
+  above it through its last relax, kicked every window at a quarter of l0, and never came to rest).
 """
 
 from __future__ import annotations
