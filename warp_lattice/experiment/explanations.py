@@ -47,6 +47,7 @@ FCC = "ablations/fcc_orientation: FCC in close-packed layers, square layers and 
 C_D = "ablations/c_D_seed1: c_D 1.05, 1.15 and 1.25, one seed of the population"
 PCA = "ablations/pca: the valence PCA over fractions and node counts, from 4, 30 and 100 nodes"
 GRAVITY = "ablations/gravity_step: the structural test's gravity step at 1e-5, 1e-4 and 1e-3 of the strut length"
+CEILING = "ablations/valence_max_seed1: the valence band's ceiling at 11, 12 and 14, one seed of the population"
 ITERATIONS = "ablations/structural_iterations: the structural test run 300, 1000 and 3000 iterations"
 
 EXPLANATIONS: dict[str, Explanation] = {
@@ -67,9 +68,9 @@ EXPLANATIONS: dict[str, Explanation] = {
         "0.95 and 0.51 at 0.99; the small counts end as whole lattices (the cube at 8, SCP at 27) whose valences "
         "jump", DAMPING),
     "high_valence_rare": Explanation(
-        "d", "22-28 % of the nodes at valence 10-12 over one seed at c_D 1.05, 1.15 and 1.25, and 23 % and 25 % "
-        "at damping 0.95 and 0.99: neither a node's reach nor the damping is the cause; not yet run: the valence "
-        "band's ceiling", f"{C_D}; {DAMPING}"),
+        "d", "22-28 % of the nodes at valence 10-12 over one seed at c_D 1.05, 1.15 and 1.25, 23 % and 25 % at "
+        "damping 0.95 and 0.99, and 17 %, 23 % and 22 % with the band's ceiling at 11, 12 and 14: neither a node's "
+        "reach, the damping nor the ceiling is the cause", f"{C_D}; {DAMPING}; {CEILING}"),
     "pca_axes": Explanation(
         "d", "half explained by the rows' normalisation, which the thesis does not give: over node counts per "
         "valence PC1 loads most on 8 (then 7), as the thesis says, at every range of counts; over fractions (the "
