@@ -125,30 +125,28 @@ def drawn_caption(nodes: int, nodes_total: int, struts: int, struts_total: int) 
     return f"{nodes:,} nodes, {struts:,} struts"
 
 
-def node_points(frame: Frame, norm: Normaliser, node_budget: int = NODE_BUDGET) -> tuple[np.ndarray, int]:
-    """The frame's nodes in view units (a fixed subset beyond ``node_budget``), and how many there are."""
-    view = norm(np.asarray(frame.positions).reshape(-1, 3))
+def node_points(view: np.ndarray, node_budget: int = NODE_BUDGET) -> np.ndarray:
+    """The nodes drawn of ``view`` (N, 3), the positions in view units: a fixed subset beyond ``node_budget``."""
     nodes = node_subset(len(view), node_budget)
-    return (view if nodes is None else view[nodes]), len(view)
+    return view if nodes is None else view[nodes]
 
 
-def strut_arrays(frame: Frame, norm: Normaliser, strut_budget: int = STRUT_BUDGET) -> tuple[np.ndarray, np.ndarray,
-                                                                                           int]:
-    """The frame's struts as segments (S, 2, 3) in view units and their colours (S, 2, 3) uint8, within
-    ``strut_budget``, and how many struts there are. The colours come from the lengths of all the struts (the
-    view's scale is uniform: the relative deviations are the scene's; a subset keeps the colours of the whole)."""
-    pos = np.asarray(frame.positions).reshape(-1, 3)
-    edges = np.asarray(frame.edges).reshape(-1, 2)
-    if len(edges) and int(edges.max()) >= len(pos):  # struts of an older frame with more nodes: none drawn
+def strut_arrays(edges: np.ndarray, view: np.ndarray, strut_budget: int = STRUT_BUDGET) -> tuple[np.ndarray,
+                                                                                              np.ndarray, int]:
+    """The struts ``edges`` between the positions ``view`` (N, 3, view units) as segments (S, 2, 3) and their
+    colours (S, 2, 3) uint8, within ``strut_budget``, and how many struts there are. The colours come from the
+    lengths of all the struts (the view's scale is uniform: the relative deviations are the scene's; a subset keeps
+    the colours of the whole)."""
+    edges = np.asarray(edges).reshape(-1, 2)
+    if len(edges) and int(edges.max()) >= len(view):  # struts of an older frame with more nodes: none drawn
         edges = edges[:0]
-    view = norm(pos)
     ends = np.take(view, edges, axis=0)  # (E, 2, 3); a take is several times faster than view[edges]
     d = np.subtract(ends[:, 0], ends[:, 1])
     colors = strut_colors(np.sqrt(np.einsum("ij,ij->i", d, d)))
     if len(edges) > strut_budget:
         shown = strut_subset(edges, strut_budget)
-        keep = np.isin(edges[:, 0].astype(np.int64) * len(pos) + edges[:, 1],
-                       shown[:, 0].astype(np.int64) * len(pos) + shown[:, 1])
+        keep = np.isin(edges[:, 0].astype(np.int64) * len(view) + edges[:, 1],
+                       shown[:, 0].astype(np.int64) * len(view) + shown[:, 1])
         ends, colors = ends[keep], colors[keep]
     pair = np.empty((len(colors), 2, 3), np.uint8)
     pair[:, 0] = pair[:, 1] = colors
@@ -158,9 +156,9 @@ def strut_arrays(frame: Frame, norm: Normaliser, strut_budget: int = STRUT_BUDGE
 def draw_arrays(frame: Frame, norm: Normaliser, node_budget: int = NODE_BUDGET,
                 strut_budget: int = STRUT_BUDGET) -> DrawArrays:
     """The frame's nodes and struts in view units, within the budgets (:func:`node_points`, :func:`strut_arrays`)."""
-    points, nodes_total = node_points(frame, norm, node_budget)
-    segments, colors, struts_total = strut_arrays(frame, norm, strut_budget)
-    return DrawArrays(points, segments, colors, nodes_total, struts_total)
+    view = norm(np.asarray(frame.positions).reshape(-1, 3))
+    segments, colors, struts_total = strut_arrays(frame.edges, view, strut_budget)
+    return DrawArrays(node_points(view, node_budget), segments, colors, len(view), struts_total)
 
 
 def inset_vertices(vertices: np.ndarray, faces: np.ndarray, inset: float) -> np.ndarray:

@@ -113,11 +113,12 @@ class LatticeView:
             p = np.asarray(frame.positions).reshape(-1, 3)
             self.set_envelope(None, p.min(axis=0) if len(p) else np.zeros(3), p.max(axis=0) if len(p) else np.ones(3))
         node_budget, strut_budget = self.budgets
-        points, nodes_total = node_points(frame, self.norm, node_budget)
+        view = self.norm(np.asarray(frame.positions).reshape(-1, 3))  # once, for the nodes and the struts
+        points, nodes_total = node_points(view, node_budget), len(view)
         struts = struts or self._struts is None
         start = time.thread_time()
         if struts:
-            segments, colors, struts_total = strut_arrays(frame, self.norm, strut_budget)
+            segments, colors, struts_total = strut_arrays(frame.edges, view, strut_budget)
         strut_s = time.thread_time() - start
         scene = self.server.scene
         with self._lock, self.server.atomic():
