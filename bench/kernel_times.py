@@ -2,7 +2,7 @@
 
     python bench/kernel_times.py --sizes 100000,10000000 --json kernel_times.json
 
-The plain Stepper (gather pass over the Verlet list, slots reordered at each list build) in the
+The stepper of one lattice (gather pass over the Verlet list, slots reordered at each list build) in the
 1000-cube, settled for ``--settle`` iterations at l0 = 1.1 L / N^(1/3) as ``bench/step.py`` does, then
 ``--iterations`` iterations recorded with Warp's activity timing (``wp.timing_begin``). Rows: the
 activity, how many times it ran, microseconds per iteration, share of the iteration.
@@ -23,25 +23,27 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 def profile(n: int, settle: int, iterations: int, queue: bool = False) -> list[dict]:
     import warp as wp
 
-    from warp_lattice.iteration import StepConstants, Stepper, sample_inside
+    from warp_lattice.iteration import StepConstants, sample_inside
     from warp_lattice.scale import run_scale
     from warp_lattice.scene import load_scene
     from warp_lattice.state import LatticeState
+    from warp_lattice.stepper import Stepper
 
     scene = load_scene("cube").replace(simulation={"nodes": n, "seed": 1})
     env, sim = scene.envelope, scene.params.simulation
     sc = run_scale(scene.params, env.volume)
     dev = wp.get_device("cuda")
     state = LatticeState(sample_inside(env, n, np.random.default_rng(1), dev), dev, int(sim.edge_capacity_per_node * n))
-    st = Stepper(state, env, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence,
-                                           sim.winding_accuracy, sc.spacing), reorder_every=1, boundary_queue=queue)
+    st = Stepper.one(state, env, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence,
+                                               sim.winding_accuracy, sc.spacing), reorder_every=1,
+                     boundary_queue=queue, graph=False)  # kernel by kernel: each launch is its own activity
     l0, top, mv = 1.1 * sc.spacing, float(env.bounds[1, 2]), 0.0
     for _ in range(settle):
-        mv = 2.0 * st.step(l0, top, mv).springs / n
+        mv = 2.0 * st.step_one(l0, top, mv).springs / n
     wp.synchronize_device(dev)
     wp.timing_begin(cuda_filter=wp.TIMING_ALL)
     for _ in range(iterations):
-        mv = 2.0 * st.step(l0, top, mv).springs / n
+        mv = 2.0 * st.step_one(l0, top, mv).springs / n
     results = wp.timing_end()
     agg: dict[str, list] = {}
     for r in results:

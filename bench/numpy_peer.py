@@ -76,7 +76,7 @@ def settled_state(x, l0, settle):
     st = _warp_stepper(x)
     mv = 0.0
     for _ in range(settle):
-        mv = 2 * st.step(l0, 500.0, mv).springs / len(x)
+        mv = 2 * st.step_one(l0, 500.0, mv).springs / len(x)
     return st.state.positions(), st.state.velocities()
 
 
@@ -84,15 +84,16 @@ def _warp_stepper(x, v=None):
     import warp as wp
 
     from warp_lattice.envelope import primitive_envelope
-    from warp_lattice.iteration import StepConstants, Stepper
+    from warp_lattice.iteration import StepConstants
     from warp_lattice.state import LatticeState
+    from warp_lattice.stepper import Stepper
 
     n = len(x)
     state = LatticeState(x, wp.get_device("cpu"), edge_capacity=8 * n)
     if v is not None:
         state.v.assign(v.astype(np.float32))
     const = StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, 1000 / n ** (1 / 3))
-    return Stepper(state, primitive_envelope("box", 1000.0), const)
+    return Stepper.one(state, primitive_envelope("box", 1000.0), const)
 
 
 def time_warp(x, v, l0, iterations, warmup):
@@ -100,11 +101,11 @@ def time_warp(x, v, l0, iterations, warmup):
     builds0 = st.list_builds
     mv = 8.0
     for _ in range(warmup):
-        mv = 2 * st.step(l0, 500.0, mv).springs / len(x)
+        mv = 2 * st.step_one(l0, 500.0, mv).springs / len(x)
     times = []
     for _ in range(iterations):
         t = time.perf_counter()
-        s = st.step(l0, 500.0, mv)
+        s = st.step_one(l0, 500.0, mv)
         times.append(time.perf_counter() - t)
         mv = 2 * s.springs / len(x)
     return 1e3 * statistics.median(times), mv, st.list_builds - builds0

@@ -2,22 +2,20 @@
 
     python bench/step.py --device cuda --sizes 10000,100000,1000000,10000000 --json step.json
 
-One iteration = temporary positions, the spring pass (hash grid or Verlet list; forces summed
-per node, or the spring buffer with atomic accumulation), the mesh boundary response with the
-pad, move and damping, and the reductions the controller reads (one small device-to-host copy).
-Nodes start uniform in the envelope and are settled for ``--settle`` iterations at
-l0 = 1.1 L / N^(1/3) (random points then have about the valence of a settled lattice, ~9), so the
-timed iterations are ones a run really does (a Verlet list rebuilt now and then, counted).
-Median of ``--iterations`` iterations, each timed with device synchronisation (``node-it/s`` is
-of the median; the mean column includes the iterations that rebuilt the Verlet list, counted
-under ``builds``; the JSON's ``ms_list_build_mean`` is the mean of those alone).
+One iteration = temporary positions, the Verlet candidate list (rebuilt when the moves could have used its skin
+up), the strut test where the envelope is concave, the gather pass (springs and forces per node, fixed point), the
+boundary response with the pad, move and damping, and the reductions the controller reads (small device-to-host
+copies and one synchronisation). Nodes start uniform in the envelope and are settled for ``--settle`` iterations
+at l0 = 1.1 L / N^(1/3) (random points then have about the valence of a settled lattice, ~9), so the timed
+iterations are ones a run really does (a list rebuilt now and then, counted). Median of ``--iterations``
+iterations, each timed with device synchronisation (``node-it/s`` is of the median; the mean column includes the
+iterations that rebuilt the list, counted under ``builds``; the JSON's ``ms_list_build_mean`` is the mean of those
+alone).
 
-Variants: ``gather-verlet`` (the default of a run), ``gather-grid`` (a hash-grid query every
-iteration), ``scatter`` (springs into the buffer through an atomic counter, forces with atomics),
-``worlds`` (the Verlet gather pass as one world of :class:`~warp_lattice.worlds.WorldsStepper`: the
-iteration replayed from two captured graphs, its inputs read from device arrays, the path of
-``simulate_batch``), ``queued`` (``gather-verlet`` with the boundary response in two passes: the nodes
-that need a mesh query gathered into a queue first; the same iteration bit for bit).
+Variants of the one stepper (a batch of one world): ``graphs`` (the default of a run: the iteration replayed from
+two captured graphs), ``launches`` (kernel by kernel), ``queued`` (graphs, the boundary response in two passes:
+the nodes that need a mesh query gathered into a queue first; the same iteration bit for bit), ``skin0`` (the list
+rebuilt every iteration, kernel by kernel).
 """
 
 from __future__ import annotations
@@ -30,17 +28,19 @@ import time
 
 import numpy as np
 
-VARIANTS = {"gather-verlet": ("gather", 0.25), "gather-grid": ("gather", 0.0), "scatter": ("scatter", 0.0),
-            "worlds": ("gather", 0.25), "queued": ("gather", 0.25)}
+VARIANTS = {"graphs": {"graph": True, "boundary_queue": False}, "launches": {"graph": False, "boundary_queue": False},
+            "queued": {"graph": True, "boundary_queue": True},
+            "skin0": {"graph": False, "boundary_queue": False, "verlet_skin": 0.0}}
 
 
 def bench_one(scene_name: str, n: int, device: str, variant: str, iterations: int, settle: int) -> dict:
     import warp as wp
 
-    from warp_lattice.iteration import StepConstants, Stepper, sample_inside
+    from warp_lattice.iteration import StepConstants, sample_inside
     from warp_lattice.scale import run_scale
     from warp_lattice.scene import load_scene
     from warp_lattice.state import LatticeState
+    from warp_lattice.stepper import Stepper
 
     dev = wp.get_device(device)
     scene = load_scene(scene_name).replace(simulation={"nodes": n, "seed": 1})
@@ -51,28 +51,16 @@ def bench_one(scene_name: str, n: int, device: str, variant: str, iterations: in
     t_sample = time.perf_counter() - t0
     wp.synchronize_device(dev)
     mem0 = wp.get_mempool_used_mem_current(dev) if dev.is_cuda else 0
-    force_pass, skin = VARIANTS[variant]
     consts = StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence, sim.winding_accuracy,
                            sc.spacing)
     top = float(env.bounds[1, 2])
     l0 = 1.1 * sc.spacing
-    if variant == "worlds":
-        from warp_lattice.worlds import WorldSpec, WorldsStepper
+    options = {"verlet_skin": sim.verlet_skin, **VARIANTS[variant]}
+    state = LatticeState(pos, dev, edge_capacity=int(sim.edge_capacity_per_node * n))
+    ws = Stepper.one(state, env, consts, reorder_every=1, **options)
 
-        ws = WorldsStepper([WorldSpec(pos, env, consts)], dev, edge_capacity=int(sim.edge_capacity_per_node * n),
-                           verlet_skin=skin, reorder_every=1)
-        state, one = ws.state, np.ones(1)
-
-        def step(mv: float):
-            w = ws.step(l0 * one, top * one, mv * one)
-            return int(w.springs[0])
-    else:
-        state = LatticeState(pos, dev, edge_capacity=int(sim.edge_capacity_per_node * n))
-        st = ws = Stepper(state, env, consts, force_pass=force_pass, verlet_skin=skin, reorder_every=1,
-                          boundary_queue=variant == "queued")
-
-        def step(mv: float):
-            return st.step(l0, top, mv).springs
+    def step(mv: float):
+        return ws.step_one(l0, top, mv).springs
     mean_val = 0.0
     for _ in range(settle):
         mean_val = 2.0 * step(mean_val) / n
@@ -101,7 +89,7 @@ def bench_one(scene_name: str, n: int, device: str, variant: str, iterations: in
 
 
 def _state_bytes(state) -> int:
-    arrays = (state.x, state.v, state.t, state.f, state.valence, state.clearance, state.edges, state.ids,
+    arrays = (state.x, state.v, state.t, state.valence, state.clearance, state.edges, state.ids,
               state.candidates, state.candidate_count)
     return sum(a.capacity for a in arrays)
 
@@ -111,19 +99,14 @@ def main() -> int:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--sizes", default="10000,100000")
     ap.add_argument("--scenes", default="cube,torus")
-    ap.add_argument("--variants", default="gather-verlet", help=f"comma list of {', '.join(VARIANTS)}")
+    ap.add_argument("--variants", default="graphs", help=f"comma list of {', '.join(VARIANTS)}")
     ap.add_argument("--iterations", type=int, default=50)
     ap.add_argument("--settle", type=int, default=300)
     ap.add_argument("--json", default="")
-    ap.add_argument("--deterministic", default="off", help="Warp's deterministic mode: off, run-to-run, gpu-to-gpu")
     args = ap.parse_args()
     from warp_lattice.devices import resolve_device
 
     resolve_device(args.device)
-    if args.deterministic != "off":
-        from warp_lattice.devices import set_deterministic
-
-        set_deterministic(args.deterministic)
     rows = []
     print(f"{'scene':<8} {'variant':<14} {'device':<22} {'N':>10} {'ms/it':>9} {'mean':>9} {'node-it/s':>10} "
           f"{'val':>5} {'builds':>6} {'B/node':>7}")

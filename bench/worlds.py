@@ -6,7 +6,7 @@
 B worlds of ``--nodes`` nodes each (cube of side 1000, seeds 1..B) grow from l0 = 0 through the
 thesis's controller for ``--settle`` iterations, then ``--iterations`` more are timed (the controller
 included, one synchronisation per iteration). The single-run column times one world with the
-plain ``Stepper`` and scalar controller for the same iterations and multiplies by B: what B runs one
+stepper of one world and the scalar controller for the same iterations and multiplies by B: what B runs one
 after the other would cost. Columns: B, total nodes, ms per batched iteration, world-iterations per
 second, the one-by-one estimate and the speed-up, list builds per iteration.
 """
@@ -39,11 +39,11 @@ def main() -> int:
     from warp_lattice.controller import Controller, Stats
     from warp_lattice.devices import resolve_device
     from warp_lattice.draws import stream_key
-    from warp_lattice.iteration import StepConstants, Stepper, sample_inside
+    from warp_lattice.iteration import StepConstants, sample_inside
     from warp_lattice.scale import run_scale
     from warp_lattice.scene import load_scene
     from warp_lattice.state import LatticeState
-    from warp_lattice.worlds import WorldSpec, WorldsStepper
+    from warp_lattice.stepper import Stepper, WorldSpec
 
     dev = resolve_device(args.device)
     scene = load_scene("cube").replace(simulation={"nodes": args.nodes})
@@ -59,15 +59,15 @@ def main() -> int:
 
     def one_by_one() -> float:
         rng = np.random.default_rng(1)
-        st = Stepper(LatticeState(sample_inside(env, args.nodes, rng, dev), dev, 16 * args.nodes), env, const,
-                     valence_band=band)
+        st = Stepper.one(LatticeState(sample_inside(env, args.nodes, rng, dev), dev, 16 * args.nodes), env, const,
+                         band)
         c, mv = controller(1), 0.0
         t = 0.0
         for it in range(args.settle + args.iterations):
             if it == args.settle:
                 wp.synchronize_device(dev)
                 t = time.perf_counter()
-            s = st.step(c.l0, c.pad, mv)
+            s = st.step_one(c.l0, c.pad, mv)
             mv = 2.0 * s.springs / args.nodes
             c.update(Stats.of(s))
         return (time.perf_counter() - t) / args.iterations
@@ -79,7 +79,7 @@ def main() -> int:
     for b in (int(k) for k in args.worlds.split(",")):
         specs = [WorldSpec(sample_inside(env, args.nodes, np.random.default_rng(seed), dev), env, const, band)
                  for seed in range(1, b + 1)]
-        ws = WorldsStepper(specs, dev, 16 * args.nodes * b)
+        ws = Stepper(specs, dev, 16 * args.nodes * b)
         bc = DeviceControl([controller(seed) for seed in range(1, b + 1)], dev)
         mv = np.zeros(b)
         t, builds = 0.0, 0
@@ -89,7 +89,7 @@ def main() -> int:
                 t, builds = time.perf_counter(), ws.list_builds
             s = ws.step(bc.l0, bc.pad, mv)
             mv = 2.0 * s.springs / args.nodes
-            d = bc.update(ws.stats, ws.motion)
+            d = bc.update(ws.stats)
             if np.any(d.kick_sigma > 0):
                 ws.kick(d.kick_sigma, d.kick_seed)
         dt = (time.perf_counter() - t) / args.iterations

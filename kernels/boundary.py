@@ -12,6 +12,8 @@ so the result stays exact.
 
 import warp as wp
 
+from .rows import WF_INSET, WF_PAD, world_of
+
 SIGN_HYBRID = wp.constant(0)
 SIGN_WINDING = wp.constant(1)
 
@@ -152,101 +154,6 @@ def boundary_response(mesh: wp.uint64, xi: wp.vec3, vi: wp.vec3, c: float, up: w
 
 
 @wp.kernel
-def respond_to_boundary(
-    mesh: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    clearance: wp.array(dtype=wp.float32),
-    up: wp.vec3,
-    pad_height: float,
-    max_dist: float,
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
-    rounds: int,
-    pad_tolerance: float,
-    inset: float,
-):
-    """Bring p = x + v into the envelope and below the pad plane (up . p <= pad_height), or, with ``inset`` > 0, at
-    least ``inset`` inside the surface (``contract_response``).
-
-    The feasible set is the mesh's volume cut by the pad's half-space; the response is found by
-    alternating projections (pad, then mesh), at most ``rounds`` times, until the point is within
-    ``pad_tolerance`` of the pad's side; the last projection is always the mesh's, so the node is
-    never left outside the envelope. The response is added to ``v`` (perfectly inelastic stop).
-    ``clearance`` is updated to a lower bound of the new position's distance to the mesh surface
-    (0 where it was projected onto it).
-    """
-    i = wp.tid()
-    vn, c = boundary_response(mesh, x[i], v[i], clearance[i], up, pad_height, max_dist, feature_eps,
-                              winding_accuracy, sign_mode, rounds, pad_tolerance, inset)
-    v[i] = vn
-    clearance[i] = c
-
-
-@wp.kernel
-def respond_or_queue(
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    clearance: wp.array(dtype=wp.float32),
-    up: wp.vec3,
-    pad_height: float,
-    queue: wp.array(dtype=wp.int32),
-    stats: wp.array(dtype=wp.int32),
-    count_index: int,
-    inset: float,
-):
-    """The first of the two passes of the queued boundary response (``respond_to_queued`` is the second).
-
-    A node whose move is shorter than its clearance gets the response ``respond_to_boundary`` gives it
-    without a query (the pad's clamp only). The slot of every other node goes to ``queue``, counted at
-    ``stats[count_index]`` (seeded 0). On a GPU the mesh queries then run in as few warps as there are
-    queued nodes / 32, not in every warp that holds one of them (40 % of the warps at 1e5 nodes, 10 %
-    of the nodes queried).
-    """
-    i = wp.tid()
-    xi = x[i]
-    p, step = free_move(xi, v[i], up, pad_height)
-    c = clearance[i]
-    if needs_mesh(step + inset, c):
-        queue[wp.atomic_add(stats, count_index, 1)] = i
-    else:
-        v[i] = p - xi
-        clearance[i] = c - step
-
-
-@wp.kernel
-def respond_to_queued(
-    mesh: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    clearance: wp.array(dtype=wp.float32),
-    up: wp.vec3,
-    pad_height: float,
-    max_dist: float,
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
-    rounds: int,
-    pad_tolerance: float,
-    queue: wp.array(dtype=wp.int32),
-    stats: wp.array(dtype=wp.int32),
-    count_index: int,
-    inset: float,
-):
-    """``respond_to_boundary`` for the nodes ``respond_or_queue`` queued (launched over N threads, those past
-    the count return at once): the same response, bit for bit."""
-    k = wp.tid()
-    if k >= stats[count_index]:
-        return
-    i = queue[k]
-    vn, c = boundary_response(mesh, x[i], v[i], clearance[i], up, pad_height, max_dist, feature_eps,
-                              winding_accuracy, sign_mode, rounds, pad_tolerance, inset)
-    v[i] = vn
-    clearance[i] = c
-
-
-@wp.kernel
 def classify_inside(
     mesh: wp.uint64,
     points: wp.array(dtype=wp.vec3),
@@ -284,3 +191,105 @@ def signed_distance(
     if q[3] != 0.0:
         d = q[3] * wp.length(wp.vec3(q[0], q[1], q[2]) - p)
     distance[i] = d
+
+
+@wp.kernel
+def respond_to_boundary(
+    meshes: wp.array(dtype=wp.uint64),
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    clearance: wp.array(dtype=wp.float32),
+    start: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    max_dist: wp.array(dtype=wp.float32),
+    pad_tolerance: wp.array(dtype=wp.float32),
+    up: wp.vec3,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
+    rounds: int,
+):
+    """Bring p = x + v into world w's envelope and below its pad plane (up . p <= pad height), or, with an inset
+    > 0, at least the inset inside the surface (``contract_response``).
+
+    The feasible set is the mesh's volume cut by the pad's half-space; the response is found by
+    alternating projections (pad, then mesh), at most ``rounds`` times, until the point is within
+    the world's ``pad_tolerance`` of the pad's side; the last projection is always the mesh's, so the node is
+    never left outside the envelope. The response is added to ``v`` (perfectly inelastic stop).
+    ``clearance`` is updated to a lower bound of the new position's distance to the mesh surface
+    (0 where it was projected onto it).
+    """
+    i = wp.tid()
+    w = world_of(start, i)
+    if active[w] == 0:
+        return
+    vn, c = boundary_response(meshes[w], x[i], v[i], clearance[i], up, wf[w, WF_PAD], max_dist[w], feature_eps,
+                              winding_accuracy, sign_mode, rounds, pad_tolerance[w], wf[w, WF_INSET])
+    v[i] = vn
+    clearance[i] = c
+
+
+@wp.kernel
+def respond_or_queue(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    clearance: wp.array(dtype=wp.float32),
+    start: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    up: wp.vec3,
+    queue: wp.array(dtype=wp.int32),
+    queued: wp.array(dtype=wp.int32),
+):
+    """The first of the two passes of the queued boundary response (``respond_to_queued`` is the second).
+
+    A node whose move is shorter than its clearance gets the response ``respond_to_boundary`` gives it
+    without a query (the pad's clamp only). The slot of every other node of an active world goes to ``queue``,
+    counted at ``queued[0]`` (seeded 0). On a GPU the mesh queries then run in as few warps as there are
+    queued nodes / 32, not in every warp that holds one of them (40 % of the warps at 1e5 nodes, 10 %
+    of the nodes queried).
+    """
+    i = wp.tid()
+    w = world_of(start, i)
+    if active[w] == 0:
+        return
+    xi = x[i]
+    p, step = free_move(xi, v[i], up, wf[w, WF_PAD])
+    c = clearance[i]
+    if needs_mesh(step + wf[w, WF_INSET], c):
+        queue[wp.atomic_add(queued, 0, 1)] = i
+    else:
+        v[i] = p - xi
+        clearance[i] = c - step
+
+
+@wp.kernel
+def respond_to_queued(
+    meshes: wp.array(dtype=wp.uint64),
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    clearance: wp.array(dtype=wp.float32),
+    start: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    max_dist: wp.array(dtype=wp.float32),
+    pad_tolerance: wp.array(dtype=wp.float32),
+    up: wp.vec3,
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
+    rounds: int,
+    queue: wp.array(dtype=wp.int32),
+    queued: wp.array(dtype=wp.int32),
+):
+    """``respond_to_boundary`` for the nodes ``respond_or_queue`` queued (launched over N threads,
+    those past the count return at once): the same response, bit for bit."""
+    k = wp.tid()
+    if k >= queued[0]:
+        return
+    i = queue[k]
+    w = world_of(start, i)
+    vn, c = boundary_response(meshes[w], x[i], v[i], clearance[i], up, wf[w, WF_PAD], max_dist[w], feature_eps,
+                              winding_accuracy, sign_mode, rounds, pad_tolerance[w], wf[w, WF_INSET])
+    v[i] = vn
+    clearance[i] = c

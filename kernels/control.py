@@ -29,7 +29,7 @@ Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: 
 
 import warp as wp
 
-from .worlds import WM_SPEED, WS_ABOVE, WS_BELOW
+from .rows import WS_ABOVE, WS_BELOW, WS_SPEED
 
 wp.set_module_options({"fuse_fp": False})
 
@@ -116,8 +116,7 @@ def pressed_height(cf: wp.array2d(dtype=wp.float64), sf: wp.array2d(dtype=wp.flo
 
 @wp.kernel
 def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int64), key: wp.array(dtype=wp.uint64),
-                  stats: wp.array2d(dtype=wp.int32), motion: wp.array2d(dtype=wp.float32),
-                  sf: wp.array2d(dtype=wp.float64), si: wp.array2d(dtype=wp.int64),
+                  stats: wp.array2d(dtype=wp.int32), sf: wp.array2d(dtype=wp.float64), si: wp.array2d(dtype=wp.int64),
                   kick: wp.array2d(dtype=wp.float64)):
     """The band and motion rules on one iteration's statistics (the first half of the scalar ``update``)."""
     w = wp.tid()
@@ -188,7 +187,7 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
         l0 = wp.min(l0 + step, sf[w, SF_TARGET])
         si[w, SI_C_REFILL] = si[w, SI_C_REFILL] + one
         si[w, SI_W_RAISES] = si[w, SI_W_RAISES] + one
-    elif wp.float64(motion[w, WM_SPEED]) >= cf[w, CF_V_EPS]:
+    elif wp.float64(wp.cast(stats[w, WS_SPEED], wp.float32)) >= cf[w, CF_V_EPS]:  # the speed's float32 bits
         pad_lock = (phase == PAD_DOWN or phase == PAD_HOLD or phase == PAD_UP) and (
             ci[w, CI_NO_PAD_EXPAND] != zero)
         if pad_lock or (ci[w, CI_LOCK] != zero and si[w, SI_LOWERED] != zero):

@@ -1,13 +1,13 @@
-"""Spring forces (thesis section 3.2, Appendix I.4): per spring (scatter, atomics) or per node (gather).
+"""Spring forces (thesis section 3.2, Appendix I.4), gathered per node from its Verlet candidates.
 
-The gather passes sum a node's spring forces in 64-bit fixed point (``force_scale`` units per scene
+The gather pass sums a node's spring forces in 64-bit fixed point (``force_scale`` units per scene
 unit, a power of two): integer sums do not depend on the order of the springs, so a node's force is
 the same whatever the order of its candidate list, the slot order or the other worlds of a batch.
 """
 
 import warp as wp
 
-from .struts import strut_inside
+from .rows import WF_K, WF_KA, WF_L0, WF_THRESHOLD, world_of
 
 
 @wp.func
@@ -99,108 +99,27 @@ def candidate_forces(
 
 
 @wp.kernel
-def accumulate_spring_forces(
-    t: wp.array(dtype=wp.vec3),
-    edges: wp.array(dtype=wp.vec2i),
-    l0: float,
-    threshold: float,
-    k: float,
-    k_a: float,
-    f: wp.array(dtype=wp.vec3),
-):
-    """One thread per buffer entry: equal and opposite forces on both ends, added to ``f``; an entry (i, -1 - j) is a
-    contact (a pair whose segment leaves the envelope: the repulsion alone, see ``contact_force``)."""
-    e = wp.tid()
-    ij = edges[e]
-    i = ij[0]
-    j = ij[1]
-    fi = wp.vec3(0.0, 0.0, 0.0)
-    if j >= 0:
-        fi = spring_force(t[i] - t[j], l0, threshold, k, k_a)
-    else:
-        j = -1 - j
-        fi = contact_force(t[i] - t[j], l0, k)
-    wp.atomic_add(f, i, fi)
-    wp.atomic_sub(f, j, fi)
-
-
-@wp.kernel
-def add_forces_to_velocity(f: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3)):
-    """Massless nodes: a force is a displacement per iteration, added to the velocity."""
-    i = wp.tid()
-    v[i] = v[i] + f[i]
-
-
-@wp.kernel
-def gather_spring_forces(
-    grid: wp.uint64,
-    t: wp.array(dtype=wp.vec3),
-    l0: float,
-    threshold: float,
-    k: float,
-    k_a: float,
-    v: wp.array(dtype=wp.vec3),
-    valence: wp.array(dtype=wp.int32),
-    force_scale: wp.float64,
-    mesh: wp.uint64,
-    reach: wp.array(dtype=wp.float32),
-    concave_reach: wp.array(dtype=wp.float32),
-    speed: wp.array(dtype=wp.float32),
-    strut_tolerance: float,
-    concave_max: float,
-    max_dist: float,
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
-):
-    """One thread per node: find its springs (partners within ``threshold`` whose segment stays inside the
-    envelope), sum their forces, add to v.
-
-    The same spring set and force law as ``build_springs`` + ``accumulate_spring_forces``: node j
-    computes the contribution of spring (i, j) from t[j] - t[i], the exact negative of what node i
-    computes, so both ends get equal and opposite forces; each node sums all of its springs before
-    adding the total to its velocity. No atomics, no spring buffer; the fixed-point sum is
-    independent of the order of the springs.
-    """
-    i = wp.tid()
-    p = t[i]
-    r2 = threshold * threshold
-    deg = int(0)
-    s = vec3l()
-    query = wp.hash_grid_query(grid, p, threshold)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        if j != i:
-            delta = p - t[j]
-            if wp.dot(delta, delta) <= r2:
-                if strut_inside(mesh, t, reach, concave_reach, speed, i, j, strut_tolerance, concave_max,
-                                max_dist, feature_eps, winding_accuracy, sign_mode):
-                    deg += 1
-                    s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
-                else:
-                    s = s + to_fixed(contact_force(delta, l0, k), force_scale)
-    valence[i] = deg
-    v[i] = v[i] + from_fixed(s, force_scale)
-
-
-@wp.kernel
-def gather_spring_forces_from_candidates(
+def gather(
     t: wp.array(dtype=wp.vec3),
     candidates: wp.array2d(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
-    l0: float,
-    threshold: float,
-    k: float,
-    k_a: float,
+    start: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    force_scale: wp.array(dtype=wp.float64),
     v: wp.array(dtype=wp.vec3),
     valence: wp.array(dtype=wp.int32),
-    force_scale: wp.float64,
     use_cut: int,
     cut: wp.array2d(dtype=wp.int8),
 ):
-    """``gather_spring_forces`` over a Verlet candidate list ((S, N), see ``build_candidates``), the strut test's
-    decisions read from ``cut`` (with ``use_cut``)."""
+    """Each node's springs (candidates within its world's D, not ``cut``: see ``strut_flags``) and their force
+    sum (fixed point) into v."""
     i = wp.tid()
-    deg, s = candidate_forces(t, candidates, candidate_count, i, l0, threshold, k, k_a, force_scale, use_cut, cut)
+    w = world_of(start, i)
+    if active[w] == 0:
+        return
+    scale = force_scale[w]
+    deg, s = candidate_forces(t, candidates, candidate_count, i, wf[w, WF_L0], wf[w, WF_THRESHOLD], wf[w, WF_K],
+                              wf[w, WF_KA], scale, use_cut, cut)
     valence[i] = deg
-    v[i] = v[i] + from_fixed(s, force_scale)
+    v[i] = v[i] + from_fixed(s, scale)

@@ -3,68 +3,78 @@
 import warp as wp
 
 from .reduce import order_bits
+from .rows import WF_DAMPING, WS_DRIFT, WS_SPEED, world_of
 
 
 @wp.kernel
-def predict_positions(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), t: wp.array(dtype=wp.vec3)):
-    """Temporary position t = x + v."""
-    i = wp.tid()
-    t[i] = x[i] + v[i]
-
-
-@wp.kernel
-def predict_positions_with_drift(
+def predict(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
+    start: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
     t_build: wp.array(dtype=wp.vec3),
     t: wp.array(dtype=wp.vec3),
+    slots: int,
     partial: wp.array2d(dtype=wp.int32),
 ):
-    """t = x + v, and partial[i % P, 1] = the largest |t - t_build| (the drift since the candidate list was
-    built) of the nodes of that slot, as float32 bits; ``reduce.valence_stats`` folds the P slots (see
-    ``move_and_damp``)."""
+    """Temporary positions t = x + v for the nodes of active worlds; the largest |t - t_build| of world w's nodes
+    into its partial rows ``partial[w * slots + i % slots, WS_DRIFT]`` as float32 bits (folded by ``reduce.fold``)."""
     i = wp.tid()
+    w = world_of(start, i)
+    if active[w] == 0:
+        return
     ti = x[i] + v[i]
     t[i] = ti
-    bits = order_bits(wp.length(ti - t_build[i]))
-    slot = i % partial.shape[0]
-    if bits > partial[slot, 1]:
-        wp.atomic_max(partial, slot, 1, bits)
+    d = order_bits(wp.length(ti - t_build[i]))
+    k = w * slots + i % slots
+    if d > partial[k, WS_DRIFT]:
+        wp.atomic_max(partial, k, WS_DRIFT, d)
 
 
 @wp.kernel
 def move_and_damp(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
-    damping: float,
+    start: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    slots: int,
     partial: wp.array2d(dtype=wp.int32),
 ):
-    """x += v, the largest |v| into ``partial[i % P, 0]`` (its float32 bits), then v *= damping.
+    """x += v, the largest |v| of world w's move into its partial rows (as ``predict``), v *= the world's damping.
 
-    A float atomic max is a compare-and-swap loop: on one address, the ~10^5 threads a GPU runs at
-    once all read the initial 0 and queue up (80 us an iteration on an H100, measured, at any N of
-    10^5 and above; 21 us still over 256 slots). The bits of a float >= 0 order as int32 do, so the
-    maximum is taken by the int32 atomic max, one instruction with no retry loop, over P slots and
-    only where it would raise the value read; ``reduce.valence_stats`` folds the slots into the
-    one maximum. Exact: the same float comes out.
-    """
+    A float atomic max is a compare-and-swap loop: on one address, the ~10^5 threads a GPU runs at once all read the
+    initial 0 and queue up (80 us an iteration on an H100, measured, at any N of 10^5 and above). The bits of a float
+    >= 0 order as int32 do, so the maximum is taken by the int32 atomic max, one instruction with no retry loop, over
+    the partial rows and only where it would raise the value read; ``reduce.fold`` folds them. Exact: the same float
+    comes out."""
     i = wp.tid()
+    w = world_of(start, i)
+    if active[w] == 0:
+        return
     vi = v[i]
     x[i] = x[i] + vi
-    bits = order_bits(wp.length(vi))
-    slot = i % partial.shape[0]
-    if bits > partial[slot, 0]:
-        wp.atomic_max(partial, slot, 0, bits)
-    v[i] = vi * damping
+    s = order_bits(wp.length(vi))
+    k = w * slots + i % slots
+    if s > partial[k, WS_SPEED]:
+        wp.atomic_max(partial, k, WS_SPEED, s)
+    v[i] = vi * wf[w, WF_DAMPING]
 
 
 @wp.kernel
-def gaussian_kick(v: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32), sigma: float, seed: int):
-    """Add an isotropic Gaussian velocity of standard deviation ``sigma`` per axis.
-
-    The random stream of a node follows its id (``ids``: the node in each slot), not its slot.
-    """
+def gaussian_kick(
+    v: wp.array(dtype=wp.vec3),
+    ids: wp.array(dtype=wp.int32),
+    start: wp.array(dtype=wp.int32),
+    sigma: wp.array(dtype=wp.float32),
+    seed: wp.array(dtype=wp.int32),
+):
+    """Add an isotropic Gaussian velocity of std ``sigma[w]`` per axis to the nodes of world w (0: none); a node's
+    random stream follows its id within its world (``ids``: the node in each slot), not its slot."""
     i = wp.tid()
-    state = wp.rand_init(seed, ids[i])
-    g = wp.vec3(wp.randn(state), wp.randn(state), wp.randn(state))
-    v[i] = v[i] + sigma * g
+    w = world_of(start, i)
+    s = sigma[w]
+    if s > 0.0:
+        state = wp.rand_init(seed[w], ids[i] - start[w])
+        g = wp.vec3(wp.randn(state), wp.randn(state), wp.randn(state))
+        v[i] = v[i] + s * g

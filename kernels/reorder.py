@@ -2,6 +2,8 @@
 
 import warp as wp
 
+from .rows import world_of
+
 
 @wp.func
 def cell_index(p: wp.vec3, origin: wp.vec3, inv_cell: float, dim_x: int, dim_y: int, dim_z: int):
@@ -11,23 +13,6 @@ def cell_index(p: wp.vec3, origin: wp.vec3, inv_cell: float, dim_x: int, dim_y: 
     cy = wp.clamp(int(wp.floor(q[1])), 0, dim_y - 1)
     cz = wp.clamp(int(wp.floor(q[2])), 0, dim_z - 1)
     return (cz * dim_y + cy) * dim_x + cx
-
-
-@wp.kernel
-def cell_keys(
-    p: wp.array(dtype=wp.vec3),
-    origin: wp.vec3,
-    inv_cell: float,
-    dim_x: int,
-    dim_y: int,
-    dim_z: int,
-    keys: wp.array(dtype=wp.int32),
-    slots: wp.array(dtype=wp.int32),
-):
-    """keys[i] = the linear index (z-major) of p[i]'s cell, clamped to the grid; slots[i] = i."""
-    i = wp.tid()
-    keys[i] = cell_index(p[i], origin, inv_cell, dim_x, dim_y, dim_z)
-    slots[i] = i
 
 
 @wp.kernel
@@ -61,3 +46,21 @@ def permute_nodes(
     reach_out[i] = reach[j]
     concave_reach_out[i] = concave_reach[j]
     speed_out[i] = speed[j]
+
+
+@wp.kernel
+def cell_keys(
+    p: wp.array(dtype=wp.vec3),
+    start: wp.array(dtype=wp.int32),
+    origin: wp.vec3,
+    inv_cell: float,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    keys: wp.array(dtype=wp.int32),
+    slots: wp.array(dtype=wp.int32),
+):
+    """keys[i] = world-major cell index of p[i] (the slots of a world stay one contiguous range); slots[i] = i."""
+    i = wp.tid()
+    keys[i] = world_of(start, i) * (dim_x * dim_y * dim_z) + cell_index(p[i], origin, inv_cell, dim_x, dim_y, dim_z)
+    slots[i] = i

@@ -3,56 +3,7 @@ the envelope (:func:`struts.strut_inside`)."""
 
 import warp as wp
 
-from .struts import strut_inside
-
-
-@wp.kernel
-def build_springs(
-    grid: wp.uint64,
-    t: wp.array(dtype=wp.vec3),
-    l0: float,
-    threshold: float,
-    edges: wp.array(dtype=wp.vec2i),
-    edge_count: wp.array(dtype=wp.int32),
-    valence: wp.array(dtype=wp.int32),
-    mesh: wp.uint64,
-    reach: wp.array(dtype=wp.float32),
-    concave_reach: wp.array(dtype=wp.float32),
-    speed: wp.array(dtype=wp.float32),
-    strut_tolerance: float,
-    concave_max: float,
-    max_dist: float,
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
-):
-    """One thread per node: count neighbours within ``threshold`` (their segment inside the envelope, see
-    ``struts.strut_inside``) and write pairs i < j; a pair whose segment leaves the envelope and is nearer than
-    ``l0`` is written as the contact (i, -1 - j) (it repels, see ``forces.contact_force``, but is no strut).
-
-    ``edge_count[0]`` is advanced atomically for every pair, also past ``edges.shape[0]``,
-    so the host can see an overflow, grow the buffer and launch again.
-    """
-    i = wp.tid()
-    p = t[i]
-    r2 = threshold * threshold
-    deg = int(0)
-    query = wp.hash_grid_query(grid, p, threshold)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        if j != i:
-            d = t[j] - p
-            dd = wp.dot(d, d)
-            if dd <= r2:
-                inside = strut_inside(mesh, t, reach, concave_reach, speed, i, j, strut_tolerance, concave_max,
-                                      max_dist, feature_eps, winding_accuracy, sign_mode)
-                if inside:
-                    deg += 1
-                if i < j and (inside or dd < l0 * l0):
-                    slot = wp.atomic_add(edge_count, 0, 1)
-                    if slot < edges.shape[0]:
-                        edges[slot] = wp.vec2i(i, wp.where(inside, j, -1 - j))
-    valence[i] = deg
+from .rows import WF_THRESHOLD, world_of
 
 
 @wp.func
@@ -80,29 +31,6 @@ def collect_candidates(
     return c
 
 
-@wp.kernel
-def build_candidates(
-    grid: wp.uint64,
-    t: wp.array(dtype=wp.vec3),
-    radius: float,
-    candidates: wp.array2d(dtype=wp.int32),
-    candidate_count: wp.array(dtype=wp.int32),
-    overflow: wp.array(dtype=wp.int32),
-):
-    """Verlet candidate list: every j != i within ``radius`` (the threshold D plus a skin).
-
-    ``candidates`` is (S, N): candidate c of node i at ``candidates[c, i]`` (the threads of a warp
-    read neighbouring addresses; a 2-d array's offsets are 64-bit, so S x N may pass 2^31).
-    ``candidate_count[i]`` is the true count, also past S; the largest count above S goes to
-    ``overflow[0]`` so the host can grow the list and build again: candidates are never dropped.
-    """
-    i = wp.tid()
-    c = collect_candidates(wp.hash_grid_query(grid, t[i], radius), t, i, radius, candidates)
-    candidate_count[i] = c
-    if c > candidates.shape[0]:
-        wp.atomic_max(overflow, 0, c)
-
-
 @wp.func
 def write_candidate_springs(
     t: wp.array(dtype=wp.vec3),
@@ -117,7 +45,8 @@ def write_candidate_springs(
 ):
     """Node i's springs (i < j within ``threshold``, not ``cut``) among its candidates, into the spring buffer.
 
-    ``edge_count[0]`` advances for every spring, also past the buffer's capacity (see ``build_springs``).
+    ``edge_count[0]`` advances for every spring, also past the buffer's capacity, so the host can
+    see an overflow, grow the buffer and launch again.
     """
     p = t[i]
     r2 = threshold * threshold
@@ -132,16 +61,61 @@ def write_candidate_springs(
 
 
 @wp.kernel
+def build_candidates(
+    grid: wp.uint64,
+    grouped: int,
+    t: wp.array(dtype=wp.vec3),
+    start: wp.array(dtype=wp.int32),
+    rebuild: wp.array(dtype=wp.int32),
+    t_build: wp.array(dtype=wp.vec3),
+    radius: wp.array(dtype=wp.float32),
+    candidates: wp.array2d(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    overflow: wp.array(dtype=wp.int32),
+):
+    """Verlet candidates of each node among its own world's nodes within that world's ``radius``, for the
+    worlds with ``rebuild[w]`` set (the others keep their lists); t_build = t for the nodes rebuilt.
+    ``grouped``: the grid is grouped by world (several worlds; one world's grid is built without groups).
+
+    Layout and overflow counting as ``springs.build_candidates`` (candidate c of slot i at [c, i];
+    the true count is kept past the list's S slots).
+    """
+    i = wp.tid()
+    w = world_of(start, i)
+    if rebuild[w] == 0:
+        return
+    t_build[i] = t[i]
+    r = radius[w]
+    c = int(0)
+    if grouped != 0:
+        c = collect_candidates(wp.hash_grid_query(grid, t[i], r, w), t, i, r, candidates)
+    else:
+        c = collect_candidates(wp.hash_grid_query(grid, t[i], r), t, i, r, candidates)
+    candidate_count[i] = c
+    if c > candidates.shape[0]:
+        wp.atomic_max(overflow, 0, c)
+
+
+@wp.kernel
 def springs_from_candidates(
     t: wp.array(dtype=wp.vec3),
     candidates: wp.array2d(dtype=wp.int32),
     candidate_count: wp.array(dtype=wp.int32),
-    threshold: float,
+    start: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
     edges: wp.array(dtype=wp.vec2i),
     edge_count: wp.array(dtype=wp.int32),
     use_cut: int,
     cut: wp.array2d(dtype=wp.int8),
 ):
-    """The springs (i < j within ``threshold``, not ``cut``) among the candidates, into the spring buffer (counting
-    past it)."""
-    write_candidate_springs(t, candidates, candidate_count, wp.tid(), threshold, edges, edge_count, use_cut, cut)
+    """The springs (slot i < j within the world's D, not ``cut``) among the candidates of active worlds into the
+    spring buffer.
+
+    ``edge_count[0]`` advances for every spring, also past the buffer's capacity.
+    """
+    i = wp.tid()
+    w = world_of(start, i)
+    if active[w] == 0:
+        return
+    write_candidate_springs(t, candidates, candidate_count, i, wf[w, WF_THRESHOLD], edges, edge_count, use_cut, cut)

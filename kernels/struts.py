@@ -1,6 +1,6 @@
 """Struts stay inside: a spring exists only where the segment between its nodes lies inside the envelope.
 
-Every spring pass (gather and scatter, from the hash grid or the Verlet list, one world or many) asks
+The strut test (:func:`flag_pairs`, once a pair of the Verlet list per iteration, one world or many) asks
 :func:`strut_inside` of each pair within D. The answer depends only on the pair's temporary positions (and
 the mesh), computed from the lower node index to the higher, so both ends of a spring, and every pass of one
 iteration, decide alike. Most pairs pay nothing: a convex envelope has no test (``tolerance`` < 0); a segment
@@ -14,6 +14,7 @@ of the segment outside, bounded by ray casts, walked for their depth.
 import warp as wp
 
 from .boundary import closest_signed
+from .rows import WF_STRUT, WF_THRESHOLD, world_of
 
 
 @wp.func
@@ -178,30 +179,6 @@ def flag_pairs(
                         cut[k, j] = flag
 
 
-@wp.kernel
-def strut_flags(
-    mesh: wp.uint64,
-    t: wp.array(dtype=wp.vec3),
-    candidates: wp.array2d(dtype=wp.int32),
-    candidate_count: wp.array(dtype=wp.int32),
-    threshold: float,
-    reach: wp.array(dtype=wp.float32),
-    concave_reach: wp.array(dtype=wp.float32),
-    speed: wp.array(dtype=wp.float32),
-    strut_tolerance: float,
-    concave_max: float,
-    max_dist: float,
-    feature_eps: float,
-    winding_accuracy: float,
-    sign_mode: int,
-    cut: wp.array2d(dtype=wp.int8),
-):
-    """The strut test of every pair within D of the Verlet list, once a pair (``flag_pairs``), before the gather
-    pass and a snapshot's strut pass read it."""
-    flag_pairs(mesh, t, candidates, candidate_count, wp.tid(), threshold, reach, concave_reach, speed,
-               strut_tolerance, concave_max, max_dist, feature_eps, winding_accuracy, sign_mode, cut)
-
-
 @wp.func
 def reach_of(concave: wp.uint64, xi: wp.vec3, vi: wp.vec3, t_old: wp.vec3, c: float, k: float, concave_max: float,
              threshold: float):
@@ -216,31 +193,6 @@ def reach_of(concave: wp.uint64, xi: wp.vec3, vi: wp.vec3, t_old: wp.vec3, c: fl
             k = wp.length(wp.mesh_eval_position(concave, q.face, q.u, q.v) - ti)
     s = wp.length(vi)
     return c - s, k, s
-
-
-@wp.kernel
-def strut_reach(
-    concave: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    t: wp.array(dtype=wp.vec3),
-    clearance: wp.array(dtype=wp.float32),
-    concave_max: float,
-    reach: wp.array(dtype=wp.float32),
-    concave_reach: wp.array(dtype=wp.float32),
-    threshold: float,
-    speed: wp.array(dtype=wp.float32),
-):
-    """Before the temporary positions t = x + v are predicted (t still holds the last ones): reach[i] = clearance
-    - |v|, a lower bound of the distance of the new t to the surface; concave_reach[i], a lower bound of its distance
-    to the concave region (the mesh ``concave``), carried from the last t less the drift and queried again where it
-    falls to the iteration's ``threshold`` D (or ``concave_max``) or below: the strut test needs it only above D;
-    speed[i] = |v|. All are set before any spring pass, so every pass of the iteration decides alike."""
-    i = wp.tid()
-    r, k, s = reach_of(concave, x[i], v[i], t[i], clearance[i], concave_reach[i], concave_max, threshold)
-    reach[i] = r
-    concave_reach[i] = k
-    speed[i] = s
 
 
 @wp.kernel
@@ -267,3 +219,65 @@ def faces_facing(
         if wp.dot(d, d) <= r2 and wp.dot(d, n) > eps:
             found = 1
     facing[f] = found
+
+
+@wp.kernel
+def strut_reach(
+    concaves: wp.array(dtype=wp.uint64),
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    t: wp.array(dtype=wp.vec3),
+    clearance: wp.array(dtype=wp.float32),
+    start: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    concave_max: wp.array(dtype=wp.float32),
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
+):
+    """Before the temporary positions t = x + v are predicted (t still holds the last ones): reach[i] = clearance
+    - |v|, a lower bound of the distance of the new t to the surface; concave_reach[i], a lower bound of its distance
+    to the world's concave region (``concaves[w]``), carried from the last t less the drift and queried again where
+    it falls to the iteration's D (or ``concave_max``) or below: the strut test needs it only above D;
+    speed[i] = |v|. All are set before any spring pass, so every pass of the iteration decides alike. Worlds
+    with ``concave_max`` < 0 have no concave region and no strut test."""
+    i = wp.tid()
+    w = world_of(start, i)
+    if active[w] == 0 or concave_max[w] < 0.0:
+        return
+    r, k, sp = reach_of(concaves[w], x[i], v[i], t[i], clearance[i], concave_reach[i], concave_max[w],
+                        wf[w, WF_THRESHOLD])
+    reach[i] = r
+    concave_reach[i] = k
+    speed[i] = sp
+
+
+@wp.kernel
+def strut_flags(
+    meshes: wp.array(dtype=wp.uint64),
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array2d(dtype=wp.int32),
+    candidate_count: wp.array(dtype=wp.int32),
+    start: wp.array(dtype=wp.int32),
+    active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
+    reach: wp.array(dtype=wp.float32),
+    concave_reach: wp.array(dtype=wp.float32),
+    speed: wp.array(dtype=wp.float32),
+    concave_max: wp.array(dtype=wp.float32),
+    max_dist: wp.array(dtype=wp.float32),
+    feature_eps: float,
+    winding_accuracy: float,
+    sign_mode: int,
+    cut: wp.array2d(dtype=wp.int8),
+):
+    """The strut test of every pair within D of the Verlet list, once a pair (``flag_pairs``, with the world's
+    mesh, D and tolerance), before the gather pass and a snapshot's strut pass read it; worlds without a strut
+    test are skipped."""
+    i = wp.tid()
+    w = world_of(start, i)
+    if active[w] == 0 or wf[w, WF_STRUT] < 0.0:
+        return
+    flag_pairs(meshes[w], t, candidates, candidate_count, i, wf[w, WF_THRESHOLD], reach, concave_reach, speed,
+               wf[w, WF_STRUT], concave_max[w], max_dist[w], feature_eps, winding_accuracy, sign_mode, cut)

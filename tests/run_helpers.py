@@ -20,3 +20,25 @@ def same_result(a, b):
     for name in a.states:
         assert np.array_equal(a.states[name].lattice.positions, b.states[name].lattice.positions)
         assert np.array_equal(a.states[name].lattice.edges, b.states[name].lattice.edges)
+
+
+def respond_to_boundary(env, xw, vw, cw, device, pad_height=1e9, sign_mode=0, inset=0.0):
+    """Launch the boundary response (``kernels.boundary.respond_to_boundary``) of one world on the device arrays
+    ``xw``, ``vw`` (updated) and ``cw`` (clearances, updated), with ``env``'s mesh, the pad and the inset."""
+    import warp as wp
+    from warp_lattice.kernels import boundary, rows
+
+    from warp_lattice.iteration import BOUNDARY_ROUNDS, FEATURE_EPS
+
+    lo, hi = env.bounds
+    diag = float(np.linalg.norm(hi - lo))
+    wf = np.zeros((1, rows.WF_COLUMNS), np.float32)
+    wf[0, rows.WF_PAD], wf[0, rows.WF_INSET] = pad_height, inset
+    one = {"dtype": wp.float32, "device": device}
+    wp.launch(boundary.respond_to_boundary, len(xw),
+              inputs=[wp.array(np.array([env.warp_mesh(device).id], np.uint64), dtype=wp.uint64, device=device),
+                      xw, vw, cw, wp.array(np.array([0, len(xw)], np.int32), dtype=wp.int32, device=device),
+                      wp.ones(1, dtype=wp.int32, device=device), wp.array(wf, **one),
+                      wp.array(np.array([4 * diag + 1], np.float32), **one),
+                      wp.array(np.array([1e-6 * diag], np.float32), **one), wp.vec3(0.0, 0.0, 1.0), FEATURE_EPS, 2.0,
+                      sign_mode, BOUNDARY_ROUNDS], device=device)

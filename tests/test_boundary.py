@@ -11,15 +11,17 @@ outside only if it is also farther than 1e-4 L from the surface. NumPy distances
 import numpy as np
 import pytest
 import warp as wp
+from run_helpers import respond_to_boundary
 from warp_lattice.kernels import boundary
 
 from warp_lattice import load_scene
 from warp_lattice.controller import Controller, Stats
 from warp_lattice.draws import stream_key
 from warp_lattice.envelope import Envelope, primitive_envelope
-from warp_lattice.iteration import BOUNDARY_ROUNDS, FEATURE_EPS, StepConstants, Stepper, sample_inside
+from warp_lattice.iteration import FEATURE_EPS, StepConstants, sample_inside
 from warp_lattice.scale import run_scale
 from warp_lattice.state import LatticeState
+from warp_lattice.stepper import Stepper
 
 SCENES = ["cube", "tetrahedron", "sphere", "torus", "dumbbell"]
 
@@ -148,15 +150,15 @@ def drive(scene, device, iterations, pad_at=None):
     scale = run_scale(p, env.volume)
     rng = np.random.default_rng(sim.seed)
     state = LatticeState(sample_inside(env, sim.nodes, rng, device, sim.winding_accuracy), device, 8 * sim.nodes)
-    stepper = Stepper(state, env, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence,
-                                                sim.winding_accuracy, scale.spacing))
+    stepper = Stepper.one(state, env, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence,
+                                                    sim.winding_accuracy, scale.spacing))
     lo, hi = env.bounds
     ctrl = Controller(p.controller, p.compression, scale, pad_top=float(hi[2]),
                       pad_bottom=float(lo[2] + p.compression.depth * (hi[2] - lo[2])), key=stream_key(sim.seed))
     mean_valence = 0.0
     for it in range(1, iterations + 1):
         pad = ctrl.pad if pad_at is None else pad_at(it)
-        stats = stepper.step(ctrl.l0, pad, mean_valence)
+        stats = stepper.step_one(ctrl.l0, pad, mean_valence)
         mean_valence = 2.0 * stats.springs / sim.nodes
         d = ctrl.update(Stats(stats.min_valence, stats.max_valence, stats.max_speed))
         if d.kick_sigma > 0:
@@ -278,14 +280,10 @@ def test_issue_1836_tetrahedron(device, sign_mode):
 
 
 def respond(env, x, v, device, pad_height=1e9, clearance=None, sign_mode=0, inset=0.0):
-    lo, hi = env.bounds
     xw = wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)
     vw = wp.array(v.astype(np.float32), dtype=wp.vec3, device=device)
     cw = wp.array(np.zeros(len(x)) if clearance is None else clearance, dtype=wp.float32, device=device)
-    wp.launch(boundary.respond_to_boundary, len(x),
-              inputs=[env.warp_mesh(device).id, xw, vw, cw, wp.vec3(0.0, 0.0, 1.0), float(pad_height),
-                      float(4 * np.linalg.norm(hi - lo) + 1), FEATURE_EPS, 2.0, sign_mode, BOUNDARY_ROUNDS,
-                      1e-6 * float(np.linalg.norm(hi - lo)), float(inset)], device=device)
+    respond_to_boundary(env, xw, vw, cw, device, pad_height, sign_mode, inset)
     return vw.numpy().astype(np.float64), cw.numpy().astype(np.float64)
 
 

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from warp_lattice.cli import main
-from warp_lattice.errors import DeviceError
 from warp_lattice.record.export import read_csv
 
 STATE_KEYS = ("l0", "springs", "laman", "mean_length", "mean_abs_deviation", "mean_abs_deviation_pct",
@@ -127,22 +126,6 @@ def test_same_seed_same_lattice_on_cpu(tmp_path, capsys):
     np.testing.assert_array_equal(a.edges, b.edges)
     assert (tmp_path / "a" / "nodes.csv").read_bytes() == (tmp_path / "b" / "nodes.csv").read_bytes()
     assert not np.allclose(a.positions, c.positions)
-
-
-def test_deterministic_mode_flag(tmp_path):
-    """--deterministic recompiles the kernels with Warp's option; on the CPU the run is the same lattice."""
-    from warp_lattice.devices import set_deterministic
-
-    base = ["run", "cube", "--nodes", "12", "--compressions", "0", "--quiet", "--report"]
-    try:
-        assert main([*base, str(tmp_path / "a.json"), "--deterministic", "run-to-run"]) == 0
-    finally:
-        set_deterministic("off")
-    assert main([*base, str(tmp_path / "b.json")]) == 0
-    a, b = (json.loads((tmp_path / f"{k}.json").read_text()) for k in "ab")
-    assert a["iterations"] == b["iterations"] and a["states"] == b["states"]
-    with pytest.raises(DeviceError, match="deterministic mode"):
-        set_deterministic("always")
 
 
 def test_a_missing_optional_dependency_is_one_line_before_the_run(tmp_path, capsys, monkeypatch):

@@ -3,11 +3,10 @@
 import numpy as np
 import pytest
 import warp as wp
-from warp_lattice.kernels import boundary
+from run_helpers import respond_to_boundary
 
 from warp_lattice.compression import Press, overhang, plan_press
 from warp_lattice.errors import ParamError
-from warp_lattice.iteration import BOUNDARY_ROUNDS, FEATURE_EPS
 from warp_lattice.params import CompressionParams
 from warp_lattice.scene import load_scene
 
@@ -49,10 +48,7 @@ def contract(env, x, v, inset, device):
     xw = wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)
     vw = wp.array(v.astype(np.float32), dtype=wp.vec3, device=device)
     cw = wp.zeros(len(x), dtype=wp.float32, device=device)
-    wp.launch(boundary.respond_to_boundary, len(x),
-              inputs=[env.warp_mesh(device).id, xw, vw, cw, wp.vec3(0.0, 0.0, 1.0), float(hi[2]),
-                      float(4 * np.linalg.norm(hi - lo) + 1), FEATURE_EPS, 2.0, 0, BOUNDARY_ROUNDS,
-                      1e-6 * float(np.linalg.norm(hi - lo)), float(inset)], device=device)
+    respond_to_boundary(env, xw, vw, cw, device, float(hi[2]), 0, float(inset))
     return x + vw.numpy().astype(np.float64), cw.numpy().astype(np.float64)
 
 

@@ -9,7 +9,7 @@ import pytest
 import warp as wp
 from controller_streams import StatsStream, check_same, make_world, probes, same_state, warmed_worlds
 from warp_lattice.kernels import control as kc
-from warp_lattice.kernels import worlds as kw
+from warp_lattice.kernels import rows as kw
 
 from warp_lattice import draws
 from warp_lattice.control import PHASES, RULES, DeviceControl
@@ -51,14 +51,13 @@ class Probe:
 
 
 def rows(arrays, device):
-    """The stepper's rows of the statistics: int32 (B, WS) counts, float32 (B, WM) speed."""
+    """The stepper's rows of the statistics: int32 (B, WS), the counts and the speed's float32 bits."""
     min_valence, max_valence, speed, below, above = arrays
     b = len(speed)
     st = np.zeros((b, kw.WS_COLUMNS), dtype=np.int32)
     st[:, kw.WS_MIN], st[:, kw.WS_MAX], st[:, kw.WS_BELOW], st[:, kw.WS_ABOVE] = min_valence, max_valence, below, above
-    mo = np.zeros((b, kw.WM_COLUMNS), dtype=np.float32)
-    mo[:, kw.WM_SPEED] = speed
-    return wp.array(st, dtype=wp.int32, device=device), wp.array(mo, dtype=wp.float32, device=device)
+    st[:, kw.WS_SPEED] = np.asarray(speed, dtype=np.float32).view(np.int32)
+    return wp.array(st, dtype=wp.int32, device=device)
 
 
 def run_both(ref: list[Controller], mine: list[Controller], stream: StatsStream, iterations: int, device,
@@ -74,7 +73,7 @@ def run_both(ref: list[Controller], mine: list[Controller], stream: StatsStream,
     for it in range(iterations):
         arrays = f32(stream.next())
         ds = [c.update(s) for c, s in zip(ref, stream.scalar(arrays), strict=True)]
-        bd = control.update(*rows(arrays, device))
+        bd = control.update(rows(arrays, device))
         check_same(ds, bd, it)
         kicks += int((bd.kick_sigma > 0).sum())
     control.sync_to()
@@ -136,7 +135,7 @@ def test_exact_thresholds(device):
     for it, s in enumerate(schedule):
         ds = [c.update(s) for c in ref]
         arrays = tuple(np.full(4, v) for v in (s.min_valence, s.max_valence, s.max_speed, s.below, s.above))
-        check_same(ds, control.update(*rows(arrays, device)), it)
+        check_same(ds, control.update(rows(arrays, device)), it)
     assert all(c.done for c in ref) and control.done.all()
     control.sync_to()
     assert all(same_state(a, b) for a, b in zip(ref, mine, strict=True))
@@ -181,7 +180,7 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
     for it in range(iterations):
         arrays = f32(stream.next())
         ds = [c.update(s) for c, s in zip(ref, stream.scalar(arrays), strict=True)]
-        bd = control.update(*rows(arrays, device))
+        bd = control.update(rows(arrays, device))
         check_same(ds, bd, it)
         if it % 100 == 0 or bd.events:
             assert [bd.decision(w) for w in range(b)] == ds
@@ -223,7 +222,7 @@ def test_sync_to_then_scalar_updates_continue_identically(device):
             assert all(type(c.l0) is float and type(c.iteration) is int and isinstance(c.phase, Phase) for c in mine)
         ds = [c.update(s) for c, s in zip(ref, stream.scalar(arrays), strict=True)]
         if it < split:
-            check_same(ds, control.update(*rows(arrays, device)), it)
+            check_same(ds, control.update(rows(arrays, device)), it)
         else:
             assert [c.update(s) for c, s in zip(mine, stream.scalar(arrays), strict=True)] == ds, f"iteration {it}"
     assert all(same_state(a, c) for a, c in zip(ref, mine, strict=True))
@@ -250,7 +249,7 @@ def test_a_jam_the_kicks_do_not_free_lets_its_nodes_be(device):
             s = jammed if it < 150 else still
             ds = [ref[0].update(s)]
             arrays = tuple(np.full(1, v) for v in (s.min_valence, s.max_valence, s.max_speed, s.below, s.above))
-            bd = control.update(*rows(arrays, device))
+            bd = control.update(rows(arrays, device))
             check_same(ds, bd, it)
             rules.append(ds[0].rule)
             kicks += ds[0].kick_sigma > 0

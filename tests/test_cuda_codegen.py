@@ -6,9 +6,9 @@ queries, int64/float64 arithmetic) that the CPU device does not see. Skipped whe
 
 import pytest
 import warp as wp
-from warp_lattice.kernels import boundary, forces, gravity, integrate, invariants, reduce, reorder, springs, worlds
+from warp_lattice.kernels import boundary, forces, gravity, integrate, invariants, reduce, reorder, springs, struts
 
-MODULES = (boundary, forces, gravity, integrate, invariants, reduce, reorder, springs, worlds)
+MODULES = (boundary, forces, gravity, integrate, invariants, reduce, reorder, springs, struts)
 
 
 @pytest.mark.parametrize("module", MODULES, ids=[m.__name__.rsplit(".", 1)[-1] for m in MODULES])

@@ -52,16 +52,13 @@ def test_not_converged_is_1_and_bad_input_is_2(capsys):
     assert err[-1].startswith("warp-lattice: error: simulation.nodes = 2 cannot meet")
 
 
-def test_an_impossible_graph_request_is_bad_input_before_the_run(tmp_path, capsys):
-    out = tmp_path / "x.usda"
-    code = main(["run", "cube", "--nodes", "8", "--graph", "on", "--quiet", "--out", str(out),
-                 "--max-iterations", "10"])  # gather + Verlet: fine
-    assert code == EXIT_NOT_CONVERGED
+def test_the_removed_scatter_pass_is_bad_input_before_the_run(tmp_path, capsys):
     scene = tmp_path / "scatter.toml"
     scene.write_text('[simulation]\nforce_pass = "scatter"\n')
-    code = main(["run", str(scene), "--nodes", "8", "--graph", "on", "--quiet", "--out", str(tmp_path / "y.usda")])
+    code = main(["run", str(scene), "--nodes", "8", "--quiet", "--out", str(tmp_path / "y.usda")])
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == EXIT_BAD_INPUT and err[-1].startswith("warp-lattice: error: --graph on needs the Verlet gather")
+    assert code == EXIT_BAD_INPUT and len(err) == 1
+    assert "simulation.force_pass = 'scatter' must be gather" in err[0] and "no longer offered" in err[0]
     assert not (tmp_path / "y.usda").exists()
 
 

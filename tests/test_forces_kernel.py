@@ -1,4 +1,5 @@
-"""Spring forces (SPEC.md, one iteration, step 3) against a NumPy float64 reference of the force law."""
+"""Spring forces (SPEC.md, one iteration, step 3) against a NumPy float64 reference of the force law: the law
+(``forces.spring_force``) per spring, and the gather pass of the stepper per node."""
 
 import numpy as np
 import pytest
@@ -26,11 +27,23 @@ def reference(t, edges, l0, D, k, k_a):
     return f
 
 
+@wp.kernel
+def spring_forces(t: wp.array(dtype=wp.vec3), edges: wp.array(dtype=wp.vec2i), l0: float, threshold: float, k: float,
+                  k_a: float, f: wp.array(dtype=wp.vec3)):
+    """The force law of each listed spring on both its ends (a test's own launcher of ``forces.spring_force``)."""
+    e = wp.tid()
+    i = edges[e][0]
+    j = edges[e][1]
+    fi = forces.spring_force(t[i] - t[j], l0, threshold, k, k_a)
+    wp.atomic_add(f, i, fi)
+    wp.atomic_sub(f, j, fi)
+
+
 def launch(t, edges, l0, D, k, k_a, device):
     tw = wp.array(t.astype(np.float32), dtype=wp.vec3, device=device)
     ew = wp.array(edges.astype(np.int32), dtype=wp.vec2i, device=device)
     f = wp.zeros(len(t), dtype=wp.vec3, device=device)
-    wp.launch(forces.accumulate_spring_forces, len(edges), inputs=[tw, ew, l0, D, k, k_a], outputs=[f], device=device)
+    wp.launch(spring_forces, len(edges), inputs=[tw, ew, l0, D, k, k_a], outputs=[f], device=device)
     return f.numpy().astype(np.float64)
 
 
@@ -126,30 +139,28 @@ def test_coincident_nodes_get_no_force(device):
     assert np.isfinite(f).all() and (f == 0).all()
 
 
-def test_add_forces_to_velocity(device):
-    rng = np.random.default_rng(3)
-    f0, v0 = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
-    f = wp.array(f0.astype(np.float32), dtype=wp.vec3, device=device)
-    v = wp.array(v0.astype(np.float32), dtype=wp.vec3, device=device)
-    wp.launch(forces.add_forces_to_velocity, 50, inputs=[f], outputs=[v], device=device)
-    np.testing.assert_allclose(v.numpy(), (f0.astype(np.float32) + v0.astype(np.float32)), rtol=1e-6)
-    np.testing.assert_array_equal(f.numpy(), f0.astype(np.float32))
-
-
 @pytest.mark.parametrize("mean_valence,k", [(4.0, 0.25), (0.0, 1.0), (0.5, 1.0)])
 def test_stepper_uses_k_from_previous_mean_valence(device, mean_valence, k):
-    """k = 1 / max(mean valence, min_mean_valence), k_a = attraction_ratio * k, forces added to v."""
+    """The gather pass of the stepper: each node's springs among its candidates and their force sum, added to v,
+    with k = 1 / max(mean valence, min_mean_valence) and k_a = attraction_ratio * k."""
     from warp_lattice.envelope import primitive_envelope
-    from warp_lattice.iteration import StepConstants, Stepper
+    from warp_lattice.iteration import StepConstants
     from warp_lattice.state import LatticeState
+    from warp_lattice.stepper import Stepper
 
     rng = np.random.default_rng(5)
     pts = rng.uniform(-150.0, 150.0, (40, 3))
     state = LatticeState(pts, device, edge_capacity=2000)
-    st = Stepper(state, primitive_envelope("box", 1000.0), StepConstants(C_D, RATIO, 0.95, 1.0, 2.0, 100.0))
+    st = Stepper.one(state, primitive_envelope("box", 1000.0), StepConstants(C_D, RATIO, 0.95, 1.0, 2.0, 100.0),
+                     graph=False)
     l0 = 100.0
-    st.predict()
-    count = st.rebuild_springs(C_D * l0)
-    st.apply_spring_forces(count, l0, C_D * l0, mean_valence)
-    want = reference(pts.astype(np.float32), state.spring_pairs(count), l0, C_D * l0, k, RATIO * k)
+    st._set_inputs(np.array([l0]), np.array([500.0]), np.array([mean_valence]), 0.0)
+    st._predict()
+    st._ensure_list()
+    wp.launch(forces.gather, 40, inputs=[state.t, state.candidates, state.candidate_count, st.start_dev, st.active,
+                                         st.wf, st.force_scale, state.v, state.valence, 0, state.cut], device=device)
+    pairs = st.springs_of_one()
+    assert len(pairs) > 40
+    want = reference(pts.astype(np.float32), pairs, l0, C_D * l0, k, RATIO * k)
     np.testing.assert_allclose(state.velocities(), want, rtol=1e-4, atol=1e-4 * k * l0)
+    np.testing.assert_array_equal(state.valences(), np.bincount(pairs.ravel(), minlength=40))

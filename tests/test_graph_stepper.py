@@ -1,5 +1,5 @@
-"""One run stepped from captured graphs (GraphStepper): the same lattice, bit for bit, as the plain Stepper, and
-checkpoints that resume across the two."""
+"""One run stepped from captured graphs or kernel by kernel: the same lattice, bit for bit, and checkpoints that
+resume across the two; a skin of 0 (the list rebuilt every iteration) too."""
 
 import json
 
@@ -48,17 +48,18 @@ def test_a_checkpoint_resumes_across_the_two(tmp_path, plain_run, first, second)
     same_result(plain_run, rest)
 
 
-def test_graph_stepping_needs_the_verlet_gather_pass():
-    with pytest.raises(ParamError, match="Verlet gather pass"):
-        simulate(cube(force_pass="scatter"), "cpu", graph=True)
-    with pytest.raises(ParamError, match="verlet_skin = 0"):
-        simulate(cube(verlet_skin=0.0), "cpu", graph=True)
-    assert simulate(cube(iterations=50, force_pass="scatter"), "cpu").stepping == "launches"
+def test_a_skin_of_zero_gives_the_same_lattice(device):
+    """verlet_skin = 0 rebuilds the candidate list every iteration: the same springs, so the same lattice."""
+    a = simulate(cube(iterations=3000), device)
+    b = simulate(cube(iterations=3000, verlet_skin=0.0), device, graph=False)
+    assert b.stepping == "launches"
+    same_result(a, b)
 
 
-def test_auto_steps_from_graphs_on_the_cpu_only():
+def test_graphs_by_default_and_the_scatter_pass_refused():
     assert simulate(cube(iterations=20), "cpu").stepping == "graphs"
-    assert simulate(cube(iterations=20, force_pass="scatter"), "cpu").stepping == "launches"
+    with pytest.raises(ParamError, match="no longer offered"):
+        cube(force_pass="scatter")
 
 
 def test_cli_graph_flag(tmp_path, capsys):

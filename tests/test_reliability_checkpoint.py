@@ -54,12 +54,12 @@ def test_a_flat_candidate_list_of_an_older_checkpoint_resumes(tmp_path, uninterr
 
 @pytest.mark.parametrize("scene,n,total,cut,simulation", [
     ("cube", 8, 40015, 10003, {}),  # cut at the first equilibrium, then three compressions
-    ("tetrahedron", 20, 4000, 1999, {"force_pass": "scatter"}),
+    ("tetrahedron", 20, 4000, 1999, {"reorder_every": 0}),
     ("torus", 40, 2000, 999, {"verlet_skin": 0.0}),
     ("lprism", 40, 3000, 1499, {}),  # the strut test's decisions (cut) saved with the candidate list
-    ("dumbbell", 30, 3000, 1500, {"force_pass": "gather"}),
+    ("dumbbell", 30, 3000, 1500, {"verlet_skin": 0.1}),
 ])
-def test_resume_across_phases_and_force_passes(tmp_path, scene, n, total, cut, simulation):
+def test_resume_across_phases_and_list_settings(tmp_path, scene, n, total, cut, simulation):
     base = load_scene(scene).replace(simulation={"nodes": n, **simulation}, output={"every": 1000})
     whole = simulate(base.replace(simulation={"max_iterations": total}), "cpu")
     path = tmp_path / "c.npz"

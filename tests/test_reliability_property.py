@@ -123,7 +123,7 @@ def short_runs(draw):
     mesh, defect, repair = draw(meshes())
     sim = {"nodes": draw(st.integers(1, 25)), "seed": draw(st.integers(0, 2**32)),
            "max_iterations": draw(st.integers(1, 200)), "c_D": draw(st.floats(1.01, 1.41)),
-           "damping": draw(st.floats(0.05, 1.0)), "force_pass": draw(st.sampled_from(["gather", "scatter"])),
+           "damping": draw(st.floats(0.05, 1.0)), "verlet_skin": draw(st.sampled_from([0.0, 0.25])),
            "edge_capacity_per_node": draw(st.sampled_from([0.01, 1.0, 8.0]))}
     controller = {"l0_step": draw(st.floats(1e-5, 0.05)), "l0_start": draw(st.floats(0.0, 0.5)),
                   "valence_min": draw(st.integers(0, 3))}  # runs of 1-3 nodes too (N <= valence_min: a clean error)

@@ -10,11 +10,10 @@ from warp_lattice import load_scene, simulate
 from warp_lattice.checkpoint import read_checkpoint
 from warp_lattice.cli import main
 from warp_lattice.errors import InvariantError
-from warp_lattice.graph_stepper import GraphStepper
 from warp_lattice.invariants import InvariantChecker
-from warp_lattice.iteration import Stepper
 from warp_lattice.simulate import CheckpointPolicy, Checks
-from warp_lattice.state import STAT_DEGREE_SUM, LatticeState, stats_seed
+from warp_lattice.state import LatticeState
+from warp_lattice.stepper import Stepper
 
 
 def cube(n=20, iterations=600, every=100, **simulation):
@@ -23,19 +22,17 @@ def cube(n=20, iterations=600, every=100, **simulation):
 
 
 def inject(monkeypatch, at: int, fault):
-    """Call ``fault(stepper)`` right after the ``at``-th iteration (before that iteration's checks), whichever
-    stepper (kernel by kernel or from graphs) the run uses."""
-    for cls in (Stepper, GraphStepper):
-        original = cls.step
+    """Call ``fault(stepper)`` right after the ``at``-th iteration (before that iteration's checks)."""
+    original = Stepper.step_one
 
-        def step(self, *args, _original=original):
-            out = _original(self, *args)
-            self.injected_calls = getattr(self, "injected_calls", 0) + 1
-            if self.injected_calls == at:
-                fault(self)
-            return out
+    def step_one(self, *args):
+        out = original(self, *args)
+        self.injected_calls = getattr(self, "injected_calls", 0) + 1
+        if self.injected_calls == at:
+            fault(self)
+        return out
 
-        monkeypatch.setattr(cls, "step", step)
+    monkeypatch.setattr(Stepper, "step_one", step_one)
 
 
 def set_node(array, slot, value):
@@ -103,18 +100,15 @@ def test_a_clean_run_counts_its_checks(device):
     assert inv["non_finite"] == inv["escaped"] == inv["truncated_snapshots"] == 0 and r.fault is None
 
 
-@pytest.mark.parametrize("force_pass", ["gather", "scatter"])
-def test_a_tiny_spring_buffer_regrows_and_changes_nothing(device, force_pass):
+def test_a_tiny_spring_buffer_regrows_and_changes_nothing(device):
     """Springs are never truncated: the buffer starts at 0.01 a node and grows; the lattice is the same."""
-    scene = load_scene("cube").replace(simulation={"nodes": 27, "max_iterations": 3000, "force_pass": force_pass},
-                                       output={"every": 500})
+    scene = load_scene("cube").replace(simulation={"nodes": 27, "max_iterations": 3000}, output={"every": 500})
     tiny = simulate(scene.replace(simulation={"edge_capacity_per_node": 0.01}), device)
     normal = simulate(scene, device)
     assert tiny.spring_buffer_regrowths >= 1 and tiny.invariants["truncated_snapshots"] == 0
     assert tiny.final.lattice.n_edges > 27
     assert np.array_equal(tiny.final.lattice.edges, normal.final.lattice.edges)
-    if device == "cpu":
-        assert np.array_equal(tiny.final.lattice.positions, normal.final.lattice.positions)
+    assert np.array_equal(tiny.final.lattice.positions, normal.final.lattice.positions)
 
 
 def test_the_cli_reports_a_fault_in_one_line(monkeypatch, tmp_path, capsys):
@@ -131,12 +125,12 @@ def test_the_cli_reports_a_fault_in_one_line(monkeypatch, tmp_path, capsys):
 
 def test_a_wrapped_valence_sum_raises(device):
     """An int32 valence sum that wrapped (past 2^31) is refused, not turned into a spring count and a k."""
-    from warp_lattice.kernels import worlds as wk
+    from warp_lattice.kernels import rows
 
     from warp_lattice.errors import CapacityError
     from warp_lattice.iteration import StepConstants, sample_inside
     from warp_lattice.scale import run_scale
-    from warp_lattice.worlds import WorldSpec, WorldsStepper
+    from warp_lattice.stepper import WorldSpec
 
     scene = cube(n=50)
     env, sim = scene.envelope, scene.params.simulation
@@ -144,18 +138,16 @@ def test_a_wrapped_valence_sum_raises(device):
     const = StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence, sim.winding_accuracy,
                           sc.spacing)
     pos = sample_inside(env, 50, np.random.default_rng(1), device)
-    plain = Stepper(LatticeState(pos, device, 400), env, const)
-    seed = stats_seed()
-    seed[STAT_DEGREE_SUM] = -2**31
-    plain._stats_init.assign(seed)
-    with pytest.raises(CapacityError, match="valence sum of 50 nodes overflowed"):
-        plain.step(300.0, 1000.0, 0.0)
-    ws = WorldsStepper([WorldSpec(pos, env, const)], device, 400)
-    init = ws._stats_init.numpy()
-    init[:, wk.WS_DEGREE_SUM] = -2**31
-    ws._stats_init.assign(init)
-    with pytest.raises(CapacityError, match="valence sum overflowed"):
-        ws.step(np.array([300.0]), np.array([1000.0]), np.zeros(1))
+    for step in ("step", "step_one"):
+        st = Stepper([WorldSpec(pos, env, const)], device, 400)
+        init = st._stats_init.numpy()
+        init[:, rows.WS_DEGREE_SUM] = -2**31
+        st._stats_init.assign(init)
+        with pytest.raises(CapacityError, match="valence sum overflowed"):
+            if step == "step":
+                st.step(np.array([300.0]), np.array([1000.0]), np.zeros(1))
+            else:
+                st.step_one(300.0, 1000.0, 0.0)
 
 
 def test_a_node_beyond_every_query_reach_is_escaped(device):

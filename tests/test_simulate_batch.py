@@ -48,8 +48,6 @@ def test_batch_rejects_what_it_cannot_run():
     with pytest.raises(ParamError, match="at least one scene"):
         simulate_batch([], "cpu")
     cube = load_scene("cube").replace(simulation={"nodes": 10})
-    with pytest.raises(ParamError, match="gather pass"):
-        simulate_batch([cube, cube.replace(simulation={"force_pass": "scatter"})], "cpu")
     with pytest.raises(ParamError, match="verlet_skin"):
         simulate_batch([cube, cube.replace(simulation={"verlet_skin": 0.5})], "cpu")
 
@@ -81,7 +79,7 @@ def test_a_world_that_goes_non_finite_stops_alone(monkeypatch):
     from warp_lattice.experiment.batch import simulate_worlds
     from warp_lattice.simulate_batch import batchable
 
-    original, calls = sb.WorldsStepper.step, []
+    original, calls = sb.Stepper.step, []
 
     def step(self, *args):
         out = original(self, *args)
@@ -92,14 +90,14 @@ def test_a_world_that_goes_non_finite_stops_alone(monkeypatch):
             self.state.x.assign(x)
         return out
 
-    monkeypatch.setattr(sb.WorldsStepper, "step", step)
+    monkeypatch.setattr(sb.Stepper, "step", step)
     cube = load_scene("cube")
     scenes = [cube.replace(simulation={"nodes": 12, "seed": 1, "max_iterations": 400}),
               cube.replace(simulation={"nodes": 15, "seed": 2, "max_iterations": 400})]
     a, b = simulate_batch(scenes, "cpu", check_every=100, handle_signals=False)
     assert b.fault and b.fault["kind"] == "non_finite" and b.fault["iteration"] == 200 and not b.converged
     assert b.iterations == 200 and a.fault is None and a.iterations == 400
-    monkeypatch.setattr(sb.WorldsStepper, "step", original)
+    monkeypatch.setattr(sb.Stepper, "step", original)
     assert a.log == simulate(scenes[0], "cpu", handle_signals=False).log
     assert batchable(scenes) and not batchable([scenes[0], scenes[1].replace(simulation={"verlet_skin": 0.5})])
     from warp_lattice.experiment.tasks import Task

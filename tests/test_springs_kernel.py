@@ -2,10 +2,12 @@
 
 import numpy as np
 import pytest
+from warp_lattice.kernels import rows
 
 from warp_lattice.envelope import primitive_envelope
-from warp_lattice.iteration import StepConstants, Stepper
+from warp_lattice.iteration import StepConstants
 from warp_lattice.state import LatticeState
+from warp_lattice.stepper import Stepper
 
 
 def brute_force_pairs(t: np.ndarray, threshold: float) -> np.ndarray:
@@ -18,7 +20,19 @@ def brute_force_pairs(t: np.ndarray, threshold: float) -> np.ndarray:
 def make_stepper(points, device, capacity, spacing=100.0):
     env = primitive_envelope("box", 1000.0)
     state = LatticeState(points, device, edge_capacity=capacity)
-    return Stepper(state, env, StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, spacing))
+    return Stepper.one(state, env, StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, spacing), graph=False)
+
+
+def springs_at(st: Stepper, threshold: float) -> np.ndarray:
+    """The springs within ``threshold`` of the positions (v = 0: t = x), from a list built for them; the valences
+    of the gather pass into ``st.state.valence``."""
+    st._set_inputs(np.array([threshold / 1.15]), np.array([500.0]), np.array([9.0]), 0.0)
+    st._wf_view[0, rows.WF_THRESHOLD] = threshold  # exactly, not through l0
+    st.threshold[0] = threshold
+    st._predict()
+    st._ensure_list()
+    st._forces_to_stats()
+    return st.springs_of_one()
 
 
 @pytest.mark.parametrize("n,threshold", [(200, 150.0), (500, 90.0), (64, 400.0)])
@@ -26,22 +40,18 @@ def test_springs_equal_brute_force(device, n, threshold):
     rng = np.random.default_rng(n)
     pts = rng.uniform(-500, 500, (n, 3))
     st = make_stepper(pts, device, capacity=50 * n)
-    st.predict()
-    count = st.rebuild_springs(threshold)
-    got = st.state.spring_pairs(count)
+    got = springs_at(st, threshold)
     want = brute_force_pairs(pts, threshold)
-    assert count == len(want)
     np.testing.assert_array_equal(got, want)
     deg = np.bincount(want.ravel(), minlength=n)
-    np.testing.assert_array_equal(st.state.valence.numpy(), deg)
+    np.testing.assert_array_equal(st.state.valences(), deg)
 
 
 def test_overflow_regrows_and_gives_the_same_springs(device):
     rng = np.random.default_rng(7)
     pts = rng.uniform(-500, 500, (300, 3))
     small = make_stepper(pts, device, capacity=3)
-    small.predict()
-    count = small.rebuild_springs(200.0)
+    got = springs_at(small, 200.0)
     assert small.state.regrowths >= 1
-    assert small.state.edge_capacity >= count
-    np.testing.assert_array_equal(small.state.spring_pairs(count), brute_force_pairs(pts, 200.0))
+    assert small.state.edge_capacity >= len(got)
+    np.testing.assert_array_equal(got, brute_force_pairs(pts, 200.0))

@@ -9,10 +9,11 @@ k = 1 / mean valence is held at 1 / ``min_mean_valence``) boils for ever instead
 import numpy as np
 import pytest
 
-from warp_lattice.iteration import StepConstants, Stepper
+from warp_lattice.iteration import StepConstants
 from warp_lattice.params import SimulationParams
 from warp_lattice.scene import load_scene
 from warp_lattice.state import LatticeState
+from warp_lattice.stepper import Stepper
 
 
 def exit_speed(device, min_mean_valence, gap):
@@ -21,10 +22,10 @@ def exit_speed(device, min_mean_valence, gap):
     sim = SimulationParams(min_mean_valence=min_mean_valence)
     l0 = 100.0
     pts = np.array([[-0.5 * gap * l0, 0.0, 0.0], [0.5 * gap * l0, 0.0, 0.0]])
-    stepper = Stepper(LatticeState(pts, device, 16), env, StepConstants.of(sim, l0), reorder_every=0)
+    stepper = Stepper.one(LatticeState(pts, device, 16), env, StepConstants.of(sim, l0), reorder_every=0)
     mean_valence = 1.0  # one spring, two nodes: what the run would pass
     for _ in range(200):
-        stepper.step(l0, 1e9, mean_valence)
+        stepper.step_one(l0, 1e9, mean_valence)
         x = stepper.state.x.numpy().astype(np.float64)
         if np.linalg.norm(x[1] - x[0]) > sim.c_D * l0:
             v = stepper.state.v.numpy().astype(np.float64)

@@ -8,7 +8,7 @@ ray casts and clearance bounds.
 import numpy as np
 import pytest
 import warp as wp
-from warp_lattice.kernels import struts
+from warp_lattice.kernels import rows, struts
 
 from warp_lattice.analysis.considerations import sample_surface
 from warp_lattice.analysis.fill import interior_samples
@@ -164,14 +164,17 @@ def test_the_reach_bounds_change_no_decision(device, shape):
     depth = -SHAPES[shape](t)  # the true clearance of each point, a valid lower bound
     reach = np.maximum(depth - 1e-3 - SLACK.get(shape, 0.0), 0.0).astype(np.float32)
     cr = wp.array(np.zeros(len(t), np.float32), dtype=wp.float32, device=device)
-    wp.launch(struts.strut_reach, len(t), inputs=[concave.id, wp.array(t.astype(np.float32), dtype=wp.vec3,
-                                                                        device=device),
-                                                   wp.zeros(len(t), dtype=wp.vec3, device=device),
-                                                   wp.array(t.astype(np.float32), dtype=wp.vec3, device=device),
-                                                   wp.array(reach, dtype=wp.float32, device=device), reach_max,
-                                                   wp.zeros(len(t), dtype=wp.float32, device=device), cr, 400.0,
-                                                   wp.zeros(len(t), dtype=wp.float32, device=device)],
-              device=device)
+    wf = np.zeros((1, rows.WF_COLUMNS), np.float32)
+    wf[0, rows.WF_THRESHOLD] = 400.0
+    tw = wp.array(t.astype(np.float32), dtype=wp.vec3, device=device)
+    one = {"dtype": wp.float32, "device": device}
+    wp.launch(struts.strut_reach, len(t),
+              inputs=[wp.array(np.array([concave.id], np.uint64), dtype=wp.uint64, device=device), tw,
+                      wp.zeros(len(t), dtype=wp.vec3, device=device), tw, wp.array(reach, **one),
+                      wp.array(np.array([0, len(t)], np.int32), dtype=wp.int32, device=device),
+                      wp.ones(1, dtype=wp.int32, device=device), wp.array(wf, **one),
+                      wp.array(np.array([reach_max], np.float32), **one), wp.zeros(len(t), **one), cr,
+                      wp.zeros(len(t), **one)], device=device)
     full = kernel_decisions(env, t, 5.0, device)
     bounded = kernel_decisions(env, t, 5.0, device, reach=reach, concave_reach=cr.numpy(), concave_max=reach_max)
     assert np.array_equal(full, bounded)
@@ -190,21 +193,22 @@ def test_concave_region_is_empty_for_convex_shapes_and_covers_the_notch():
     assert (np.linalg.norm(centres[:, [0, 2]] - edge, axis=1) <= 2 * 300.0).all()
 
 
-def test_every_spring_pass_makes_the_same_struts_in_a_concave_envelope(device):
-    """The Verlet gather pass (its pairs tested once, by the lower node), the hash-grid gather pass and the scatter
-    pass (each pair tested where it is found) make the same struts and valences in the L-prism from the same state,
-    iteration after iteration of a run, and no strut leaves it (the reference, at the temporary positions)."""
-    from warp_lattice.iteration import StepConstants, Stepper, sample_inside
+def test_lists_of_any_skin_make_the_same_struts_in_a_concave_envelope(device):
+    """A Verlet list with a skin and one rebuilt every iteration (skin 0; each pair tested once, by the lower node)
+    make the same struts and valences in the L-prism from the same state, iteration after iteration of a run, and no
+    strut leaves it (the reference, at the temporary positions)."""
+    from warp_lattice.iteration import StepConstants, sample_inside
     from warp_lattice.state import LatticeState
+    from warp_lattice.stepper import Stepper
 
     env = load_scene("lprism").envelope
     n = 150
     pts = sample_inside(env, n, np.random.default_rng(4), device)
     spacing = env.scale / n ** (1 / 3)
-    steppers = [Stepper(LatticeState(pts, device, 8 * n), env, StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, spacing),
-                        force_pass=fp, verlet_skin=skin, reorder_every=0)
-                for fp, skin in (("gather", 0.25), ("gather", 0.0), ("scatter", 0.25))]
-    assert steppers[0].concave is not None and steppers[0]._flags is not None
+    steppers = [Stepper.one(LatticeState(pts, device, 8 * n), env,
+                            StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, spacing), verlet_skin=skin, reorder_every=0)
+                for skin in (0.25, 0.0)]
+    assert steppers[0].strut_tests
     lead = steppers[0]
     l0, mv = 1.05 * spacing, 0.0
     cut_total = 0
@@ -212,9 +216,9 @@ def test_every_spring_pass_makes_the_same_struts_in_a_concave_envelope(device):
         for other in steppers[1:]:  # the state the leader's iteration starts from
             for name in ("x", "v", "t", "clearance", "concave_reach"):
                 getattr(other.state, name).assign(getattr(lead.state, name))
-        stats = [s.step(l0, 1e9, mv) for s in steppers]
-        springs = [s.springs_now() for s in steppers]
-        for k in (1, 2):
+        stats = [s.step_one(l0, 1e9, mv) for s in steppers]
+        springs = [s.springs_of_one() for s in steppers]
+        for k in (1,):
             assert stats[k].springs == stats[0].springs
             np.testing.assert_array_equal(springs[k], springs[0])
             np.testing.assert_array_equal(steppers[k].state.valence.numpy(), lead.state.valence.numpy())

@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 import warp as wp
+from warp_lattice.kernels import forces
 
 from warp_lattice.envelope import primitive_envelope
 from warp_lattice.errors import ParamError
-from warp_lattice.iteration import StepConstants, Stepper, sample_inside
+from warp_lattice.iteration import StepConstants, sample_inside
 from warp_lattice.state import LatticeState
-from warp_lattice.worlds import WorldSpec, WorldsStepper
+from warp_lattice.stepper import Stepper, WorldSpec
 
 BOX = primitive_envelope("box", 1000.0)
 SPHERE = primitive_envelope("sphere", 500.0)
@@ -25,16 +26,16 @@ def _schedule(it: int, n: int, scale: float) -> tuple[float, float]:
 
 
 def _alone(device, positions, envelope, n, scale, iterations, kick_at, kick):
-    st = Stepper(LatticeState(positions, device, 8 * n), envelope, _constants(n, envelope))
+    st = Stepper.one(LatticeState(positions, device, 8 * n), envelope, _constants(n, envelope))
     mv, stats = 0.0, []
     for it in range(iterations):
         l0, pad = _schedule(it, n, scale)
-        s = st.step(l0, pad, mv)
+        s = st.step_one(l0, pad, mv)
         mv = 2.0 * s.springs / n
         stats.append((s.springs, s.min_valence, s.max_valence, s.below, s.above, np.float32(s.max_speed)))
         if it == kick_at and kick[0] > 0:
             st.kick(*kick)
-    return st.state.positions(), st.springs_now(), stats
+    return st.state.positions(), st.springs_of_one(), stats
 
 
 @pytest.mark.parametrize("graph", [True, False], ids=["graph", "launches"])
@@ -45,7 +46,7 @@ def test_world_is_bit_identical_to_the_same_lattice_alone(device, graph):
     positions = [sample_inside(env, n, np.random.default_rng(10 + k), device) for k, (env, n, _, _) in
                  enumerate(worlds)]
     specs = [WorldSpec(p, env, _constants(n, env)) for p, (env, n, _, _) in zip(positions, worlds, strict=True)]
-    ws = WorldsStepper(specs, device, edge_capacity=2000, reorder_every=3, graph=graph)
+    ws = Stepper(specs, device, edge_capacity=2000, reorder_every=3, graph=graph)
     sizes = np.array([n for _, n, _, _ in worlds])
     mv = np.zeros(3)
     iterations, kick_at = 260, 120
@@ -72,7 +73,7 @@ def test_world_is_bit_identical_to_the_same_lattice_alone(device, graph):
 def test_finished_world_stops_while_the_others_go_on(device):
     specs = [WorldSpec(sample_inside(BOX, n, np.random.default_rng(n), device), BOX, _constants(n, BOX))
              for n in (40, 60)]
-    ws = WorldsStepper(specs, device, edge_capacity=1000)
+    ws = Stepper(specs, device, edge_capacity=1000)
     mv = np.zeros(2)
     for it in range(60):
         mv = 2.0 * ws.step(np.full(2, 2.0 + 3 * it), np.full(2, 500.0), mv).springs / np.array([40, 60])
@@ -91,39 +92,46 @@ def test_gather_force_sum_does_not_depend_on_candidate_order(device):
     """Fixed-point sums: reversing every node's candidate list leaves the velocities bit-identical."""
     n = 300
     x = sample_inside(BOX, n, np.random.default_rng(3), device)
-    st = Stepper(LatticeState(x, device, 4 * n), BOX, _constants(n, BOX))
+    st = Stepper.one(LatticeState(x, device, 4 * n), BOX, _constants(n, BOX), graph=False)
     l0 = 160.0
-    st.predict()
-    st._ensure_list(1.15 * l0)
-    v0 = st.state.v.numpy().copy()
-    st.gather_from_list(l0, 1.15 * l0, 7.0)
-    v_ref = st.state.v.numpy().copy()
-    counts = st.state.candidate_count.numpy()
-    cand = st.state.candidates.numpy().copy()
-    assert cand.shape == (st.state.candidate_slots, n)
+    st._set_inputs(np.array([l0]), np.array([500.0]), np.array([7.0]), 0.0)
+    st._predict()
+    st._ensure_list()
+    s = st.state
+
+    def gather():
+        wp.launch(forces.gather, n, inputs=[s.t, s.candidates, s.candidate_count, st.start_dev, st.active, st.wf,
+                                            st.force_scale, s.v, s.valence, 0, s.cut], device=device)
+
+    v0 = s.v.numpy().copy()
+    gather()
+    v_ref = s.v.numpy().copy()
+    counts = s.candidate_count.numpy()
+    cand = s.candidates.numpy().copy()
+    assert cand.shape == (s.candidate_slots, n)
     assert counts.max() > 4
     for i in range(n):
         cand[:counts[i], i] = cand[:counts[i], i][::-1]
-    st.state.candidates.assign(cand)
-    st.state.v.assign(v0)
-    st.gather_from_list(l0, 1.15 * l0, 7.0)
-    assert np.array_equal(st.state.v.numpy(), v_ref)
+    s.candidates.assign(cand)
+    s.v.assign(v0)
+    gather()
+    assert np.array_equal(s.v.numpy(), v_ref)
 
 
 def test_worlds_must_share_the_inside_test():
     a = WorldSpec(np.zeros((2, 3)), BOX, StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, 100.0, sign_mode=0))
     b = WorldSpec(np.zeros((2, 3)), BOX, StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, 100.0, sign_mode=1))
     with pytest.raises(ParamError, match="sign_mode"):
-        WorldsStepper([a, b], "cpu", 10)
+        Stepper([a, b], "cpu", 10)
     with pytest.raises(ParamError, match="at least one world"):
-        WorldsStepper([], "cpu", 10)
+        Stepper([], "cpu", 10)
 
 
 def test_grouped_grid_isolates_worlds(device):
     """Two worlds with the same positions: no spring between them (each has exactly the single world's springs)."""
     x = sample_inside(BOX, 80, np.random.default_rng(4), device)
     specs = [WorldSpec(x, BOX, _constants(80, BOX))] * 2
-    ws = WorldsStepper(specs, device, edge_capacity=2000)
+    ws = Stepper(specs, device, edge_capacity=2000)
     s = ws.step(np.full(2, 200.0), np.full(2, 500.0), np.zeros(2))
     e = ws.springs_now()
     assert np.array_equal(e[0], e[1]) and len(e[0]) == s.springs[0] == s.springs[1]
@@ -132,8 +140,8 @@ def test_grouped_grid_isolates_worlds(device):
 
 def test_a_failed_capture_falls_back_to_launches(monkeypatch):
     x = sample_inside(BOX, 50, np.random.default_rng(6), "cpu")
-    ref = WorldsStepper([WorldSpec(x, BOX, _constants(50, BOX))], "cpu", edge_capacity=500, graph=False)
-    ws = WorldsStepper([WorldSpec(x, BOX, _constants(50, BOX))], "cpu", edge_capacity=500)
+    ref = Stepper([WorldSpec(x, BOX, _constants(50, BOX))], "cpu", edge_capacity=500, graph=False)
+    ws = Stepper([WorldSpec(x, BOX, _constants(50, BOX))], "cpu", edge_capacity=500)
 
     def refuse(*_a, **_k):
         raise RuntimeError("capture not supported here")
@@ -153,17 +161,16 @@ def test_step_one_is_step_for_one_world(device):
     n = 120
     x = sample_inside(BOX, n, np.random.default_rng(5), device)
     spec = WorldSpec(x, BOX, _constants(n, BOX))
-    a = WorldsStepper([spec], device, 16 * n, reorder_every=1)
-    b = WorldsStepper([spec], device, 16 * n, reorder_every=1)
+    a = Stepper([spec], device, 16 * n, reorder_every=1)
+    b = Stepper([spec], device, 16 * n, reorder_every=1)
     mv = 0.0
     for it in range(300):
         l0 = 40.0 + 0.5 * it
         w = a.step(np.array([l0]), np.array([1000.0]), np.array([mv]))
         one = b.step_one(l0, 1000.0, mv)
-        assert one == (int(w.springs[0]), int(w.min_valence[0]), int(w.max_valence[0]), int(w.below[0]),
-                       int(w.above[0]), float(w.max_speed[0]))
-        mv = 2.0 * one[0] / n
+        assert one == w.of(0, (3, 12))
+        mv = 2.0 * one.springs / n
     assert a.list_builds == b.list_builds > 1
     assert np.array_equal(a.positions()[0], b.positions()[0])
     with pytest.raises(ParamError, match="one world"):
-        WorldsStepper([spec, spec], device, 32 * n).step_one(40.0, 1000.0, 0.0)
+        Stepper([spec, spec], device, 32 * n).step_one(40.0, 1000.0, 0.0)

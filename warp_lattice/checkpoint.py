@@ -5,19 +5,18 @@ What a checkpoint holds, so that a resumed run on the CPU is bit-identical to an
 - every Warp array of the :class:`~warp_lattice.state.LatticeState` (positions, velocities,
   clearance, slot order ``ids``, Verlet candidate list, spring buffer...) in slot order, as
   stored on the device, and its plain counters (``regrowths``, ``candidate_slots``);
-- the plain attributes of the :class:`~warp_lattice.iteration.Stepper` (candidate-list
-  bookkeeping, the last statistics); the hash grid is not saved (it is rebuilt from the
-  temporary positions before every use);
+- the :class:`~warp_lattice.stepper.StepperRecord` of the stepper (candidate-list bookkeeping, the
+  last statistics); the hash grid is not saved (it is rebuilt from the temporary positions before
+  every use);
 - every field of the :class:`~warp_lattice.controller.Controller` (phase, l0, pad, counters,
   jam-window counters, the key and counter of its draws);
 - the loop's own numbers (iteration, mean valence of the last iteration, wall time so far), the
   log and the before/after states reached so far;
 - the parameters, the scene's name and a digest of the envelope, checked on resume.
 
-Arrays and state are captured generically (every ``wp.array`` attribute, every attribute that is a
-number, a bool, a string, a tuple of those or a dataclass of those), so a field the kernels'
-owners add is saved without a change here; a Stepper or LatticeState with ``state_dict()`` and
-``load_state_dict(d)`` methods would be used instead.
+The state's arrays are captured generically (every ``wp.array`` attribute, every attribute that is a
+number, a bool, a string, a tuple of those or a dataclass of those), so an array the kernels' owners
+add is saved without a change here; the stepper's record is an explicit dataclass.
 
 Layout of the file: arrays under ``state/NAME`` and ``snapshot/STATE/positions|edges``, and one
 JSON document (``meta``, UTF-8 bytes as a uint8 array) with everything else. The file is written
@@ -150,22 +149,16 @@ def restore_state(state, arrays: dict[str, np.ndarray], plain: dict[str, Any]) -
 
 
 def capture_stepper(stepper) -> dict[str, Any]:
-    """The Stepper's plain attributes (numbers, bools, strings, tuples and dataclasses of those)."""
-    if hasattr(stepper, "state_dict"):
-        return dict(stepper.state_dict())
-    return {name: _to_json(value) for name, value in vars(stepper).items() if _is_plain(value)}
+    """The one-world :class:`~warp_lattice.stepper.Stepper`'s record (:class:`~warp_lattice.stepper.StepperRecord`),
+    plain."""
+    return stepper.record().to_plain()
 
 
-def restore_stepper(stepper, plain: dict[str, Any], rerecord: bool) -> None:
-    """Set the saved plain attributes on a fresh Stepper; record its launches again if arrays were reallocated."""
-    if hasattr(stepper, "load_state_dict"):
-        stepper.load_state_dict(plain)
-    else:
-        for name, value in plain.items():
-            if hasattr(stepper, name) and _is_plain(getattr(stepper, name)):
-                setattr(stepper, name, _from_json(value, getattr(stepper, name)))
-    if rerecord and hasattr(stepper, "_record"):
-        stepper._record()
+def restore_stepper(stepper, plain: dict[str, Any]) -> None:
+    """Continue a fresh Stepper from a checkpoint's record (written by any version of the one-world stepper)."""
+    from .stepper import StepperRecord
+
+    stepper.restore(StepperRecord.from_plain(plain))
 
 
 def capture_controller(ctrl) -> dict[str, Any]:

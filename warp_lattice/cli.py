@@ -38,10 +38,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                      help="any parameter of the scene (repeatable), e.g. controller.pace=spacing")
     run.add_argument("--device", default="cpu", help="Warp device: cpu, cuda or cuda:N (default cpu)")
-    run.add_argument("--deterministic", choices=("off", "run-to-run", "gpu-to-gpu"), default="off",
-                     help="Warp's deterministic mode for float atomics (the scatter pass on CUDA; default off)")
     run.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
-                     help="replay each iteration from captured graphs (the same lattice; auto: on the CPU)")
+                     help="replay each iteration from captured graphs or launch its kernels one by one (off): the "
+                          "same lattice; auto: graphs")
     run.add_argument("--out", "-o", type=Path, help="USD output (.usda text, .usdc/.usd binary), or a Rhino .3dm of "
                                                     "the final lattice and the states (no timeline)")
     run.add_argument("--report", type=Path, help="report JSON output")
@@ -370,19 +369,7 @@ def _run_lattice(args) -> int:
     elif args.port is not None:
         raise LatticeError("--port is the page of --view: give --view too")
     policy, checks, saved = _reliability_options(args, scene)
-    if args.graph == "on":
-        from .graph_stepper import graph_supported
-
-        sim = scene.params.simulation
-        if not graph_supported(sim.force_pass, sim.verlet_skin):  # as simulate() would say, but before the run
-            raise LatticeError(f"--graph on needs the Verlet gather pass (simulation.force_pass = 'gather' and "
-                               f"verlet_skin > 0; this scene has force_pass = {sim.force_pass!r}, verlet_skin = "
-                               f"{sim.verlet_skin:g})")
     resolve_device(args.device)
-    if args.deterministic != "off":
-        from .devices import set_deterministic
-
-        set_deterministic(args.deterministic)
     _ = scene.envelope  # validate the mesh before anything is allocated
     from .solid.command import check_before_run
 

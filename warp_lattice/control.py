@@ -3,7 +3,7 @@
 :class:`DeviceControl` holds the rows of every world (constants and state, laid out in the kernels' module
 docstring) and gives each world exactly the decisions of its own :class:`~warp_lattice.controller.Controller`: the
 same float64 operations, rules, phases, events, counters, draws and kicks, bit for bit. Its statistics are the
-worlds stepper's device arrays (valence counts, int32 (B, WS); the speed, float32 (B, WM)), read where they are;
+stepper's device array (int32 (B, WS): valence counts and the largest speed's float32 bits), read where it is;
 the host reads back the rows a loop needs (rules, events, the probe's request, l0 and pad).
 """
 
@@ -148,21 +148,21 @@ class DeviceControl:
                 wp.copy(host, dev)
         wp.synchronize_device(self.device)
 
-    def _rules_launch(self, stats: wp.array, motion: wp.array):
-        """The recorded launch of the rules on these statistics' arrays (recorded again for other arrays)."""
-        key = (stats.ptr, motion.ptr)
+    def _rules_launch(self, stats: wp.array):
+        """The recorded launch of the rules on this statistics array (recorded again for another array)."""
+        key = stats.ptr
         if key != self._rules_key:
-            self._rules = wp.launch(kc.control_rules, self.b, inputs=[self.cf, self.ci, self.key, stats, motion,
-                                                                      self.sf, self.si, self.kick],
+            self._rules = wp.launch(kc.control_rules, self.b, inputs=[self.cf, self.ci, self.key, stats, self.sf,
+                                                                      self.si, self.kick],
                                     device=self.device, record_cmd=True)
             self._rules_key = key
         return self._rules
 
-    def update(self, stats: wp.array, motion: wp.array) -> BatchDecision:
-        """Apply the rules to one iteration's statistics: ``stats`` int32 (B, WS_COLUMNS) of valence counts,
-        ``motion`` float32 (B, WM_COLUMNS) with the largest speed (kernels/worlds.py's rows)."""
+    def update(self, stats: wp.array) -> BatchDecision:
+        """Apply the rules to one iteration's statistics: ``stats`` int32 (B, WS_COLUMNS), the valence counts and the
+        largest speed's float32 bits of each world (``kernels/rows.py``)."""
         d = self.device
-        self._rules_launch(stats, motion).launch()
+        self._rules_launch(stats).launch()
         if self.fill_probe is not None:
             if self._copies:
                 wp.copy(self._si_host, self.si)

@@ -76,13 +76,14 @@ class SimulationParams:
     valence < 1) throws every pair that meets apart faster than it came, and boils for ever; 3 keeps a pair and a
     chain of three stable (the growth's first iterations, and any scattered lattice, condense)."""
     force_pass: str = "gather"
-    """"gather": each node finds its springs and sums their forces in one pass (no atomics, deterministic;
-    the spring buffer is filled only for snapshots); "scatter": every spring into the buffer each iteration,
-    forces accumulated per spring with atomics (the thesis's formulation). Same springs, same forces."""
+    """The one force pass, "gather": each node finds its springs among its Verlet candidates and sums their forces
+    in fixed point (no atomics: the same sum in any order, on any device); the spring buffer is filled only for
+    snapshots. (The thesis's formulation, every spring into a buffer with forces accumulated per spring by float
+    atomics, gave the same springs and forces up to rounding and is no longer offered.)"""
     verlet_skin: float = 0.25
     """Gather pass: springs are looked up in a Verlet candidate list of radius D (1 + skin), rebuilt only when
     the nodes' moves since the build (bounded from each iteration's largest move) or the growth of D could
-    have used the skin up: exact. 0 queries the hash grid every iteration."""
+    have used the skin up: exact. 0 builds the list, of radius D, from the hash grid every iteration."""
     reorder_every: int = 1
     """Sort the nodes' memory slots by hash cell at every this-many candidate-list builds (0: never). Outputs
     keep the input order of the nodes."""
@@ -119,8 +120,9 @@ class SimulationParams:
         _check(self.min_mean_valence > 0, "simulation.min_mean_valence", self.min_mean_valence, "must be positive")
         _check(self.edge_capacity_per_node > 0, "simulation.edge_capacity_per_node", self.edge_capacity_per_node,
                "must be positive")
-        _check(self.force_pass in ("gather", "scatter"), "simulation.force_pass", self.force_pass,
-               "must be gather or scatter")
+        _check(self.force_pass == "gather", "simulation.force_pass", self.force_pass,
+               "must be gather (the scatter pass gave the same springs and forces and is no longer offered: "
+               "remove the key)" if self.force_pass == "scatter" else "must be gather")
         _check(self.reorder_every >= 0, "simulation.reorder_every", self.reorder_every, "must be >= 0")
         _check(0.0 <= self.verlet_skin <= 4.0, "simulation.verlet_skin", self.verlet_skin, "must lie in [0, 4]")
         _check(self.inside_test in INSIDE_TESTS, "simulation.inside_test", self.inside_test,

@@ -24,15 +24,15 @@ from .compression import Press, plan_press
 from .control import DeviceControl
 from .controller import Controller, Phase
 from .draws import stream_key
-from .errors import InvariantError, ParamError
-from .graph_stepper import GraphStepper, graph_supported
+from .errors import InvariantError
 from .interrupts import StopOnSignals
 from .invariants import InvariantChecker, Violation
-from .iteration import StepConstants, Stepper, sample_inside
+from .iteration import StepConstants, sample_inside
 from .lattice import Lattice
 from .scale import Scale, run_scale
 from .scene import Scene
 from .state import LatticeState
+from .stepper import Stepper
 from .validate import preflight
 
 
@@ -182,10 +182,8 @@ def simulate(
     bit-identical to an uninterrupted run. Recorders of a resumed run see the samples from the
     resume point on (the log and the states reached before are carried over in the result).
 
-    ``graph``: replay each iteration from captured graphs (:class:`~warp_lattice.graph_stepper.GraphStepper`,
-    the same lattice bit for bit) instead of launching its kernels one by one (Verlet gather pass only).
-    None (default): where it measured faster, on the CPU (complete runs of 20-1,000 nodes take 54-12 % less time);
-    not on CUDA (15-68 % slower on an H100, 1e4-1e7 nodes).
+    ``graph``: replay each iteration from captured graphs (None, the default: yes) or launch its kernels one by one
+    (False); the same lattice bit for bit.
 
     ``watch`` (a :class:`~warp_lattice.view.feed.LiveFeed`): asked between iterations whether it wants the lattice
     (``due()``), then handed it (``tick(...)``), which may hold the loop while a viewer pauses the run; it never
@@ -195,9 +193,8 @@ def simulate(
     the result attached) when a runtime invariant fails.
     """
     dev, envelope = preflight(scene, device)
-    use_graph = _use_graph(graph, scene, dev)
     saved = _load_resume(resume, scene)
-    run = _Run(scene, dev, envelope, saved, use_graph)
+    run = _Run(scene, dev, envelope, saved, graph)
     result = run.result
     result.run_id = (saved.run_id if saved is not None else "") or ck.new_run_id()
     p, sim = scene.params, scene.params.simulation
@@ -207,7 +204,7 @@ def simulate(
 
     t0 = time.perf_counter() - (saved.wall_time_s if saved else 0.0)
     it, mean_valence = run.iteration, run.mean_valence
-    stats = run.stepper.last if saved else None
+    stats = run.stepper.last_one if saved else None
     last: Snapshot | None = None
     last_good, phase = it, run.ctrl.phase.value
     pad, inset = run.press.heights(run.ctrl.pad)
@@ -224,9 +221,9 @@ def simulate(
                     phase = control.phase_of().value
                     l0 = control.l0_of()
                     pad, inset = run.press.heights(control.pad_of())
-                    stats = run.stepper.step(l0, pad, mean_valence, inset)
+                    stats = run.stepper.step_one(l0, pad, mean_valence, inset)
                     mean_valence = 2.0 * stats.springs / sim.nodes
-                    d = control.update(*run.stepper.rows()).decision(0)
+                    d = control.update(run.stepper.stats).decision(0)
                     if d.kick_sigma > 0:
                         run.stepper.kick(d.kick_sigma, d.kick_seed)
                     states = [name for name in ("before_compression", "after_compression") if name in d.events]
@@ -255,8 +252,8 @@ def simulate(
                         progress(it, run.ctrl, stats)
                     if watch is not None and watch.due():
                         control.sync_to()
-                        watch.tick(it, run.ctrl, stats, l0, pad, inset, run.state.positions32, run.stepper.springs_now,
-                                   lambda: stop.signal_name)
+                        watch.tick(it, run.ctrl, stats, l0, pad, inset, run.state.positions32,
+                                   run.stepper.springs_of_one, lambda: stop.signal_name)
                     if stop.signal_name and not control.done_of():  # (the last iteration done: the run is whole)
                         result.interrupted, result.interrupted_by = True, stop.signal_name
                         break
@@ -287,7 +284,7 @@ def simulate(
         result.final = last
         result.counters = run.ctrl.counters.as_dict()
         result.spring_buffer_regrowths = run.state.regrowths
-        result.stepping = "graphs" if use_graph and run.stepper.graphs else "launches"
+        result.stepping = "graphs" if run.stepper.graph else "launches"
         result.wall_time_s = time.perf_counter() - t0
         result.invariants = {**run.checker.counts.as_dict(), "check_every": checks.every,
                              "inside_every": checks.inside_every, "tolerance": run.checker.tolerance}
@@ -309,7 +306,7 @@ def simulate(
 class _Run:
     """The objects of one run: device state, stepper, controller, checker and the Result being built."""
 
-    def __init__(self, scene: Scene, device, envelope, saved: ck.Checkpoint | None, graph: bool = False):
+    def __init__(self, scene: Scene, device, envelope, saved: ck.Checkpoint | None, graph: bool | None = None):
         p, sim = scene.params, scene.params.simulation
         self.scene, self.envelope = scene, envelope
         scale = run_scale(p, envelope.volume)
@@ -324,12 +321,8 @@ class _Run:
             ck.restore_state(self.state, saved.state_arrays, saved.state_plain)
         constants = StepConstants.of(sim, scale.spacing)
         band = (p.controller.valence_min, p.controller.valence_max)
-        if graph:
-            self.stepper = GraphStepper(self.state, envelope, constants, verlet_skin=sim.verlet_skin,
-                                        reorder_every=sim.reorder_every, valence_band=band)
-        else:
-            self.stepper = Stepper(self.state, envelope, constants, force_pass=sim.force_pass,
-                                   verlet_skin=sim.verlet_skin, reorder_every=sim.reorder_every, valence_band=band)
+        self.stepper = Stepper.one(self.state, envelope, constants, band, verlet_skin=sim.verlet_skin,
+                                   reorder_every=sim.reorder_every, graph=graph)
         self.press = plan_press(envelope, p.compression, device=device)
         self.ctrl = Controller(p.controller, p.compression, scale, pad_top=self.press.top,
                                pad_bottom=self.press.bottom, key=stream_key(sim.seed))
@@ -340,7 +333,7 @@ class _Run:
         self.result = Result(scene.name, sim.nodes, sim.seed, str(device), scale, press=self.press)
         self.iteration, self.mean_valence = 0, 0.0
         if saved is not None:
-            ck.restore_stepper(self.stepper, saved.stepper_plain, rerecord=False)
+            ck.restore_stepper(self.stepper, saved.stepper_plain)
             ck.restore_controller(self.ctrl, saved.controller)
             self.iteration, self.mean_valence = saved.iteration, saved.mean_valence
             self.result.resumed_from = saved.iteration
@@ -356,11 +349,11 @@ class _Run:
 
     def fills(self) -> bool:
         """The controller's ``fill_probe``: whether the lattice now fills the envelope (:meth:`FillMeter.fills`)."""
-        return self._meter.fills(self.state.positions(), self.stepper.springs_now())
+        return self._meter.fills(self.state.positions(), self.stepper.springs_of_one())
 
     def snapshot(self, it: int, stats, l0: float, pad: float, inset: float = 0.0) -> Snapshot:
         """The lattice now (positions after the move, springs of this iteration), on the host."""
-        lat = Lattice(self.state.positions(), self.stepper.springs_now(), self.envelope)
+        lat = Lattice(self.state.positions(), self.stepper.springs_of_one(), self.envelope)
         self.checker.springs(stats.springs, lat.n_edges)
         return Snapshot(it, self.control.phase_of().value, l0, pad, lat, stats.max_speed, inset)
 
@@ -417,20 +410,6 @@ def brace_final(scene: Scene, last: Snapshot, device: str) -> tuple[dict, Snapsh
 
     bracing, lattice = brace_state(last.lattice, scene.params, device)
     return bracing, (None if lattice is None else dataclasses.replace(last, phase="braced", lattice=lattice))
-
-
-def _use_graph(graph: bool | None, scene: Scene, device) -> bool:
-    """Whether the run steps from captured graphs: ``graph`` as asked (one line when the scene's force pass
-    cannot), or for None where it is the faster path (the CPU, with the Verlet gather pass)."""
-    sim = scene.params.simulation
-    supported = graph_supported(sim.force_pass, sim.verlet_skin)
-    if graph is None:
-        return supported and not device.is_cuda
-    if graph and not supported:
-        raise ParamError(f"graph stepping needs the Verlet gather pass (simulation.force_pass = 'gather' and "
-                         f"verlet_skin > 0; this scene has force_pass = {sim.force_pass!r}, verlet_skin = "
-                         f"{sim.verlet_skin:g})")
-    return bool(graph)
 
 
 def _load_resume(resume, scene: Scene) -> ck.Checkpoint | None:

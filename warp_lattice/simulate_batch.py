@@ -1,4 +1,4 @@
-"""Many runs in one loop: B scenes stepped by the same launches (:mod:`warp_lattice.worlds`).
+"""Many runs in one loop: B scenes stepped by the same launches (:mod:`warp_lattice.stepper`).
 
 Each world keeps its own controller, phase, compression count and iteration limit and stops moving
 when it is done, while the others go on. A world's result equals :func:`~warp_lattice.simulate.simulate`
@@ -33,8 +33,8 @@ from .memory import check_batch_memory, estimate
 from .scale import run_scale
 from .scene import Scene
 from .simulate import Result, Snapshot, brace_final
+from .stepper import Stepper, WorldSpec
 from .validate import preflight
-from .worlds import WorldSpec, WorldsStepper
 
 ResultFn = Callable[[int, Result], None]
 """Called with (world index, its Result) as soon as a world ends (done, its iteration limit, or a fault); its
@@ -42,11 +42,10 @@ ResultFn = Callable[[int, Result], None]
 
 
 def batchable(scenes: Sequence[Scene]) -> bool:
-    """Whether these scenes can be worlds of one batch: the Verlet gather pass, one skin, one reorder
-    interval, one inside test (the parameters the launches share)."""
+    """Whether these scenes can be worlds of one batch: one skin, one reorder interval, one inside test (the
+    parameters the launches share)."""
     sims = [s.params.simulation for s in scenes]
-    return bool(sims) and all(m.force_pass == "gather" and m.verlet_skin > 0 for m in sims) and len(
-        {(m.verlet_skin, m.reorder_every, m.winding_accuracy, m.sign_mode) for m in sims}) == 1
+    return bool(sims) and len({(m.verlet_skin, m.reorder_every, m.winding_accuracy, m.sign_mode) for m in sims}) == 1
 
 
 def simulate_batch(
@@ -86,8 +85,6 @@ def simulate_batch(
     for scene, env in zip(scenes, envelopes_used, strict=True):
         d = dev
         p, sim = scene.params, scene.params.simulation
-        if sim.force_pass != "gather":
-            raise ParamError(f"scene {scene.name!r}: batched runs use the gather pass (simulation.force_pass)")
         scale = run_scale(p, env.volume)
         rng = np.random.default_rng(sim.seed)
         positions = sample_inside(env, sim.nodes, rng, d, sim.winding_accuracy, sim.sign_mode)
@@ -103,7 +100,7 @@ def simulate_batch(
         raise ParamError("the scenes of a batch must share simulation.verlet_skin and simulation.reorder_every")
     capacity = int(sum(np.ceil(s.params.simulation.edge_capacity_per_node * s.params.simulation.nodes)
                        for s in scenes))
-    stepper = WorldsStepper(specs, dev, capacity, verlet_skin=skins.pop(), reorder_every=reorders.pop())
+    stepper = Stepper(specs, dev, capacity, verlet_skin=skins.pop(), reorder_every=reorders.pop())
     b = len(scenes)
     contract = np.array([r.press.mode == "contract" for r in results])
     ceiling = np.array([r.press.ceiling for r in results])
@@ -193,7 +190,7 @@ def simulate_batch(
                 stats = stepper.step(l0, pad, mean_valence, inset)
                 iterations[act] = it
                 mean_valence = np.where(act, 2.0 * stats.springs / nodes, mean_valence)
-                d = batch.update(stepper.stats, stepper.motion)
+                d = batch.update(stepper.stats)
                 if np.any(d.kick_sigma[act] > 0):
                     stepper.kick(np.where(act, d.kick_sigma, 0.0), np.where(act, d.kick_seed, 0))
                 states: dict[int, list[str]] = {}
@@ -261,7 +258,7 @@ def _phase_names(batch: DeviceControl) -> list[str]:
     return [_PHASE_NAMES[c] for c in batch.phase.tolist()]
 
 
-def _non_finite(stepper: WorldsStepper, act: np.ndarray) -> set[int]:
+def _non_finite(stepper: Stepper, act: np.ndarray) -> set[int]:
     """Active worlds with a non-finite position or velocity."""
     s = stepper.state
     bad = ~(np.isfinite(s.x.numpy()).all(axis=1) & np.isfinite(s.v.numpy()).all(axis=1))

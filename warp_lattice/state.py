@@ -1,4 +1,4 @@
-"""Device state of one lattice: positions, velocities, springs. Allocation and regrowth."""
+"""Device state of the nodes of 1..B lattices: positions, velocities, springs. Allocation and regrowth."""
 
 from __future__ import annotations
 
@@ -9,20 +9,11 @@ import warp as wp
 
 from .errors import CapacityError
 
-(STAT_SPRINGS, STAT_MIN_VALENCE, STAT_MAX_VALENCE, STAT_DEGREE_SUM, STAT_BELOW, STAT_ABOVE, STAT_SPEED_BITS,
- STAT_DRIFT_BITS, STAT_QUEUED, STAT_COUNT) = range(10)
 INT32_MAX = 2**31 - 1
 
 
-def stats_seed() -> np.ndarray:
-    """What ``LatticeState.stats`` holds before an iteration's reductions: 0, except the min valence (int32 max)."""
-    seed = np.zeros(STAT_COUNT, dtype=np.int32)
-    seed[STAT_MIN_VALENCE] = INT32_MAX
-    return seed
-
-
 MOTION_SLOTS = 1024
-"""Slots of the per-iteration speed and drift maxima (see ``kernels.integrate.move_and_damp``)."""
+"""Most partial slots of a world's per-iteration speed and drift maxima (see ``kernels.integrate.move_and_damp``)."""
 MAX_NODES = 2**27
 """Most nodes of one state (134,217,728): the device counters (spring count, valence sum) are int32, and stay
 exact below a mean valence of 16 at this N."""
@@ -42,7 +33,6 @@ class LatticeState:
         x: (N,) vec3f, positions.
         v: (N,) vec3f, velocities, scene units per iteration (a force is a displacement, added to v).
         t: (N,) vec3f, temporary positions x + v of the current iteration.
-        f: (N,) vec3f, spring-force accumulator of the current iteration.
         valence: (N,) int32, springs per node of the current iteration.
         clearance: (N,) float32, lower bound of each node's distance to the envelope surface.
         reach: (N,) float32, lower bound of the distance of each temporary position t to the surface (the strut
@@ -50,15 +40,7 @@ class LatticeState:
         concave_reach: (N,) float32, lower bound of the distance of each t to the envelope's concave region
             (carried between iterations, less the drift of t).
         speed: (N,) float32, |t - x| of each node this iteration (the strut test's).
-        edges: (C,) vec2i, the spring buffer; the first ``stats[0]`` entries are valid when that is <= C.
-        stats: (9,) int32, [springs written to the buffer (counts past C), min valence, max valence,
-            sum of valences (2 x springs), nodes below the valence band, nodes above it, the largest |v| of
-            the last move, the largest drift |t - t_build| of the temporary positions since the candidate
-            list was built, nodes queued for a mesh query by the queued boundary response]; the largest
-            |v| and drift are float32 bits (they order as int32 for values >= 0). One array, so an
-            iteration seeds it with one copy (``stats_seed``) and reads it back with one.
-        motion_partial: (P, 2) int32, the two maxima per slot i % P (P = min(N, 1024)) while an iteration
-            runs (float32 bits); folded into ``stats`` and cleared by the valence reduction.
+        edges: (C,) vec2i, the spring buffer, filled for snapshots (``Stepper.springs_now``), grown until all fit.
         t_build: (N,) vec3f, the temporary positions the candidate list was built on.
         ids: (N,) int32, the node (its index in the input order) held in each slot; slots are reordered
             by hash cell for memory locality, every host view (positions, springs) is in node order.
@@ -78,15 +60,12 @@ class LatticeState:
         self.x = wp.array(np.asarray(positions, dtype=np.float32), dtype=wp.vec3, device=device)
         self.v = wp.zeros(n, dtype=wp.vec3, device=device)
         self.t = wp.zeros(n, dtype=wp.vec3, device=device)
-        self.f = wp.zeros(n, dtype=wp.vec3, device=device)
         self.valence = wp.zeros(n, dtype=wp.int32, device=device)
         self.clearance = wp.zeros(n, dtype=wp.float32, device=device)
         self.reach = wp.zeros(n, dtype=wp.float32, device=device)
         self.concave_reach = wp.zeros(n, dtype=wp.float32, device=device)
         self.speed = wp.zeros(n, dtype=wp.float32, device=device)
         self.edges = wp.zeros(max(int(edge_capacity), 1), dtype=wp.vec2i, device=device)
-        self.stats = wp.zeros(STAT_COUNT, dtype=wp.int32, device=device)
-        self.motion_partial = wp.zeros((min(n, MOTION_SLOTS), 2), dtype=wp.int32, device=self.device)
         self.t_build = wp.zeros(n, dtype=wp.vec3, device=self.device)
         self.regrowths = 0
         self.ids = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=self.device)

@@ -1,0 +1,52 @@
+"""The engine makes the lattices it made: pinned digests of short runs over the gallery (``bench/reference_runs.py``
+wrote ``reference_runs_cpu.json`` and, on an H100, ``reference_runs_cuda.json``), run again and compared bit for bit
+on the CPU, and on a CUDA card of the same architecture (another may round differently).
+
+A change meant to change lattices writes the file anew (``python bench/reference_runs.py --device cpu --json
+tests/reference_runs_cpu.json``) and says so in its commit.
+"""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+import warp as wp
+
+HERE = Path(__file__).parent
+PINNED = json.loads((HERE / "reference_runs_cpu.json").read_text())["runs"]
+CUDA = json.loads((HERE / "reference_runs_cuda.json").read_text())
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("reference_runs", HERE.parent / "bench" / "reference_runs.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+BENCH = _bench()
+
+
+def test_the_pinned_runs_are_the_bench_scripts_runs():
+    assert [(r["scene"], r["nodes"], r["seed"], r["limit"], r["graph"]) for r in PINNED] == list(BENCH.RUNS)
+
+
+def _id(r: dict) -> str:
+    return f"{r['scene']}-{r['nodes']}-{r['seed']}-{r['graph']}"
+
+
+@pytest.mark.parametrize("pinned", PINNED, ids=[_id(r) for r in PINNED])
+def test_a_pinned_run_is_made_again_bit_for_bit(pinned):
+    row = BENCH.run_one(pinned["scene"], pinned["nodes"], pinned["seed"], pinned["limit"], pinned["graph"], "cpu")
+    assert {k: row[k] for k in BENCH.KEYS} == {k: pinned[k] for k in BENCH.KEYS}
+
+
+@pytest.mark.parametrize("pinned", CUDA["runs"], ids=[_id(r) for r in CUDA["runs"]])
+def test_a_pinned_run_is_made_again_on_cuda(device, pinned):
+    if not str(device).startswith("cuda"):
+        pytest.skip("the CUDA digests are checked on CUDA")
+    if wp.get_device(device).arch != CUDA["arch"]:
+        pytest.skip(f"the CUDA digests are of sm_{CUDA['arch']} ({CUDA['device_name']})")
+    row = BENCH.run_one(pinned["scene"], pinned["nodes"], pinned["seed"], pinned["limit"], pinned["graph"], device)
+    assert {k: row[k] for k in BENCH.KEYS} == {k: pinned[k] for k in BENCH.KEYS}
