@@ -3,7 +3,7 @@
 import warp as wp
 
 from .reduce import order_bits
-from .rows import WF_DAMPING, WS_DRIFT, WS_SPEED, world_of
+from .rows import WF_DAMPING, WF_LOOK_AHEAD, WS_DRIFT, WS_SPEED, world_of
 
 
 @wp.kernel
@@ -12,18 +12,20 @@ def predict(
     v: wp.array(dtype=wp.vec3),
     start: wp.array(dtype=wp.int32),
     active: wp.array(dtype=wp.int32),
+    wf: wp.array2d(dtype=wp.float32),
     t_build: wp.array(dtype=wp.vec3),
     t: wp.array(dtype=wp.vec3),
     slots: int,
     partial: wp.array2d(dtype=wp.int32),
 ):
-    """Temporary positions t = x + v for the nodes of active worlds; the largest |t - t_build| of world w's nodes
+    """The springs' positions t = x + a v (a = ``WF_LOOK_AHEAD``: 1, the temporary positions; 0, the current ones:
+    both exact, as v * 1 = v and v * 0 = 0) for the nodes of active worlds; the largest |t - t_build| of world w's nodes
     into its partial rows ``partial[w * slots + i % slots, WS_DRIFT]`` as float32 bits (folded by ``reduce.fold``)."""
     i = wp.tid()
     w = world_of(start, i)
     if active[w] == 0:
         return
-    ti = x[i] + v[i]
+    ti = x[i] + v[i] * wf[w, WF_LOOK_AHEAD]
     t[i] = ti
     d = order_bits(wp.length(ti - t_build[i]))
     k = w * slots + i % slots

@@ -22,7 +22,9 @@ WF_STRUT = wp.constant(6)
 """The strut test's tolerance, scene units (< 0: a convex envelope, no test; see ``struts.strut_inside``)."""
 WF_INSET = wp.constant(7)
 """How far the envelope is contracted (compression mode "contract"; 0: the pad's response)."""
-WF_COLUMNS = 8
+WF_LOOK_AHEAD = wp.constant(8)
+"""The springs' positions are t = x + WF_LOOK_AHEAD v: 1, the temporary positions (the thesis's); 0, the current."""
+WF_COLUMNS = 9
 
 WS_MIN = wp.constant(0)
 WS_MAX = wp.constant(1)

@@ -14,7 +14,7 @@ of the segment outside, bounded by ray casts, walked for their depth.
 import warp as wp
 
 from .boundary import closest_signed
-from .rows import WF_STRUT, WF_THRESHOLD, world_of
+from .rows import WF_LOOK_AHEAD, WF_STRUT, WF_THRESHOLD, world_of
 
 
 @wp.func
@@ -236,17 +236,18 @@ def strut_reach(
     concave_reach: wp.array(dtype=wp.float32),
     speed: wp.array(dtype=wp.float32),
 ):
-    """Before the temporary positions t = x + v are predicted (t still holds the last ones): reach[i] = clearance
-    - |v|, a lower bound of the distance of the new t to the surface; concave_reach[i], a lower bound of its distance
-    to the world's concave region (``concaves[w]``), carried from the last t less the drift and queried again where
-    it falls to the iteration's D (or ``concave_max``) or below: the strut test needs it only above D;
-    speed[i] = |v|. All are set before any spring pass, so every pass of the iteration decides alike. Worlds
-    with ``concave_max`` < 0 have no concave region and no strut test."""
+    """Before the springs' positions t = x + a v are predicted (t still holds the last ones; a = ``WF_LOOK_AHEAD``,
+    here folded into v): reach[i] = clearance - |v|, a lower bound of the distance of the new t to the surface;
+    concave_reach[i], a lower bound of its distance to the world's concave region (``concaves[w]``), carried from
+    the last t less the drift and queried again where it falls to the iteration's D (or ``concave_max``) or below:
+    the strut test needs it only above D; speed[i] = |v|. All are set before any spring pass, so every pass of the
+    iteration decides alike. Worlds with ``concave_max`` < 0 have no concave region and no strut test."""
     i = wp.tid()
     w = world_of(start, i)
     if active[w] == 0 or concave_max[w] < 0.0:
         return
-    r, k, sp = reach_of(concaves[w], x[i], v[i], t[i], clearance[i], concave_reach[i], concave_max[w],
+    r, k, sp = reach_of(concaves[w], x[i], v[i] * wf[w, WF_LOOK_AHEAD], t[i], clearance[i], concave_reach[i],
+                        concave_max[w],
                         wf[w, WF_THRESHOLD])
     reach[i] = r
     concave_reach[i] = k

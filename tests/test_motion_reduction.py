@@ -15,14 +15,14 @@ def _maxima(device, x, v, t_build, sizes, slots):
     arr = {k: wp.array(a, dtype=wp.vec3, device=device) for k, a in (("x", x), ("v", v), ("tb", t_build))}
     start = wp.array(np.cumsum([0, *sizes]).astype(np.int32), dtype=wp.int32, device=device)
     active = wp.ones(b, dtype=wp.int32, device=device)
-    wf = wp.array(np.tile(np.array([0, 0, 0, 0, 0, 0.9, -1, 0], np.float32), (b, 1)), dtype=wp.float32,
+    wf = wp.array(np.tile(np.array([0, 0, 0, 0, 0, 0.9, -1, 0, 1], np.float32), (b, 1)), dtype=wp.float32,
                   device=device)
     seed = np.zeros((b * slots, rows.WS_COLUMNS), np.int32)
     seed[:, rows.WS_MIN] = np.iinfo(np.int32).max
     partial = wp.array(seed, dtype=wp.int32, device=device)
     stats = wp.array(seed[:b], dtype=wp.int32, device=device)
     t = wp.zeros(n, dtype=wp.vec3, device=device)
-    wp.launch(integrate.predict, n, inputs=[arr["x"], arr["v"], start, active, arr["tb"], t, slots, partial],
+    wp.launch(integrate.predict, n, inputs=[arr["x"], arr["v"], start, active, wf, arr["tb"], t, slots, partial],
               device=device)
     wp.launch(integrate.move_and_damp, n, inputs=[arr["x"], arr["v"], start, active, wf, slots, partial],
               device=device)

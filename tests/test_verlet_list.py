@@ -73,3 +73,27 @@ def test_reordered_slots_give_the_same_lattice_in_node_order(device):
     assert b.reorders >= 2
     ids = b.state.ids.numpy()
     assert sorted(ids) == list(range(n)) and (ids != np.arange(n)).any()
+
+
+def test_springs_from_the_current_positions(device):
+    """simulation.spring_positions = "current": an iteration's springs and forces are taken at x, not at x + v."""
+    from warp_lattice import load_scene, simulate
+    from warp_lattice.errors import ParamError
+
+    n = 200
+    pts = np.random.default_rng(8).uniform(-500, 500, (n, 3))
+    state = LatticeState(pts, device, edge_capacity=8 * n)
+    st = Stepper.one(state, primitive_envelope("box", 1000.0),
+                     StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, 100.0, look_ahead=0.0))
+    l0, mv = 0.9 * 1000 / n ** (1 / 3), 0.0
+    for _ in range(20):
+        x_before = state.positions().astype(np.float32)
+        s = st.step_one(l0, 500.0, mv)
+        np.testing.assert_array_equal(state.node_order(state.t.numpy()), x_before)  # t = x: no look-ahead
+        assert s.springs == len(brute_force(st, st.threshold[0])) and np.abs(state.velocities()).max() > 0
+        mv = 2 * s.springs / n
+    run = simulate(load_scene("cube").replace(simulation={"nodes": 20, "seed": 2, "spring_positions": "current"}),
+                   device)
+    assert run.converged
+    with pytest.raises(ParamError, match="spring_positions"):
+        load_scene("cube").replace(simulation={"spring_positions": "ahead"})

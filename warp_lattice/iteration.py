@@ -53,12 +53,15 @@ class StepConstants:
     """0: face normal inside faces, winding number near edges and vertices (default); 1: winding number."""
     strut_tolerance: float = 0.02
     """A spring exists only where its segment stays inside the envelope up to this fraction of l0 (< 0: no test)."""
+    look_ahead: float = 1.0
+    """The springs' positions are x + look_ahead v: 1, the temporary positions (the thesis's); 0, the current ones."""
 
     @classmethod
     def of(cls, sim, spacing: float) -> StepConstants:
         """The constants of a run's :class:`~warp_lattice.params.SimulationParams` at node ``spacing``."""
         return cls(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence, sim.winding_accuracy, spacing,
-                   sim.sign_mode, sim.strut_tolerance if sim.struts_inside else -1.0)
+                   sim.sign_mode, sim.strut_tolerance if sim.struts_inside else -1.0,
+                   1.0 if sim.spring_positions == "temporary" else 0.0)
 
 
 CONCAVE_REACH = 1.6

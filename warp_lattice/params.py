@@ -25,6 +25,7 @@ from .errors import ParamError
 INT32_MAX = 2**31 - 1
 PRIMITIVES = ("box", "sphere", "tetrahedron", "torus", "dumbbell")
 INSIDE_TESTS = ("hybrid", "winding")
+SPRING_POSITIONS = ("temporary", "current")
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,9 @@ class SimulationParams:
     envelope is not convex, and only for pairs near its surface). False: the thesis's rule, any pair within D."""
     strut_tolerance: float = 0.02
     """How far a strut may pass outside the envelope before it is not made, as a fraction of l0."""
+    spring_positions: str = "temporary"
+    """Where an iteration's springs and forces are taken: "temporary", at t = x + v (the thesis's pseudocode and
+    section 3.2), or "current", at x (the velocity of the last iteration not looked ahead by)."""
 
     @property
     def sign_mode(self) -> int:
@@ -125,6 +129,8 @@ class SimulationParams:
                "remove the key)" if self.force_pass == "scatter" else "must be gather")
         _check(self.reorder_every >= 0, "simulation.reorder_every", self.reorder_every, "must be >= 0")
         _check(0.0 <= self.verlet_skin <= 4.0, "simulation.verlet_skin", self.verlet_skin, "must lie in [0, 4]")
+        _check(self.spring_positions in SPRING_POSITIONS, "simulation.spring_positions", self.spring_positions,
+               f"must be one of {', '.join(SPRING_POSITIONS)}")
         _check(self.inside_test in INSIDE_TESTS, "simulation.inside_test", self.inside_test,
                f"must be one of {', '.join(INSIDE_TESTS)}")
         _check(self.winding_accuracy > 0, "simulation.winding_accuracy", self.winding_accuracy, "must be positive")

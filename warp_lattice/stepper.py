@@ -168,6 +168,7 @@ class Stepper:
         self.min_mean_valence = np.array([k.min_mean_valence for k in c])
         self.damping = np.array([k.damping for k in c])
         self.spacing = np.array([k.spacing for k in c])
+        self.look_ahead = np.array([k.look_ahead for k in c])
         self.bands = [(int(s.valence_band[0]), int(s.valence_band[1])) for s in specs]
         tests = [strut_test(s.constants, s.envelope, d) for s in specs]
         self.strut_ratio = np.array([ratio for ratio, _ in tests])
@@ -275,6 +276,7 @@ class Stepper:
         h[:, rows.WF_DAMPING] = self.damping
         h[:, rows.WF_STRUT] = np.where(self.strut_ratio >= 0, self.strut_ratio * l0, -1.0)
         h[:, rows.WF_INSET] = inset
+        h[:, rows.WF_LOOK_AHEAD] = self.look_ahead
         self.threshold = threshold
 
     def finish(self, w: int) -> None:
@@ -364,8 +366,8 @@ class Stepper:
             wp.launch(struts.strut_reach, s.n, inputs=[self.concaves, s.x, s.v, s.t, s.clearance, self.start_dev,
                                                           self.active, self.wf, self.concave_max, s.reach,
                                                           s.concave_reach, s.speed], device=d)
-        wp.launch(integrate.predict, s.n, inputs=[s.x, s.v, self.start_dev, self.active, s.t_build, s.t, self.slots,
-                                                  self.partial], device=d)
+        wp.launch(integrate.predict, s.n, inputs=[s.x, s.v, self.start_dev, self.active, self.wf, s.t_build, s.t,
+                                                  self.slots, self.partial], device=d)
 
     def _forces_to_stats(self) -> None:
         """Springs and forces, boundary, move, the reductions and their copies to the host (no synchronisation)."""
@@ -462,7 +464,8 @@ class Stepper:
         k = 1.0 / max(mean_valence, float(self.min_mean_valence[0]))
         damping = float(self.damping[0])
         strut = float(self.strut_ratio[0]) * l0 if self.strut_ratio[0] >= 0 else -1.0
-        self._wf_view[0] = (l0, threshold, k, float(self.ratio[0]) * k, pad, damping, strut, inset)
+        self._wf_view[0] = (l0, threshold, k, float(self.ratio[0]) * k, pad, damping, strut, inset,
+                            float(self.look_ahead[0]))
         self.threshold[0] = threshold
         self._run("predict", self._predict)
         self._rebuilt[0] = False
