@@ -49,6 +49,8 @@ PCA = "ablations/pca: the valence PCA over fractions and node counts, from 4, 30
 GRAVITY = "ablations/gravity_step: the structural test's gravity step at 1e-5, 1e-4 and 1e-3 of the strut length"
 CEILING = "ablations/valence_max_seed1: the valence band's ceiling at 11, 12 and 14, one seed of the population"
 ITERATIONS = "ablations/structural_iterations: the structural test run 300, 1000 and 3000 iterations"
+SPRINGS = ("ablations/spring_positions_seed1: springs and forces at the temporary positions x + v (the thesis's) and "
+           "at the current ones x, one seed of the population")
 
 EXPLANATIONS: dict[str, Explanation] = {
     "laman": Explanation(
@@ -65,12 +67,13 @@ EXPLANATIONS: dict[str, Explanation] = {
         "FCC, HCP is 73 % at 0.95 and 77 % at 0.99, either side of the 75 % criterion", DAMPING),
     "valence_log": Explanation(
         "d", "the fit a + b ln N keeps its sign (b > 0) but not R^2 >= 0.8: over one seed R^2 is 0.71 at damping "
-        "0.95 and 0.51 at 0.99; the small counts end as whole lattices (the cube at 8, SCP at 27) whose valences "
-        "jump", DAMPING),
+        "0.95 and 0.51 at 0.99, 0.67 with the springs at the temporary positions and 0.40 at the current ones; the "
+        "small counts end as whole lattices (the cube at 8, SCP at 27) whose valences jump", f"{DAMPING}; {SPRINGS}"),
     "high_valence_rare": Explanation(
         "d", "22-28 % of the nodes at valence 10-12 over one seed at c_D 1.05, 1.15 and 1.25, 23 % and 25 % at "
-        "damping 0.95 and 0.99, and 17 %, 23 % and 22 % with the band's ceiling at 11, 12 and 14: neither a node's "
-        "reach, the damping nor the ceiling is the cause", f"{C_D}; {DAMPING}; {CEILING}"),
+        "damping 0.95 and 0.99, 17 %, 23 % and 22 % with the band's ceiling at 11, 12 and 14, and 23 % and 24 % "
+        "with the springs at the temporary and the current positions: neither a node's reach, the damping, the "
+        "ceiling nor where the springs are taken is the cause", f"{C_D}; {DAMPING}; {CEILING}; {SPRINGS}"),
     "pca_axes": Explanation(
         "d", "half explained by the rows' normalisation, which the thesis does not give: over node counts per "
         "valence PC1 loads most on 8 (then 7), as the thesis says, at every range of counts; over fractions (the "
@@ -79,12 +82,14 @@ EXPLANATIONS: dict[str, Explanation] = {
     "strain_between": Explanation(
         "d", "FCC's orientation explains most of it: HCP, SCP < generated < FCC holds at 1 % of the counts with "
         "FCC in close-packed layers (the default), at 68 % in square layers and 67 % as the cubic cell, short "
-        "of 75 %; the damping moves it by a few points (3 % and 4 %, one seed); the gravity step and the test's "
-        "iterations not at all", f"{FCC}; {DAMPING}; {GRAVITY}; {ITERATIONS}"),
+        "of 75 %; the damping moves it by a few points (3 % and 4 %, one seed), so do the springs' positions (0 % "
+        "and 1 %); the gravity step and the test's iterations not at all",
+        f"{FCC}; {DAMPING}; {SPRINGS}; {GRAVITY}; {ITERATIONS}"),
     "strain_per_node": Explanation(
-        "d", "below all three references at 19-23 % of the counts with every FCC orientation, at both dampings "
-        "and at every gravity step from 1e-5 to 1e-3 of the strut length and 300 to 3000 iterations of the test",
-        f"{FCC}; {DAMPING}; {GRAVITY}; {ITERATIONS}"),
+        "d", "below all three references at 19-23 % of the counts with every FCC orientation, at both dampings, "
+        "at 21 % and 25 % with the springs at the temporary and the current positions, and at every gravity step "
+        "from 1e-5 to 1e-3 of the strut length and 300 to 3000 iterations of the test",
+        f"{FCC}; {DAMPING}; {SPRINGS}; {GRAVITY}; {ITERATIONS}"),
     "reference_ratios": Explanation(
         "c", "FCC's compressed/tensioned ratio is a property of its orientation in the cube: 1.02 in "
         "close-packed layers, 1.68 in square layers, 2.00 as the cubic cell; the thesis's 1.75 fits a cubic "
@@ -96,13 +101,15 @@ EXPLANATIONS: dict[str, Explanation] = {
         "cubic cell", FCC),
     "nodes_most_correlated": Explanation(
         "d", "the thesis's own table does not give Nodes 6/8 either: counted from its values at |r| > 0.7 Nodes "
-        "has 5/8, as five other measures have; here Strain has 4/8 and Nodes 3/8 at both dampings, every "
-        "gravity step and every length of the test tried",
-        f"thesis figure 32 against its printed (k/8); statements.py THESIS_PRINTED_GOOD; {GRAVITY}; {ITERATIONS}"),
+        "has 5/8, as five other measures have; here Strain has 4/8 and Nodes 3/8 at both dampings, both springs' "
+        "positions, every gravity step and every length of the test tried",
+        f"thesis figure 32 against its printed (k/8); statements.py THESIS_PRINTED_GOOD; {SPRINGS}; {GRAVITY}; "
+        f"{ITERATIONS}"),
     "correlation_pattern": Explanation(
         "d", "26 of the 36 pairs fall on the thesis's side of |r| = 0.7 at damping 0.95 and 24 at 0.99 (one seed), "
-        "short of 29; the gravity step, which scales the strain and displacement columns, leaves it at 24 from "
-        "1e-5 to 1e-3, and so do 300 and 3000 iterations of the test", f"{DAMPING}; {GRAVITY}; {ITERATIONS}"),
+        "short of 29, and 25 and 24 with the springs at the temporary and the current positions; the gravity step, "
+        "which scales the strain and displacement columns, leaves it at 24 from 1e-5 to 1e-3, and so do 300 and "
+        "3000 iterations of the test", f"{DAMPING}; {SPRINGS}; {GRAVITY}; {ITERATIONS}"),
 }
 
 
