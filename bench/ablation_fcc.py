@@ -5,7 +5,7 @@
 The thesis's references are FCC, HCP and SCP lattices in the cube; it does not say how FCC is oriented. The
 experiment builds FCC in close-packed layers parallel to the floor (the orientation that gives the thesis's 231
 spheres in the 6 d cube). This rebuilds the references with each FCC orientation of
-``warp_lattice.references.FCC_LAYERINGS`` (HCP and SCP unchanged), judges the statements again on the same
+``warp_lattice.analysis.references.FCC_LAYERINGS`` (HCP and SCP unchanged), judges the statements again on the same
 generated lattices (the store's runs), and prints, per orientation, FCC's mean compressed/tensioned ratio and
 mean |strain| over its lattices of 100 nodes or more, and the verdict of every statement that reads a reference.
 """
@@ -28,11 +28,11 @@ def main() -> int:
     import warp as wp
 
     wp.config.quiet = True
+    from warp_lattice.analysis.references import FCC_LAYERINGS
     from warp_lattice.experiment.engineered import reference_rows
     from warp_lattice.experiment.outputs import stored_population
     from warp_lattice.experiment.statements import check_statements
     from warp_lattice.experiment.store import ResultsStore
-    from warp_lattice.references import FCC_LAYERINGS
 
     pop = stored_population(ResultsStore(args.store))
     if not pop.records or not pop.side:

@@ -20,8 +20,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from warp_lattice.scene import load_scene  # noqa: E402
-from warp_lattice.simulate import simulate  # noqa: E402
+from warp_lattice.engine.simulate import simulate  # noqa: E402
+from warp_lattice.scene.registry import load_scene  # noqa: E402
 
 KEYS = ("springs", "average_valence", "mean_abs_deviation_pct")
 

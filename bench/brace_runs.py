@@ -27,8 +27,8 @@ def main() -> None:
     args = ap.parse_args()
 
     from warp_lattice.analysis.rigidity import rigidity_analysis
-    from warp_lattice.scene import builtin_scenes, load_scene
-    from warp_lattice.simulate import simulate
+    from warp_lattice.engine.simulate import simulate
+    from warp_lattice.scene.registry import builtin_scenes, load_scene
 
     names = sorted(builtin_scenes()) if args.scenes == "all" else args.scenes.split(",")
     rows = []

@@ -39,7 +39,7 @@ def main() -> int:
     import warp as wp
 
     from warp_lattice import load_scene, simulate
-    from warp_lattice.simulate_batch import simulate_batch
+    from warp_lattice.engine.simulate_batch import simulate_batch
 
     t_run = [0.0]
 

@@ -36,9 +36,9 @@ def main() -> None:
     args = ap.parse_args()
 
     from warp_lattice.analysis.fill import fill_measurements
+    from warp_lattice.engine.simulate import simulate
     from warp_lattice.errors import LatticeError
-    from warp_lattice.scene import builtin_scenes, load_scene
-    from warp_lattice.simulate import simulate
+    from warp_lattice.scene.registry import builtin_scenes, load_scene
 
     names = sorted(builtin_scenes()) if args.scenes == "all" else args.scenes.split(",")
     overrides: dict[str, dict] = {}

@@ -23,11 +23,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 def profile(n: int, settle: int, iterations: int, queue: bool = False) -> list[dict]:
     import warp as wp
 
-    from warp_lattice.iteration import StepConstants, sample_inside
-    from warp_lattice.scale import run_scale
-    from warp_lattice.scene import load_scene
-    from warp_lattice.state import LatticeState
-    from warp_lattice.stepper import Stepper
+    from warp_lattice.engine.iteration import StepConstants, sample_inside
+    from warp_lattice.engine.state import LatticeState
+    from warp_lattice.engine.stepper import Stepper
+    from warp_lattice.scene.registry import load_scene
+    from warp_lattice.scene.scale import run_scale
 
     scene = load_scene("cube").replace(simulation={"nodes": n, "seed": 1})
     env, sim = scene.envelope, scene.params.simulation

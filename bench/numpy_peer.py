@@ -83,10 +83,10 @@ def settled_state(x, l0, settle):
 def _warp_stepper(x, v=None):
     import warp as wp
 
-    from warp_lattice.envelope import primitive_envelope
-    from warp_lattice.iteration import StepConstants
-    from warp_lattice.state import LatticeState
-    from warp_lattice.stepper import Stepper
+    from warp_lattice.engine.iteration import StepConstants
+    from warp_lattice.engine.state import LatticeState
+    from warp_lattice.engine.stepper import Stepper
+    from warp_lattice.scene.envelope import primitive_envelope
 
     n = len(x)
     state = LatticeState(x, wp.get_device("cpu"), edge_capacity=8 * n)

@@ -41,8 +41,8 @@ def digest(*arrays) -> str:
 def run_one(scene_name: str, nodes: int, seed: int, limit: int, graph, device: str) -> dict:
     import numpy as np
 
-    from warp_lattice.scene import load_scene
-    from warp_lattice.simulate import simulate
+    from warp_lattice.engine.simulate import simulate
+    from warp_lattice.scene.registry import load_scene
 
     sim = {"nodes": nodes, "seed": seed}
     if limit:

@@ -21,7 +21,7 @@ import numpy as np
 
 def planted(n: int, plant: int, seed: int = 1):
     """(lattice, planted nodes): perturbed FCC of about ``n`` nodes, ``plant`` nodes left with two struts."""
-    from warp_lattice.references import perturbed, reference_lattice, with_planted_mechanisms
+    from warp_lattice.analysis.references import perturbed, reference_lattice, with_planted_mechanisms
 
     lat = perturbed(reference_lattice("fcc", 1000.0, target_nodes=n, envelope=False), 0.05, seed)
     return with_planted_mechanisms(lat, plant, seed)
@@ -36,8 +36,8 @@ def main() -> None:
     ap.add_argument("--out", default="")
     args = ap.parse_args()
 
+    from warp_lattice.analysis.bracing import brace
     from warp_lattice.analysis.mechanisms import find_mechanisms
-    from warp_lattice.bracing import brace
 
     rows = []
     print(f"{'N':>8} {'struts':>8} {'planted':>7} {'found':>5} {'exact':>5} {'iters':>5} {'next/lmax':>9} "

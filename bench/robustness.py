@@ -56,7 +56,7 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--json", default="")
     args = ap.parse_args()
-    from warp_lattice.scene import builtin_scenes
+    from warp_lattice.scene.registry import builtin_scenes
 
     scenes = sorted(builtin_scenes()) if args.scenes == "all" else args.scenes.split(",")
     if ":" in args.seeds:
@@ -64,7 +64,7 @@ def main() -> int:
         seeds = list(range(a, b + 1))
     else:
         seeds = [int(k) for k in args.seeds.split(",")]
-    from warp_lattice.params import parse_assignments
+    from warp_lattice.scene.params import parse_assignments
 
     changes = parse_assignments(args.set)
     jobs = [(s, int(n), seed, changes, args.max_iterations) for s in scenes for n in args.nodes.split(",")

@@ -27,9 +27,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from warp_lattice.engine.simulate import Checks, simulate  # noqa: E402
 from warp_lattice.errors import InvariantError  # noqa: E402
-from warp_lattice.scene import builtin_scenes, load_scene  # noqa: E402
-from warp_lattice.simulate import Checks, simulate  # noqa: E402
+from warp_lattice.scene.registry import builtin_scenes, load_scene  # noqa: E402
 
 COLUMNS = ("scene", "nodes", "iterations", "phase", "compressions", "checks", "nan", "escaped", "max_outside",
            "overflows", "regrowths", "wall_s", "it_per_s")

@@ -34,7 +34,7 @@ def warm_up(methods: list[str], device: str) -> None:
 
 def fcc(struts: int, seed: int = 1) -> Lattice:
     """The FCC reference of about ``struts`` struts (six a node) in the 1000-cube, nodes moved by 5 % of the spacing."""
-    from warp_lattice.references import perturbed, reference_lattice
+    from warp_lattice.analysis.references import perturbed, reference_lattice
 
     lat = reference_lattice("fcc", 1000.0, target_nodes=max(4, struts // 6), envelope=False)
     lat = reference_lattice("fcc", 1000.0, target_nodes=max(4, round(lat.n_nodes * struts / lat.n_edges)),

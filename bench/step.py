@@ -36,11 +36,11 @@ VARIANTS = {"graphs": {"graph": True, "boundary_queue": False}, "launches": {"gr
 def bench_one(scene_name: str, n: int, device: str, variant: str, iterations: int, settle: int) -> dict:
     import warp as wp
 
-    from warp_lattice.iteration import StepConstants, sample_inside
-    from warp_lattice.scale import run_scale
-    from warp_lattice.scene import load_scene
-    from warp_lattice.state import LatticeState
-    from warp_lattice.stepper import Stepper
+    from warp_lattice.engine.iteration import StepConstants, sample_inside
+    from warp_lattice.engine.state import LatticeState
+    from warp_lattice.engine.stepper import Stepper
+    from warp_lattice.scene.registry import load_scene
+    from warp_lattice.scene.scale import run_scale
 
     dev = wp.get_device(device)
     scene = load_scene(scene_name).replace(simulation={"nodes": n, "seed": 1})

@@ -53,7 +53,7 @@ def browser(url: str):
 
 
 def timed_run(scene, device: str, mode: str) -> dict:
-    from warp_lattice.simulate import simulate
+    from warp_lattice.engine.simulate import simulate
 
     if mode == "plain":
         t, c = time.perf_counter(), time.process_time()
@@ -113,11 +113,11 @@ def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0,
     import warp as wp
 
     from warp_lattice import load_scene
-    from warp_lattice.validate import preflight
+    from warp_lattice.scene.validate import preflight
     from warp_lattice.view.frames import Frame
     from warp_lattice.view.server import LatticeView
 
-    sim_module = importlib.import_module("warp_lattice.simulate")
+    sim_module = importlib.import_module("warp_lattice.engine.simulate")
     scene = load_scene("cube").replace(simulation={"nodes": nodes, "seed": 1})
     dev, envelope = preflight(scene, device)
     run = sim_module._Run(scene, dev, envelope, None, sim_module._use_graph(None, scene, dev))

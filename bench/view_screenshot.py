@@ -28,7 +28,7 @@ def main(argv=None) -> int:
     ap.add_argument("--size", default="1100,720")
     args = ap.parse_args(argv)
     from warp_lattice import load_scene
-    from warp_lattice.simulate import simulate
+    from warp_lattice.engine.simulate import simulate
     from warp_lattice.view.feed import LiveFeed
     from warp_lattice.view.live import LiveView
 

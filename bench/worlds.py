@@ -35,15 +35,15 @@ def main() -> int:
     args = ap.parse_args()
     import warp as wp
 
-    from warp_lattice.control import DeviceControl
-    from warp_lattice.controller import Controller, Stats
     from warp_lattice.devices import resolve_device
-    from warp_lattice.draws import stream_key
-    from warp_lattice.iteration import StepConstants, sample_inside
-    from warp_lattice.scale import run_scale
-    from warp_lattice.scene import load_scene
-    from warp_lattice.state import LatticeState
-    from warp_lattice.stepper import Stepper, WorldSpec
+    from warp_lattice.engine.control import DeviceControl
+    from warp_lattice.engine.controller import Controller, Stats
+    from warp_lattice.engine.draws import stream_key
+    from warp_lattice.engine.iteration import StepConstants, sample_inside
+    from warp_lattice.engine.state import LatticeState
+    from warp_lattice.engine.stepper import Stepper, WorldSpec
+    from warp_lattice.scene.registry import load_scene
+    from warp_lattice.scene.scale import run_scale
 
     dev = resolve_device(args.device)
     scene = load_scene("cube").replace(simulation={"nodes": args.nodes})

@@ -1,5 +1,5 @@
 """What the compression can do in an envelope: the surface crossings of vertical lines (see
-``warp_lattice.compression``)."""
+``warp_lattice.engine.compression``)."""
 
 import warp as wp
 

@@ -1,9 +1,10 @@
 """The controller's rules as kernels: one thread per world, its state in per-world rows of device arrays.
 
-The rules, phases, refill, jam detector and kicks of :class:`warp_lattice.controller.Controller`, in the same float64
-operations in the same order (the module is compiled without floating-point contraction, so no multiply-add is
+The rules, phases, refill, jam detector and kicks of :class:`warp_lattice.engine.controller.Controller`, in the same
+float64 operations in the same order (the module is compiled without floating-point contraction, so no multiply-add is
 fused: each product and sum is rounded as Python rounds it) and with the same counter-based draws
-(:mod:`warp_lattice.draws`): a world's l0, pad and kick come out bit for bit as the scalar controller's, on any device.
+(:mod:`warp_lattice.engine.draws`): a world's l0, pad and kick come out bit for bit as the scalar controller's, on any
+device.
 
 One update is two launches around the host's fill probe: :func:`control_rules` applies the band and motion rules to
 the iteration's statistics and, where a refilled lattice is still, asks for the probe (``SI_PROBE``);
@@ -37,7 +38,7 @@ wp.set_module_options({"fuse_fp": False})
 # branch did not run
 GROW, PAD_DOWN, PAD_HOLD, PAD_UP, RELAX, DONE = (wp.constant(wp.int64(k)) for k in range(6))
 
-# public rule codes (warp_lattice.control.RULES)
+# public rule codes (warp_lattice.engine.control.RULES)
 R_BREAKER, R_LOWER, R_RAISE, R_EXPAND, R_WAIT, R_EQUILIBRIUM, R_DONE, R_REFILL = (
     wp.constant(wp.int64(k)) for k in range(8))
 
@@ -61,7 +62,7 @@ SF_COLUMNS = 7
 SI_PHASE, SI_COMPRESSIONS, SI_LOWERED, SI_ITERATION, SI_PEAK_IT, SI_SETTLED, SI_KICK_LEVEL, SI_W_RAISES, \
     SI_W_LOWERS, SI_W_BREAKERS, SI_DRAWS, SI_RULE, SI_EVENTS, SI_EQUILIBRIUM, SI_TRAVEL, SI_PROBE, \
     SI_LOWER_ABOVE, SI_LET_BE = (wp.constant(k) for k in range(18))
-# rule counters (warp_lattice.controller.ControllerCounters)
+# rule counters (warp_lattice.engine.controller.ControllerCounters)
 SI_C_BREAKER, SI_C_LOWER, SI_C_RAISE, SI_C_EXPAND, SI_C_CAPPED, SI_C_REFILL, SI_C_FILL_CHECKS, SI_C_WAIT, \
     SI_C_EQUILIBRIUM, SI_C_JAM_KICKS, SI_C_FUTILE = (wp.constant(18 + k) for k in range(11))
 # failure mode 7: the nodes below the band let be, its counter, and the most nodes above and below the band (beyond
@@ -78,7 +79,7 @@ KICK_SEEDS = wp.constant(wp.float64(2**31 - 2))
 
 @wp.func
 def draw(key: wp.uint64, counter: wp.int64):
-    """Draw ``counter`` of stream ``key`` in [0, 1) (:func:`warp_lattice.draws.uniform`)."""
+    """Draw ``counter`` of stream ``key`` in [0, 1) (:func:`warp_lattice.engine.draws.uniform`)."""
     z = key + wp.uint64(counter + I1) * GOLDEN
     z = (z ^ (z >> wp.uint64(30))) * MIX1
     z = (z ^ (z >> wp.uint64(27))) * MIX2

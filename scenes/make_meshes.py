@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from warp_lattice.envelope import primitive_mesh
+from warp_lattice.scene.envelope import primitive_mesh
 
 HERE = Path(__file__).resolve().parent / "meshes"
 

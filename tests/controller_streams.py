@@ -6,11 +6,11 @@ import dataclasses
 
 import numpy as np
 
-from warp_lattice.control import RULES
-from warp_lattice.controller import Controller, Stats
-from warp_lattice.draws import stream_key
-from warp_lattice.params import Params
-from warp_lattice.scale import run_scale
+from warp_lattice.engine.control import RULES
+from warp_lattice.engine.controller import Controller, Stats
+from warp_lattice.engine.draws import stream_key
+from warp_lattice.scene.params import Params
+from warp_lattice.scene.scale import run_scale
 
 NODES = (60, 900, 4_000, 30_000, 250_000)
 

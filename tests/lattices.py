@@ -4,8 +4,8 @@ import itertools
 
 import numpy as np
 
+from warp_lattice.analysis.references import perturbed, reference_lattice, with_planted_mechanisms
 from warp_lattice.lattice import Lattice
-from warp_lattice.references import perturbed, reference_lattice, with_planted_mechanisms
 
 
 def grid(k: int = 3, spacing: float = 500.0) -> Lattice:

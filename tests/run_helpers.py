@@ -28,7 +28,7 @@ def respond_to_boundary(env, xw, vw, cw, device, pad_height=1e9, sign_mode=0, in
     import warp as wp
     from warp_lattice.kernels import boundary, rows
 
-    from warp_lattice.iteration import BOUNDARY_ROUNDS, FEATURE_EPS
+    from warp_lattice.engine.iteration import BOUNDARY_ROUNDS, FEATURE_EPS
 
     lo, hi = env.bounds
     diag = float(np.linalg.norm(hi - lo))

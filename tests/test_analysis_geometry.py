@@ -5,9 +5,9 @@ import pytest
 
 from warp_lattice.analysis.basic import basic_measurements
 from warp_lattice.analysis.geometry import geometry_measurements, length_histogram, nearest_neighbour_distances
+from warp_lattice.analysis.references import reference_lattice
 from warp_lattice.analysis.topology import topology_measurements
 from warp_lattice.lattice import Lattice
-from warp_lattice.references import reference_lattice
 
 
 def test_lengths_mean_and_deviation():

@@ -15,13 +15,13 @@ from run_helpers import respond_to_boundary
 from warp_lattice.kernels import boundary
 
 from warp_lattice import load_scene
-from warp_lattice.controller import Controller, Stats
-from warp_lattice.draws import stream_key
-from warp_lattice.envelope import Envelope, primitive_envelope
-from warp_lattice.iteration import FEATURE_EPS, StepConstants, sample_inside
-from warp_lattice.scale import run_scale
-from warp_lattice.state import LatticeState
-from warp_lattice.stepper import Stepper
+from warp_lattice.engine.controller import Controller, Stats
+from warp_lattice.engine.draws import stream_key
+from warp_lattice.engine.iteration import FEATURE_EPS, StepConstants, sample_inside
+from warp_lattice.engine.state import LatticeState
+from warp_lattice.engine.stepper import Stepper
+from warp_lattice.scene.envelope import Envelope, primitive_envelope
+from warp_lattice.scene.scale import run_scale
 
 SCENES = ["cube", "tetrahedron", "sphere", "torus", "dumbbell"]
 
@@ -369,7 +369,7 @@ def test_pad_pushes_a_node_out_of_the_tetrahedrons_top_corner(device):
 @SIGN_MODES
 def test_a_node_flung_beyond_the_query_reach_comes_back(device, sign_mode):
     """A move that ends many diagonals outside: the response still finds the closest surface point (not left out)."""
-    from warp_lattice.envelope import primitive_envelope
+    from warp_lattice.scene.envelope import primitive_envelope
 
     env = primitive_envelope("box", 1000.0)
     x = np.array([[0.0, 0.0, 0.0], [400.0, 0.0, 0.0]])

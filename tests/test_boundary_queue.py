@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from warp_lattice import load_scene
-from warp_lattice.iteration import StepConstants, sample_inside
-from warp_lattice.scale import run_scale
-from warp_lattice.state import LatticeState
-from warp_lattice.stepper import Stepper, WorldSpec
+from warp_lattice.engine.iteration import StepConstants, sample_inside
+from warp_lattice.engine.state import LatticeState
+from warp_lattice.engine.stepper import Stepper, WorldSpec
+from warp_lattice.scene.scale import run_scale
 
 
 @pytest.mark.parametrize("scene_name,skin", [("cube", 0.25), ("torus", 0.25), ("dumbbell", 0.25), ("torus", 0.0)],
@@ -54,7 +54,7 @@ def test_queue_by_default_follows_device_and_size(device):
     """Not told, a Stepper queues on CUDA from QUEUE_MIN_NODES nodes and never on the CPU; told, it obeys."""
     import warp as wp
 
-    from warp_lattice.iteration import QUEUE_MIN_NODES, queue_by_default
+    from warp_lattice.engine.iteration import QUEUE_MIN_NODES, queue_by_default
 
     dev = wp.get_device(device)
     assert queue_by_default(dev, QUEUE_MIN_NODES) == dev.is_cuda

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from lattices import grid, perturbed_fcc, with_hinged_flap, with_valence_two
 
+from warp_lattice.analysis.bracing import _inside, brace
 from warp_lattice.analysis.rigidity import rigidity_analysis
-from warp_lattice.bracing import _inside, brace
-from warp_lattice.envelope import load_envelope
 from warp_lattice.lattice import Lattice
-from warp_lattice.scene import scenes_dir
+from warp_lattice.scene.envelope import load_envelope
+from warp_lattice.scene.registry import scenes_dir
 
 
 def test_the_3x3x3_grid_is_braced_with_the_fewest_struts_any_bracing_needs():

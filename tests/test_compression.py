@@ -5,10 +5,10 @@ import pytest
 import warp as wp
 from run_helpers import respond_to_boundary
 
-from warp_lattice.compression import Press, overhang, plan_press
+from warp_lattice.engine.compression import Press, overhang, plan_press
 from warp_lattice.errors import ParamError
-from warp_lattice.params import CompressionParams
-from warp_lattice.scene import load_scene
+from warp_lattice.scene.params import CompressionParams
+from warp_lattice.scene.registry import load_scene
 
 
 @pytest.mark.parametrize("name", ["cube", "sphere", "torus", "dumbbell", "lprism", "cone", "slab", "tetrahedron"])

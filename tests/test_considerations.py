@@ -12,9 +12,9 @@ from warp_lattice.analysis.considerations import (
     segment_distances,
     strut_clearance,
 )
-from warp_lattice.envelope import primitive_envelope
+from warp_lattice.analysis.references import reference_lattice
 from warp_lattice.lattice import Lattice
-from warp_lattice.references import reference_lattice
+from warp_lattice.scene.envelope import primitive_envelope
 
 
 def _seg(*rows):

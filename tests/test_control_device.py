@@ -11,12 +11,12 @@ from controller_streams import StatsStream, check_same, make_world, probes, same
 from warp_lattice.kernels import control as kc
 from warp_lattice.kernels import rows as kw
 
-from warp_lattice import draws
-from warp_lattice.control import PHASES, RULES, DeviceControl
-from warp_lattice.controller import Controller, Phase, Stats
-from warp_lattice.draws import stream_key
-from warp_lattice.params import CompressionParams, ControllerParams
-from warp_lattice.scale import Scale
+from warp_lattice.engine import draws
+from warp_lattice.engine.control import PHASES, RULES, DeviceControl
+from warp_lattice.engine.controller import Controller, Phase, Stats
+from warp_lattice.engine.draws import stream_key
+from warp_lattice.scene.params import CompressionParams, ControllerParams
+from warp_lattice.scene.scale import Scale
 
 
 @wp.kernel
@@ -156,7 +156,7 @@ def test_needs_a_controller():
 
 
 def test_event_bits_are_the_kernels():
-    from warp_lattice.control import _EVENTS
+    from warp_lattice.engine.control import _EVENTS
 
     assert [bit for bit, _ in _EVENTS] == [int(kc.E_BEFORE), int(kc.E_AFTER), int(kc.E_COMPRESSION), int(kc.E_KICK)]
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from warp_lattice import load_scene, simulate
-from warp_lattice.controller import Controller, Phase, Stats
-from warp_lattice.draws import stream_key
-from warp_lattice.params import CompressionParams, ControllerParams, Params
-from warp_lattice.scale import Scale, run_scale
+from warp_lattice.engine.controller import Controller, Phase, Stats
+from warp_lattice.engine.draws import stream_key
+from warp_lattice.scene.params import CompressionParams, ControllerParams, Params
+from warp_lattice.scene.scale import Scale, run_scale
 
 STEP = 0.1
 EQUILIBRIUM = Stats(4, 10, 0.0)

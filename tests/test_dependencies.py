@@ -67,9 +67,8 @@ def test_the_core_imports_only_core_dependencies():
     """Outside the analysis, figures and experiment, nothing imports a package of an extra."""
     core = {_name(r) for r in _pyproject()["dependencies"]}
     extra_files = ("warp_lattice/analysis/", "warp_lattice/figures.py", "warp_lattice/experiment/",
-                   "warp_lattice/references.py", "warp_lattice/blender_import.py", "warp_lattice/record/rhino.py",
-                   "warp_lattice/rhino_envelope.py",
-                   "warp_lattice/view/")
+                   "warp_lattice/blender_import.py", "warp_lattice/record/rhino.py",
+                   "warp_lattice/scene/rhino_envelope.py", "warp_lattice/view/")
     wrong = {m: sorted(f for f in files if not f.startswith(extra_files))
              for m, files in _imported_modules().items() if ALIASES.get(m, m).lower().replace("_", "-") not in core}
     wrong = {m: f for m, f in wrong.items() if f}
@@ -92,8 +91,8 @@ def test_repair_and_text_meshes_work_in_the_default_install(tmp_path):
         for name in {EXTRAS_ONLY!r}:
             sys.modules[name] = None  # import fails, as in `pip install -e .`
         import numpy as np, trimesh
-        from warp_lattice.envelope import load_envelope
-        from warp_lattice.mesh_checks import repair_mesh
+        from warp_lattice.scene.envelope import load_envelope
+        from warp_lattice.scene.mesh_checks import repair_mesh
         box = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
         holed = trimesh.Trimesh(box.vertices, box.faces[1:], process=False)
         done = repair_mesh(holed)

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warp_lattice.scene import load_scene
-from warp_lattice.simulate import simulate
+from warp_lattice.engine.simulate import simulate
+from warp_lattice.scene.registry import load_scene
 
 pytestmark = pytest.mark.skipif(wp.get_cuda_device_count() == 0, reason="needs a CUDA device")
 

@@ -188,9 +188,9 @@ def test_worker_devices(monkeypatch):
 
 def test_a_failed_analysis_keeps_the_run(monkeypatch):
     """A lattice the analysis cannot take gives a record with the error, not a lost batch."""
+    from warp_lattice.engine.simulate import simulate
     from warp_lattice.experiment import record
     from warp_lattice.experiment.tasks import Task
-    from warp_lattice.simulate import simulate
 
     task = Task("cube", 8, 1, {"compression": {"count": 0}})
     result = simulate(task.build_scene(), "cpu", handle_signals=False)
@@ -206,9 +206,9 @@ def test_a_failed_analysis_keeps_the_run(monkeypatch):
 
 
 def test_a_faulted_run_is_not_recorded_as_complete():
+    from warp_lattice.engine.simulate import simulate
     from warp_lattice.experiment import record
     from warp_lattice.experiment.tasks import Task
-    from warp_lattice.simulate import simulate
 
     task = Task("cube", 8, 1, {"simulation": {"max_iterations": 20}})
     result = simulate(task.build_scene(), "cpu", handle_signals=False)
@@ -228,7 +228,7 @@ def test_local_workers_share_the_cores_for_blas():
 
 def test_the_report_names_the_pace():
     from warp_lattice.experiment.report import _pace_line
-    from warp_lattice.params import Params
+    from warp_lattice.scene.params import Params
 
     d = Params().replace(controller={"pace": "spacing"}).to_dict()
     line = _pace_line(d["controller"], d["compression"])

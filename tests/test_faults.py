@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from warp_lattice.checkpoint import read_checkpoint, write_checkpoint
 from warp_lattice.cli import main
+from warp_lattice.engine.checkpoint import read_checkpoint, write_checkpoint
 
 CLI = [sys.executable, "-m", "warp_lattice.cli"]
 SMALL = ["run", "cube", "--nodes", "8", "--seed", "1", "--quiet"]
@@ -180,7 +180,7 @@ def test_a_folder_made_read_only_mid_run(tmp_path, monkeypatch, capsys):
     disk is the save before the folder changed."""
     import tempfile
 
-    from warp_lattice.record import files
+    from warp_lattice import files
     from warp_lattice.record.usd import UsdRecorder
 
     folder = tmp_path / "out"

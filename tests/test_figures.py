@@ -7,9 +7,9 @@ import pytest
 from matplotlib.image import imread
 from scipy.spatial import cKDTree
 
-from warp_lattice.envelope import primitive_envelope
 from warp_lattice.figures import write_figures
 from warp_lattice.lattice import Lattice
+from warp_lattice.scene.envelope import primitive_envelope
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -3,7 +3,7 @@
 import os
 import stat
 
-from warp_lattice.record.files import atomic_write_text
+from warp_lattice.files import atomic_write_text
 
 
 def test_atomic_write_respects_the_umask(tmp_path):

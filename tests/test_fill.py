@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from warp_lattice.analysis.fill import FillSamples, fill_measurements, fill_verdict, strut_exit_depths
-from warp_lattice.envelope import primitive_envelope
 from warp_lattice.lattice import Lattice
-from warp_lattice.params import FillParams
-from warp_lattice.scene import load_scene
+from warp_lattice.scene.envelope import primitive_envelope
+from warp_lattice.scene.params import FillParams
+from warp_lattice.scene.registry import load_scene
 
 BOX = primitive_envelope("box", 1000.0)
 

@@ -143,10 +143,10 @@ def test_coincident_nodes_get_no_force(device):
 def test_stepper_uses_k_from_previous_mean_valence(device, mean_valence, k):
     """The gather pass of the stepper: each node's springs among its candidates and their force sum, added to v,
     with k = 1 / max(mean valence, min_mean_valence) and k_a = attraction_ratio * k."""
-    from warp_lattice.envelope import primitive_envelope
-    from warp_lattice.iteration import StepConstants
-    from warp_lattice.state import LatticeState
-    from warp_lattice.stepper import Stepper
+    from warp_lattice.engine.iteration import StepConstants
+    from warp_lattice.engine.state import LatticeState
+    from warp_lattice.engine.stepper import Stepper
+    from warp_lattice.scene.envelope import primitive_envelope
 
     rng = np.random.default_rng(5)
     pts = rng.uniform(-150.0, 150.0, (40, 3))

@@ -7,8 +7,8 @@ import pytest
 
 from warp_lattice.analysis.fill import fill_verdict, strut_exit_depths
 from warp_lattice.analysis.rigidity import rigidity_analysis
-from warp_lattice.scene import builtin_scenes, load_scene
-from warp_lattice.simulate import simulate
+from warp_lattice.engine.simulate import simulate
+from warp_lattice.scene.registry import builtin_scenes, load_scene
 
 pytestmark = pytest.mark.slow
 

@@ -9,8 +9,8 @@ from run_helpers import same_result
 
 from warp_lattice import simulate
 from warp_lattice.cli import main
+from warp_lattice.engine.simulate import CheckpointPolicy
 from warp_lattice.errors import ParamError
-from warp_lattice.simulate import CheckpointPolicy
 
 
 def cube(n=30, iterations=7000, every=250, **simulation):

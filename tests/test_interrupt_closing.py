@@ -11,9 +11,9 @@ import pytest
 
 from warp_lattice import load_scene, simulate
 from warp_lattice.cli import main
-from warp_lattice.interrupts import Interrupted, StopOnSignals, raise_on_signals
+from warp_lattice.engine.interrupts import Interrupted, StopOnSignals, raise_on_signals
+from warp_lattice.engine.simulate import Recorder
 from warp_lattice.record.report import ReportRecorder
-from warp_lattice.simulate import Recorder
 
 
 def small_scene(iterations=300):

@@ -5,9 +5,9 @@ import pytest
 from lattices import grid, perturbed_fcc, with_hinged_flap, with_valence_two
 
 from warp_lattice.analysis.mechanisms import QUOTIENT_TOL, RESIDUAL_TOL, find_mechanisms, rigid_motions
+from warp_lattice.analysis.references import reference_lattice
 from warp_lattice.analysis.rigidity import rigidity_analysis, rigidity_matrix
 from warp_lattice.lattice import Lattice
-from warp_lattice.references import reference_lattice
 
 
 def test_rigid_motions_are_an_orthonormal_null_basis():

@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 from warp_lattice.kernels import integrate, reduce, rows
 
-from warp_lattice.state import MOTION_SLOTS
+from warp_lattice.engine.state import MOTION_SLOTS
 
 
 def _maxima(device, x, v, t_build, sizes, slots):

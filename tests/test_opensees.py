@@ -11,9 +11,9 @@ import pytest
 
 from warp_lattice import load_scene, simulate
 from warp_lattice.analysis.opensees import cross_check, opensees_available, write_opensees
+from warp_lattice.analysis.references import reference_lattice
 from warp_lattice.analysis.truss import solve_truss
 from warp_lattice.lattice import Lattice
-from warp_lattice.references import reference_lattice
 
 pytestmark = pytest.mark.skipif(not opensees_available(), reason="openseespy does not import here")
 TOLERANCE = 1e-6

@@ -13,8 +13,8 @@ from warp_lattice.analysis.population import (
     valence_matrix,
     valence_pca,
 )
+from warp_lattice.analysis.references import reference_lattice
 from warp_lattice.analysis.summary import analyze_lattice, jsonable, summary_table_rows
-from warp_lattice.references import reference_lattice
 
 
 def test_valence_matrix_pads_and_normalises():

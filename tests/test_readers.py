@@ -8,11 +8,11 @@ import trimesh
 
 from warp_lattice import load_scene, simulate
 from warp_lattice.analysis.readers import LatticeReadError, load_lattice, read_lattice
+from warp_lattice.analysis.references import reference_lattice
 from warp_lattice.analysis.summary import analyze_lattice
 from warp_lattice.errors import LatticeError
 from warp_lattice.record.export import write_csv, write_lattice_json
 from warp_lattice.record.usd import UsdRecorder
-from warp_lattice.references import reference_lattice
 
 
 @pytest.fixture(scope="module")

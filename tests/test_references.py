@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from warp_lattice.analysis.geometry import geometry_measurements
+from warp_lattice.analysis.references import lattice_points, reference_lattice
 from warp_lattice.errors import CapacityError, ParamError
-from warp_lattice.references import lattice_points, reference_lattice
 
 H = math.sqrt(2.0 / 3.0)  # close-packed layer spacing / d
 ROW = math.sqrt(3.0) / 2  # row spacing in a close-packed layer / d
@@ -140,7 +140,7 @@ def test_errors():
 @pytest.mark.parametrize("kind", ["scp", "fcc", "hcp"])
 def test_too_large_a_reference_is_refused_before_it_is_built(kind, monkeypatch):
     """The estimate from the cell's density refuses what would not fit, and lets through what does."""
-    from warp_lattice import references
+    from warp_lattice.analysis import references
 
     with pytest.raises(CapacityError, match=f"an {kind.upper()} reference of 100,000 nodes per side has about"):
         reference_lattice(kind, 1000.0, per_side=100_000)
@@ -158,7 +158,7 @@ def test_too_large_a_reference_is_refused_before_it_is_built(kind, monkeypatch):
                                            ("fcc", "cubic"), ("hcp", None)])
 def test_the_size_limit_never_refuses_a_lattice_that_fits(kind, layering, fit, monkeypatch):
     """With the limit set to a lattice's own count, that lattice is still built (the estimate is not above it)."""
-    from warp_lattice import references
+    from warp_lattice.analysis import references
 
     for p in (2, 3, 4, 5, 7, 9, 12, 16):
         count = len(references._build(kind, 1000.0, references.neighbour_distance(kind, 1000.0, p, fit, layering),

@@ -11,18 +11,18 @@ import pytest
 from run_helpers import cube, same_result
 
 from warp_lattice import load_scene, simulate
-from warp_lattice.checkpoint import (
+from warp_lattice.cli import main
+from warp_lattice.engine.checkpoint import (
     capture_controller,
     check_resumable,
     read_checkpoint,
     restore_controller,
     write_checkpoint,
 )
-from warp_lattice.cli import main
-from warp_lattice.draws import stream_key
+from warp_lattice.engine.draws import stream_key
+from warp_lattice.engine.simulate import CheckpointPolicy
 from warp_lattice.errors import CheckpointError
 from warp_lattice.record.usd import UsdRecorder
-from warp_lattice.simulate import CheckpointPolicy
 
 
 @pytest.fixture(scope="module")
@@ -96,9 +96,9 @@ def test_checkpoint_holds_the_full_state(tmp_path):
 
 
 def test_controller_round_trip_includes_the_draws():
-    from warp_lattice.controller import Controller
-    from warp_lattice.params import CompressionParams, ControllerParams, Params
-    from warp_lattice.scale import run_scale
+    from warp_lattice.engine.controller import Controller
+    from warp_lattice.scene.params import CompressionParams, ControllerParams, Params
+    from warp_lattice.scene.scale import run_scale
 
     scale = run_scale(Params(), 1e9)
     a = Controller(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, stream_key(5))
@@ -240,7 +240,7 @@ def test_resumed_usd_continues_the_file(tmp_path, uninterrupted):
     """Samples up to the checkpoint are kept from the interrupted run's USD, the rest appended: one timeline."""
     from pxr import Usd
 
-    from warp_lattice.usd_resume import AppendingUsdRecorder
+    from warp_lattice.record.usd_resume import AppendingUsdRecorder
 
     usd, path = tmp_path / "a.usda", tmp_path / "c.npz"
     simulate(cube(), "cpu", [UsdRecorder(usd)], progress=signal_at(1600, signal.SIGTERM),
@@ -258,7 +258,7 @@ def test_resumed_usd_continues_the_file(tmp_path, uninterrupted):
 def test_resume_does_not_sample_initial_positions(tmp_path, monkeypatch):
     import sys
 
-    sim_module = sys.modules["warp_lattice.simulate"]  # the package's ``simulate`` attribute is the function
+    sim_module = sys.modules["warp_lattice.engine.simulate"]  # the package's ``simulate`` attribute is the function
     path = tmp_path / "c.npz"
     simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
 

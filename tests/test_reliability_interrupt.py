@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from warp_lattice import load_scene, simulate
-from warp_lattice.checkpoint import read_checkpoint
 from warp_lattice.cli import main
+from warp_lattice.engine.checkpoint import read_checkpoint
 
 ARGS = ["run", "cube", "--nodes", "30", "--every", "50", "--checkpoint-every", "200"]
 

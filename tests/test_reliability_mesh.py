@@ -9,9 +9,9 @@ import pytest
 import trimesh
 
 from warp_lattice.cli import main
-from warp_lattice.envelope import load_envelope, validated_envelope
 from warp_lattice.errors import EnvelopeError
-from warp_lattice.mesh_checks import (
+from warp_lattice.scene.envelope import load_envelope, validated_envelope
+from warp_lattice.scene.mesh_checks import (
     degenerate_faces,
     duplicate_faces,
     merge_vertices,
@@ -19,7 +19,7 @@ from warp_lattice.mesh_checks import (
     shell_labels,
     winding_numbers,
 )
-from warp_lattice.selfintersect import self_intersections, triangles_cross
+from warp_lattice.scene.selfintersect import self_intersections, triangles_cross
 
 BOX = trimesh.creation.box(extents=(100.0, 100.0, 100.0))
 

@@ -7,9 +7,9 @@ import pytest
 
 from warp_lattice.cli import main
 from warp_lattice.errors import LatticeError, MemoryLimitError, ParamError
-from warp_lattice.memory import check_memory, estimate
-from warp_lattice.params import ControllerParams, Params, SimulationParams
-from warp_lattice.scene import load_scene
+from warp_lattice.scene.memory import check_memory, estimate
+from warp_lattice.scene.params import ControllerParams, Params, SimulationParams
+from warp_lattice.scene.registry import load_scene
 
 
 def one_error(capsys, *args) -> str:
@@ -76,7 +76,7 @@ def test_replace_is_checked():
 
 
 def test_too_many_nodes_for_the_memory(capsys, monkeypatch):
-    monkeypatch.setattr("warp_lattice.memory.host_available", lambda: 64.0 * 2**30)  # any machine: 64 GiB free
+    monkeypatch.setattr("warp_lattice.scene.memory.host_available", lambda: 64.0 * 2**30)  # any machine: 64 GiB free
     msg = one_error(capsys, "cube", "--nodes", "130000000")  # under the 2^27 nodes a lattice holds
     assert msg.startswith("simulation.nodes = 130000000 needs about") and "is free: at most about" in msg
     assert "bytes a node" in msg

@@ -10,10 +10,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from warp_lattice import Lattice, simulate
-from warp_lattice.envelope import validated_envelope
 from warp_lattice.errors import LatticeError
-from warp_lattice.params import Params, params_from_dict
-from warp_lattice.scene import Scene
+from warp_lattice.scene.envelope import validated_envelope
+from warp_lattice.scene.params import Params, params_from_dict
+from warp_lattice.scene.registry import Scene
 
 SETTINGS = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

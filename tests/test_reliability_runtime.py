@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from warp_lattice import load_scene, simulate
-from warp_lattice.checkpoint import read_checkpoint
 from warp_lattice.cli import main
+from warp_lattice.engine.checkpoint import read_checkpoint
+from warp_lattice.engine.invariants import InvariantChecker
+from warp_lattice.engine.simulate import CheckpointPolicy, Checks
+from warp_lattice.engine.state import LatticeState
+from warp_lattice.engine.stepper import Stepper
 from warp_lattice.errors import InvariantError
-from warp_lattice.invariants import InvariantChecker
-from warp_lattice.simulate import CheckpointPolicy, Checks
-from warp_lattice.state import LatticeState
-from warp_lattice.stepper import Stepper
 
 
 def cube(n=20, iterations=600, every=100, **simulation):
@@ -83,7 +83,7 @@ def test_an_escaped_node_stops_the_run(device, monkeypatch):
 
 def test_a_node_above_the_pad_is_escaped(device):
     """The checker alone: a node inside the cube but 1 unit above the pad is out, 1e-3 above is within tolerance."""
-    from warp_lattice.envelope import primitive_envelope
+    from warp_lattice.scene.envelope import primitive_envelope
 
     env = primitive_envelope("box", 1000.0)
     state = LatticeState(np.array([[0.0, 0.0, 101.0], [0.0, 0.0, 100.001], [0.0, 0.0, -400.0]]), device, 8)
@@ -127,10 +127,10 @@ def test_a_wrapped_valence_sum_raises(device):
     """An int32 valence sum that wrapped (past 2^31) is refused, not turned into a spring count and a k."""
     from warp_lattice.kernels import rows
 
+    from warp_lattice.engine.iteration import StepConstants, sample_inside
+    from warp_lattice.engine.stepper import WorldSpec
     from warp_lattice.errors import CapacityError
-    from warp_lattice.iteration import StepConstants, sample_inside
-    from warp_lattice.scale import run_scale
-    from warp_lattice.stepper import WorldSpec
+    from warp_lattice.scene.scale import run_scale
 
     scene = cube(n=50)
     env, sim = scene.envelope, scene.params.simulation
@@ -152,7 +152,7 @@ def test_a_wrapped_valence_sum_raises(device):
 
 def test_a_node_beyond_every_query_reach_is_escaped(device):
     """A node farther from every face than the checker's query reach (several diagonals) is outside, not inside."""
-    from warp_lattice.envelope import primitive_envelope
+    from warp_lattice.scene.envelope import primitive_envelope
 
     env = primitive_envelope("box", 1000.0)
     state = LatticeState(np.array([[0.0, 0.0, 0.0], [-1.0e5, 2.0e4, 100.0], [0.0, 0.0, -400.0]]), device, 8)

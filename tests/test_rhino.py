@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from warp_lattice.envelope import load_envelope
+from warp_lattice.analysis.references import reference_lattice
 from warp_lattice.errors import EnvelopeError
-from warp_lattice.references import reference_lattice
+from warp_lattice.scene.envelope import load_envelope
 
 rhino3dm = pytest.importorskip("rhino3dm")
 

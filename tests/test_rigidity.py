@@ -5,9 +5,9 @@ import itertools
 import numpy as np
 import pytest
 
+from warp_lattice.analysis.references import reference_lattice
 from warp_lattice.analysis.rigidity import rigidity_analysis, rigidity_matrix, trivial_motions
 from warp_lattice.lattice import Lattice
-from warp_lattice.references import reference_lattice
 
 METHODS = ["svd", "gram", "sparse"]
 

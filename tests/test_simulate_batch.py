@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from warp_lattice.engine.simulate import simulate
+from warp_lattice.engine.simulate_batch import simulate_batch
 from warp_lattice.errors import ParamError
-from warp_lattice.scene import load_scene
-from warp_lattice.simulate import simulate
-from warp_lattice.simulate_batch import simulate_batch
+from warp_lattice.scene.registry import load_scene
 
 
 def _scenes():
@@ -75,9 +75,9 @@ def test_limit_and_interrupt_end_like_single_runs():
 
 
 def test_a_world_that_goes_non_finite_stops_alone(monkeypatch):
-    from warp_lattice import simulate_batch as sb
+    from warp_lattice.engine import simulate_batch as sb
+    from warp_lattice.engine.simulate_batch import batchable
     from warp_lattice.experiment.batch import simulate_worlds
-    from warp_lattice.simulate_batch import batchable
 
     original, calls = sb.Stepper.step, []
 
@@ -130,8 +130,8 @@ def test_random_batches_equal_single_runs():
 
 
 def test_a_batch_too_large_for_the_memory_is_refused(monkeypatch):
-    from warp_lattice import memory
     from warp_lattice.errors import MemoryLimitError
+    from warp_lattice.scene import memory
 
     cube = load_scene("cube")
     scenes = [cube.replace(simulation={"nodes": 2000, "seed": s}) for s in range(1, 6)]

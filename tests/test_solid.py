@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import trimesh
 
+from warp_lattice.analysis.references import reference_lattice
 from warp_lattice.lattice import Lattice
-from warp_lattice.references import reference_lattice
 from warp_lattice.solid import SolidOptions, solidify
 from warp_lattice.solid.writers import SUFFIXES, mesh_bytes
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from warp_lattice.kernels import rows
 
-from warp_lattice.envelope import primitive_envelope
-from warp_lattice.iteration import StepConstants
-from warp_lattice.state import LatticeState
-from warp_lattice.stepper import Stepper
+from warp_lattice.engine.iteration import StepConstants
+from warp_lattice.engine.state import LatticeState
+from warp_lattice.engine.stepper import Stepper
+from warp_lattice.scene.envelope import primitive_envelope
 
 
 def brute_force_pairs(t: np.ndarray, threshold: float) -> np.ndarray:

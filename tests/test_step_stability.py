@@ -9,11 +9,11 @@ k = 1 / mean valence is held at 1 / ``min_mean_valence``) boils for ever instead
 import numpy as np
 import pytest
 
-from warp_lattice.iteration import StepConstants
-from warp_lattice.params import SimulationParams
-from warp_lattice.scene import load_scene
-from warp_lattice.state import LatticeState
-from warp_lattice.stepper import Stepper
+from warp_lattice.engine.iteration import StepConstants
+from warp_lattice.engine.state import LatticeState
+from warp_lattice.engine.stepper import Stepper
+from warp_lattice.scene.params import SimulationParams
+from warp_lattice.scene.registry import load_scene
 
 
 def exit_speed(device, min_mean_valence, gap):

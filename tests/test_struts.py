@@ -12,8 +12,8 @@ from warp_lattice.kernels import rows, struts
 
 from warp_lattice.analysis.considerations import sample_surface
 from warp_lattice.analysis.fill import interior_samples
-from warp_lattice.iteration import FEATURE_EPS
-from warp_lattice.scene import load_scene
+from warp_lattice.engine.iteration import FEATURE_EPS
+from warp_lattice.scene.registry import load_scene
 
 
 def box_sd(p, lo, hi):
@@ -153,7 +153,7 @@ def test_a_strut_along_a_face_across_an_opening_is_cut(device, offset):
 def test_the_reach_bounds_change_no_decision(device, shape):
     """The clearance and concave-region bounds only skip work: with them (as the spring passes have them) every
     decision is the full test's."""
-    from warp_lattice.iteration import CONCAVE_REACH
+    from warp_lattice.engine.iteration import CONCAVE_REACH
 
     env = load_scene(shape).envelope
     rng = np.random.default_rng(5)
@@ -197,9 +197,9 @@ def test_lists_of_any_skin_make_the_same_struts_in_a_concave_envelope(device):
     """A Verlet list with a skin and one rebuilt every iteration (skin 0; each pair tested once, by the lower node)
     make the same struts and valences in the L-prism from the same state, iteration after iteration of a run, and no
     strut leaves it (the reference, at the temporary positions)."""
-    from warp_lattice.iteration import StepConstants, sample_inside
-    from warp_lattice.state import LatticeState
-    from warp_lattice.stepper import Stepper
+    from warp_lattice.engine.iteration import StepConstants, sample_inside
+    from warp_lattice.engine.state import LatticeState
+    from warp_lattice.engine.stepper import Stepper
 
     env = load_scene("lprism").envelope
     n = 150

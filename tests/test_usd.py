@@ -219,8 +219,8 @@ def test_usd_validation_finds_no_error(stage):
 def test_a_static_lattice_file_validates_too(tmp_path):
     from pxr import UsdValidation
 
+    from warp_lattice.analysis.references import reference_lattice
     from warp_lattice.record.usd import write_lattice_usd
-    from warp_lattice.references import reference_lattice
 
     path = tmp_path / "fcc.usda"
     write_lattice_usd(path, reference_lattice("fcc", 1000.0, per_side=3))

@@ -4,10 +4,10 @@ whatever its skin, and sorting the slots changes nothing in node order."""
 import numpy as np
 import pytest
 
-from warp_lattice.envelope import primitive_envelope
-from warp_lattice.iteration import StepConstants
-from warp_lattice.state import LatticeState
-from warp_lattice.stepper import Stepper
+from warp_lattice.engine.iteration import StepConstants
+from warp_lattice.engine.state import LatticeState
+from warp_lattice.engine.stepper import Stepper
+from warp_lattice.scene.envelope import primitive_envelope
 
 
 def stepper(points, device, verlet_skin=0.25, reorder_every=0, capacity=None):

@@ -10,8 +10,8 @@ import pytest
 from run_helpers import cube, same_result
 
 from warp_lattice import cli
+from warp_lattice.engine.simulate import simulate
 from warp_lattice.record.usd import deviation_colors
-from warp_lattice.simulate import simulate
 from warp_lattice.view.feed import LiveFeed
 from warp_lattice.view.frames import Frame, Normaliser, draw_arrays, inset_vertices, strut_subset
 

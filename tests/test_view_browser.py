@@ -50,8 +50,8 @@ def lattice_pixels(image: np.ndarray) -> int:
 
 
 def test_view_of_a_lattice_json_draws_it(tmp_path):
+    from warp_lattice.analysis.references import reference_lattice
     from warp_lattice.record.export import write_lattice_json
-    from warp_lattice.references import reference_lattice
     from warp_lattice.view.replay import FileView
 
     lattice = reference_lattice("scp", 1000.0, per_side=5)

@@ -5,11 +5,11 @@ import pytest
 import warp as wp
 from warp_lattice.kernels import forces
 
-from warp_lattice.envelope import primitive_envelope
+from warp_lattice.engine.iteration import StepConstants, sample_inside
+from warp_lattice.engine.state import LatticeState
+from warp_lattice.engine.stepper import Stepper, WorldSpec
 from warp_lattice.errors import ParamError
-from warp_lattice.iteration import StepConstants, sample_inside
-from warp_lattice.state import LatticeState
-from warp_lattice.stepper import Stepper, WorldSpec
+from warp_lattice.scene.envelope import primitive_envelope
 
 BOX = primitive_envelope("box", 1000.0)
 SPHERE = primitive_envelope("sphere", 500.0)

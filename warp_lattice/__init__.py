@@ -25,7 +25,7 @@ _map_source_tree_kernels()
 
 def _cli_starting() -> bool:
     """Whether this process is the command line (``warp-lattice`` or ``python -m warp_lattice.cli``): then a signal
-    during the imports below is noted for the command to answer (:func:`~warp_lattice.interrupts.defer_signals`),
+    during the imports below is noted for the command to answer (:func:`~warp_lattice.engine.interrupts.defer_signals`),
     not raised inside a library's import, where it could be swallowed or end in a traceback."""
     import os
     import sys
@@ -37,14 +37,14 @@ def _cli_starting() -> bool:
 
 
 if _cli_starting():
-    from .interrupts import defer_signals
+    from warp_lattice.engine.interrupts import defer_signals
 
     defer_signals()
 
-from .errors import LatticeError  # noqa: E402
-from .lattice import Lattice  # noqa: E402
-from .params import Params  # noqa: E402
-from .scene import Scene, load_scene  # noqa: E402
-from .simulate import Result, simulate  # noqa: E402
+from warp_lattice.engine.simulate import Result, simulate  # noqa: E402
+from warp_lattice.errors import LatticeError  # noqa: E402
+from warp_lattice.lattice import Lattice  # noqa: E402
+from warp_lattice.scene.params import Params  # noqa: E402
+from warp_lattice.scene.registry import Scene, load_scene  # noqa: E402
 
 __all__ = ["Lattice", "LatticeError", "Params", "Result", "Scene", "load_scene", "simulate", "__version__"]

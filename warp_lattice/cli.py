@@ -20,7 +20,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from .errors import LatticeError, RunFailure
+from warp_lattice.errors import LatticeError, RunFailure
 
 EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_OUTPUT_FAILED = 0, 1, 2, 3, 4
 EXIT_SIGHUP, EXIT_SIGINT, EXIT_SIGPIPE, EXIT_SIGTERM = 129, 130, 141, 143
@@ -75,8 +75,8 @@ def _parser() -> argparse.ArgumentParser:
                           "and --every may change); an existing --out USD is continued")
     run.add_argument("--check-every", type=int, metavar="K",
                      help="iterations between checks for NaN/Inf in positions and velocities (default 100)")
-    from .solid.command import add_arguments as _solid_arguments
-    from .solid.command import add_solid_flags
+    from warp_lattice.solid.command import add_arguments as _solid_arguments
+    from warp_lattice.solid.command import add_solid_flags
 
     run.add_argument("--solid", type=Path, metavar="FILE",
                      help="also write the final lattice as a printable solid (.stl, .obj, .glb, .3mf; see solidify)")
@@ -120,7 +120,7 @@ def _parser() -> argparse.ArgumentParser:
     ref.add_argument("--figures", type=Path, metavar="DIR", help="write PNG figures here")
     _analysis_flags(ref)
 
-    from .experiment.command import add_arguments as _experiment_arguments
+    from warp_lattice.experiment.command import add_arguments as _experiment_arguments
 
     exp = sub.add_parser("experiment", help="the thesis's experiment: a population of runs on Dask (resumable), "
                                             "tables, figures 13-32 and report.md")
@@ -146,7 +146,14 @@ def _analysis_flags(p: argparse.ArgumentParser) -> None:
 def main(argv: list[str] | None = None) -> int:
     import signal
 
-    from .interrupts import EXIT_CODES, SIGNALS, Interrupted, defer_signals, raise_on_signals, take_pending
+    from warp_lattice.engine.interrupts import (
+        EXIT_CODES,
+        SIGNALS,
+        Interrupted,
+        defer_signals,
+        raise_on_signals,
+        take_pending,
+    )
 
     previous = {sig: signal.getsignal(sig) for sig in SIGNALS}
     xfsz = getattr(signal, "SIGXFSZ", None)  # a file-size limit (ulimit -f): the write fails with EFBIG instead
@@ -184,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"warp-lattice: interrupted{f' by {late}' if late else ''}", file=sys.stderr)
         return EXIT_CODES.get(late, EXIT_SIGINT)
     except BrokenPipeError:  # `... | head` closed stdout before the command was done
-        from .progress import silence_stdout
+        from warp_lattice.progress import silence_stdout
 
         silence_stdout()
         return EXIT_SIGPIPE
@@ -226,7 +233,7 @@ def _require(what: str, modules: tuple[str, ...], extra: str) -> None:
 
 
 def _scenes(args) -> int:
-    from .scene import builtin_scenes, load_scene
+    from warp_lattice.scene.registry import builtin_scenes, load_scene
 
     rows = []
     for name in builtin_scenes():
@@ -234,7 +241,7 @@ def _scenes(args) -> int:
         e = s.params.envelope
         rows.append((name, e.mesh or f"primitive {e.primitive} {e.size:g}", str(s.params.simulation.nodes),
                      s.description))
-    from .progress import print_lines
+    from warp_lattice.progress import print_lines
 
     widths = [max(len(r[i]) for r in rows + [("scene", "envelope", "nodes", "")]) for i in range(3)]
     print_lines([f"{'scene':<{widths[0]}}  {'envelope':<{widths[1]}}  {'nodes':>{widths[2]}}  description"]
@@ -251,7 +258,7 @@ def _run(args) -> int:
         raise
     live = getattr(args, "live", None)
     if live is not None and not args.quiet and sys.stdin is not None and sys.stdin.isatty():
-        from .interrupts import Interrupted, raise_on_signals, take_pending
+        from warp_lattice.engine.interrupts import Interrupted, raise_on_signals, take_pending
 
         print(f"warp-lattice: the run is over; its view stays at {live.url}: Enter or Ctrl-C closes it",
               file=sys.stderr)
@@ -274,8 +281,8 @@ def _close_view(args) -> None:
 
 def _start_view(args, scene):
     """The live view's feed and page (before the kernels compile: the page shows the run from its start)."""
-    from .view.feed import LiveFeed
-    from .view.live import LiveView
+    from warp_lattice.view.feed import LiveFeed
+    from warp_lattice.view.live import LiveView
 
     feed = LiveFeed()
     title = f"warp-lattice: {scene.name}, {scene.params.simulation.nodes:,} nodes"
@@ -287,8 +294,8 @@ def _start_view(args, scene):
 def _view(args) -> int:
     """``view FILE``: serve the file's lattice until Ctrl-C (then exit 0: closing the page is how a view ends)."""
     _require("view", ("viser",), "view")
-    from .interrupts import Interrupted, take_pending
-    from .view.replay import FileView
+    from warp_lattice.engine.interrupts import Interrupted, take_pending
+    from warp_lattice.view.replay import FileView
 
     shown = FileView(args.file, args.host, args.port)
     print(f"warp-lattice: view of {args.file} ({shown.describe()}) at {shown.url}; Ctrl-C closes it",
@@ -305,14 +312,14 @@ def _view(args) -> int:
 
 
 def _run_lattice(args) -> int:
-    from .devices import resolve_device
-    from .params import parse_assignments
-    from .progress import LiveProgress, print_summary, summary_rows
-    from .record.files import check_writable, check_writable_dir
-    from .record.report import ReportRecorder, report_dict
-    from .record.usd_size import human
-    from .scene import load_scene
-    from .simulate import simulate
+    from warp_lattice.devices import resolve_device
+    from warp_lattice.engine.simulate import simulate
+    from warp_lattice.files import check_writable, check_writable_dir
+    from warp_lattice.progress import LiveProgress, print_summary, summary_rows
+    from warp_lattice.record.report import ReportRecorder, report_dict
+    from warp_lattice.record.usd_size import human
+    from warp_lattice.scene.params import parse_assignments
+    from warp_lattice.scene.registry import load_scene
 
     scene = load_scene(args.scene)
     for section, values in parse_assignments(args.set).items():  # the named flags below take precedence
@@ -335,7 +342,7 @@ def _run_lattice(args) -> int:
     if args.brace is not None:
         overrides["structure"]["brace"] = args.brace == "on"
     scene = scene.replace(**{k: v for k, v in overrides.items() if v})
-    from .record.usd_size import expected_iterations, parse_size
+    from warp_lattice.record.usd_size import expected_iterations, parse_size
 
     try:
         usd_budget = parse_size(args.usd_budget)
@@ -344,7 +351,7 @@ def _run_lattice(args) -> int:
     if args.every is None and args.frames is not None:  # about F samples over the run's expected length
         scene = scene.replace(output={"every": max(1, expected_iterations(scene) // args.frames)})
 
-    from .record.usd import USD_SUFFIXES
+    from warp_lattice.record.usd import USD_SUFFIXES
 
     args.rhino_out = args.out is not None and args.out.suffix.lower() == ".3dm"
     if args.out:
@@ -363,7 +370,7 @@ def _run_lattice(args) -> int:
     if args.view:
         _require("--view", ("viser",), "view")
         if args.port is not None:
-            from .view.server import check_port
+            from warp_lattice.view.server import check_port
 
             check_port(args.host, args.port)
     elif args.port is not None:
@@ -371,14 +378,14 @@ def _run_lattice(args) -> int:
     policy, checks, saved = _reliability_options(args, scene)
     resolve_device(args.device)
     _ = scene.envelope  # validate the mesh before anything is allocated
-    from .solid.command import check_before_run
+    from warp_lattice.solid.command import check_before_run
 
     check_before_run(args, scene.envelope)
-    from .validate import preflight
+    from warp_lattice.scene.validate import preflight
 
     preflight(scene, args.device)  # float32 range and memory, before anything is allocated
     if saved is not None:
-        from .checkpoint import check_resumable
+        from warp_lattice.engine.checkpoint import check_resumable
 
         check_resumable(saved, scene, args.resume)
 
@@ -389,8 +396,8 @@ def _run_lattice(args) -> int:
     recorders = []
     usd_plan = None
     if args.out and not args.rhino_out:
-        from .record.usd import UsdRecorder
-        from .record.usd_size import plan_usd
+        from warp_lattice.record.usd import UsdRecorder
+        from warp_lattice.record.usd_size import plan_usd
 
         usd_plan = plan_usd(scene, args.out.suffix, budget=usd_budget, timeline=not args.states_only,
                             explicit=args.every is not None or args.frames is not None)
@@ -400,7 +407,7 @@ def _run_lattice(args) -> int:
         if usd_plan.explicit:  # as asked: no thinning and no cap
             kept["budget"] = None
         if saved is not None and args.out.is_file():
-            from .usd_resume import AppendingUsdRecorder
+            from warp_lattice.record.usd_resume import AppendingUsdRecorder
 
             recorders.append(AppendingUsdRecorder.for_checkpoint(args.out, saved, **kept))
         else:
@@ -413,8 +420,8 @@ def _run_lattice(args) -> int:
     if feed is not None:
         recorders.append(feed)
 
-    from .errors import CheckpointError, InvariantError
-    from .interrupts import EXIT_CODES, Interrupted, take_pending
+    from warp_lattice.engine.interrupts import EXIT_CODES, Interrupted, take_pending
+    from warp_lattice.errors import CheckpointError, InvariantError
 
     options = {"checks": checks, "checkpoint": policy, "resume": saved,
                "graph": {"auto": None, "on": True, "off": False}[args.graph], "watch": feed}
@@ -442,7 +449,7 @@ def _run_lattice(args) -> int:
         raise RunFailure(f"run failed: {exc}") from exc
     except OSError as exc:
         raise RunFailure(f"run failed: {_os_error(exc)}") from exc
-    from .interrupts import raise_on_signals
+    from warp_lattice.engine.interrupts import raise_on_signals
 
     failed: list[dict] = []  # outputs that could not be written: one line each at the end, exit 4
     stage = ["the export"]  # what _after_run is doing, for the message if a signal stops it
@@ -528,7 +535,7 @@ def _print_failures(failures: list[dict]) -> None:
 
 def _write_report(args, scene, result, analyses, failed: list[dict]) -> None:
     """The report, with how the run ended, its USD against the plan and which outputs could not be written."""
-    from .record.report import report_dict, write_json
+    from warp_lattice.record.report import report_dict, write_json
 
     usd = _usd_outcome(args)
     failures = _failures(args, result, failed)
@@ -546,8 +553,8 @@ def _after_run(args, scene, result, stage: list[str], failed: list[dict]) -> Non
     names the one under way. An interrupted run skips the analysis and the figures (they can take long; the
     user asked to stop): ``warp-lattice analyze`` runs them on its files later. An output that cannot be written
     is noted in ``failed`` and the others are still written (the report says which failed)."""
-    from .errors import OutputError
-    from .record.files import os_error_words
+    from warp_lattice.errors import OutputError
+    from warp_lattice.files import os_error_words
 
     def attempt(what: str, path, write) -> None:
         try:
@@ -559,13 +566,13 @@ def _after_run(args, scene, result, stage: list[str], failed: list[dict]) -> Non
 
     analyses = None
     if args.export and result.final is not None:
-        from .record.export import export_all
+        from warp_lattice.record.export import export_all
 
         final = result.braced or result.final  # the rigid frame the run ends with
         attempt("export", args.export, lambda: export_all(args.export, final.lattice,
                                                           scene.params.envelope.meters_per_unit))
     if getattr(args, "rhino_out", False) and result.final is not None:
-        from .record.rhino import write_3dm
+        from warp_lattice.record.rhino import write_3dm
 
         stage[0] = "the Rhino file"
         states = {name: snap.lattice for name, snap in result.states.items()}
@@ -573,14 +580,14 @@ def _after_run(args, scene, result, stage: list[str], failed: list[dict]) -> Non
         attempt("rhino", args.out, lambda: write_3dm(args.out, final.lattice, states,
                                                      scene.params.envelope.meters_per_unit))
     if args.solid and result.final is not None:
-        from .solid.command import options_from, write_solid
+        from warp_lattice.solid.command import options_from, write_solid
 
         stage[0] = "the solid"
         final = result.braced or result.final
         attempt("solid", args.solid, lambda: write_solid(args.solid, final.lattice, options_from(args),
                                                          args.device, scene.params.envelope.meters_per_unit))
     if args.analyze and result.states and not result.interrupted:
-        from .analysis.summary import analyze_lattice
+        from warp_lattice.analysis.summary import analyze_lattice
 
         stage[0], seed = "the analysis", scene.params.simulation.seed
         analyses = {name: analyze_lattice(snap.lattice, l0=snap.l0, device=args.device, seed=seed)
@@ -589,7 +596,7 @@ def _after_run(args, scene, result, stage: list[str], failed: list[dict]) -> Non
         stage[0] = "the report"
         attempt("report", args.report, lambda: _write_report(args, scene, result, analyses, failed))
     if args.figures and not result.interrupted:
-        from .figures import write_figures
+        from warp_lattice.figures import write_figures
 
         stage[0] = "the figures"
 
@@ -626,9 +633,9 @@ def _os_error(exc: OSError) -> str:
 
 def _reliability_options(args, scene):
     """(checkpoint policy or None, invariant checks, the checkpoint to resume or None) from the run flags."""
-    from .checkpoint import read_checkpoint
-    from .record.files import check_writable
-    from .simulate import CheckpointPolicy, Checks
+    from warp_lattice.engine.checkpoint import read_checkpoint
+    from warp_lattice.engine.simulate import CheckpointPolicy, Checks
+    from warp_lattice.files import check_writable
 
     for flag, value in (("--checkpoint-every", args.checkpoint_every), ("--check-every", args.check_every)):
         if value is not None and value < 1:
@@ -642,7 +649,7 @@ def _reliability_options(args, scene):
     if path is None:
         named = args.out or args.report
         if named is not None:  # the whole name but its suffix: cube.n200.usda and cube.n40.usda never share one
-            from .record.files import fitting_name
+            from warp_lattice.files import fitting_name
 
             path = named.with_name(fitting_name(named.parent, named.stem, ".ckpt.npz"))
         elif args.checkpoint_every:
@@ -662,13 +669,13 @@ def _reliability_options(args, scene):
 def _check_outputs_of(saved, args) -> None:
     """A resume goes on with the outputs of the run it resumes: one that another run has written since (another
     run identity in its metadata) is refused, before anything is overwritten."""
-    from .checkpoint import CheckpointError
+    from warp_lattice.engine.checkpoint import CheckpointError
 
     if not saved.run_id:  # a checkpoint of an older version: nothing to compare
         return
     found = []
     if args.out is not None and args.out.is_file() and args.out.suffix.lower() != ".3dm":
-        from .usd_resume import usd_run_id
+        from warp_lattice.record.usd_resume import usd_run_id
 
         found.append(("USD", args.out, usd_run_id(args.out)))
     if args.report is not None and args.report.is_file():
@@ -695,22 +702,22 @@ def _reliability(result) -> dict:
 
 def _measure(lattice, args, l0=None, title=""):
     """Analysis dict of ``lattice``; figures too when ``args.figures`` is set."""
-    from .analysis.summary import analyze_lattice
+    from warp_lattice.analysis.summary import analyze_lattice
 
     analysis = analyze_lattice(lattice, l0=l0, device=args.device, structure=not args.no_structure,
                                truss=not args.no_truss, rigidity=not args.no_rigidity)
     if args.opensees:
-        from .analysis.opensees import cross_check, opensees_available, write_opensees
+        from warp_lattice.analysis.opensees import cross_check, opensees_available, write_opensees
 
         script = write_opensees(args.opensees, lattice, title)
         analysis["opensees"] = {"script": str(script), **(cross_check(lattice, title) if opensees_available() else
                                                           {"skipped": "openseespy is not installed"})}
     if args.figures:
-        from .figures import write_figures
+        from warp_lattice.figures import write_figures
 
         forces = None
         if not args.no_truss:
-            from .analysis.truss import solve_truss
+            from warp_lattice.analysis.truss import solve_truss
 
             solved = solve_truss(lattice)
             if not solved.get("mechanism"):
@@ -721,10 +728,10 @@ def _measure(lattice, args, l0=None, title=""):
 
 
 def _analyze(args) -> int:
-    from .analysis.readers import load_lattice
-    from .devices import resolve_device
-    from .record.files import check_writable, check_writable_dir
-    from .record.report import write_json
+    from warp_lattice.analysis.readers import load_lattice
+    from warp_lattice.devices import resolve_device
+    from warp_lattice.files import check_writable, check_writable_dir
+    from warp_lattice.record.report import write_json
 
     _require("analyze", ("scipy",), "analysis")
     if args.figures:
@@ -751,10 +758,10 @@ def _reference(args) -> int:
     _require("reference", ("scipy",), "analysis")
     if args.figures:
         _require("--figures", ("matplotlib",), "analysis")
-    from .devices import resolve_device
-    from .record.files import check_writable, check_writable_dir
-    from .record.report import write_json
-    from .references import reference_lattice
+    from warp_lattice.analysis.references import reference_lattice
+    from warp_lattice.devices import resolve_device
+    from warp_lattice.files import check_writable, check_writable_dir
+    from warp_lattice.record.report import write_json
 
     suffixes = (".json", ".usda", ".usdc", ".usd", ".obj", ".3dm")
     if args.out:
@@ -769,7 +776,7 @@ def _reference(args) -> int:
     if args.out:
         _write_lattice_file(args.out, lattice)
     if args.export:
-        from .record.export import export_all
+        from warp_lattice.record.export import export_all
 
         export_all(args.export, lattice)
     analysis = None
@@ -782,8 +789,8 @@ def _reference(args) -> int:
     if analysis is not None:
         _print_analysis(analysis, args.analyze, args.figures, extra=[("output", str(args.out))] if args.out else [])
     else:
-        from .analysis.basic import basic_measurements
-        from .progress import print_summary
+        from warp_lattice.analysis.basic import basic_measurements
+        from warp_lattice.progress import print_summary
 
         m = basic_measurements(lattice)
         rows = [("reference", args.kind), ("nodes", str(m["nodes"])), ("struts", str(m["springs"])),
@@ -795,7 +802,7 @@ def _reference(args) -> int:
 
 def _deviation_pct(m: dict) -> str:
     """The mean absolute length deviation in %, float rounding (below 1e-6 of the mean length) shown as 0."""
-    from .analysis.summary import NOISE
+    from warp_lattice.analysis.summary import NOISE
 
     if m["mean_length"] and abs(m["mean_abs_deviation"]) <= NOISE * abs(m["mean_length"]):
         return "0% (equal lengths, to float rounding)"
@@ -805,27 +812,27 @@ def _deviation_pct(m: dict) -> str:
 def _write_lattice_file(path: Path, lattice) -> None:
     suffix = path.suffix.lower()
     if suffix == ".json":
-        from .record.export import write_lattice_json
+        from warp_lattice.record.export import write_lattice_json
 
         write_lattice_json(path, lattice)
     elif suffix == ".obj":
-        from .record.export import write_obj
+        from warp_lattice.record.export import write_obj
 
         write_obj(path, lattice)
     elif suffix == ".3dm":
         _require("--out .3dm", ("rhino3dm",), "rhino")
-        from .record.rhino import write_3dm
+        from warp_lattice.record.rhino import write_3dm
 
         write_3dm(path, lattice)
     else:
-        from .record.usd import write_lattice_usd
+        from warp_lattice.record.usd import write_lattice_usd
 
         write_lattice_usd(path, lattice)
 
 
 def _print_analysis(analysis: dict, out, figures, extra=()) -> None:
-    from .analysis.summary import summary_table_rows
-    from .progress import print_summary
+    from warp_lattice.analysis.summary import summary_table_rows
+    from warp_lattice.progress import print_summary
 
     rows = list(summary_table_rows(analysis)) + list(extra)
     rows += [(label, str(p)) for label, p in (("analysis", out), ("figures", figures)) if p]
@@ -833,7 +840,7 @@ def _print_analysis(analysis: dict, out, figures, extra=()) -> None:
 
 
 def _solidify(args) -> int:
-    from .solid.command import run_solidify
+    from warp_lattice.solid.command import run_solidify
 
     return run_solidify(args)
 
@@ -841,7 +848,7 @@ def _solidify(args) -> int:
 def _experiment(args) -> int:
     _require("experiment", ("scipy", "matplotlib") if args.report_only else ("distributed", "scipy", "matplotlib"),
              "analysis,experiment")
-    from .experiment.command import run_command
+    from warp_lattice.experiment.command import run_command
 
     return run_command(args)
 

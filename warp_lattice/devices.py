@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import sys
 
-from .errors import DeviceError
+from warp_lattice.errors import DeviceError
 
 
 def resolve_device(name: str | None):

@@ -21,8 +21,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
-from .lattice import Lattice
-from .record.usd import deviation_colors
+from warp_lattice.lattice import Lattice
+from warp_lattice.record.usd import deviation_colors
 
 DEVIATION_SPAN = 0.1
 """Relative length deviation drawn in full blue / red (the default of ``deviation_colors``)."""

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .envelope import Envelope
+from warp_lattice.scene.envelope import Envelope
 
 
 @dataclass(frozen=True)

@@ -201,7 +201,7 @@ def bracing_line(b: dict) -> str:
     if b["over_band"]:
         line += f"; {len(b['over_band'])} nodes past the valence band (no brace within it)"
     if b["mechanisms_after"]:
-        from .bracing import REASONS
+        from warp_lattice.analysis.bracing import REASONS
 
         why = REASONS.get(b.get("unbraced_reason") or "", "no candidate removes them")
         line += f"; {b['mechanisms_after']} mechanisms left: {why} (candidates within {b['radius']:g} mean lengths)"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..lattice import Lattice
+from warp_lattice.lattice import Lattice
 
 
 def basic_measurements(lattice: Lattice) -> dict:

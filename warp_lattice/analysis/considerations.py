@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..envelope import Envelope
-from ..lattice import Lattice
+from warp_lattice.lattice import Lattice
+from warp_lattice.scene.envelope import Envelope
 
 PAIR_CHUNK = 20000
 """Struts per chunk of the near-crossing search (bounds its memory)."""

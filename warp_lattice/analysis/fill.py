@@ -13,7 +13,7 @@ Every length is measured in s, the lattice's mean strut length (the node spacing
   an end's depth inside cannot leave);
 - ``on_surface``: share of nodes within ``SURFACE_BAND`` s of the surface.
 
-:func:`fill_verdict` compares them with the thresholds of :class:`~warp_lattice.params.FillParams`.
+:func:`fill_verdict` compares them with the thresholds of :class:`~warp_lattice.scene.params.FillParams`.
 """
 
 from __future__ import annotations
@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..envelope import Envelope
-from ..lattice import Lattice
-from .considerations import sample_surface
+from warp_lattice.analysis.considerations import sample_surface
+from warp_lattice.lattice import Lattice
+from warp_lattice.scene.envelope import Envelope
 
 OUTSIDE_TOLERANCE = 0.01
 """Depth outside the surface (in s) below which a node or strut point counts as on it (float32 positions)."""
@@ -165,7 +165,7 @@ class FillMeter:
 
 def fill_verdict(fill: dict, params) -> list[str]:
     """The reasons (one short phrase each) why ``fill`` fails the thresholds of ``params`` (a
-    :class:`~warp_lattice.params.FillParams`); empty when it passes."""
+    :class:`~warp_lattice.scene.params.FillParams`); empty when it passes."""
     if not fill.get("available"):
         return []
     why = []

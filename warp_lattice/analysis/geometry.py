@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..lattice import Lattice
+from warp_lattice.lattice import Lattice
 
 
 def length_histogram(lengths: np.ndarray, bins: int = 20) -> dict:

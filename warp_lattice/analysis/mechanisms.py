@@ -40,8 +40,8 @@ import scipy.linalg
 import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, eigsh, lobpcg, splu
 
-from ..lattice import Lattice
-from .rigidity import rigidity_matrix, trivial_motions
+from warp_lattice.analysis.rigidity import rigidity_matrix, trivial_motions
+from warp_lattice.lattice import Lattice
 
 DENSE_MAX_NODES = 400
 ZERO_TOL = 1e-8

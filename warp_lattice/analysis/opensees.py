@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..lattice import Lattice
-from .truss import solve_pin_jointed, truss_model
+from warp_lattice.analysis.truss import solve_pin_jointed, truss_model
+from warp_lattice.lattice import Lattice
 
 SCRIPT = '''"""OpenSees model of a warp_lattice truss: {title}.
 
@@ -133,7 +133,7 @@ def opensees_script(model: dict, title: str = "", name: str = "model.py") -> str
 
 def write_opensees(folder: str | Path, lattice: Lattice, title: str = "", **truss) -> Path:
     """``folder/model.py``: the OpenSees script of ``lattice``'s truss (``truss``: :func:`truss_model`'s options)."""
-    from ..record.files import atomic_write_text
+    from warp_lattice.files import atomic_write_text
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

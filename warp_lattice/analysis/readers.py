@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..envelope import Envelope, load_envelope
-from ..errors import EnvelopeError, LatticeError
-from ..lattice import Lattice
+from warp_lattice.errors import EnvelopeError, LatticeError
+from warp_lattice.lattice import Lattice
+from warp_lattice.scene.envelope import Envelope, load_envelope
 
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 STATES_PATH = "/Lattice/States"
@@ -74,7 +74,7 @@ def load_lattice(path: str | Path, *, state: str | None = None, time: float | No
     if not path.exists():
         raise LatticeReadError(f"lattice file {str(path)!r} does not exist")
     if not path.is_dir():  # a FIFO or a device would block the reader: refused by type, before it is opened
-        from ..record.files import check_input
+        from warp_lattice.files import check_input
 
         check_input(path, "lattice file", LatticeReadError, MAX_INPUT_BYTES, empty_ok=True)
     suffix = path.suffix.lower()
@@ -143,7 +143,7 @@ def read_json(path: str | Path) -> LoadedLattice:
     """``{"positions": [[x, y, z], ...], "edges": [[i, j], ...]}``, optional ``"envelope"``.
 
     ``"envelope"`` is a mesh path, relative to the JSON file's folder, loaded with
-    :func:`~warp_lattice.envelope.load_envelope`; an optional ``"l0"`` (number) is passed on.
+    :func:`~warp_lattice.scene.envelope.load_envelope`; an optional ``"l0"`` (number) is passed on.
     """
     path = Path(path)
     src = repr(str(path))
@@ -204,7 +204,7 @@ def read_csv_pair(path: str | Path) -> LoadedLattice:
     for p in (nodes_path, edges_path):
         if not os.path.lexists(p):
             raise LatticeReadError(f"{str(p)!r} does not exist (a CSV lattice needs nodes.csv and edges.csv)")
-        from ..record.files import check_input
+        from warp_lattice.files import check_input
 
         check_input(p, "lattice file", LatticeReadError, MAX_INPUT_BYTES, empty_ok=True)
     nodes = _load_table(nodes_path, 4)

@@ -42,7 +42,7 @@ import scipy.linalg
 import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, eigsh, splu
 
-from ..lattice import Lattice
+from warp_lattice.lattice import Lattice
 
 SVD_MAX_NODES = 300
 DENSE_MAX_NODES = 1500
@@ -173,7 +173,7 @@ def rigidity_analysis(
     elif method == "gram":
         rank, small_nz, large_z, smax = _gram(r, gram_rtol)
     elif method == "lobpcg":
-        from .mechanisms import find_mechanisms
+        from warp_lattice.analysis.mechanisms import find_mechanisms
 
         m = find_mechanisms(lattice, method="lobpcg")
         rank, exact, smax = m.rank(n), m.exact, float(np.sqrt(m.lambda_max))

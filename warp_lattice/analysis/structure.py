@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ..kernels import gravity as gk
-from ..lattice import Lattice
+from warp_lattice.kernels import gravity as gk
+from warp_lattice.lattice import Lattice
 
 DEFAULT_GRAVITY_RATIO = 1e-4
 """Default gravity step per iteration, as a fraction of the mean strut length."""
@@ -35,7 +35,7 @@ DEFAULT_STIFFNESS = 1.0 / 12.0
 
 def _device(device):
     if device is None or isinstance(device, str):
-        from ..devices import resolve_device
+        from warp_lattice.devices import resolve_device
 
         return resolve_device(device)
     return device

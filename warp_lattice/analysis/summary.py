@@ -7,12 +7,12 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..lattice import Lattice
-from .considerations import considerations
-from .fill import fill_measurements
-from .geometry import geometry_measurements
-from .rigidity import rigidity_analysis
-from .topology import topology_measurements
+from warp_lattice.analysis.considerations import considerations
+from warp_lattice.analysis.fill import fill_measurements
+from warp_lattice.analysis.geometry import geometry_measurements
+from warp_lattice.analysis.rigidity import rigidity_analysis
+from warp_lattice.analysis.topology import topology_measurements
+from warp_lattice.lattice import Lattice
 
 
 def jsonable(obj):

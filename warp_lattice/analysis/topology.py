@@ -6,7 +6,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..lattice import Lattice
+from warp_lattice.lattice import Lattice
 
 
 def valence_histogram(lattice: Lattice) -> np.ndarray:

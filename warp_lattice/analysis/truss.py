@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..lattice import Lattice
+from warp_lattice.lattice import Lattice
 
 STEEL_E = 210e9
 """Young's modulus of structural steel, Pa."""

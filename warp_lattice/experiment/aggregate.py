@@ -11,8 +11,8 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
-from .record import STATES
-from .store import write_json_atomic
+from warp_lattice.experiment.record import STATES
+from warp_lattice.experiment.store import write_json_atomic
 
 MAX_VALENCE_COLUMN = 12
 """Valence histogram columns ``valence_0`` .. ``valence_12`` (more where a lattice has more)."""

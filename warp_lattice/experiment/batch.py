@@ -1,6 +1,6 @@
 """The pluggable step "simulate a batch of tasks".
 
-A batch function takes ``(tasks, device)`` and returns one :class:`~warp_lattice.simulate.Result`
+A batch function takes ``(tasks, device)`` and returns one :class:`~warp_lattice.engine.simulate.Result`
 per task, in the same order. It runs on a Dask worker, so it must be importable there by name
 (a module-level function). Two are built in: ``worlds`` (the default, :func:`simulate_worlds`: the
 whole batch as many worlds stepped by the same launches) and ``each`` (:func:`simulate_each`: one
@@ -13,23 +13,24 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Sequence
 
-from ..errors import ParamError
-from ..simulate import Result, simulate
-from .tasks import Task
+from warp_lattice.engine.simulate import Result, simulate
+from warp_lattice.errors import ParamError
+from warp_lattice.experiment.tasks import Task
 
 BatchFn = Callable[[Sequence[Task], str], Sequence[Result]]
 """``batch_fn(tasks, device) -> [Result, ...]``, one per task, same order."""
 
 
 def simulate_each(tasks: Sequence[Task], device: str) -> list[Result]:
-    """:func:`~warp_lattice.simulate.simulate` once per task, in turn."""
+    """:func:`~warp_lattice.engine.simulate.simulate` once per task, in turn."""
     return [simulate(task.build_scene(), device) for task in tasks]
 
 
 def simulate_worlds(tasks: Sequence[Task], device: str) -> list[Result]:
-    """The default batch function: every task a world of one :func:`~warp_lattice.simulate_batch.simulate_batch`;
-    tasks whose parameters a batch cannot share (see :func:`~warp_lattice.simulate_batch.batchable`) run one by one."""
-    from ..simulate_batch import batchable, simulate_batch
+    """The default batch function: every task a world of one
+    :func:`~warp_lattice.engine.simulate_batch.simulate_batch`; tasks whose parameters a batch cannot share (see
+    :func:`~warp_lattice.engine.simulate_batch.batchable`) run one by one."""
+    from warp_lattice.engine.simulate_batch import batchable, simulate_batch
 
     scenes = [task.build_scene() for task in tasks]
     if not batchable(scenes):

@@ -20,7 +20,7 @@ from __future__ import annotations
 import logging
 import os
 
-from ..errors import DeviceError, ParamError
+from warp_lattice.errors import DeviceError, ParamError
 
 THREADS_PER_WORKER = 1
 """Threads of each local worker: one task (one batch of simulations) at a time."""
@@ -55,7 +55,7 @@ def local_devices(device: str, workers: int | None) -> list[str]:
         if n < 1:
             raise DeviceError(f"--workers must be at least 1 (got {n})")
         return ["cpu"] * n
-    from ..devices import resolve_device
+    from warp_lattice.devices import resolve_device
 
     resolve_device(device)  # a clear error where it does not exist
     if device == "cuda":

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import OutputError
+from warp_lattice.errors import OutputError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -36,11 +36,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_command(args) -> int:
     """Exit status: 0 every run converged, 1 some did not or failed, 2 bad input (raised), 130 interrupted."""
-    from .counts import parse_counts, parse_seeds
-    from .outputs import write_outputs
-    from .runner import run_experiment
-    from .store import ResultsStore
-    from .tasks import ExperimentConfig
+    from warp_lattice.experiment.counts import parse_counts, parse_seeds
+    from warp_lattice.experiment.outputs import write_outputs
+    from warp_lattice.experiment.runner import run_experiment
+    from warp_lattice.experiment.store import ResultsStore
+    from warp_lattice.experiment.tasks import ExperimentConfig
 
     if args.report_only:
         store = ResultsStore(args.out)
@@ -49,7 +49,7 @@ def run_command(args) -> int:
             raise OutputError(f"{str(args.out)!r} holds no experiment (no experiment.json)")
         write_outputs(store, manifest["fingerprint"], device=args.device, progress=print)
         return 0
-    from ..params import parse_assignments
+    from warp_lattice.scene.params import parse_assignments
 
     overrides: dict[str, dict] = parse_assignments(args.set)
     if args.every is not None:
@@ -63,7 +63,7 @@ def run_command(args) -> int:
                               truss=not args.no_truss, rigidity=not args.no_rigidity)
     config.parameters()  # bad scene or parameter values: one line now, not on a worker
     if not args.scheduler:
-        from ..devices import resolve_device
+        from warp_lattice.devices import resolve_device
 
         resolve_device(args.device)
     run = run_experiment(config, args.out, resume=args.resume, scheduler=args.scheduler, workers=args.workers,

@@ -20,7 +20,7 @@ checked), per-count comparisons are made at the counts we have.
 
 from __future__ import annotations
 
-from ..errors import ParamError
+from warp_lattice.errors import ParamError
 
 NAMED_COUNTS = (20, 27, 37, 40, 45, 48, 64, 67, 74, 96, 99, 100, 125, 180, 200, 216, 240)
 """Node counts the thesis's text names (figure 13: 20, 67, 99, 180; Appendix I.9: the rest)."""

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..analysis.population import correlation_matrix, valence_pca
-from .aggregate import log_rows, mean_rows, run_rows
-from .record import STATES
+from warp_lattice.analysis.population import correlation_matrix, valence_pca
+from warp_lattice.experiment.aggregate import log_rows, mean_rows, run_rows
+from warp_lattice.experiment.record import STATES
 
 CORRELATION_COLUMNS: tuple[tuple[str, str], ...] = (
     ("Nodes", "nodes"), ("Connections", "springs"), ("Mean Length", "mean_length"),

@@ -15,11 +15,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from ..analysis.structure import default_gravity
-from ..analysis.summary import analyze_lattice
-from ..errors import ParamError
-from ..references import reference_lattice
-from .aggregate import analysis_row
+from warp_lattice.analysis.references import reference_lattice
+from warp_lattice.analysis.structure import default_gravity
+from warp_lattice.analysis.summary import analyze_lattice
+from warp_lattice.errors import ParamError
+from warp_lattice.experiment.aggregate import analysis_row
 
 KINDS = ("fcc", "hcp", "scp")
 
@@ -27,7 +27,7 @@ KINDS = ("fcc", "hcp", "scp")
 def reference_lattices(side: float, counts: Sequence[int], fcc_layering: str | None = None
                        ) -> dict[str, dict[int, object]]:
     """``{kind: {nodes: Lattice}}`` of the references up to ``max(counts)`` nodes (see the module docstring);
-    ``fcc_layering``: FCC's orientation in the cube (:data:`~warp_lattice.references.FCC_LAYERINGS`; default
+    ``fcc_layering``: FCC's orientation in the cube (:data:`~warp_lattice.analysis.references.FCC_LAYERINGS`; default
     close-packed layers)."""
     top = max(counts)
     out: dict[str, dict[int, object]] = {}

@@ -6,8 +6,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset import Dataset
-from .plotting import REF_STYLE, STATES, figure, finish, plot_means, plot_references, plot_runs, save, x_limit
+from warp_lattice.experiment.dataset import Dataset
+from warp_lattice.experiment.plotting import (
+    REF_STYLE,
+    STATES,
+    figure,
+    finish,
+    plot_means,
+    plot_references,
+    plot_runs,
+    save,
+    x_limit,
+)
 
 
 def fig16(ds: Dataset, path: Path) -> Path:

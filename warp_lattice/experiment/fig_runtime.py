@@ -9,9 +9,9 @@ import numpy as np
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 
-from .counts import FIGURE13_COUNTS
-from .dataset import Dataset
-from .plotting import empty, figure, save
+from warp_lattice.experiment.counts import FIGURE13_COUNTS
+from warp_lattice.experiment.dataset import Dataset
+from warp_lattice.experiment.plotting import empty, figure, save
 
 
 def pick_counts(available: list[int], wanted=FIGURE13_COUNTS, k: int = 4) -> list[int]:

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.collections import LineCollection
 
-from .dataset import CORRELATION_COLUMNS, GOOD_CORRELATION, Dataset, good_counts
-from .fig_runtime import pick_counts
-from .plotting import STATES, empty, figure, finish, plot_means, plot_references, plot_runs, save
-from .record import lattice_from_record
+from warp_lattice.experiment.dataset import CORRELATION_COLUMNS, GOOD_CORRELATION, Dataset, good_counts
+from warp_lattice.experiment.fig_runtime import pick_counts
+from warp_lattice.experiment.plotting import STATES, empty, figure, finish, plot_means, plot_references, plot_runs, save
+from warp_lattice.experiment.record import lattice_from_record
 
 COMPRESSION, TENSION, NEUTRAL = "#1f4fd6", "#d62728", "#9a9a9a"
 STRAIN_TOLERANCE = 1e-9
@@ -19,7 +19,7 @@ STRAIN_TOLERANCE = 1e-9
 
 def fig26(ds: Dataset, path: Path, device: str = "cpu") -> Path:
     """Indicative members after the gravity test, front view: compression blue (thick), tension red."""
-    from ..analysis.structure import dynamic_gravity_test
+    from warp_lattice.analysis.structure import dynamic_gravity_test
 
     counts = pick_counts(ds.counts)
     fig, axes = figure(10.0, 3.2, ncols=max(len(counts), 1))
@@ -92,7 +92,7 @@ def fig31(ds, path):
 
 
 def fig32(ds: Dataset, path: Path) -> Path:
-    from .statements import THESIS_CORRELATION, THESIS_PRINTED_GOOD
+    from warp_lattice.experiment.statements import THESIS_CORRELATION, THESIS_PRINTED_GOOD
 
     fig, axes = figure(12.0, 5.4, ncols=2)
     labels = [label for label, _ in CORRELATION_COLUMNS]

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset import Dataset
-from .plotting import STATES, empty, figure, finish, plot_means, plot_references, plot_runs, save
+from warp_lattice.experiment.dataset import Dataset
+from warp_lattice.experiment.plotting import STATES, empty, figure, finish, plot_means, plot_references, plot_runs, save
 
 
 def fig21(ds: Dataset, path: Path) -> Path:

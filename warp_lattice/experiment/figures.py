@@ -6,8 +6,8 @@ import sys
 import traceback
 from pathlib import Path
 
-from . import fig_geometry, fig_runtime, fig_structure, fig_topology
-from .dataset import Dataset
+from warp_lattice.experiment import fig_geometry, fig_runtime, fig_structure, fig_topology
+from warp_lattice.experiment.dataset import Dataset
 
 FIGURES = {**fig_runtime.FIGURES, **fig_geometry.FIGURES, **fig_topology.FIGURES, **fig_structure.FIGURES}
 """File name -> drawing function ``(dataset, path) -> path``, in figure order."""

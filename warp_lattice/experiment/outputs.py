@@ -8,14 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.summary import jsonable
-from .aggregate import write_table
-from .dataset import Dataset, build_dataset
-from .engineered import packing_threshold, reference_rows
-from .figures import write_figures
-from .report import write_report
-from .statements import check_statements
-from .store import ResultsStore, write_json_atomic
+from warp_lattice.analysis.summary import jsonable
+from warp_lattice.experiment.aggregate import write_table
+from warp_lattice.experiment.dataset import Dataset, build_dataset
+from warp_lattice.experiment.engineered import packing_threshold, reference_rows
+from warp_lattice.experiment.figures import write_figures
+from warp_lattice.experiment.report import write_report
+from warp_lattice.experiment.statements import check_statements
+from warp_lattice.experiment.store import ResultsStore, write_json_atomic
 
 
 def cube_side(manifest: dict) -> float | None:

@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .dataset import Dataset
+from warp_lattice.experiment.dataset import Dataset
 
 DPI = 100
 STATE_STYLE = {

@@ -14,12 +14,12 @@ import platform
 import time
 from collections.abc import Sequence
 
-from ..analysis.summary import analyze_lattice, jsonable
-from ..lattice import Lattice
-from ..record.report import report_dict
-from ..simulate import Result
-from .batch import BatchFn
-from .tasks import SCHEMA, ExperimentConfig, Task
+from warp_lattice.analysis.summary import analyze_lattice, jsonable
+from warp_lattice.engine.simulate import Result
+from warp_lattice.experiment.batch import BatchFn
+from warp_lattice.experiment.tasks import SCHEMA, ExperimentConfig, Task
+from warp_lattice.lattice import Lattice
+from warp_lattice.record.report import report_dict
 
 STATES = ("before_compression", "after_compression")
 
@@ -65,7 +65,7 @@ def lattice_from_record(state: dict, envelope=None) -> Lattice:
 
 def execute_batch(tasks: Sequence[Task], config: ExperimentConfig, batch_fn: BatchFn, fingerprint: str) -> list[dict]:
     """Worker side: simulate ``tasks`` with ``batch_fn`` on this worker's device, return their records."""
-    from .cluster import worker_device
+    from warp_lattice.experiment.cluster import worker_device
 
     device = worker_device(config.device)
     results = list(batch_fn(list(tasks), device))

@@ -6,11 +6,11 @@ from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import statements as st
-from .counts import THESIS_COUNTS, THESIS_SEEDS
-from .dataset import Dataset
-from .figures import FIGURES
-from .statements import Verdict
+from warp_lattice.experiment import statements as st
+from warp_lattice.experiment.counts import THESIS_COUNTS, THESIS_SEEDS
+from warp_lattice.experiment.dataset import Dataset
+from warp_lattice.experiment.figures import FIGURES
+from warp_lattice.experiment.statements import Verdict
 
 CAPTIONS = {
     "fig13": "Absolute average length deviation during the runtime, single runs (the thesis: 20, 67, 99, 180 nodes).",
@@ -76,7 +76,7 @@ def _bracing_lines(recs) -> list[str]:
         if left:
             from collections import Counter
 
-            from ..bracing import REASONS
+            from warp_lattice.analysis.bracing import REASONS
 
             reasons = Counter(b.get("unbraced_reason") or "not recorded" for b in left)
             line += " (not: " + "; ".join(f"{k} run{'s' if k != 1 else ''}: {REASONS.get(r, r)}"
@@ -159,7 +159,7 @@ def verdict_table(verdicts: Sequence[Verdict]) -> list[str]:
 
 def why_lines(verdicts: Sequence[Verdict]) -> list[str]:
     """The differences by class (see :mod:`.explanations`)."""
-    from .explanations import CLASSES
+    from warp_lattice.experiment.explanations import CLASSES
 
     differs = [(k, v) for k, v in enumerate(verdicts, 1) if v.verdict == "differs"]
     lines = ["Each difference is classed: " + "; ".join(f"({c}) {t}" for c, t in CLASSES.items()) + ". The "

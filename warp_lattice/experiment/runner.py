@@ -14,11 +14,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .batch import BatchFn, load_batch_fn, make_batches, simulate_worlds
-from .cluster import local_devices, open_client
-from .record import execute_batch
-from .store import ResultsStore
-from .tasks import ExperimentConfig
+from warp_lattice.experiment.batch import BatchFn, load_batch_fn, make_batches, simulate_worlds
+from warp_lattice.experiment.cluster import local_devices, open_client
+from warp_lattice.experiment.record import execute_batch
+from warp_lattice.experiment.store import ResultsStore
+from warp_lattice.experiment.tasks import ExperimentConfig
 
 
 @dataclass
@@ -84,7 +84,7 @@ def run_experiment(
     if pending:
         _execute(config, store, fingerprint, pending, fn, batch_size, scheduler, workers, processes, client, run, say)
     if outputs:
-        from .outputs import write_outputs
+        from warp_lattice.experiment.outputs import write_outputs
 
         run.outputs = write_outputs(store, fingerprint, device=config.device, progress=say)
     run.wall_s = time.perf_counter() - t0
@@ -155,11 +155,11 @@ def _auto_batch_size(fn, pending: int, client) -> int:
 
 def warm_kernel_cache(device: str) -> None:
     """Compile the simulation and gravity-test kernels once here, so new worker processes only load them."""
-    from ..analysis.structure import dynamic_gravity_test
-    from ..references import reference_lattice
-    from ..scene import load_scene
-    from ..simulate import simulate
-    from ..simulate_batch import simulate_batch
+    from warp_lattice.analysis.references import reference_lattice
+    from warp_lattice.analysis.structure import dynamic_gravity_test
+    from warp_lattice.engine.simulate import simulate
+    from warp_lattice.engine.simulate_batch import simulate_batch
+    from warp_lattice.scene.registry import load_scene
 
     scene = load_scene("cube").replace(simulation={"nodes": 8, "max_iterations": 3})
     simulate(scene, device)

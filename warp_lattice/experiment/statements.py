@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dataset import CORRELATION_COLUMNS, GOOD_CORRELATION, Dataset, good_counts
-from .explanations import why
+from warp_lattice.experiment.dataset import CORRELATION_COLUMNS, GOOD_CORRELATION, Dataset, good_counts
+from warp_lattice.experiment.explanations import why
 
 AFTER, BEFORE = "after_compression", "before_compression"
 MIN_COUNTS = 5

@@ -20,8 +20,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from ..errors import OutputError
-from .tasks import SCHEMA, ExperimentConfig, Task
+from warp_lattice.errors import OutputError
+from warp_lattice.experiment.tasks import SCHEMA, ExperimentConfig, Task
 
 
 class ResultsStore:

@@ -11,8 +11,8 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from ..scene import Scene, load_scene
-from .counts import THESIS_COUNTS, THESIS_SEEDS
+from warp_lattice.experiment.counts import THESIS_COUNTS, THESIS_SEEDS
+from warp_lattice.scene.registry import Scene, load_scene
 
 SCHEMA = "warp_lattice.experiment/1"
 """Version tag of the run files and the manifest; a store of another schema is not resumed."""

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..lattice import Lattice
-from .files import atomic_write_text
+from warp_lattice.files import atomic_write_text
+from warp_lattice.lattice import Lattice
 
 
 def write_csv(folder: str | Path, lattice: Lattice) -> tuple[Path, Path]:
@@ -64,7 +64,7 @@ def export_all(folder: str | Path, lattice: Lattice, meters_per_unit: float = 0.
     write_obj(folder / "lattice.obj", lattice)
     paths += [folder / "lattice.json", folder / "lattice.obj"]
     if importlib.util.find_spec("rhino3dm") is not None:
-        from .rhino import write_3dm
+        from warp_lattice.record.rhino import write_3dm
 
         paths.append(write_3dm(folder / "lattice.3dm", lattice, meters_per_unit=meters_per_unit))
     return paths

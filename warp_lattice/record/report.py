@@ -6,8 +6,8 @@ import json
 import platform
 from pathlib import Path
 
-from .. import __version__
-from ..simulate import Recorder, Result
+from warp_lattice import __version__
+from warp_lattice.engine.simulate import Recorder, Result
 
 
 def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict:
@@ -71,8 +71,8 @@ class ReportRecorder(Recorder):
     def end(self, result: Result) -> None:
         """Written at the end of the run; one that fails is noted in ``failure`` (the run's other files are still
         written; the command line tries again, and says so)."""
-        from ..errors import OutputError
-        from .files import os_error_words
+        from warp_lattice.errors import OutputError
+        from warp_lattice.files import os_error_words
 
         try:
             write_json(self.path, report_dict(result, self.scene, self.extra_states))
@@ -81,7 +81,7 @@ class ReportRecorder(Recorder):
 
 
 def write_json(path: str | Path, data: dict) -> None:
-    from .files import atomic_write_text
+    from warp_lattice.files import atomic_write_text
 
     atomic_write_text(path, json.dumps(data, indent=1, default=_plain) + "\n")
 

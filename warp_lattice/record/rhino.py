@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..envelope import Envelope
-from ..lattice import Lattice
-from .files import atomic_write
+from warp_lattice.files import atomic_write
+from warp_lattice.lattice import Lattice
+from warp_lattice.scene.envelope import Envelope
 
 UNITS = {1e-6: "Microns", 1e-3: "Millimeters", 1e-2: "Centimeters", 1e-1: "Decimeters", 1.0: "Meters",
          1e3: "Kilometers", 0.0254: "Inches", 0.3048: "Feet"}
@@ -75,7 +75,7 @@ class _Model:
         return self.r.Point3d(*(float(c) * self.scale for c in p))
 
     def lattice(self, prefix: str, lattice: Lattice) -> None:
-        from .usd import deviation_colors
+        from warp_lattice.record.usd import deviation_colors
 
         nodes, struts = self.layer(f"{prefix}Nodes"), self.layer(f"{prefix}Struts")
         valence = lattice.valence()

@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import OutputError
-from ..lattice import Lattice
-from ..simulate import Recorder, Result, Snapshot
+from warp_lattice.engine.simulate import Recorder, Result, Snapshot
+from warp_lattice.errors import OutputError
+from warp_lattice.lattice import Lattice
 
 USD_SUFFIXES = (".usda", ".usdc", ".usd")
 
@@ -197,10 +197,10 @@ class LatticeStage:
 
 
 def export_layer(layer, path: str | Path) -> None:
-    """Write a USD layer to ``path`` through :func:`~warp_lattice.record.files.atomic_write` (a unique temporary
+    """Write a USD layer to ``path`` through :func:`~warp_lattice.files.atomic_write` (a unique temporary
     name beside it, then a rename): text layers are written by Python (an error is the system's one line), binary
     ones by the USD library, whose errors are cut to their cause. Raises OSError naming ``path``."""
-    from .files import atomic_write, os_error_line
+    from warp_lattice.files import atomic_write, os_error_line
 
     path = Path(path)
     if path.suffix.lower() == ".usda":
@@ -328,7 +328,7 @@ class UsdRecorder(Recorder):
         return self.frame
 
     def _clips_folder(self) -> Path:
-        from .files import name_max
+        from warp_lattice.files import name_max
 
         tail = f".{(self.run_id or 'run')[:12]}.clips"
         stem = self.path.name
@@ -337,7 +337,7 @@ class UsdRecorder(Recorder):
         return self.path.with_name(f".{stem}{tail}")
 
     def _cost(self, snapshot: Snapshot) -> float:
-        from .usd_size import sample_bytes
+        from warp_lattice.record.usd_size import sample_bytes
 
         return sample_bytes(snapshot.lattice.n_nodes, snapshot.lattice.n_edges, self.path.suffix)
 
@@ -350,7 +350,7 @@ class UsdRecorder(Recorder):
                 keep = False
                 if self.budget_hit_at is None:
                     self.budget_hit_at = snapshot.iteration
-                    from .usd_size import human
+                    from warp_lattice.record.usd_size import human
 
                     warnings.warn(f"USD {str(self.path)!r}: the {human(self.budget)} budget is reached at iteration "
                                   f"{snapshot.iteration:,} ({self.frame:,} samples); later samples are skipped, the "
@@ -449,7 +449,7 @@ class UsdRecorder(Recorder):
             self.failure["saved_iteration"] = self.saved_iteration
 
     def _note(self, exc: BaseException) -> None:
-        from .files import os_error_words
+        from warp_lattice.files import os_error_words
 
         self.failures += 1
         if self.failure is not None:

@@ -54,7 +54,7 @@ def envelope_bytes(envelope, suffix: str = ".usdc") -> float:
 def pad_travel_iterations(scene) -> int:
     """Iterations the pad needs to travel: ``count`` compressions, each down to ``depth`` of the height and back
     up, ``pad_step`` an iteration (the floor of a complete run's length)."""
-    from ..scale import run_scale
+    from warp_lattice.scene.scale import run_scale
 
     p = scene.params
     env = scene.envelope

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import RunFailure
-from ..lattice import Lattice
-from .options import SolidOptions, check_options
+from warp_lattice.errors import RunFailure
+from warp_lattice.lattice import Lattice
+from warp_lattice.solid.options import SolidOptions, check_options
 
 __all__ = ["Solid", "SolidOptions", "solidify"]
 
@@ -54,7 +54,7 @@ class Solid:
 
 def solidify(lattice: Lattice, options: SolidOptions, device="cpu") -> Solid:
     """The solid of ``lattice`` (see :class:`SolidOptions`); a skin implies clipping to the envelope."""
-    from . import boolean
+    from warp_lattice.solid import boolean
 
     options = check_options(options, lattice)
     if options.shell is not None and not options.clip:
@@ -66,12 +66,12 @@ def solidify(lattice: Lattice, options: SolidOptions, device="cpu") -> Solid:
         solid = boolean.boolean_lattice(lattice, options)
         inner = None
         if options.shell is not None:
-            from .sdf import skin_inner_surface
+            from warp_lattice.solid.sdf import skin_inner_surface
 
             inner = skin_inner_surface(lattice.envelope, options.shell, options.grid_step, device)
         solid = boolean.finish_with_envelope(solid, lattice, options, inner)
     else:
-        from .sdf import sdf_lattice
+        from warp_lattice.solid.sdf import sdf_lattice
 
         try:
             solid = boolean.to_manifold(*sdf_lattice(lattice, options, device))

@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 
-from ..errors import RunFailure
-from ..lattice import Lattice
-from .options import SolidOptions
+from warp_lattice.errors import RunFailure
+from warp_lattice.lattice import Lattice
+from warp_lattice.solid.options import SolidOptions
 
 
 def _manifold():

@@ -6,10 +6,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import SolidError
-from ..lattice import Lattice
-from .options import DEFAULT_SEGMENTS, METHODS, SolidOptions, check_options
-from .writers import SUFFIXES
+from warp_lattice.errors import SolidError
+from warp_lattice.lattice import Lattice
+from warp_lattice.solid.options import DEFAULT_SEGMENTS, METHODS, SolidOptions, check_options
+from warp_lattice.solid.writers import SUFFIXES
 
 
 def add_solid_flags(p: argparse.ArgumentParser, required: bool) -> None:
@@ -53,7 +53,7 @@ def check_before_run(args, envelope) -> None:
             if getattr(args, flag) is not None:
                 raise SolidError(f"--{flag.replace('_', '-')} is a --solid option: give --solid FILE too")
         return
-    from ..record.files import check_writable
+    from warp_lattice.files import check_writable
 
     check_writable(args.solid, SUFFIXES)
     if args.strut_radius is None:
@@ -62,8 +62,8 @@ def check_before_run(args, envelope) -> None:
 
 
 def _envelope(spec: str):
-    from ..envelope import load_envelope
-    from ..scene import MESH_SUFFIXES, load_scene
+    from warp_lattice.scene.envelope import load_envelope
+    from warp_lattice.scene.registry import MESH_SUFFIXES, load_scene
 
     if Path(spec).suffix.lower() in MESH_SUFFIXES + (".3dm",):
         return load_envelope(spec)
@@ -82,8 +82,8 @@ def _meters_per_unit(path: Path) -> float:
 
 def write_solid(path: Path, lattice: Lattice, options: SolidOptions, device="cpu", meters_per_unit=0.001):
     """Build the solid and write it; returns the :class:`~warp_lattice.solid.Solid`."""
-    from . import solidify
-    from .writers import write_mesh
+    from warp_lattice.solid import solidify
+    from warp_lattice.solid.writers import write_mesh
 
     solid = solidify(lattice, options, device)
     write_mesh(path, solid.vertices, solid.faces, meters_per_unit)
@@ -101,10 +101,10 @@ def describe(solid, path: Path) -> list[tuple[str, str]]:
 
 
 def run_solidify(args) -> int:
-    from ..analysis.readers import load_lattice
-    from ..devices import resolve_device
-    from ..progress import print_summary
-    from ..record.files import check_writable
+    from warp_lattice.analysis.readers import load_lattice
+    from warp_lattice.devices import resolve_device
+    from warp_lattice.files import check_writable
+    from warp_lattice.progress import print_summary
 
     check_writable(args.out, SUFFIXES)
     options = options_from(args)
@@ -118,8 +118,8 @@ def run_solidify(args) -> int:
     try:
         solid = write_solid(args.out, lattice, options, args.device, _meters_per_unit(args.lattice))
     except OSError as exc:
-        from ..errors import OutputError
-        from ..record.files import os_error_words
+        from warp_lattice.errors import OutputError
+        from warp_lattice.files import os_error_words
 
         raise OutputError(f"solid {str(args.out)!r} could not be written: {os_error_words(exc)}") from None
     rows = [("lattice", f"{args.lattice} ({lattice.n_nodes:,} nodes, {lattice.n_edges:,} struts)")]

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SolidError
-from ..lattice import Lattice
+from warp_lattice.errors import SolidError
+from warp_lattice.lattice import Lattice
 
 METHODS = ("boolean", "sdf")
 """``boolean`` (the default) is the faster and the smaller on the CPU at every size measured (README, "Printable

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..envelope import Envelope
-from ..errors import SolidError
-from ..lattice import Lattice
-from .options import SolidOptions
+from warp_lattice.errors import SolidError
+from warp_lattice.lattice import Lattice
+from warp_lattice.scene.envelope import Envelope
+from warp_lattice.solid.options import SolidOptions
 
 CAP_STEPS = 16.0
 """The field is exact within this many grid steps of the surface (and capped there)."""
@@ -89,7 +89,7 @@ class LatticeField(_Field):
         self.shell = float(options.shell or 0.0)
 
     def __call__(self, points):
-        from ..kernels import sdf
+        from warp_lattice.kernels import sdf
 
         wp = self.wp
         out = wp.empty(points.shape[0], dtype=wp.float32, device=self.device)
@@ -109,7 +109,7 @@ class InsetField(_Field):
         self.thickness = float(thickness)
 
     def __call__(self, points):
-        from ..kernels import sdf
+        from warp_lattice.kernels import sdf
 
         out = self.wp.empty(points.shape[0], dtype=self.wp.float32, device=self.device)
         self.wp.launch(sdf.envelope_inset, points.shape[0], inputs=[points, self.mesh.id, self.reach, self.thickness],

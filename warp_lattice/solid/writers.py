@@ -1,6 +1,6 @@
 """Write a solid's triangle mesh: binary STL, OBJ and glTF binary through trimesh, 3MF as its core XML in a zip.
 
-Every file goes through the atomic writer (:func:`~warp_lattice.record.files.atomic_write`): a failed write leaves
+Every file goes through the atomic writer (:func:`~warp_lattice.files.atomic_write`): a failed write leaves
 the previous file as it was.
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..record.files import atomic_write_bytes
+from warp_lattice.files import atomic_write_bytes
 
 SUFFIXES = (".stl", ".obj", ".glb", ".3mf")
 

@@ -1,6 +1,6 @@
 """The run's side of the live view: a latest-value slot the loop writes at its own pace, pause, resume and stop.
 
-:class:`LiveFeed` is handed to :func:`~warp_lattice.simulate.simulate` as ``watch`` (and as a recorder, for the
+:class:`LiveFeed` is handed to :func:`~warp_lattice.engine.simulate.simulate` as ``watch`` (and as a recorder, for the
 envelope at the start and the final lattice at the end). Between iterations the loop asks :meth:`LiveFeed.due`
 (a clock read); when it is due, :meth:`LiveFeed.tick` copies the positions (and the struts, when their cost fits)
 into the slot, replacing what the server has not taken yet: the loop never waits for the browser. What the
@@ -21,8 +21,8 @@ import signal
 import threading
 import time
 
-from ..simulate import Recorder
-from .frames import Frame
+from warp_lattice.engine.simulate import Recorder
+from warp_lattice.view.frames import Frame
 
 RATE = 10.0
 """Hand-overs a second at most."""
@@ -105,7 +105,7 @@ class LiveFeed(Recorder):
                 self._edges, self._edges_iteration = springs(), iteration
                 self._edge_cost = self.clock() - t
                 self.struts_handed += 1
-            from ..progress import phase_label
+            from warp_lattice.progress import phase_label
 
             info = {"phase": phase_label(controller), "iteration": iteration, "l0": l0,
                     "valence": (stats.min_valence, stats.max_valence), "max_speed": stats.max_speed,

@@ -75,7 +75,7 @@ the exact colour."""
 
 
 def _palette() -> np.ndarray:
-    from ..record.usd import deviation_colors
+    from warp_lattice.record.usd import deviation_colors
 
     r = np.linspace(-1.0, 1.0, PALETTE_LEVELS)  # lengths 1 + r (mean 1) at span 1: relative deviations r
     return (np.clip(deviation_colors(1.0 + r, span=1.0), 0.0, 1.0) * 255 + 0.5).astype(np.uint8)

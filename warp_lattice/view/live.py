@@ -12,8 +12,8 @@ from __future__ import annotations
 import threading
 import time
 
-from .feed import LiveFeed
-from .server import LatticeView
+from warp_lattice.view.feed import LiveFeed
+from warp_lattice.view.server import LatticeView
 
 DUTY = 0.08
 """The share of the time the server thread may spend drawing (it waits after a dear frame): on a machine of few

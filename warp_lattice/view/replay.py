@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.readers import USD_SUFFIXES, LatticeReadError, checked_lattice, load_lattice
-from .frames import Frame
-from .server import LatticeView
+from warp_lattice.analysis.readers import USD_SUFFIXES, LatticeReadError, checked_lattice, load_lattice
+from warp_lattice.view.frames import Frame
+from warp_lattice.view.server import LatticeView
 
 TIMELINE = "timeline"
 

@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from ..errors import LatticeError
-from .frames import (
+from warp_lattice.errors import LatticeError
+from warp_lattice.view.frames import (
     NODE_BUDGET,
     STRUT_BUDGET,
     Frame,

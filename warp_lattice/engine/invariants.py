@@ -9,7 +9,7 @@
    (:meth:`InvariantChecker.springs`; the spring buffer regrows on overflow, so this holds by
    construction and is counted, not assumed).
 
-A failed check 1 or 2 stops the run: :func:`~warp_lattice.simulate.simulate` keeps the last good
+A failed check 1 or 2 stops the run: :func:`~warp_lattice.engine.simulate.simulate` keeps the last good
 sample as the final state, does not overwrite the last good checkpoint, and raises
 :class:`~warp_lattice.errors.InvariantError` saying what, where and when.
 """
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from .kernels import invariants as k
+from warp_lattice.kernels import invariants as k
 
 ESCAPE_TOLERANCE = 1e-5
 """A node may lie outside the envelope (or above the pad) by this fraction of max(L, bounding-box diagonal): 0.017 in
@@ -66,7 +66,7 @@ class InvariantCounts:
 
 
 class InvariantChecker:
-    """Checks a :class:`~warp_lattice.state.LatticeState` against its envelope (scene units; L the scale; the
+    """Checks a :class:`~warp_lattice.engine.state.LatticeState` against its envelope (scene units; L the scale; the
     escape tolerance is ``tolerance`` x max(L, the bounding box's diagonal))."""
 
     def __init__(self, state, envelope, L: float, winding_accuracy: float = 2.0,

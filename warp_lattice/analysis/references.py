@@ -55,9 +55,9 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .envelope import primitive_envelope
-from .errors import CapacityError, ParamError
-from .lattice import Lattice
+from warp_lattice.errors import CapacityError, ParamError
+from warp_lattice.lattice import Lattice
+from warp_lattice.scene.envelope import primitive_envelope
 
 MAX_REFERENCE_NODES = 20_000_000
 """Nodes a reference lattice may have: it is built on the host (positions, a k-d tree, ~6 struts a node:

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .envelope import Envelope
-from .params import CompressionParams
+from warp_lattice.scene.envelope import Envelope
+from warp_lattice.scene.params import CompressionParams
 
 MODES = ("auto", "pad", "contract")
 COLUMNS = 64
@@ -63,7 +63,7 @@ def overhang(envelope: Envelope, height: float, columns: int = COLUMNS, device="
     """
     import warp as wp
 
-    from .kernels import compression
+    from warp_lattice.kernels import compression
 
     if envelope.convex:
         return ""
@@ -112,7 +112,7 @@ def plan_press(envelope: Envelope, params: CompressionParams, interior_depths: n
     if mode == "pad":
         return Press("pad", reason, ceiling, pad_bottom, ceiling)
     if interior_depths is None or len(interior_depths) == 0:
-        from .analysis.fill import interior_samples
+        from warp_lattice.analysis.fill import interior_samples
 
         interior_depths = -envelope.signed_distance(interior_samples(envelope, 8000, 1, device), device)
     inset = float(np.quantile(np.asarray(interior_depths), 1.0 - params.depth))

@@ -1,10 +1,10 @@
 """The host loop: validation -> initial state (or a checkpoint) -> iterations -> controller -> recorders -> Result.
 
 Reliability (see README "Troubleshooting"): inputs are checked before any kernel runs
-(:func:`~warp_lattice.validate.preflight`); runtime invariants every ``checks.every`` iterations
-(:mod:`warp_lattice.invariants`); SIGINT/SIGTERM finish the iteration and stop cleanly
-(:mod:`warp_lattice.interrupts`); checkpoints hold the full state and resume bit-identically on
-the CPU (:mod:`warp_lattice.checkpoint`).
+(:func:`~warp_lattice.scene.validate.preflight`); runtime invariants every ``checks.every`` iterations
+(:mod:`warp_lattice.engine.invariants`); SIGINT/SIGTERM finish the iteration and stop cleanly
+(:mod:`warp_lattice.engine.interrupts`); checkpoints hold the full state and resume bit-identically on
+the CPU (:mod:`warp_lattice.engine.checkpoint`).
 """
 
 from __future__ import annotations
@@ -17,23 +17,23 @@ from pathlib import Path
 
 import numpy as np
 
-from . import checkpoint as ck
-from .analysis.basic import basic_measurements
-from .analysis.fill import FillMeter, fill_verdict
-from .compression import Press, plan_press
-from .control import DeviceControl
-from .controller import Controller, Phase
-from .draws import stream_key
-from .errors import InvariantError
-from .interrupts import StopOnSignals
-from .invariants import InvariantChecker, Violation
-from .iteration import StepConstants, sample_inside
-from .lattice import Lattice
-from .scale import Scale, run_scale
-from .scene import Scene
-from .state import LatticeState
-from .stepper import Stepper
-from .validate import preflight
+from warp_lattice.analysis.basic import basic_measurements
+from warp_lattice.analysis.fill import FillMeter, fill_verdict
+from warp_lattice.engine import checkpoint as ck
+from warp_lattice.engine.compression import Press, plan_press
+from warp_lattice.engine.control import DeviceControl
+from warp_lattice.engine.controller import Controller, Phase
+from warp_lattice.engine.draws import stream_key
+from warp_lattice.engine.interrupts import StopOnSignals
+from warp_lattice.engine.invariants import InvariantChecker, Violation
+from warp_lattice.engine.iteration import StepConstants, sample_inside
+from warp_lattice.engine.state import LatticeState
+from warp_lattice.engine.stepper import Stepper
+from warp_lattice.errors import InvariantError
+from warp_lattice.lattice import Lattice
+from warp_lattice.scene.registry import Scene
+from warp_lattice.scene.scale import Scale, run_scale
+from warp_lattice.scene.validate import preflight
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ class Checks:
 
 @dataclass(frozen=True)
 class CheckpointPolicy:
-    """Where and when :func:`simulate` writes checkpoints (see :mod:`warp_lattice.checkpoint`)."""
+    """Where and when :func:`simulate` writes checkpoints (see :mod:`warp_lattice.engine.checkpoint`)."""
 
     path: str | Path
     every: int = 0
@@ -121,7 +121,7 @@ class Result:
     checkpoint_iteration: int = 0
     """...and its iteration."""
     invariants: dict = field(default_factory=dict)
-    """Runtime checks done and what they found (see :class:`~warp_lattice.invariants.InvariantCounts`)."""
+    """Runtime checks done and what they found (see :class:`~warp_lattice.engine.invariants.InvariantCounts`)."""
     fault: dict | None = None
     """The failed invariant that stopped the run (then :func:`simulate` raises InvariantError)."""
     fill: dict[str, dict] = field(default_factory=dict)
@@ -136,8 +136,8 @@ class Result:
     """Outputs of the loop itself (the checkpoint) that could not be written: {path, error, iteration, kept}."""
     bracing: dict | None = None
     """The mechanisms of the final lattice and the struts that braced them (``Bracing.as_dict`` of
-    :mod:`warp_lattice.bracing`; with ``structure.brace = false`` only the check); None when the run did not finish
-    its last compression."""
+    :mod:`warp_lattice.analysis.bracing`; with ``structure.brace = false`` only the check); None when the run did not
+    finish its last compression."""
     braced: Snapshot | None = None
     """The final lattice with its bracing struts (None without bracing): the rigid frame the run ends with."""
 
@@ -388,7 +388,7 @@ def _checkpoint(run: _Run, recorders: Sequence[Recorder], policy: CheckpointPoli
     try:
         run.save(policy, it, mean_valence, wall, reason)
     except OSError as exc:
-        from .record.files import os_error_words
+        from warp_lattice.files import os_error_words
 
         failed = run.result.write_failures.get("checkpoint")
         kept = (f"{run.result.checkpoint!r} holds iteration {run.result.checkpoint_iteration:,}"
@@ -405,8 +405,8 @@ def _checkpoint(run: _Run, recorders: Sequence[Recorder], policy: CheckpointPoli
 
 
 def brace_final(scene: Scene, last: Snapshot, device: str) -> tuple[dict, Snapshot | None]:
-    """The report's ``bracing`` and the braced final lattice (:func:`~warp_lattice.bracing.brace_state`)."""
-    from .bracing import brace_state
+    """The report's ``bracing`` and the braced final lattice (:func:`~warp_lattice.analysis.bracing.brace_state`)."""
+    from warp_lattice.analysis.bracing import brace_state
 
     bracing, lattice = brace_state(last.lattice, scene.params, device)
     return bracing, (None if lattice is None else dataclasses.replace(last, phase="braced", lattice=lattice))

@@ -1,4 +1,4 @@
-"""What the iteration is made of, beside the stepper (:mod:`warp_lattice.stepper`): its constants and statistics,
+"""What the iteration is made of, beside the stepper (:mod:`warp_lattice.engine.stepper`): its constants and statistics,
 the rules for the hash grid, the force sums' fixed point, the Verlet list's validity and the boundary queue, the slot
 sort, and the sampling of initial positions inside the envelope."""
 
@@ -10,12 +10,12 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from .envelope import Envelope
-from .errors import EnvelopeError
-from .kernels import boundary, reorder
-from .state import (
+from warp_lattice.engine.state import (
     LatticeState,
 )
+from warp_lattice.errors import EnvelopeError
+from warp_lattice.kernels import boundary, reorder
+from warp_lattice.scene.envelope import Envelope
 
 FEATURE_EPS = 1e-3
 """Barycentric weight under which the closest point counts as near an edge or a vertex (the winding number decides
@@ -58,7 +58,7 @@ class StepConstants:
 
     @classmethod
     def of(cls, sim, spacing: float) -> StepConstants:
-        """The constants of a run's :class:`~warp_lattice.params.SimulationParams` at node ``spacing``."""
+        """The constants of a run's :class:`~warp_lattice.scene.params.SimulationParams` at node ``spacing``."""
         return cls(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence, sim.winding_accuracy, spacing,
                    sim.sign_mode, sim.strut_tolerance if sim.struts_inside else -1.0,
                    1.0 if sim.spring_positions == "temporary" else 0.0)

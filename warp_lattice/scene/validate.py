@@ -1,22 +1,32 @@
 """The validation layer: everything about a run's inputs is checked here, before any kernel runs.
 
-:func:`preflight` is called by :func:`~warp_lattice.simulate.simulate` (and by the CLI, after its
-output-path checks): the device exists, the envelope is valid (:mod:`warp_lattice.envelope`; the
-parameters were validated when the scene was built, :mod:`warp_lattice.params`), float32 can
+:func:`preflight` is called by :func:`~warp_lattice.engine.simulate.simulate` (and by the CLI, after its
+output-path checks): the device exists, the envelope is valid (:mod:`warp_lattice.scene.envelope`; the
+parameters were validated when the scene was built, :mod:`warp_lattice.scene.params`), float32 can
 resolve the equilibrium speed where the envelope lies, and the run fits in memory
-(:mod:`warp_lattice.memory`). Each problem is one :class:`~warp_lattice.errors.LatticeError` line.
+(:mod:`warp_lattice.scene.memory`). Each problem is one :class:`~warp_lattice.errors.LatticeError` line.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .devices import resolve_device
-from .envelope import FLOAT32_EPS
-from .errors import EnvelopeError, ParamError
-from .memory import check_memory
-from .scale import run_scale
-from .state import check_node_count
+from warp_lattice.devices import resolve_device
+from warp_lattice.errors import CapacityError, EnvelopeError, ParamError
+from warp_lattice.scene.envelope import FLOAT32_EPS
+from warp_lattice.scene.memory import check_memory
+from warp_lattice.scene.scale import run_scale
+
+MAX_NODES = 2**27
+"""Most nodes of one state (134,217,728): the device counters (spring count, valence sum) are int32, and stay
+exact below a mean valence of 16 at this N."""
+
+
+def check_node_count(n: int) -> None:
+    """Raise :class:`CapacityError` (one line) when ``n`` nodes exceed :data:`MAX_NODES`."""
+    if n > MAX_NODES:
+        raise CapacityError(f"{n:,} nodes exceed the {MAX_NODES:,} one lattice can hold (its device counters are "
+                            "int32); split the envelope or use fewer nodes")
 
 
 def preflight(scene, device):

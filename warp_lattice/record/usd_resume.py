@@ -19,7 +19,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-from .record.usd import UsdRecorder
+from warp_lattice.record.usd import UsdRecorder
 
 _TIME_SAMPLED_PRIMS = ("/Lattice", "/Lattice/Nodes", "/Lattice/Struts")
 
@@ -64,7 +64,7 @@ class AppendingUsdRecorder(UsdRecorder):
         try:
             stage = Usd.Stage.Open(str(self.path))
         except Exception as exc:  # pxr raises Tf errors of its own kinds
-            from .record.files import os_error_line
+            from warp_lattice.files import os_error_line
 
             warnings.warn(f"cannot continue {str(self.path)!r} ({os_error_line(exc)}); it is rewritten from "
                           f"iteration {self.resume_iteration} on", stacklevel=3)

@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .analysis.mechanisms import find_mechanisms
-from .lattice import Lattice
+from warp_lattice.analysis.mechanisms import find_mechanisms
+from warp_lattice.lattice import Lattice
 
 REASONS = {
     "all_joined": "every pair of its moving nodes within reach is a strut already: a frame flat or straight there "
@@ -120,7 +120,7 @@ def brace(lattice: Lattice, *, valence_max: int = 12, radius: float = RADIUS, ma
 def brace_state(lattice: Lattice, params, device: str = "cpu") -> tuple[dict, Lattice | None]:
     """A run's final lattice braced as ``params.structure`` says: (the report's ``bracing``, the braced lattice), or
     with ``brace = false`` (the mechanisms counted, None)."""
-    from .analysis.basic import basic_measurements
+    from warp_lattice.analysis.basic import basic_measurements
 
     st = params.structure
     if not st.brace:

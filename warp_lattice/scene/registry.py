@@ -6,9 +6,9 @@ import functools
 from dataclasses import dataclass
 from pathlib import Path
 
-from .envelope import Envelope, load_envelope, primitive_envelope
-from .errors import ParamError
-from .params import Params, _suggest, load_toml, params_from_dict
+from warp_lattice.errors import ParamError
+from warp_lattice.scene.envelope import Envelope, load_envelope, primitive_envelope
+from warp_lattice.scene.params import Params, _suggest, load_toml, params_from_dict
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf", ".3mf", ".dae", ".3dm")
 """File suffixes taken for a mesh given where a scene was expected (a one-line error says where it goes)."""

@@ -21,9 +21,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import warp as wp
 
-from .envelope import Envelope
-from .errors import CapacityError, ParamError
-from .iteration import (
+from warp_lattice.engine.iteration import (
     BOUNDARY_ROUNDS,
     FEATURE_EPS,
     REDUCE_THREADS,
@@ -38,8 +36,10 @@ from .iteration import (
     slot_grid_dims,
     strut_test,
 )
-from .kernels import boundary, forces, integrate, reduce, reorder, rows, springs, struts
-from .state import MOTION_SLOTS, LatticeState
+from warp_lattice.engine.state import MOTION_SLOTS, LatticeState
+from warp_lattice.errors import CapacityError, ParamError
+from warp_lattice.kernels import boundary, forces, integrate, reduce, reorder, rows, springs, struts
+from warp_lattice.scene.envelope import Envelope
 
 _BIG = np.iinfo(np.int32).max
 
@@ -69,7 +69,7 @@ class WorldStats:
     """float64, the largest |v| of the world's move, scene units per iteration."""
 
     def of(self, w: int, band: tuple[int, int]) -> IterationStats:
-        """World ``w``'s numbers as one lattice's :class:`~warp_lattice.iteration.IterationStats`."""
+        """World ``w``'s numbers as one lattice's :class:`~warp_lattice.engine.iteration.IterationStats`."""
         return IterationStats(int(self.springs[w]), int(self.min_valence[w]), int(self.max_valence[w]),
                               float(self.max_speed[w]), int(self.below[w]), int(self.above[w]), band)
 
@@ -126,7 +126,7 @@ class Stepper:
     ``verlet_skin``: the candidate list's radius is D (1 + skin) (0: rebuilt every iteration). ``reorder_every``:
     the slots are sorted by hash cell at every this-many list builds of all worlds (0: never). ``graph``: replay
     the iteration from captured graphs (None: yes). ``boundary_queue``: the boundary response in two passes
-    (None: :func:`~warp_lattice.iteration.queue_by_default` of the nodes in all).
+    (None: :func:`~warp_lattice.engine.iteration.queue_by_default` of the nodes in all).
 
     Attributes:
         state: the nodes of every world, world w in slots ``start[w]:start[w + 1]`` (ids: global node index).

@@ -7,25 +7,14 @@ import math
 import numpy as np
 import warp as wp
 
-from .errors import CapacityError
+from warp_lattice.errors import CapacityError
+from warp_lattice.scene.validate import check_node_count
 
 INT32_MAX = 2**31 - 1
 
 
 MOTION_SLOTS = 1024
 """Most partial slots of a world's per-iteration speed and drift maxima (see ``kernels.integrate.move_and_damp``)."""
-MAX_NODES = 2**27
-"""Most nodes of one state (134,217,728): the device counters (spring count, valence sum) are int32, and stay
-exact below a mean valence of 16 at this N."""
-
-
-def check_node_count(n: int) -> None:
-    """Raise :class:`CapacityError` (one line) when ``n`` nodes exceed :data:`MAX_NODES`."""
-    if n > MAX_NODES:
-        raise CapacityError(f"{n:,} nodes exceed the {MAX_NODES:,} one lattice can hold (its device counters are "
-                            "int32); split the envelope or use fewer nodes")
-
-
 class LatticeState:
     """Per-node and per-spring arrays on one Warp device. Lengths in scene units.
 

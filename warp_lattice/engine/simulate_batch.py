@@ -1,7 +1,7 @@
-"""Many runs in one loop: B scenes stepped by the same launches (:mod:`warp_lattice.stepper`).
+"""Many runs in one loop: B scenes stepped by the same launches (:mod:`warp_lattice.engine.stepper`).
 
 Each world keeps its own controller, phase, compression count and iteration limit and stops moving
-when it is done, while the others go on. A world's result equals :func:`~warp_lattice.simulate.simulate`
+when it is done, while the others go on. A world's result equals :func:`~warp_lattice.engine.simulate.simulate`
 of its scene on the same device (positions, springs, iterations, every logged measurement), so a
 batch is only a faster way to run many scenes.
 
@@ -19,22 +19,22 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .analysis.fill import FillMeter, fill_verdict
-from .checkpoint import envelope_digest
-from .compression import plan_press
-from .control import PHASES, DeviceControl
-from .controller import Controller
-from .draws import stream_key
-from .errors import ParamError
-from .interrupts import StopOnSignals
-from .iteration import StepConstants, sample_inside
-from .lattice import Lattice
-from .memory import check_batch_memory, estimate
-from .scale import run_scale
-from .scene import Scene
-from .simulate import Result, Snapshot, brace_final
-from .stepper import Stepper, WorldSpec
-from .validate import preflight
+from warp_lattice.analysis.fill import FillMeter, fill_verdict
+from warp_lattice.engine.checkpoint import envelope_digest
+from warp_lattice.engine.compression import plan_press
+from warp_lattice.engine.control import PHASES, DeviceControl
+from warp_lattice.engine.controller import Controller
+from warp_lattice.engine.draws import stream_key
+from warp_lattice.engine.interrupts import StopOnSignals
+from warp_lattice.engine.iteration import StepConstants, sample_inside
+from warp_lattice.engine.simulate import Result, Snapshot, brace_final
+from warp_lattice.engine.stepper import Stepper, WorldSpec
+from warp_lattice.errors import ParamError
+from warp_lattice.lattice import Lattice
+from warp_lattice.scene.memory import check_batch_memory, estimate
+from warp_lattice.scene.registry import Scene
+from warp_lattice.scene.scale import run_scale
+from warp_lattice.scene.validate import preflight
 
 ResultFn = Callable[[int, Result], None]
 """Called with (world index, its Result) as soon as a world ends (done, its iteration limit, or a fault); its

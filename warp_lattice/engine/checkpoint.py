@@ -2,13 +2,13 @@
 
 What a checkpoint holds, so that a resumed run on the CPU is bit-identical to an uninterrupted one:
 
-- every Warp array of the :class:`~warp_lattice.state.LatticeState` (positions, velocities,
+- every Warp array of the :class:`~warp_lattice.engine.state.LatticeState` (positions, velocities,
   clearance, slot order ``ids``, Verlet candidate list, spring buffer...) in slot order, as
   stored on the device, and its plain counters (``regrowths``, ``candidate_slots``);
-- the :class:`~warp_lattice.stepper.StepperRecord` of the stepper (candidate-list bookkeeping, the
+- the :class:`~warp_lattice.engine.stepper.StepperRecord` of the stepper (candidate-list bookkeeping, the
   last statistics); the hash grid is not saved (it is rebuilt from the temporary positions before
   every use);
-- every field of the :class:`~warp_lattice.controller.Controller` (phase, l0, pad, counters,
+- every field of the :class:`~warp_lattice.engine.controller.Controller` (phase, l0, pad, counters,
   jam-window counters, the key and counter of its draws);
 - the loop's own numbers (iteration, mean valence of the last iteration, wall time so far), the
   log and the before/after states reached so far;
@@ -37,9 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CheckpointError
+from warp_lattice.errors import CheckpointError
 
-FORMAT = "warp_lattice.checkpoint"
+FORMAT = "warp_lattice.engine.checkpoint"
 VERSION = 2
 _VERSION_NOTES = {1: " (version 1 drew the controller's random numbers from a NumPy Generator; this one's draws are "
                      "counter-based and would not continue it exactly: rerun from the start)"}
@@ -149,14 +149,14 @@ def restore_state(state, arrays: dict[str, np.ndarray], plain: dict[str, Any]) -
 
 
 def capture_stepper(stepper) -> dict[str, Any]:
-    """The one-world :class:`~warp_lattice.stepper.Stepper`'s record (:class:`~warp_lattice.stepper.StepperRecord`),
-    plain."""
+    """The one-world :class:`~warp_lattice.engine.stepper.Stepper`'s record
+    (:class:`~warp_lattice.engine.stepper.StepperRecord`), plain."""
     return stepper.record().to_plain()
 
 
 def restore_stepper(stepper, plain: dict[str, Any]) -> None:
     """Continue a fresh Stepper from a checkpoint's record (written by any version of the one-world stepper)."""
-    from .stepper import StepperRecord
+    from warp_lattice.engine.stepper import StepperRecord
 
     stepper.restore(StepperRecord.from_plain(plain))
 
@@ -242,7 +242,7 @@ def write_checkpoint(path: str | Path, ckpt: Checkpoint) -> Path:
         "device": ckpt.device, "reason": ckpt.reason, "outputs": ckpt.outputs, "run_id": ckpt.run_id,
     }
     arrays["meta"] = np.frombuffer(json.dumps(meta, default=_json_default, separators=(",", ":")).encode(), np.uint8)
-    from .record.files import atomic_write
+    from warp_lattice.files import atomic_write
 
     atomic_write(path, lambda tmp, fh: np.savez(fh, **arrays))
     return path
@@ -250,7 +250,7 @@ def write_checkpoint(path: str | Path, ckpt: Checkpoint) -> Path:
 
 def read_checkpoint(path: str | Path) -> Checkpoint:
     """Read a checkpoint; any problem (missing, not a checkpoint, truncated, another version) is one line."""
-    from .record.files import check_input
+    from warp_lattice.files import check_input
 
     path = check_input(Path(path), "checkpoint", CheckpointError, empty_ok=True)  # (empty: "not an .npz archive")
     try:
@@ -400,7 +400,7 @@ def check_resumable(ckpt: Checkpoint, scene, path: str | Path = "") -> None:
     if ckpt.envelope_digest != envelope_digest(scene.envelope):
         raise CheckpointError(f"{where} was written for another envelope (scene {ckpt.scene!r}); this run's envelope "
                               "differs")
-    from .controller import Phase
+    from warp_lattice.engine.controller import Phase
 
     try:
         phase = Phase(ckpt.controller.get("phase"))

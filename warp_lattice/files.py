@@ -17,7 +17,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from ..errors import LatticeError, OutputError
+from warp_lattice.errors import LatticeError, OutputError
 
 TEMP_MARK = ".tmp"
 """Temporary files are ``.NAME.XXXXXXXX.tmp[.suffix]`` beside their target."""
@@ -195,7 +195,7 @@ def check_input(path: str | Path, what: str, error: type[LatticeError] = Lattice
     if size == 0 and not empty_ok:
         raise error(f"{what} {str(path)!r} is an empty file")
     if max_bytes is not None and size > max_bytes:
-        from .usd_size import human
+        from warp_lattice.record.usd_size import human
 
         raise error(f"{what} {str(path)!r} is {human(size)}, more than the {human(max_bytes)} it may take")
     return path

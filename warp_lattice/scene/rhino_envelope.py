@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .errors import EnvelopeError
+from warp_lattice.errors import EnvelopeError
 
 
 def _mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:

@@ -1,10 +1,11 @@
 """The controller of B worlds on the device (``kernels/control.py``): one update is two launches around the fill probe.
 
 :class:`DeviceControl` holds the rows of every world (constants and state, laid out in the kernels' module
-docstring) and gives each world exactly the decisions of its own :class:`~warp_lattice.controller.Controller`: the
-same float64 operations, rules, phases, events, counters, draws and kicks, bit for bit. Its statistics are the
-stepper's device array (int32 (B, WS): valence counts and the largest speed's float32 bits), read where it is;
-the host reads back the rows a loop needs (rules, events, the probe's request, l0 and pad).
+docstring) and gives each world exactly the decisions of its own
+:class:`~warp_lattice.engine.controller.Controller`: the same float64 operations, rules, phases, events, counters,
+draws and kicks, bit for bit. Its statistics are the stepper's device array (int32 (B, WS): valence counts and the
+largest speed's float32 bits), read where it is; the host reads back the rows a loop needs (rules, events, the
+probe's request, l0 and pad).
 """
 
 from __future__ import annotations
@@ -15,11 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
-from .controller import Controller, ControllerCounters, Decision, Phase
-from .kernels import control as kc
+from warp_lattice.engine.controller import Controller, ControllerCounters, Decision, Phase
+from warp_lattice.kernels import control as kc
 
 PHASES = (Phase.GROW, Phase.PAD_DOWN, Phase.PAD_HOLD, Phase.PAD_UP, Phase.RELAX, Phase.DONE)
-"""Phase code (kernels/control.py's GROW ... DONE) -> :class:`~warp_lattice.controller.Phase`."""
+"""Phase code (kernels/control.py's GROW ... DONE) -> :class:`~warp_lattice.engine.controller.Phase`."""
 PHASE_CODES = {phase: code for code, phase in enumerate(PHASES)}
 """Phase -> phase code."""
 _DONE = PHASE_CODES[Phase.DONE]
@@ -54,7 +55,7 @@ class BatchDecision:
     """(world, event) pairs, in world order; per world the order of the scalar ``Decision.events``."""
 
     def decision(self, w: int) -> Decision:
-        """World w's scalar :class:`~warp_lattice.controller.Decision`."""
+        """World w's scalar :class:`~warp_lattice.engine.controller.Decision`."""
         return Decision(float(self.l0[w]), float(self.pad_height[w]), RULES[self.rule[w]],
                         float(self.kick_sigma[w]), int(self.kick_seed[w]),
                         tuple(name for i, name in self.events if i == w))

@@ -1,6 +1,6 @@
 """Memory: what a run of N nodes needs, what the device has, checked before anything is allocated.
 
-Bytes per node on the device (scene: :class:`~warp_lattice.state.LatticeState`, hash grid, sampling):
+Bytes per node on the device (scene: :class:`~warp_lattice.engine.state.LatticeState`, hash grid, sampling):
 
     x, v, t, f, t_build (vec3f)                          5 x 12 = 60
     valence, clearance, ids, candidate_count (32 bit)     4 x 4 = 16
@@ -20,8 +20,8 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from .errors import MemoryLimitError
-from .params import Params
+from warp_lattice.errors import MemoryLimitError
+from warp_lattice.scene.params import Params
 
 USABLE_FRACTION = 0.9
 """Share of the free memory a run may plan to use."""

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .errors import EnvelopeError
-from .mesh_checks import (
+from warp_lattice.errors import EnvelopeError
+from warp_lattice.scene.mesh_checks import (
     DEGENERATE_ALTITUDE,
     degenerate_faces,
     duplicate_faces,
@@ -27,7 +27,7 @@ from .mesh_checks import (
     shell_labels,
     signed_volumes,
 )
-from .selfintersect import self_intersections
+from warp_lattice.scene.selfintersect import self_intersections
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 # cyclic permutations (proper rotations) that carry the named axis onto Z
@@ -124,7 +124,7 @@ class Envelope:
         (the kernels' inside test, float32 positions)."""
         import warp as wp
 
-        from .kernels import boundary
+        from warp_lattice.kernels import boundary
 
         pts = np.ascontiguousarray(np.asarray(points, dtype=np.float32).reshape(-1, 3))
         if len(pts) == 0:
@@ -147,7 +147,7 @@ def _concave_region(vertices: np.ndarray, faces: np.ndarray, reach: float, devic
     Q is: within reach + 3 h."""
     import warp as wp
 
-    from .kernels import struts
+    from warp_lattice.kernels import struts
 
     if trimesh.Trimesh(vertices, faces, process=False).is_convex:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int32)
@@ -231,12 +231,12 @@ def load_envelope(path: str | Path, up_axis: str = "z", repair: bool = False) ->
     path = Path(path)
     if path.is_dir():
         raise EnvelopeError(f"envelope mesh {str(path)!r} is a folder, not a mesh file")
-    from .record.files import check_input
+    from warp_lattice.files import check_input
 
     check_input(path, "envelope mesh", EnvelopeError, MAX_MESH_BYTES)  # a FIFO or a device is refused unopened
     try:  # unprocessed first: processing would silently drop faces on non-finite vertices
         if path.suffix.lower() == ".3dm":
-            from .rhino_envelope import read_3dm_mesh
+            from warp_lattice.scene.rhino_envelope import read_3dm_mesh
 
             loaded = read_3dm_mesh(path)
         else:
@@ -265,7 +265,7 @@ def validated_envelope(mesh: trimesh.Trimesh, source: str, up_axis: str = "z", r
     did); a flat mesh; degenerate faces; duplicate faces; open or non-manifold edges;
     inconsistent winding; zero volume; L below 1e-9 or coordinates beyond 1e9. Then, with a warning each:
     several shells (filled together as one volume); shells wound against their nesting,
-    or the whole mesh inside out (flipped); crossing faces (see :mod:`warp_lattice.selfintersect`).
+    or the whole mesh inside out (flipped); crossing faces (see :mod:`warp_lattice.scene.selfintersect`).
     """
     _check_finite(mesh, source)
     repaired = " even after --repair" if repair else ""

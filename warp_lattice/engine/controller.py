@@ -50,9 +50,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 
-from . import draws
-from .params import CompressionParams, ControllerParams
-from .scale import Scale
+from warp_lattice.engine import draws
+from warp_lattice.scene.params import CompressionParams, ControllerParams
+from warp_lattice.scene.scale import Scale
 
 
 class Phase(str, Enum):
@@ -81,7 +81,7 @@ class Stats:
 
     @classmethod
     def of(cls, it) -> Stats:
-        """From an :class:`warp_lattice.iteration.IterationStats`."""
+        """From an :class:`warp_lattice.engine.iteration.IterationStats`."""
         return cls(it.min_valence, it.max_valence, it.max_speed, it.below, it.above, it.band)
 
 
@@ -132,7 +132,7 @@ class Controller:
     pad_bottom: float
     """Lowest pad height: bottom + depth * height."""
     key: int
-    """The key of this run's draws (:func:`warp_lattice.draws.stream_key` of its seed)."""
+    """The key of this run's draws (:func:`warp_lattice.engine.draws.stream_key` of its seed)."""
     draws: int = 0
     """Draws taken so far: the counter of the next one."""
     phase: Phase = Phase.GROW

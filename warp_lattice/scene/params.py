@@ -2,7 +2,7 @@
 
 Lengths in the controller are *relative to L*, the edge of the cube of the envelope's
 volume, so the cube of side 1000 gives exactly the thesis's numbers (l0_step 0.1,
-v_eps 0.01). See :mod:`warp_lattice.scale` for the rule that turns them into scene units.
+v_eps 0.01). See :mod:`warp_lattice.scene.scale` for the rule that turns them into scene units.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10: the same parser, as the tomli package (declared for it)
     import tomli as tomllib
 
-from .errors import ParamError
+from warp_lattice.errors import ParamError
 
 INT32_MAX = 2**31 - 1
 PRIMITIVES = ("box", "sphere", "tetrahedron", "torus", "dumbbell")
@@ -161,7 +161,7 @@ class ControllerParams:
     pace: str = "thesis"
     """How far l0, the pad and the equilibrium speed step: "thesis": l0_step, v_eps and compression.pad_step_ratio
     (relative to L, shrinking above step_reference_nodes); "spacing": the ``spacing_*`` fractions of the expected
-    spacing s at every N (see :mod:`warp_lattice.scale`)."""
+    spacing s at every N (see :mod:`warp_lattice.scene.scale`)."""
     spacing_l0_step: float = 1e-3
     """With pace "spacing": l0 change per iteration, in s (the thesis's pace at step_reference_nodes)."""
     spacing_v_eps: float = 1e-4
@@ -270,7 +270,7 @@ class CompressionParams:
     """"pad": a flat pad along the up axis (the thesis's); "contract": the envelope contracts towards its interior
     (every node kept an inset inside the surface, the inset growing until the contracted envelope holds ``depth``
     of the volume) and back; "auto": the pad, unless it would push nodes where they have no room below (over a
-    cavity, an arch or an overhang): see :mod:`warp_lattice.compression`. The report says which ran and why."""
+    cavity, an arch or an overhang): see :mod:`warp_lattice.engine.compression`. The report says which ran and why."""
 
     def __post_init__(self):
         _check_fields(self)
@@ -321,7 +321,7 @@ class FillParams:
 
 @dataclass(frozen=True)
 class StructureParams:
-    """What the run does to the final lattice after its last compression (see :mod:`warp_lattice.bracing`)."""
+    """What the run does to the final lattice after its last compression (see :mod:`warp_lattice.analysis.bracing`)."""
 
     brace: bool = True
     """Find the mechanisms of the final lattice and add the fewest, shortest struts that remove them (a rigid
@@ -420,7 +420,7 @@ MAX_SCENE_BYTES = 16e6
 
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file; a syntax error becomes one line naming the file."""
-    from .record.files import check_input
+    from warp_lattice.files import check_input
 
     path = Path(path)
     if path.is_dir():

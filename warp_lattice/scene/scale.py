@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .params import Params
+from warp_lattice.scene.params import Params
 
 
 @dataclass(frozen=True)
