@@ -50,7 +50,7 @@ GRAVITY = "ablations/gravity_step: the structural test's gravity step at 1e-5, 1
 CEILING = "ablations/valence_max_seed1: the valence band's ceiling at 11, 12 and 14, one seed of the population"
 ITERATIONS = "ablations/structural_iterations: the structural test run 300, 1000 and 3000 iterations"
 SPRINGS = ("ablations/spring_positions_seed1: springs and forces at the temporary positions x + v (the thesis's) and "
-           "at the current ones x, one seed of the population")
+           "at the current ones x, one seed, and the five-seed population at the current ones (no verdict moves)")
 
 EXPLANATIONS: dict[str, Explanation] = {
     "laman": Explanation(
