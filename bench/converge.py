@@ -32,6 +32,8 @@ def main() -> int:
                                                          "lattice; the iteration replayed from captured graphs)")
     ap.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
                     help="simulate's stepping: from captured graphs or kernel by kernel (auto: simulate's choice)")
+    ap.add_argument("--resident", choices=["on", "off"], default="on",
+                    help="run the iterations in which nothing is due resident on the device (the same lattice)")
     ap.add_argument("--report-every", type=int, default=0, help="print the iteration, time and phase this often")
     ap.add_argument("--pace", default="", help="comma-separated controller.pace values to run each size at "
                                                "(thesis, spacing; default: the scene's)")
@@ -42,6 +44,7 @@ def main() -> int:
     from warp_lattice.engine.simulate_batch import simulate_batch
 
     t_run = [0.0]
+    resident = {} if args.resident == "on" else {"resident": False}  # (a tree without the option runs as before)
 
     def plain_progress(it, ctrl, stats):
         print(f"  iteration {it:>9,} {time.perf_counter() - t_run[0]:8.1f} s  phase {ctrl.phase.value:<9} "
@@ -54,9 +57,9 @@ def main() -> int:
         t_run[0] = time.perf_counter()
         if args.batch:
             return simulate_batch([scene], args.device, progress=batch_progress if every else None,
-                                  progress_every=every or 1000)[0]
+                                  progress_every=every or 1000, **resident)[0]
         return simulate(scene, args.device, progress=plain_progress if every else None, progress_every=every or 200,
-                        graph={"auto": None, "on": True, "off": False}[args.graph])
+                        graph={"auto": None, "on": True, "off": False}[args.graph], **resident)
 
     run(load_scene(args.scene).replace(simulation={"nodes": 8, "max_iterations": 3}))
     name = wp.get_device(args.device).name
@@ -82,6 +85,7 @@ def main() -> int:
                "fill": r.fill.get("final"),
                "iterations": r.iterations, "converged": r.converged, "phase": r.phase, "wall_s": wall,
                "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate",
+               "resident": args.resident, "resident_iterations": getattr(r, "resident_iterations", 0),
                "stepping": r.stepping, "springs": m.get("springs"),
                "average_valence": m.get("average_valence"), "l0_step": r.scale.l0_step, "rules": r.counters}
         rows.append(row)

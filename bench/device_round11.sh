@@ -5,7 +5,7 @@
 # (excluded from git: carry it). Parts and the first two calls as in bench/device_round10.sh's
 # header; then:
 #   carry .wgpu_c .wgpu_clang: bash bench/device_round11.sh step
-#   later calls on the warm machine: bash bench/device_round11.sh kt,refs | pop | tests
+#   later calls on the warm machine: bash bench/device_round11.sh kt,refs | conv | pop | tests
 # Each mode writes its JSON and its whole output (MODE.log) under $OUT as it goes and prints the log's last lines.
 set -u
 if [ ! -d /tmp/site/warp ]; then
@@ -41,6 +41,11 @@ for mode in ${1//,/ }; do
           PYTHONPATH=$P timeout ${TK2:-200} python $S --sizes ${KSIZES:-100000,10000000} --settle 300 --iterations 20 \
             --queue --json $OUT/kernel_times_$t.json >> $OUT/kt.log 2>&1
         done; log kt 10 ;;
+    conv) for t in before after; do  # complete runs, thesis pace (CS sizes, default 100 and 10,000 nodes)
+            if [ $t = before ]; then P=$OLD; S=_base/bench/converge.py; else P=$NEW; S=bench/converge.py; fi
+            PYTHONPATH=$P timeout ${TC:-200} python $S --device cuda --sizes ${CS:-100,10000} --pace thesis \
+              --json $OUT/converge_$t.json >> $OUT/conv.log 2>&1
+          done; log conv 12 ;;
     pop) for t in before after; do
            if [ $t = before ]; then P=$OLD; S=_base/bench/population.py; else P=$NEW; S=bench/population.py; fi
            PYTHONPATH=$P timeout ${TPOP:-200} python $S --device cuda --json $OUT/population_$t.json >> $OUT/pop.log 2>&1

@@ -64,7 +64,7 @@ def main() -> int:
         seeds = list(range(a, b + 1))
     else:
         seeds = [int(k) for k in args.seeds.split(",")]
-    from warp_lattice.scene.params import parse_assignments
+    from warp_lattice.scene.toml_input import parse_assignments
 
     changes = parse_assignments(args.set)
     jobs = [(s, int(n), seed, changes, args.max_iterations) for s in scenes for n in args.nodes.split(",")

@@ -117,12 +117,12 @@ def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0,
     from warp_lattice.view.frames import Frame
     from warp_lattice.view.server import LatticeView
 
-    sim_module = importlib.import_module("warp_lattice.engine.simulate")
+    worlds = importlib.import_module("warp_lattice.engine.worlds")
     scene = load_scene("cube").replace(simulation={"nodes": nodes, "seed": 1})
     dev, envelope = preflight(scene, device)
-    run = sim_module._Run(scene, dev, envelope, None, sim_module._use_graph(None, scene, dev))
-    l0 = 1.1 * run.result.scale.spacing
-    pad = run.press.heights(run.ctrl.pad)[0]
+    run = worlds.Worlds([scene], dev, [envelope])
+    l0 = 1.1 * run.results[0].scale.spacing
+    pad = run.presses[0].heights(run.controllers[0].pad)[0]
     steps, mean_valence, stats = [], 0.0, None
     for _ in range(iterations):
         t = time.perf_counter()
@@ -135,7 +135,7 @@ def large(nodes: int, iterations: int, device: str, block_seconds: float = 20.0,
         x = run.state.positions32()
         pos_t.append(time.perf_counter() - t)
         t = time.perf_counter()
-        edges = run.stepper.springs_now()
+        edges = run.stepper.springs_of_one()
         springs_t.append(time.perf_counter() - t)
     view = LatticeView(port=free_port())
     view.set_envelope(envelope)
@@ -195,7 +195,7 @@ def _watched_blocks(run, l0: float, pad: float, mean_valence: float, iterations:
         for it in range(iterations):
             stats = run.stepper.step(l0, pad, mean_valence, 0.0)
             if feed.due():
-                feed.tick(it, Ctrl, stats, l0, pad, 0.0, run.state.positions32, run.stepper.springs_now)
+                feed.tick(it, Ctrl, stats, l0, pad, 0.0, run.state.positions32, run.stepper.springs_of_one)
         wp.synchronize_device(run.stepper.device)
         watched.append(time.perf_counter() - t)
         sent += live.view.sent

@@ -6,7 +6,7 @@
 B worlds of ``--nodes`` nodes each (cube of side 1000, seeds 1..B) grow from l0 = 0 through the
 thesis's controller for ``--settle`` iterations, then ``--iterations`` more are timed (the controller
 included, one synchronisation per iteration). The single-run column times one world with the
-stepper of one world and the scalar controller for the same iterations and multiplies by B: what B runs one
+stepper and controller of one world for the same iterations and multiplies by B: what B runs one
 after the other would cost. Columns: B, total nodes, ms per batched iteration, world-iterations per
 second, the one-by-one estimate and the speed-up, list builds per iteration.
 """
@@ -37,7 +37,7 @@ def main() -> int:
 
     from warp_lattice.devices import resolve_device
     from warp_lattice.engine.control import DeviceControl
-    from warp_lattice.engine.controller import Controller, Stats
+    from warp_lattice.engine.controller import Controller
     from warp_lattice.engine.draws import stream_key
     from warp_lattice.engine.iteration import StepConstants, sample_inside
     from warp_lattice.engine.state import LatticeState
@@ -61,15 +61,17 @@ def main() -> int:
         rng = np.random.default_rng(1)
         st = Stepper.one(LatticeState(sample_inside(env, args.nodes, rng, dev), dev, 16 * args.nodes), env, const,
                          band)
-        c, mv = controller(1), 0.0
+        c, mv = DeviceControl([controller(1)], dev), 0.0
         t = 0.0
         for it in range(args.settle + args.iterations):
             if it == args.settle:
                 wp.synchronize_device(dev)
                 t = time.perf_counter()
-            s = st.step_one(c.l0, c.pad, mv)
+            s = st.step_one(c.l0_of(), c.pad_of(), mv)
             mv = 2.0 * s.springs / args.nodes
-            c.update(Stats.of(s))
+            d = c.update(st.stats)
+            if d.kick_sigma[0] > 0:
+                st.kick(d.kick_sigma[0], d.kick_seed[0])
         return (time.perf_counter() - t) / args.iterations
 
     single = one_by_one()

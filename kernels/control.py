@@ -9,7 +9,9 @@ device.
 One update is two launches around the host's fill probe: :func:`control_rules` applies the band and motion rules to
 the iteration's statistics and, where a refilled lattice is still, asks for the probe (``SI_PROBE``);
 :func:`control_finish` takes the probe's answer and does the rest (the phase an equilibrium leads to, l0 >= 0, the
-refill's progress, the pad's travel, the jam window).
+refill's progress, the pad's travel, the jam window). Both run in the iteration's graph, the probe's answer taken
+to be "fills"; a world whose probe then says otherwise gets its saved rows back (:func:`control_restore`) and both
+again with the answer.
 
 Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: state):
 - ``cf`` float64 (B, CF_COLUMNS): l0 step, v_eps, pad step, pad top and bottom, relax cap, jam net limit, 1 + refill
@@ -118,9 +120,12 @@ def pressed_height(cf: wp.array2d(dtype=wp.float64), sf: wp.array2d(dtype=wp.flo
 @wp.kernel
 def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int64), key: wp.array(dtype=wp.uint64),
                   stats: wp.array2d(dtype=wp.int32), sf: wp.array2d(dtype=wp.float64), si: wp.array2d(dtype=wp.int64),
-                  kick: wp.array2d(dtype=wp.float64)):
-    """The band and motion rules on one iteration's statistics (the first half of the scalar ``update``)."""
+                  kick: wp.array2d(dtype=wp.float64), mask: wp.array(dtype=wp.int32)):
+    """The band and motion rules on one iteration's statistics (the first half of the scalar ``update``), for the
+    worlds with ``mask[w]``."""
     w = wp.tid()
+    if mask[w] == 0:
+        return
     zero = I0
     one = I1
     si[w, SI_EVENTS] = zero
@@ -216,10 +221,12 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
 @wp.kernel
 def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int64), key: wp.array(dtype=wp.uint64),
                    fills: wp.array(dtype=wp.int32), sf: wp.array2d(dtype=wp.float64),
-                   si: wp.array2d(dtype=wp.int64), kick: wp.array2d(dtype=wp.float64)):
+                   si: wp.array2d(dtype=wp.int64), kick: wp.array2d(dtype=wp.float64), mask: wp.array(dtype=wp.int32)):
     """The rest of the scalar ``update`` after the fill probe (``fills[w]``: 1 the still lattice fills its envelope,
-    read only where ``control_rules`` asked)."""
+    read only where ``control_rules`` asked), for the worlds with ``mask[w]``."""
     w = wp.tid()
+    if mask[w] == 0:
+        return
     zero = I0
     one = I1
     if si[w, SI_RULE] == R_DONE:
@@ -322,3 +329,17 @@ def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int
             elif level > zero:
                 si[w, SI_KICK_LEVEL] = level - one
     si[w, SI_EVENTS] = events
+
+
+@wp.kernel
+def control_restore(mask: wp.array(dtype=wp.int32), sf_saved: wp.array2d(dtype=wp.float64),
+                    si_saved: wp.array2d(dtype=wp.int64), sf: wp.array2d(dtype=wp.float64),
+                    si: wp.array2d(dtype=wp.int64)):
+    """The rows of the worlds with ``mask[w]`` as they were saved (before an update that is done again)."""
+    w = wp.tid()
+    if mask[w] == 0:
+        return
+    for c in range(sf.shape[1]):
+        sf[w, c] = sf_saved[w, c]
+    for c in range(si.shape[1]):
+        si[w, c] = si_saved[w, c]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from reference_controller import ReferenceController
 
 from warp_lattice.engine.control import RULES
 from warp_lattice.engine.controller import Controller, Stats
@@ -44,7 +45,7 @@ def make_world(i: int) -> Controller:
     scale = run_scale(params, float(r.uniform(200.0, 3000.0)) ** 3)
     top = 0.5 * scale.L + float(r.uniform(-1.0, 1.0))
     bottom = top - scale.pad_step * float(r.uniform(6.0, 45.0))
-    return Controller(params.controller, params.compression, scale, pad_top=top, pad_bottom=bottom,
+    return ReferenceController(params.controller, params.compression, scale, pad_top=top, pad_bottom=bottom,
                       key=stream_key(77 + 13 * i))
 
 

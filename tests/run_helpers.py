@@ -22,6 +22,32 @@ def same_result(a, b):
         assert np.array_equal(a.states[name].lattice.edges, b.states[name].lattice.edges)
 
 
+def after_iteration(monkeypatch, at: int, fault) -> None:
+    """Call ``fault(stepper)`` once ``at`` iterations are done, before that iteration's checks, whether the host
+    stepped them one by one or a resident run did (then right after the run that passed ``at``; the run stops at
+    every check, so the fault is found at the same check either way)."""
+    from warp_lattice.engine.worlds import Worlds
+
+    step, resident, done = Worlds.step, Worlds.run_resident, []
+
+    def inject(self, it):
+        if it is not None and it >= at and not done:
+            done.append(it)
+            fault(self.stepper)
+
+    def stepped(self, it):
+        step(self, it)
+        inject(self, it)
+
+    def ran(self, it, due):
+        last = resident(self, it, due)
+        inject(self, last)
+        return last
+
+    monkeypatch.setattr(Worlds, "step", stepped)
+    monkeypatch.setattr(Worlds, "run_resident", ran)
+
+
 def respond_to_boundary(env, xw, vw, cw, device, pad_height=1e9, sign_mode=0, inset=0.0):
     """Launch the boundary response (``kernels.boundary.respond_to_boundary``) of one world on the device arrays
     ``xw``, ``vw`` (updated) and ``cw`` (clearances, updated), with ``env``'s mesh, the pad and the inset."""

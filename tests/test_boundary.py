@@ -11,11 +11,12 @@ outside only if it is also farther than 1e-4 L from the surface. NumPy distances
 import numpy as np
 import pytest
 import warp as wp
+from reference_controller import ReferenceController
 from run_helpers import respond_to_boundary
 from warp_lattice.kernels import boundary
 
 from warp_lattice import load_scene
-from warp_lattice.engine.controller import Controller, Stats
+from warp_lattice.engine.controller import Stats
 from warp_lattice.engine.draws import stream_key
 from warp_lattice.engine.iteration import FEATURE_EPS, StepConstants, sample_inside
 from warp_lattice.engine.state import LatticeState
@@ -153,7 +154,7 @@ def drive(scene, device, iterations, pad_at=None):
     stepper = Stepper.one(state, env, StepConstants(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence,
                                                     sim.winding_accuracy, scale.spacing))
     lo, hi = env.bounds
-    ctrl = Controller(p.controller, p.compression, scale, pad_top=float(hi[2]),
+    ctrl = ReferenceController(p.controller, p.compression, scale, pad_top=float(hi[2]),
                       pad_bottom=float(lo[2] + p.compression.depth * (hi[2] - lo[2])), key=stream_key(sim.seed))
     mean_valence = 0.0
     for it in range(1, iterations + 1):

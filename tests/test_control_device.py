@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import warp as wp
 from controller_streams import StatsStream, check_same, make_world, probes, same_state, warmed_worlds
+from reference_controller import ReferenceController
 from warp_lattice.kernels import control as kc
 from warp_lattice.kernels import rows as kw
 
@@ -123,7 +124,7 @@ def test_exact_thresholds(device):
 
     def world(i):
         p = ControllerParams(relax_l0_cap=1.0625, expand_during_pad=i % 2 == 1, jam_window=10 + i)
-        return Controller(p, CompressionParams(count=1 + i // 2), scale, pad_top=64.0, pad_bottom=32.0,
+        return ReferenceController(p, CompressionParams(count=1 + i // 2), scale, pad_top=64.0, pad_bottom=32.0,
                           key=stream_key(i))
 
     ref, mine = [world(i) for i in range(4)], [world(i) for i in range(4)]
@@ -238,7 +239,8 @@ def test_a_jam_the_kicks_do_not_free_lets_its_nodes_be(device):
 
     def world(level):
         p = ControllerParams(jam_window=10, jam_min_flips=5, jam_let_be_level=level)
-        return Controller(p, CompressionParams(count=0), scale, pad_top=64.0, pad_bottom=32.0, key=stream_key(3))
+        return ReferenceController(p, CompressionParams(count=0), scale, pad_top=64.0, pad_bottom=32.0,
+                                   key=stream_key(3))
 
     jammed, still = Stats(2, 13, 1.0, 1, 1, (3, 12)), Stats(2, 13, 0.1, 1, 1, (3, 12))
     for level in (8, 0):

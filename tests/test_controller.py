@@ -4,9 +4,10 @@ import re
 
 import numpy as np
 import pytest
+from reference_controller import ReferenceController
 
 from warp_lattice import load_scene, simulate
-from warp_lattice.engine.controller import Controller, Phase, Stats
+from warp_lattice.engine.controller import Phase, Stats
 from warp_lattice.engine.draws import stream_key
 from warp_lattice.scene.params import CompressionParams, ControllerParams, Params
 from warp_lattice.scene.scale import Scale, run_scale
@@ -23,7 +24,7 @@ def make(pad_step=50.0, l0_start=100.0, controller=None, compression=None, seed=
     """Pad from 500 to 0 in 10 steps of 50; l0 starts at 100 in steps of 0.1; v_eps 0.01."""
     scale = Scale(L=1000.0, spacing=100.0, factor=1.0, l0_step=STEP, v_eps=0.01, pad_step=pad_step,
                   l0_start=l0_start)
-    return Controller(ControllerParams(**(controller or {})), CompressionParams(**(compression or {})), scale,
+    return ReferenceController(ControllerParams(**(controller or {})), CompressionParams(**(compression or {})), scale,
                       pad_top=500.0, pad_bottom=0.0, key=stream_key(seed))
 
 
@@ -311,7 +312,7 @@ def test_simulate_puts_the_pad_at_top_and_at_bottom_plus_depth_times_height():
 
 def test_band_rules_allow_a_fraction_of_outliers_in_large_lattices():
     scale = run_scale(Params().replace(simulation={"nodes": 100_000}), 1e9)
-    c = Controller(Params().controller, Params().compression, scale, pad_top=500.0, pad_bottom=0.0,
+    c = ReferenceController(Params().controller, Params().compression, scale, pad_top=500.0, pad_bottom=0.0,
                    key=stream_key(0))
     assert c.outlier_allowance == 10  # 1e-4 of 100,000
     band = (3, 12)

@@ -19,7 +19,7 @@ from warp_lattice.cli import (
 from warp_lattice.errors import CapacityError
 from warp_lattice.record.usd import LatticeStage
 
-simulate_module = importlib.import_module("warp_lattice.engine.simulate")  # (the package's `simulate` is the function)
+simulate_module = importlib.import_module("warp_lattice.engine.loop")  # (where the loop takes its samples)
 
 
 def _fail_at_sample(monkeypatch, exc, after=1):

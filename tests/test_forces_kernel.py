@@ -156,7 +156,7 @@ def test_stepper_uses_k_from_previous_mean_valence(device, mean_valence, k):
     l0 = 100.0
     st._set_inputs(np.array([l0]), np.array([500.0]), np.array([mean_valence]), 0.0)
     st._predict()
-    st._ensure_list()
+    st.ensure_list()
     wp.launch(forces.gather, 40, inputs=[state.t, state.candidates, state.candidate_count, st.start_dev, st.active,
                                          st.wf, st.force_scale, state.v, state.valence, 0, state.cut], device=device)
     pairs = st.springs_of_one()

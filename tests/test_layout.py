@@ -51,5 +51,6 @@ def test_the_kernels_import_nothing_of_the_package():
 def test_no_module_is_left_at_the_top_but_the_shared_ones():
     """The top level holds the entry points and what every stage shares, nothing of one stage."""
     top = sorted(p.stem for p in (ROOT / "warp_lattice").glob("*.py"))
-    assert top == ["__init__", "blender_import", "cli", "devices", "errors", "figures", "files", "lattice",
-                   "progress"]
+    assert top == ["__init__", "blender_import", "devices", "errors", "figures", "files", "lattice", "progress"]
+    packages = sorted(p.name for p in (ROOT / "warp_lattice").iterdir() if (p / "__init__.py").exists())
+    assert packages == ["analysis", "cli", "engine", "experiment", "record", "scene", "solid", "view"]

@@ -8,6 +8,7 @@ import threading
 
 import numpy as np
 import pytest
+from reference_controller import ReferenceController
 from run_helpers import cube, same_result
 
 from warp_lattice import load_scene, simulate
@@ -96,15 +97,14 @@ def test_checkpoint_holds_the_full_state(tmp_path):
 
 
 def test_controller_round_trip_includes_the_draws():
-    from warp_lattice.engine.controller import Controller
     from warp_lattice.scene.params import CompressionParams, ControllerParams, Params
     from warp_lattice.scene.scale import run_scale
 
     scale = run_scale(Params(), 1e9)
-    a = Controller(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, stream_key(5))
+    a = ReferenceController(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, stream_key(5))
     a.l0, a._window_raises, a.draws = 123.5, 7, 17
     saved = json.loads(json.dumps(capture_controller(a)))
-    b = Controller(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, stream_key(0))
+    b = ReferenceController(ControllerParams(), CompressionParams(), scale, 500.0, 0.0, stream_key(0))
     restore_controller(b, saved)
     assert b.l0 == 123.5 and b._window_raises == 7 and (b.key, b.draws) == (stream_key(5), 17)
 
@@ -258,7 +258,7 @@ def test_resumed_usd_continues_the_file(tmp_path, uninterrupted):
 def test_resume_does_not_sample_initial_positions(tmp_path, monkeypatch):
     import sys
 
-    sim_module = sys.modules["warp_lattice.engine.simulate"]  # the package's ``simulate`` attribute is the function
+    sim_module = sys.modules["warp_lattice.engine.worlds"]  # where a run draws its initial positions
     path = tmp_path / "c.npz"
     simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
 

@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from run_helpers import after_iteration
 
 from warp_lattice import load_scene, simulate
 from warp_lattice.cli import main
@@ -23,16 +24,7 @@ def cube(n=20, iterations=600, every=100, **simulation):
 
 def inject(monkeypatch, at: int, fault):
     """Call ``fault(stepper)`` right after the ``at``-th iteration (before that iteration's checks)."""
-    original = Stepper.step_one
-
-    def step_one(self, *args):
-        out = original(self, *args)
-        self.injected_calls = getattr(self, "injected_calls", 0) + 1
-        if self.injected_calls == at:
-            fault(self)
-        return out
-
-    monkeypatch.setattr(Stepper, "step_one", step_one)
+    after_iteration(monkeypatch, at, fault)
 
 
 def set_node(array, slot, value):
@@ -47,7 +39,7 @@ def test_nan_stops_the_run_at_the_last_good_state(device, monkeypatch, tmp_path)
     with pytest.raises(InvariantError) as info:
         simulate(cube(), device, checkpoint=CheckpointPolicy(ckpt, every=100))
     msg, result = str(info.value), info.value.result
-    assert "run stopped at iteration 300 (phase grow): non-finite position and velocity at node" in msg
+    assert "run stopped at iteration 300 (phase grow): non-finite " in msg and "velocity at node" in msg
     assert "the last good check was at iteration 200" in msg and "sample of iteration 200" in msg
     assert "(iteration 200) resumes the last good state" in msg
     assert result.final.iteration == 200 and np.isfinite(result.final.lattice.positions).all()

@@ -74,30 +74,33 @@ def test_limit_and_interrupt_end_like_single_runs():
     assert a.iterations == b.iterations == 41 and a.log == b.log
 
 
-def test_a_world_that_goes_non_finite_stops_alone(monkeypatch):
-    from warp_lattice.engine import simulate_batch as sb
+def nan_after(monkeypatch, iteration: int, world: int) -> None:
+    """A NaN in world ``world``'s first slot once ``iteration`` iterations are done (found at the next check)."""
+    from run_helpers import after_iteration
+
+    def fault(stepper):
+        x = stepper.state.x.numpy()
+        x[stepper.start[world]] = np.nan
+        stepper.state.x.assign(x)
+
+    after_iteration(monkeypatch, iteration, fault)
+
+
+@pytest.mark.parametrize("resident", [True, False])
+def test_a_world_that_goes_non_finite_stops_alone(monkeypatch, resident):
     from warp_lattice.engine.simulate_batch import batchable
     from warp_lattice.experiment.batch import simulate_worlds
 
-    original, calls = sb.Stepper.step, []
-
-    def step(self, *args):
-        out = original(self, *args)
-        calls.append(1)
-        if len(calls) == 150:
-            x = self.state.x.numpy()
-            x[self.start[1]] = np.nan
-            self.state.x.assign(x)
-        return out
-
-    monkeypatch.setattr(sb.Stepper, "step", step)
+    nan_after(monkeypatch, 150, world=1)
     cube = load_scene("cube")
     scenes = [cube.replace(simulation={"nodes": 12, "seed": 1, "max_iterations": 400}),
               cube.replace(simulation={"nodes": 15, "seed": 2, "max_iterations": 400})]
-    a, b = simulate_batch(scenes, "cpu", check_every=100, handle_signals=False)
+    a, b = simulate_batch(scenes, "cpu", check_every=100, handle_signals=False, resident=resident)
     assert b.fault and b.fault["kind"] == "non_finite" and b.fault["iteration"] == 200 and not b.converged
+    assert b.fault["message"].startswith("world 1 (cube, 15 nodes, seed 2): run stopped at iteration 200")
+    assert b.final is None and b.invariants["non_finite"] >= 1 and b.invariants["checks"] == 2  # no sample yet
     assert b.iterations == 200 and a.fault is None and a.iterations == 400
-    monkeypatch.setattr(sb.Stepper, "step", original)
+    monkeypatch.undo()
     assert a.log == simulate(scenes[0], "cpu", handle_signals=False).log
     assert batchable(scenes) and not batchable([scenes[0], scenes[1].replace(simulation={"verlet_skin": 0.5})])
     from warp_lattice.experiment.tasks import Task

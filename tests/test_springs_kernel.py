@@ -30,7 +30,7 @@ def springs_at(st: Stepper, threshold: float) -> np.ndarray:
     st._wf_view[0, rows.WF_THRESHOLD] = threshold  # exactly, not through l0
     st.threshold[0] = threshold
     st._predict()
-    st._ensure_list()
+    st.ensure_list()
     st._forces_to_stats()
     return st.springs_of_one()
 

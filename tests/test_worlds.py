@@ -96,7 +96,7 @@ def test_gather_force_sum_does_not_depend_on_candidate_order(device):
     l0 = 160.0
     st._set_inputs(np.array([l0]), np.array([500.0]), np.array([7.0]), 0.0)
     st._predict()
-    st._ensure_list()
+    st.ensure_list()
     s = st.state
 
     def gather():

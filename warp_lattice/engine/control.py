@@ -61,8 +61,9 @@ class BatchDecision:
                         tuple(name for i, name in self.events if i == w))
 
 
-def _rows(ctrls: Sequence[Controller], probe: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(cf, ci, sf, si) of the Controllers (their parameters, scales, pad limits and current state)."""
+def _rows(ctrls: Sequence[Controller], probes: Sequence[bool]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(cf, ci, sf, si) of the Controllers (their parameters, scales, pad limits and current state); ``probes``: per
+    world, whether its fill is probed."""
     b = len(ctrls)
     cf, ci = np.zeros((b, kc.CF_COLUMNS)), np.zeros((b, kc.CI_COLUMNS), dtype=np.int64)
     sf, si = np.zeros((b, kc.SF_COLUMNS)), np.zeros((b, kc.SI_COLUMNS), dtype=np.int64)
@@ -78,7 +79,7 @@ def _rows(ctrls: Sequence[Controller], probe: bool) -> tuple[np.ndarray, np.ndar
                kc.CI_JAM_TRAVEL, kc.CI_REFILL, kc.CI_PROBE, kc.CI_LET_BE_LEVEL]] = (
             c.outlier_allowance, c.compression.count, p.jam_window, p.jam_min_flips,
             p.refill_stall_windows * p.jam_window, not p.expand_during_pad, p.lock_expansion_after_lowering,
-            p.jam_during_pad_travel, p.refill, probe, p.jam_let_be_level)
+            p.jam_during_pad_travel, p.refill, bool(probes[w]), p.jam_let_be_level)
         sf[w, [kc.SF_L0, kc.SF_PAD, kc.SF_L0_BEFORE, kc.SF_TARGET, kc.SF_PEAK, kc.SF_WINDOW_L0, kc.SF_LOWER_FROM]] = (
             c.l0, c.pad, c.l0_before, c.refill_target, c.relax_peak, c._window_l0, c.lower_from)
         si[w, [kc.SI_PHASE, kc.SI_COMPRESSIONS, kc.SI_LOWERED, kc.SI_ITERATION, kc.SI_PEAK_IT, kc.SI_SETTLED,
@@ -97,10 +98,11 @@ class DeviceControl:
 
     Built from Controllers in any state (fresh, part-way, restored from a checkpoint, done); :meth:`sync_to` writes
     the state back into them. ``fill_probe(w)`` is asked where a refilled world is still (None: every world fills,
-    and no probe is asked).
+    and no probe is asked); ``probes`` (default: all) the worlds it is asked for, the others taken as filled.
     """
 
-    def __init__(self, controllers: Sequence[Controller], device, fill_probe: Callable[[int], bool] | None = None):
+    def __init__(self, controllers: Sequence[Controller], device, fill_probe: Callable[[int], bool] | None = None,
+                 probes: Sequence[bool] | None = None):
         ctrls = tuple(controllers)
         if not ctrls:
             raise ValueError("DeviceControl needs at least one Controller")
@@ -110,7 +112,11 @@ class DeviceControl:
         self.device = wp.get_device(device)
         self.fill_probe = fill_probe
         b = self.b = len(ctrls)
-        cf, ci, sf, si = _rows(ctrls, fill_probe is not None)
+        if probes is None or fill_probe is None:
+            probes = [fill_probe is not None] * b
+        if len(probes) != b:
+            raise ValueError(f"{b} controllers need {b} probe flags, got {len(probes)}")
+        cf, ci, sf, si = _rows(ctrls, probes)
         d = self.device
         self.cf = wp.array(cf, dtype=wp.float64, device=d)
         """float64 (B, CF_COLUMNS): the constants."""
@@ -137,46 +143,84 @@ class DeviceControl:
             self._si_host, self._sf_host, self._kick_host, self._fills_host = self.si, self.sf, self.kick, self.fills
         self._si, self._sf, self._kick = self._si_host.numpy(), self._sf_host.numpy(), self._kick_host.numpy()
         self._fills = self._fills_host.numpy()
-        self._finish = wp.launch(kc.control_finish, b, inputs=[self.cf, self.ci, self.key, self.fills, self.sf,
-                                                               self.si, self.kick], device=d, record_cmd=True)
+        self._all = wp.ones(b, dtype=wp.int32, device=d)
+        """int32 (B,): every world (the mask of an iteration's update)."""
+        self._filled = wp.ones(b, dtype=wp.int32, device=d)
+        """int32 (B,): every world fills (the answer an iteration's update takes before the probe is asked)."""
+        self._redo = wp.zeros(b, dtype=wp.int32, device=d)
+        """int32 (B,): the worlds whose update is done again with the probe's answer."""
+        self._redo_host = wp.zeros(b, dtype=wp.int32, device="cpu", pinned=self._copies)
+        if fill_probe is not None:
+            self._sf_saved, self._si_saved = wp.zeros_like(self.sf), wp.zeros_like(self.si)
+        self._finish = wp.launch(kc.control_finish, b, inputs=[self.cf, self.ci, self.key, self._filled, self.sf,
+                                                               self.si, self.kick, self._all], device=d,
+                                 record_cmd=True)
         self._rules = None
         self._rules_key = None
         self._read()
 
     def _read(self) -> None:
+        self.copy_rows()
+        wp.synchronize_device(self.device)
+
+    def copy_rows(self) -> None:
+        """The rows the host reads, to its pinned buffers (no synchronisation; none on the CPU)."""
         if self._copies:
             for dev, host in ((self.si, self._si_host), (self.sf, self._sf_host), (self.kick, self._kick_host)):
                 wp.copy(host, dev)
-        wp.synchronize_device(self.device)
 
     def _rules_launch(self, stats: wp.array):
         """The recorded launch of the rules on this statistics array (recorded again for another array)."""
         key = stats.ptr
         if key != self._rules_key:
             self._rules = wp.launch(kc.control_rules, self.b, inputs=[self.cf, self.ci, self.key, stats, self.sf,
-                                                                      self.si, self.kick],
+                                                                      self.si, self.kick, self._all],
                                     device=self.device, record_cmd=True)
             self._rules_key = key
         return self._rules
 
-    def update(self, stats: wp.array) -> BatchDecision:
-        """Apply the rules to one iteration's statistics: ``stats`` int32 (B, WS_COLUMNS), the valence counts and the
-        largest speed's float32 bits of each world (``kernels/rows.py``)."""
-        d = self.device
-        self._rules_launch(stats).launch()
+    def launch(self, stats: wp.array, copies: bool = True) -> None:
+        """Issue one update on an iteration's statistics (``stats`` int32 (B, WS_COLUMNS), ``kernels/rows.py``) and
+        the copies of its rows to the host, without synchronising: inside the iteration's graph, or before
+        :meth:`decide`. The probe's answer is taken to be "fills" (the rows are saved first, for a redo)."""
         if self.fill_probe is not None:
-            if self._copies:
-                wp.copy(self._si_host, self.si)
-            wp.synchronize_device(d)
+            wp.copy(self._sf_saved, self.sf)
+            wp.copy(self._si_saved, self.si)
+        if self.device.is_capturing:  # a capture records the launches themselves
+            d, b = self.device, self.b
+            wp.launch(kc.control_rules, b, inputs=[self.cf, self.ci, self.key, stats, self.sf, self.si, self.kick,
+                                                   self._all], device=d)
+            wp.launch(kc.control_finish, b, inputs=[self.cf, self.ci, self.key, self._filled, self.sf, self.si,
+                                                    self.kick, self._all], device=d)
+        else:
+            self._rules_launch(stats).launch()
+            self._finish.launch()
+        if copies:
+            self.copy_rows()
+
+    def decide(self, stats: wp.array) -> BatchDecision:
+        """The decisions of the update :meth:`launch` issued, once it has run (after a synchronisation). Where a world
+        asked the fill probe and its lattice does not fill the envelope, its update is done again with that answer."""
+        if self.fill_probe is not None:
             asked = np.flatnonzero(self._si[:, kc.SI_PROBE])
-            if len(asked):
+            redo = [w for w in asked.tolist() if not self.fill_probe(w)]
+            if redo:
+                d, b = self.device, self.b
+                mask = self._redo_host.numpy()
+                mask[:] = 0
+                mask[redo] = 1
+                wp.copy(self._redo, self._redo_host)
                 self._fills[:] = 1
-                for w in asked.tolist():
-                    self._fills[w] = int(bool(self.fill_probe(w)))
+                self._fills[redo] = 0
                 if self._copies:
                     wp.copy(self.fills, self._fills_host)
-        self._finish.launch()
-        self._read()
+                wp.launch(kc.control_restore, b, inputs=[self._redo, self._sf_saved, self._si_saved, self.sf,
+                                                         self.si], device=d)
+                wp.launch(kc.control_rules, b, inputs=[self.cf, self.ci, self.key, stats, self.sf, self.si,
+                                                       self.kick, self._redo], device=d)
+                wp.launch(kc.control_finish, b, inputs=[self.cf, self.ci, self.key, self.fills, self.sf, self.si,
+                                                        self.kick, self._redo], device=d)
+                self._read()
         si, sf, kick = self._si, self._sf, self._kick
         rule = si[:, kc.SI_RULE].astype(np.int8)
         events = []
@@ -185,6 +229,14 @@ class DeviceControl:
             events.extend((w, name) for bit, name in _EVENTS if bits & bit)
         return BatchDecision(sf[:, kc.SF_L0].copy(), sf[:, kc.SF_PAD].copy(), rule, kick[:, 0].copy(),
                              kick[:, 1].astype(np.int64), events)
+
+    def update(self, stats: wp.array) -> BatchDecision:
+        """Apply the rules to one iteration's statistics: ``stats`` int32 (B, WS_COLUMNS), the valence counts and the
+        largest speed's float32 bits of each world (``kernels/rows.py``). :meth:`launch`, a synchronisation and
+        :meth:`decide`."""
+        self.launch(stats)
+        wp.synchronize_device(self.device)
+        return self.decide(stats)
 
     def sync_to(self) -> None:
         """Write each world's state into its Controller (Python numbers), so it reads, saves and updates on."""
@@ -207,6 +259,10 @@ class DeviceControl:
     def phase_of(self, w: int = 0) -> Phase:
         """World w's phase after the last update."""
         return PHASES[int(self._si[w, kc.SI_PHASE])]
+
+    def phase_code_of(self, w: int = 0) -> int:
+        """World w's phase code (into ``PHASES``) after the last update."""
+        return int(self._si[w, kc.SI_PHASE])
 
     def l0_of(self, w: int = 0) -> float:
         """World w's l0 after the last update, scene units."""

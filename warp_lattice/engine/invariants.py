@@ -66,78 +66,146 @@ class InvariantCounts:
 
 
 class InvariantChecker:
-    """Checks a :class:`~warp_lattice.engine.state.LatticeState` against its envelope (scene units; L the scale; the
-    escape tolerance is ``tolerance`` x max(L, the bounding box's diagonal))."""
+    """Checks the worlds of a :class:`~warp_lattice.engine.state.LatticeState` against their envelopes.
 
-    def __init__(self, state, envelope, L: float, winding_accuracy: float = 2.0,
-                 tolerance: float = ESCAPE_TOLERANCE):
+    ``envelopes`` and ``L`` (the scale): one for a state of one world, or one per world, whose slots are
+    ``start[w]:start[w + 1]`` (default: one world of every slot). World w's escape tolerance is ``tolerance`` x
+    max(L_w, its bounding box's diagonal), scene units. ``finite`` and ``inside`` check one world; ``check_worlds``
+    checks several with one launch of each kernel.
+    """
+
+    def __init__(self, state, envelopes, L, winding_accuracy: float = 2.0, tolerance: float = ESCAPE_TOLERANCE,
+                 start=None):
         self.state = state
-        self.device = state.device
-        self.mesh = envelope.warp_mesh(self.device)
-        lo, hi = envelope.bounds
-        diagonal = float(np.linalg.norm(hi - lo))
-        self.max_dist = 4.0 * diagonal + 1.0
-        self.tolerance = float(tolerance * max(L, diagonal))
+        self.device = d = state.device
+        envs = list(envelopes) if isinstance(envelopes, (list, tuple)) else [envelopes]
+        b = self.b = len(envs)
+        scales = np.broadcast_to(np.asarray(L, dtype=np.float64), (b,))
+        self.start = np.asarray([0, state.n] if start is None else start, dtype=np.int64)
+        if len(self.start) != b + 1:
+            raise ValueError(f"{b} envelopes need {b + 1} slot offsets, got {len(self.start)}")
+        meshes: dict[int, object] = {}
+        for e in envs:
+            meshes.setdefault(id(e), e.warp_mesh(d))
+        self._meshes = meshes  # kept alive: the ids below point into them
+        diagonal = np.array([float(np.linalg.norm(e.bounds[1] - e.bounds[0])) for e in envs])
+        self.max_dists = 4.0 * diagonal + 1.0
+        """Per world, the queries' reach, scene units."""
+        self.tolerances = tolerance * np.maximum(scales, diagonal)
+        """Per world, how far a node may lie outside, scene units."""
         self.winding_accuracy = float(winding_accuracy)
-        self.counts = InvariantCounts()
-        d = self.device
-        self._finite = wp.zeros(3, dtype=wp.int32, device=d)
-        self._finite_init = wp.array(np.array([0, 0, INT32_MAX], np.int32), dtype=wp.int32, device=d)
-        self._count = wp.zeros(1, dtype=wp.int32, device=d)
-        self._excess = wp.zeros(1, dtype=wp.float32, device=d)
-        self._first = wp.zeros(1, dtype=wp.int32, device=d)
-        self._first_init = wp.array(np.array([INT32_MAX], np.int32), dtype=wp.int32, device=d)
+        self.world_counts = [InvariantCounts() for _ in range(b)]
+        self._start = wp.array(self.start.astype(np.int32), dtype=wp.int32, device=d)
+        self._mesh_ids = wp.array(np.array([meshes[id(e)].id for e in envs], dtype=np.uint64), dtype=wp.uint64,
+                                  device=d)
+        self._max_dist = wp.array(self.max_dists.astype(np.float32), dtype=wp.float32, device=d)
+        self._tolerance = wp.array(self.tolerances.astype(np.float32), dtype=wp.float32, device=d)
+        init = np.tile(np.array([0, 0, INT32_MAX], np.int32), (b, 1))
+        self._finite = wp.zeros((b, 3), dtype=wp.int32, device=d)
+        self._finite_init = wp.array(init, dtype=wp.int32, device=d)
+        self._count = wp.zeros(b, dtype=wp.int32, device=d)
+        self._excess = wp.zeros(b, dtype=wp.float32, device=d)
+        self._first = wp.zeros(b, dtype=wp.int32, device=d)
+        self._first_init = wp.array(np.full(b, INT32_MAX, np.int32), dtype=wp.int32, device=d)
+        self._want = wp.zeros(b, dtype=wp.int32, device=d)
+        self._pad = wp.zeros(b, dtype=wp.float32, device=d)
 
-    def finite(self) -> Violation | None:
-        """A :class:`Violation` if any position or velocity is NaN or Inf."""
+    @property
+    def counts(self) -> InvariantCounts:
+        """World 0's running totals (the run's, for one world)."""
+        return self.world_counts[0]
+
+    @property
+    def max_dist(self) -> float:
+        return float(self.max_dists[0])
+
+    @property
+    def tolerance(self) -> float:
+        return float(self.tolerances[0])
+
+    def finite_worlds(self, worlds) -> dict[int, Violation]:
+        """The :class:`Violation` of each of ``worlds`` with a NaN or Inf position or velocity (one launch)."""
         s = self.state
         wp.copy(self._finite, self._finite_init)
-        wp.launch(k.check_finite, s.n, inputs=[s.x, s.v, self._finite], device=self.device)
-        bad_x, bad_v, first = (int(a) for a in self._finite.numpy())
-        self.counts.checks += 1
-        if bad_x == 0 and bad_v == 0:
-            return None
-        self.counts.non_finite += max(bad_x, bad_v)
-        what = " and ".join(w for w, c in (("position", bad_x), ("velocity", bad_v)) if c)
-        nodes = max(bad_x, bad_v)
-        node = self._node(first)
-        more = f" and {nodes - 1} more node{'s' * (nodes > 2)}" if nodes > 1 else ""
-        return Violation("non_finite", nodes, node, f"non-finite {what} at node {node}{more}")
+        wp.launch(k.check_finite, s.n, inputs=[s.x, s.v, self._start, self._finite], device=self.device)
+        rows = self._finite.numpy()
+        out = {}
+        for w in worlds:
+            bad_x, bad_v, first = (int(a) for a in rows[w])
+            c = self.world_counts[w]
+            c.checks += 1
+            if bad_x == 0 and bad_v == 0:
+                continue
+            nodes = max(bad_x, bad_v)
+            c.non_finite += nodes
+            what = " and ".join(name for name, n in (("position", bad_x), ("velocity", bad_v)) if n)
+            node = self._node(w, first)
+            more = f" and {nodes - 1} more node{'s' * (nodes > 2)}" if nodes > 1 else ""
+            out[w] = Violation("non_finite", nodes, node, f"non-finite {what} at node {node}{more}")
+        return out
 
-    def inside(self, pad_height: float) -> Violation | None:
-        """A :class:`Violation` if a node lies outside the envelope, or above ``pad_height``, by more than the
-        tolerance."""
-        s = self.state
+    def inside_worlds(self, worlds, pad_heights) -> dict[int, Violation]:
+        """The :class:`Violation` of each of ``worlds`` with a node outside its envelope, or above its pad
+        (``pad_heights``, one per world of the state), by more than its tolerance (one launch)."""
+        s, b = self.state, self.b
+        want = np.zeros(b, dtype=np.int32)
+        want[list(worlds)] = 1
+        self._want.assign(want)
+        self._pad.assign(np.broadcast_to(np.asarray(pad_heights, dtype=np.float32), (b,)))
         self._count.zero_()
         self._excess.zero_()
         wp.copy(self._first, self._first_init)
-        wp.launch(k.check_inside, s.n, inputs=[self.mesh.id, s.x, wp.vec3(0.0, 0.0, 1.0), float(pad_height),
-                                               self.tolerance, self.max_dist, self.winding_accuracy, self._count,
-                                               self._excess, self._first], device=self.device)
-        count, excess, first = int(self._count.numpy()[0]), float(self._excess.numpy()[0]), int(self._first.numpy()[0])
-        self.counts.inside_checks += 1
-        if count == 0:
-            return None
-        self.counts.escaped += count
-        self.counts.max_outside = max(self.counts.max_outside, excess)
-        node = self._node(first)
-        return Violation("escaped", count, node,
-                         f"{count} node{'s' * (count > 1)} outside the envelope or above the pad (node {node}, by up "
-                         f"to {excess:.3g}; tolerance {self.tolerance:.3g})", excess)
+        wp.launch(k.check_inside, s.n, inputs=[self._mesh_ids, s.x, self._start, self._want, wp.vec3(0.0, 0.0, 1.0),
+                                               self._pad, self._tolerance, self._max_dist, self.winding_accuracy,
+                                               self._count, self._excess, self._first], device=self.device)
+        count, excess, first = self._count.numpy(), self._excess.numpy(), self._first.numpy()
+        out = {}
+        for w in worlds:
+            c = self.world_counts[w]
+            c.inside_checks += 1
+            if count[w] == 0:
+                continue
+            n, far = int(count[w]), float(excess[w])
+            c.escaped += n
+            c.max_outside = max(c.max_outside, far)
+            node = self._node(w, int(first[w]))
+            out[w] = Violation("escaped", n, node,
+                               f"{n} node{'s' * (n > 1)} outside the envelope or above the pad (node {node}, by up "
+                               f"to {far:.3g}; tolerance {self.tolerances[w]:.3g})", far)
+        return out
+
+    def check_worlds(self, finite, inside, pad_heights) -> dict[int, Violation]:
+        """The finite check of the worlds ``finite``, then the inside check of those of ``inside`` that passed it."""
+        bad = self.finite_worlds(finite) if len(finite) else {}
+        rest = [w for w in inside if w not in bad]
+        if rest:
+            bad.update(self.inside_worlds(rest, pad_heights))
+        return bad
+
+    def finite(self) -> Violation | None:
+        """A :class:`Violation` if a position or velocity of world 0 is NaN or Inf."""
+        return self.finite_worlds([0]).get(0)
+
+    def inside(self, pad_height: float) -> Violation | None:
+        """A :class:`Violation` if a node of world 0 lies outside the envelope, or above ``pad_height``, by more
+        than the tolerance."""
+        return self.inside_worlds([0], np.full(self.b, pad_height)).get(0)
 
     def check(self, pad_height: float, inside: bool) -> Violation | None:
-        """The finite check, then (if ``inside``) the inside check."""
+        """The finite check, then (if ``inside``) the inside check, of world 0."""
         return self.finite() or (self.inside(pad_height) if inside else None)
 
-    def springs(self, counted: int, written: int) -> bool:
+    def springs(self, counted: int, written: int, world: int = 0) -> bool:
         """Whether a snapshot's ``written`` springs are the ``counted`` ones of the iteration (never truncated)."""
         if counted != written:
-            self.counts.truncated_snapshots += 1
+            self.world_counts[world].truncated_snapshots += 1
             return False
         return True
 
-    def _node(self, slot: int) -> int:
+    def _node(self, w: int, slot: int) -> int:
+        """World w's node index of a slot (slot order mapped to node order where the state has ``ids``)."""
         ids = getattr(self.state, "ids", None)
-        if ids is None or slot < 0 or slot >= self.state.n:
+        if slot < 0 or slot >= self.state.n:
             return slot
-        return int(ids.numpy()[slot])
+        node = slot if ids is None else int(ids.numpy()[slot])
+        return node - int(self.start[w])

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 
 import numpy as np
 import warp as wp
@@ -26,96 +26,20 @@ from warp_lattice.engine.iteration import (
     FEATURE_EPS,
     REDUCE_THREADS,
     IterationStats,
-    SlotSorter,
     StepConstants,
     concave_reach,
     force_scale,
-    grid_dimensions,
-    list_covers,
     queue_by_default,
-    slot_grid_dims,
     strut_test,
 )
+from warp_lattice.engine.neighbours import CandidateLists
 from warp_lattice.engine.state import MOTION_SLOTS, LatticeState
-from warp_lattice.errors import CapacityError, ParamError
-from warp_lattice.kernels import boundary, forces, integrate, reduce, reorder, rows, springs, struts
+from warp_lattice.engine.stepper_io import StepperRecord, WorldSpec, WorldStats, _valence_overflow
+from warp_lattice.errors import ParamError
+from warp_lattice.kernels import boundary, forces, integrate, reduce, rows, springs, struts
 from warp_lattice.scene.envelope import Envelope
 
 _BIG = np.iinfo(np.int32).max
-
-
-@dataclass(frozen=True)
-class WorldSpec:
-    """One world: its initial positions and what its iteration uses."""
-
-    positions: np.ndarray
-    """(n, 3) initial positions, scene units (only their count, where the stepper is given a state)."""
-    envelope: Envelope
-    constants: StepConstants
-    valence_band: tuple[int, int] = (3, 12)
-
-
-@dataclass(frozen=True)
-class WorldStats:
-    """What one iteration reports, per world: (B,) arrays."""
-
-    springs: np.ndarray
-    """int64, springs (half the valence sum)."""
-    min_valence: np.ndarray
-    max_valence: np.ndarray
-    below: np.ndarray
-    above: np.ndarray
-    max_speed: np.ndarray
-    """float64, the largest |v| of the world's move, scene units per iteration."""
-
-    def of(self, w: int, band: tuple[int, int]) -> IterationStats:
-        """World ``w``'s numbers as one lattice's :class:`~warp_lattice.engine.iteration.IterationStats`."""
-        return IterationStats(int(self.springs[w]), int(self.min_valence[w]), int(self.max_valence[w]),
-                              float(self.max_speed[w]), int(self.below[w]), int(self.above[w]), band)
-
-
-@dataclass
-class StepperRecord:
-    """What a checkpoint keeps of a one-world stepper beside the device arrays: the candidate list's validity and
-    the motion it was last judged on, the counters, and the last iteration's numbers. Its plain form keeps the keys
-    checkpoints have always had."""
-
-    list_builds: int = 0
-    reorders: int = 0
-    threshold: float = 0.0
-    """D of the last iteration, scene units."""
-    list_valid: bool = False
-    list_threshold: float = 0.0
-    """D the candidate list was built at."""
-    list_skin: float = 0.0
-    drift: float = 0.0
-    """The largest drift of a temporary position since the list's build, last measured."""
-    speeds: tuple[float, float] = (0.0, 0.0)
-    """The largest move of the last iteration and of the one before."""
-    last: dict = field(default_factory=dict)
-    """The last iteration's :class:`IterationStats` as a dict (empty before the first)."""
-
-    def to_plain(self) -> dict:
-        plain = {"list_builds": self.list_builds, "reorders": self.reorders, "threshold": self.threshold,
-                 "_list_valid": self.list_valid, "_list_threshold": self.list_threshold,
-                 "_list_skin": self.list_skin, "_drift": self.drift, "_speeds": list(self.speeds)}
-        if self.last:
-            plain["last"] = dict(self.last)
-        return plain
-
-    @classmethod
-    def from_plain(cls, plain: dict) -> StepperRecord:
-        speeds = plain.get("_speeds", (0.0, 0.0))
-        return cls(int(plain.get("list_builds", 0)), int(plain.get("reorders", 0)), float(plain.get("threshold", 0.0)),
-                   bool(plain.get("_list_valid", False)), float(plain.get("_list_threshold", 0.0)),
-                   float(plain.get("_list_skin", 0.0)), float(plain.get("_drift", 0.0)),
-                   (float(speeds[0]), float(speeds[1])),
-                   dict(plain["last"]) if isinstance(plain.get("last"), dict) else {})
-
-
-def _valence_overflow(nodes: int) -> CapacityError:
-    """The one-line error of a world whose int32 valence sum wrapped (``nodes``: the batch's nodes in all)."""
-    return CapacityError(f"a world's valence sum overflowed its int32 counter ({nodes:,} nodes)")
 
 
 class Stepper:
@@ -199,7 +123,9 @@ class Stepper:
         self.band = wp.array(np.array(self.bands, dtype=np.int32), dtype=wp.int32, device=d)
         self.origin, hi = bounds[:, :3].min(axis=0), bounds[:, 3:].max(axis=0)
         self.extent = hi - self.origin
-        self.grid = wp.HashGrid(*grid_dimensions(self.extent, float(self.spacing.min()), st.n), device=d)
+        self.lists = CandidateLists(st, self.start_dev, self.world, self.spacing, self.origin, self.extent,
+                                    verlet_skin, reorder_every)
+        """The worlds' Verlet candidate lists (:mod:`warp_lattice.engine.neighbours`)."""
         self.boundary_queue = bool(queue_by_default(d, st.n) if boundary_queue is None else boundary_queue)
         """Whether the boundary response runs in two passes (fixed at construction: the queue is sized then)."""
         self._queue = wp.zeros(st.n if self.boundary_queue else 1, dtype=wp.int32, device=d)
@@ -211,8 +137,6 @@ class Stepper:
         self._wf_host = wp.zeros((b, rows.WF_COLUMNS), dtype=wp.float32, device="cpu", pinned=pinned)
         self._wf_view = self._wf_host.numpy()
         self.wf = wp.zeros((b, rows.WF_COLUMNS), dtype=wp.float32, device=d)
-        self._radius_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
-        self.radius = wp.zeros(b, dtype=wp.float32, device=d)
         init = np.zeros((b, rows.WS_COLUMNS), dtype=np.int32)
         init[:, rows.WS_MIN] = _BIG
         self._stats_init = wp.array(init, dtype=wp.int32, device=d)
@@ -225,22 +149,12 @@ class Stepper:
         self._stats_view = self._stats_host.numpy()
         self._motion_view = self._stats_view[:, rows.WS_SPEED:rows.WS_DRIFT + 1].view(np.float32)
         """(B, 2) float32 view of the largest speed and drift."""
-        self._rebuild_host = wp.zeros(b, dtype=wp.int32, device="cpu", pinned=pinned)
-        self.rebuild = wp.zeros(b, dtype=wp.int32, device=d)
         self._kick_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
         self._seed_host = wp.zeros(b, dtype=wp.int32, device="cpu", pinned=pinned)
         self.kick_sigma = wp.zeros(b, dtype=wp.float32, device=d)
         self.kick_seed = wp.zeros(b, dtype=wp.int32, device=d)
         self.threshold = np.zeros(b)
-        self._list_valid = np.zeros(b, dtype=bool)
-        self._list_threshold = np.zeros(b)
-        self._list_skin = np.zeros(b)
-        self._drift = np.zeros(b)
-        self._speeds = (np.zeros(b), np.zeros(b))
-        self.list_builds = 0
-        self.reorders = 0
-        self._sorter: SlotSorter | None = None
-        self._rebuilt = np.zeros(b, dtype=bool)
+        """float64 (B,): each world's D of the last iteration, scene units."""
         self.last: WorldStats | None = None
         self.last_one: IterationStats | None = None
         """The last iteration's numbers of world 0 (:meth:`step_one`, or restored from a checkpoint)."""
@@ -248,6 +162,8 @@ class Stepper:
         """Replay the iteration's launches as two captured graphs (CUDA graphs; Warp's replay on the CPU)."""
         self._graphs: dict[str, object] = {}
         self._graph_key = None
+        self._control = None
+        """The DeviceControl whose update runs in the iteration being stepped (None: none)."""
 
     @classmethod
     def one(cls, state: LatticeState, envelope: Envelope, constants: StepConstants,
@@ -257,10 +173,6 @@ class Stepper:
         return cls([spec], state.device, state.edge_capacity, state=state, **options)
 
     # -- per-iteration inputs ------------------------------------------------------------------
-    def _cell(self, radius: np.ndarray) -> np.ndarray:
-        """Per-world hash-grid cell width for ``radius``: never below half the node spacing (l0 starts at 0)."""
-        return np.maximum(radius, 0.5 * self.spacing)
-
     def _set_inputs(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray, inset) -> None:
         """Write the iteration's per-world floats: D = c_D l0, k = 1 / max(mean valence, guard), k_a = ratio k, the
         pad, the damping, the strut test's tolerance and the inset (the same float64 expressions as
@@ -288,80 +200,33 @@ class Stepper:
     def active_mask(self) -> np.ndarray:
         return self._active.astype(bool)
 
-    # -- the Verlet candidate list -------------------------------------------------------------
+    # -- the Verlet candidate lists ------------------------------------------------------------
+    @property
+    def list_builds(self) -> int:
+        return self.lists.builds
+
+    @property
+    def reorders(self) -> int:
+        return self.lists.reorders
+
     def invalidate_list(self) -> None:
         """Every world rebuilds its candidate list at the next iteration (after a kick: moves are unbounded)."""
-        self._list_valid[:] = False
+        self.lists.invalidate()
 
-    def _ensure_list(self) -> None:
-        """Rebuild the candidate lists of the active worlds where a pair within D might be missing.
-
-        The list holds every pair within D_build + skin of the temporary positions it was built on. While
-        2 x (the largest drift of a temporary position since the build) plus the growth of D stays under the skin,
-        every pair within D is in it. The drift of this iteration is measured by the predict kernel but read back
-        only with the iteration's statistics, so the bound used is the last measured drift plus the most one
-        iteration can add, (1 + damping) s_k + damping s_(k-1) (s: the largest move of an iteration): no extra
-        synchronisation, and still exact. The hash grid (all worlds, grouped) is rebuilt whenever some world
-        rebuilds; only those worlds' candidates are searched. A reorder moves every slot, so it comes with a
-        rebuild of all.
-        """
-        s_last, s_prev = self._speeds
-        act = self.active_mask
-        ok = list_covers(self._list_valid, self._drift, s_last, s_prev, self.damping, self.threshold,
-                         self._list_threshold, self._list_skin)
-        need = act & ~ok
-        if not need.any():
-            return
-        s = self.state
-        skin = self.verlet_skin * self._cell(self.threshold)
-        radius = self.threshold + skin
-        cell = float(self._cell(radius)[act].max())
-        if self.reorder_every and need.sum() == act.sum() and self.list_builds % self.reorder_every == 0:
-            self.reorder(cell)
-        self._radius_host.numpy()[:] = radius
-        wp.copy(self.radius, self._radius_host)
-        self._rebuild_host.numpy()[:] = need
-        wp.copy(self.rebuild, self._rebuild_host)
-        self.grid.build(s.t, cell, groups=self.world)
-        while True:
-            if s.candidate_slots == 0:
-                s.grow_candidates(32)
-            s.candidate_overflow.zero_()
-            wp.launch(springs.build_candidates, s.n,
-                      inputs=[self.grid.id, int(self.world is not None), s.t, self.start_dev, self.rebuild,
-                              s.t_build, self.radius, s.candidates, s.candidate_count, s.candidate_overflow],
-                      device=self.device)
-            needed = int(s.candidate_overflow.numpy()[0])
-            if needed == 0:
-                break
-            s.grow_candidates(int(needed * 1.25) + 4)  # a new list: every active world builds again
-            need = act.copy()
-            self._rebuild_host.numpy()[:] = need
-            wp.copy(self.rebuild, self._rebuild_host)
-        self._rebuilt = need
-        self._list_valid[need] = True
-        self._list_threshold[need] = self.threshold[need]
-        self._list_skin[need] = skin[need]
-        self._drift[need] = 0.0
-        self.list_builds += 1
-
-    def reorder(self, cell: float) -> None:
-        """Sort the slots of each world by hash cell (world-major keys: each world keeps its slot range).
-
-        Neighbours then sit together in memory, so the spring pass reads them coalesced. Each slot's node is kept
-        in ``state.ids``; every host view is in node order.
-        """
-        s = self.state
-        self._sorter = self._sorter or SlotSorter(s)
-        dims = slot_grid_dims(self.extent, cell, self.b)
-        self._sorter.sort(reorder.cell_keys, [s.t, self.start_dev, wp.vec3(*self.origin), 1.0 / cell, *dims])
-        self.reorders += 1
+    def ensure_list(self) -> None:
+        """Rebuild the candidate lists of the active worlds where a pair within this iteration's D might be missing
+        (:meth:`CandidateLists.ensure`)."""
+        self.lists.ensure(self.threshold, self.damping, self.active_mask)
 
     # -- the iteration -------------------------------------------------------------------------
     def _predict(self) -> None:
         """Per-world inputs to the device, then the temporary positions and each world's drift."""
-        s, d = self.state, self.device
         wp.copy(self.wf, self._wf_host)
+        self.predict_kernels()
+
+    def predict_kernels(self) -> None:
+        """The strut test's bounds (from the last t), then the temporary positions and each world's drift."""
+        s, d = self.state, self.device
         if self.strut_tests:  # the strut test's bounds, from the last t (before it is overwritten)
             wp.launch(struts.strut_reach, s.n, inputs=[self.concaves, s.x, s.v, s.t, s.clearance, self.start_dev,
                                                           self.active, self.wf, self.concave_max, s.reach,
@@ -371,6 +236,13 @@ class Stepper:
 
     def _forces_to_stats(self) -> None:
         """Springs and forces, boundary, move, the reductions and their copies to the host (no synchronisation)."""
+        self.forces_kernels()
+        wp.copy(self._stats_host, self.stats)
+        if self._control is not None:  # the controllers' update on these statistics, in the same graph
+            self._control.launch(self.stats)
+
+    def forces_kernels(self) -> None:
+        """Springs and forces, boundary, move, and the reductions into ``stats`` (on the device)."""
         s, d = self.state, self.device
         up = wp.vec3(0.0, 0.0, 1.0)
         wp.copy(self.stats, self._stats_init)
@@ -401,17 +273,14 @@ class Stepper:
         wp.launch(reduce.valence_stats, threads, inputs=[s.valence, self.start_dev, self.band, s.n, threads,
                                                          self.slots, self.partial], device=d)
         wp.launch(reduce.fold, self.b * self.slots, inputs=[self.slots, self.partial, self.stats], device=d)
-        wp.copy(self._stats_host, self.stats)
 
-    def _run(self, name: str, part) -> None:
-        """Run ``part`` (a method issuing launches), from its captured graph when ``graph`` is on.
+    def graph_of(self, name: str, part, essential: bool = True):
+        """The captured graph of ``part`` (a function issuing launches), captured at its first use. None where the
+        capture fails: then, for an ``essential`` part, ``graph`` is off from now on, with one warning.
 
         Graphs hold array addresses: they are captured again after the candidate list is reallocated.
         """
-        if not self.graph:
-            part()
-            return
-        key = (self.state.candidates.ptr, self.state.candidate_slots, self.state.cut.ptr)
+        key = (self.state.candidates.ptr, self.state.candidate_slots, self.state.cut.ptr, id(self._control))
         if key != self._graph_key:
             self._graphs.clear()
             self._graph_key = key
@@ -424,42 +293,61 @@ class Stepper:
                 finally:
                     g = wp.capture_end(self.device)
             except Exception as exc:  # a capture only records: run the launches one by one from now on
+                if not essential:
+                    return None
                 warnings.warn(f"graph capture failed on {self.device} ({type(exc).__name__}: {exc}); the "
                               "iteration launches its kernels one by one", RuntimeWarning, stacklevel=2)
                 self.graph = False
                 self._graphs.clear()
-                part()
-                return
+                return None
             self._graphs[name] = g
-        wp.capture_launch(g)
+        return g
 
-    def step(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray, inset=0.0) -> WorldStats:
+    def _run(self, name: str, part) -> None:
+        """Run ``part`` (a method issuing launches), from its captured graph when ``graph`` is on."""
+        g = self.graph_of(name, part) if self.graph else None
+        if g is None:
+            part()
+        else:
+            wp.capture_launch(g)
+
+    def step(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray, inset=0.0, control=None) -> WorldStats:
         """One iteration of every active world at its rest length, pad height, last mean valence and envelope inset
-        ((B,) each; the inset, of compression mode "contract", may be one number for all)."""
+        ((B,) each; the inset, of compression mode "contract", may be one number for all). ``control`` (a
+        :class:`~warp_lattice.engine.control.DeviceControl` of these worlds): its update on this iteration's
+        statistics runs in the iteration (read it with ``control.decide``)."""
+        self._control = control
         self._set_inputs(np.asarray(l0, dtype=np.float64), np.asarray(pad, dtype=np.float64),
                          np.asarray(mean_valence, dtype=np.float64), inset)
         self._run("predict", self._predict)
-        self._rebuilt = np.zeros(self.b, dtype=bool)
-        self._ensure_list()
+        self.lists.rebuilt = np.zeros(self.b, dtype=bool)
+        self.ensure_list()
         self._run("forces", self._forces_to_stats)
         wp.synchronize_device(self.device)
+        speed = self.read_stats()
+        self.lists.measured(speed, self._motion_view[:, 1].astype(np.float64))
+        return self.last
+
+    def read_stats(self) -> np.ndarray:
+        """The last iteration's statistics from their host copy into ``last`` (and ``last_one`` for one world);
+        returns the largest moves, float64 (B,). A wrapped valence sum raises CapacityError."""
         st = self._stats_view
         if (st[:, rows.WS_DEGREE_SUM] < 0).any():
             raise _valence_overflow(self.state.n)
         speed = self._motion_view[:, 0].astype(np.float64)
-        self._drift = self._motion_view[:, 1].astype(np.float64)
-        self._drift[self._rebuilt] = 0.0  # measured against the old t_build; the new list starts at 0
-        self._speeds = (speed, self._speeds[0])
         self.last = WorldStats(st[:, rows.WS_DEGREE_SUM].astype(np.int64) // 2, st[:, rows.WS_MIN].copy(),
                                st[:, rows.WS_MAX].copy(), st[:, rows.WS_BELOW].copy(),
                                st[:, rows.WS_ABOVE].copy(), speed)
-        return self.last
+        if self.b == 1:
+            self.last_one = self.last.of(0, self.bands[0])
+        return speed
 
-    def step_one(self, l0: float, pad: float, mean_valence: float, inset: float = 0.0) -> IterationStats:
+    def step_one(self, l0: float, pad: float, mean_valence: float, inset: float = 0.0, control=None) -> IterationStats:
         """:meth:`step` for a batch of one world, in scalars. The same float64 arithmetic as :meth:`step`, without
         its (B,)-array work, which is most of the host's time in a small run."""
         if self.b != 1:
             raise ParamError(f"step_one steps a batch of one world, this one has {self.b}")
+        self._control = control
         threshold = float(self.c_D[0]) * l0
         k = 1.0 / max(mean_valence, float(self.min_mean_valence[0]))
         damping = float(self.damping[0])
@@ -468,13 +356,10 @@ class Stepper:
                             float(self.look_ahead[0]))
         self.threshold[0] = threshold
         self._run("predict", self._predict)
-        self._rebuilt[0] = False
-        s_last, s_prev = self._speeds
-        if self._active[0]:  # the rule of _ensure_list, in scalars: rebuild only where it would
-            if not list_covers(bool(self._list_valid[0]), float(self._drift[0]), float(s_last[0]),
-                               float(s_prev[0]), damping, threshold, float(self._list_threshold[0]),
-                               float(self._list_skin[0])):
-                self._ensure_list()
+        lists = self.lists
+        lists.rebuilt[0] = False
+        if self._active[0] and not lists.covers_one(threshold, damping):  # the rule of ensure, in scalars
+            self.ensure_list()
         self._run("forces", self._forces_to_stats)
         wp.synchronize_device(self.device)
         st = self._stats_view[0]
@@ -482,9 +367,7 @@ class Stepper:
         if degree < 0:
             raise _valence_overflow(self.state.n)
         speed = float(self._motion_view[0, 0])
-        self._drift[0] = 0.0 if self._rebuilt[0] else float(self._motion_view[0, 1])
-        s_prev[0] = speed  # the arrays swap roles: (this speed, the last one)
-        self._speeds = (s_prev, s_last)
+        lists.measured_one(speed, float(self._motion_view[0, 1]))
         self.last_one = IterationStats(degree // 2, int(st[rows.WS_MIN]), int(st[rows.WS_MAX]), speed,
                                        int(st[rows.WS_BELOW]), int(st[rows.WS_ABOVE]), self.bands[0])
         return self.last_one
@@ -500,7 +383,7 @@ class Stepper:
         s = self.state
         wp.launch(integrate.gaussian_kick, s.n, inputs=[s.v, s.ids, self.start_dev, self.kick_sigma, self.kick_seed],
                   device=self.device)
-        self._list_valid[sigma > 0] = False
+        self.lists.invalidate(sigma > 0)
 
     # -- host views ------------------------------------------------------------------------------
     def positions(self) -> list[np.ndarray]:
@@ -542,19 +425,20 @@ class Stepper:
         last = asdict(self.last_one) if self.last_one is not None else {}
         if last:
             last["band"] = list(last["band"])
-        return StepperRecord(self.list_builds, self.reorders, float(self.threshold[0]), bool(self._list_valid[0]),
-                             float(self._list_threshold[0]), float(self._list_skin[0]), float(self._drift[0]),
-                             (float(self._speeds[0][0]), float(self._speeds[1][0])), last)
+        c = self.lists
+        return StepperRecord(c.builds, c.reorders, float(self.threshold[0]), bool(c.valid[0]), float(c.threshold[0]),
+                             float(c.skin[0]), float(c.drift[0]), (float(c.speeds[0][0]), float(c.speeds[1][0])), last)
 
     def restore(self, record: StepperRecord) -> None:
         """Continue from a checkpoint's :class:`StepperRecord` (the device arrays restored into ``state``)."""
-        self.list_builds, self.reorders = record.list_builds, record.reorders
+        c = self.lists
+        c.builds, c.reorders = record.list_builds, record.reorders
         self.threshold[0] = record.threshold
-        self._list_valid[0] = record.list_valid
-        self._list_threshold[0] = record.list_threshold
-        self._list_skin[0] = record.list_skin
-        self._drift[0] = record.drift
-        self._speeds = (np.array([record.speeds[0]]), np.array([record.speeds[1]]))
+        c.valid[0] = record.list_valid
+        c.threshold[0] = record.list_threshold
+        c.skin[0] = record.list_skin
+        c.drift[0] = record.drift
+        c.speeds = (np.array([record.speeds[0]]), np.array([record.speeds[1]]))
         if record.last:
             d = record.last
             self.last_one = IterationStats(int(d["springs"]), int(d["min_valence"]), int(d["max_valence"]),

@@ -49,7 +49,7 @@ def run_command(args) -> int:
             raise OutputError(f"{str(args.out)!r} holds no experiment (no experiment.json)")
         write_outputs(store, manifest["fingerprint"], device=args.device, progress=print)
         return 0
-    from warp_lattice.scene.params import parse_assignments
+    from warp_lattice.scene.toml_input import parse_assignments
 
     overrides: dict[str, dict] = parse_assignments(args.set)
     if args.every is not None:

@@ -15,7 +15,7 @@ import time
 from collections.abc import Sequence
 
 from warp_lattice.analysis.summary import analyze_lattice, jsonable
-from warp_lattice.engine.simulate import Result
+from warp_lattice.engine.result import Result
 from warp_lattice.experiment.batch import BatchFn
 from warp_lattice.experiment.tasks import SCHEMA, ExperimentConfig, Task
 from warp_lattice.lattice import Lattice

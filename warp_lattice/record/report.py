@@ -7,7 +7,7 @@ import platform
 from pathlib import Path
 
 from warp_lattice import __version__
-from warp_lattice.engine.simulate import Recorder, Result
+from warp_lattice.engine.result import Recorder, Result
 
 
 def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict:
@@ -44,6 +44,7 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
         "controller_rules": result.counters,
         "spring_buffer_regrowths": result.spring_buffer_regrowths,
         "stepping": result.stepping,
+        "resident_iterations": result.resident_iterations,
         "parameters": scene.params.to_dict(),
         "states": states,
         "final": ({**result.final.measurements(), "fill": result.fill.get("final")} if result.final else None),

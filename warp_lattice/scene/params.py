@@ -8,19 +8,13 @@ v_eps 0.01). See :mod:`warp_lattice.scene.scale` for the rule that turns them in
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
-import numbers
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10: the same parser, as the tomli package (declared for it)
-    import tomli as tomllib
-
 from warp_lattice.errors import ParamError
+from warp_lattice.scene.fields import SECTION_NAMES, _build, _check, _check_fields, _suggest
+from warp_lattice.scene.toml_input import load_toml, parse_assignments  # noqa: F401  (older imports)
 
 INT32_MAX = 2**31 - 1
 PRIMITIVES = ("box", "sphere", "tetrahedron", "torus", "dumbbell")
@@ -394,7 +388,7 @@ _SECTIONS = {
     "output": OutputParams,
 }
 _TOP_LEVEL = ("name", "description")
-_SECTION_NAMES = {cls.__name__: name for name, cls in _SECTIONS.items()}
+SECTION_NAMES.update({cls.__name__: name for name, cls in _SECTIONS.items()})
 
 
 def params_from_dict(data: dict[str, Any]) -> Params:
@@ -412,96 +406,3 @@ def params_from_dict(data: dict[str, Any]) -> Params:
             raise ParamError(f"scene section [{name}] must be a table, got {type(values).__name__}")
         sections[name] = _build(cls, values, name)
     return Params(**sections)
-
-
-MAX_SCENE_BYTES = 16e6
-"""The largest scene file read (a scene is a few hundred bytes)."""
-
-
-def load_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file; a syntax error becomes one line naming the file."""
-    from warp_lattice.files import check_input
-
-    path = Path(path)
-    if path.is_dir():
-        raise ParamError(f"scene file {str(path)!r} is a folder, not a TOML file")
-    check_input(path, "scene file", ParamError, MAX_SCENE_BYTES, empty_ok=True)  # a FIFO would block the read
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParamError(f"scene file {str(path)!r} does not exist") from None
-    except IsADirectoryError:
-        raise ParamError(f"scene file {str(path)!r} is a folder, not a TOML file") from None
-    except OSError as exc:
-        raise ParamError(f"scene file {str(path)!r} cannot be read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise ParamError(f"scene file {str(path)!r} is not a TOML text file (not UTF-8)") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParamError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ParamError(f"scene file {str(path)!r} is nested too deeply to be a scene") from None
-
-
-def _build(cls, values: dict[str, Any], section: str):
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    kwargs = {}
-    for key, value in values.items():
-        if key not in fields:
-            raise ParamError(f"unknown key {section}.{key}{_suggest(key, fields)}")
-        kwargs[key] = _coerce(value, fields[key].type, f"{section}.{key}")
-    return cls(**kwargs)
-
-
-def _coerce(value: Any, type_name: str, where: str) -> Any:
-    expected = {"int": int, "float": float, "bool": bool, "str": str}[type_name]
-    if isinstance(value, numbers.Real) and not isinstance(value, (bool, int, float)):  # NumPy scalars
-        value = int(value) if isinstance(value, numbers.Integral) else float(value)
-    if expected is float and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if expected is int and isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if type(value) is not expected:
-        raise ParamError(f"{where} must be {type_name}, got {type(value).__name__} {value!r}")
-    if expected is float and not math.isfinite(value):
-        raise ParamError(f"{where} must be finite, got {value!r}")
-    return value
-
-
-def _check_fields(obj) -> None:
-    """Every field of a section dataclass has its declared type (int -> float is widened) and floats are finite;
-    runs first in each ``__post_init__``, so direct construction is checked like TOML input."""
-    section = _SECTION_NAMES.get(type(obj).__name__, type(obj).__name__)
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        coerced = _coerce(value, f.type, f"{section}.{f.name}")
-        if coerced is not value:
-            object.__setattr__(obj, f.name, coerced)
-
-
-def _check(ok: bool, where: str, value: Any, what: str) -> None:
-    if not ok:
-        raise ParamError(f"{where} = {value!r} {what}")
-
-
-def _suggest(key: str, options) -> str:
-    close = difflib.get_close_matches(key, list(options), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def parse_assignments(pairs) -> dict[str, dict[str, Any]]:
-    """``{"section": {"key": value}}`` from ``"section.key=value"`` strings (the CLI's ``--set``); the value is read
-    as TOML (``3``, ``0.05``, ``true``, ``"pad"``), a bare word as a string. Sections and keys are checked where
-    the parameters are built (one line, with a suggestion)."""
-    out: dict[str, dict[str, Any]] = {}
-    for pair in pairs:
-        name, eq, text = str(pair).partition("=")
-        section, dot, key = name.strip().partition(".")
-        if not eq or not dot or not section or not key or not text.strip():
-            raise ParamError(f"--set {pair!r}: expected SECTION.KEY=VALUE (e.g. controller.kick_max_fraction=0.05)")
-        try:
-            value = tomllib.loads(f"v = {text.strip()}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text.strip()
-        out.setdefault(section, {})[key.strip()] = value
-    return out

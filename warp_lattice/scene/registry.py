@@ -8,7 +8,9 @@ from pathlib import Path
 
 from warp_lattice.errors import ParamError
 from warp_lattice.scene.envelope import Envelope, load_envelope, primitive_envelope
-from warp_lattice.scene.params import Params, _suggest, load_toml, params_from_dict
+from warp_lattice.scene.fields import _suggest
+from warp_lattice.scene.params import Params, params_from_dict
+from warp_lattice.scene.toml_input import load_toml
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf", ".3mf", ".dae", ".3dm")
 """File suffixes taken for a mesh given where a scene was expected (a one-line error says where it goes)."""

@@ -21,7 +21,7 @@ import signal
 import threading
 import time
 
-from warp_lattice.engine.simulate import Recorder
+from warp_lattice.engine.result import Recorder
 from warp_lattice.view.frames import Frame
 
 RATE = 10.0

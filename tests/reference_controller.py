@@ -1,0 +1,247 @@
+"""The controller's rules in plain Python, one world at a time: the reference the device controller
+(``kernels/control.py`` through :class:`~warp_lattice.engine.control.DeviceControl`) is held to, decision for
+decision (rules, phases, events, counters, draws and kicks, bit for bit).
+
+The rules are those of :mod:`warp_lattice.engine.controller`'s docstring (thesis Appendix I.6-I.7 and our rules
+where the literal ones fail).
+"""
+
+from __future__ import annotations
+
+import math
+
+from warp_lattice.engine import draws
+from warp_lattice.engine.controller import Controller, Decision, Phase, Stats
+from warp_lattice.scene.params import ControllerParams
+
+
+class ReferenceController(Controller):
+    """A :class:`Controller` that advances itself: :meth:`update` once per iteration."""
+
+    def update(self, s: Stats) -> Decision:
+        """Apply the rules to the statistics of the iteration just done."""
+        if self.done:
+            return Decision(self.l0, self.pad, "done")
+        p, step = self.params, self.scale.l0_step
+        self.iteration += 1
+        events: list[str] = []
+        travelling = self.phase if self.phase in (Phase.PAD_DOWN, Phase.PAD_UP) else None
+
+        low, high = self.out_of_band(s)
+        self._window_above = max(self._window_above, self._above_allowed(s))
+        self._window_below = max(self._window_below, self._below_allowed(s))
+        if low and high:
+            rule = "breaker"
+            u, sign = draws.uniform(self.key, self.draws), draws.uniform(self.key, self.draws + 1)
+            self.draws += 2
+            size = (p.breaker_min_steps + (p.breaker_max_steps - p.breaker_min_steps) * u) * step
+            self.l0 += size if sign < 0.5 else -size
+            self.counters.breaker += 1
+            self._window_breakers += 1
+        elif high:
+            rule = "lower"
+            above = self._above_allowed(s)
+            judged = p.lower_follow_ratio > 0
+            height = self._pressed_height()
+            if judged and (self.lower_from < 0 or above < self.lower_from_above):
+                self.lower_from, self.lower_from_above = self.l0 / height, above
+            elif judged:  # judged from the highest l0 of the run (the refill may have raised it since)
+                self.lower_from = max(self.lower_from, self.l0 / height)
+            self.l0 -= step
+            self.lowered = True
+            self.counters.lower += 1
+            self._window_lowers += 1
+            if judged and self.l0 / height * p.lower_follow_ratio < self.lower_from:
+                # lower_from stays: a node that passes 12 later, while l0 is still below the bound, is let be at once
+                self.let_be, self.lowered = above, False  # nor does a futile lowering lock expansion
+                self.counters.lower_futile += 1
+
+        elif low:
+            rule = "raise"
+            self.l0 += step
+            self.counters.raise_ += 1
+            self._window_raises += 1
+        elif self._refilling():
+            rule = "refill"
+            self.l0 = min(self.l0 + step, self.refill_target)
+            self.counters.refill += 1
+            self._window_raises += 1
+        elif s.max_speed >= self.scale.v_eps:
+            rule = self._expand_or_wait()
+        else:
+            rule = "equilibrium"
+            self.counters.equilibrium += 1
+            self._on_equilibrium(events)
+        self.l0 = max(self.l0, 0.0)
+        if self.phase is Phase.RELAX and not self.refill_settled:
+            self._track_refill()
+        if travelling is not None:  # the pad moves after the rules judged the iteration it was used in
+            self._move_pad(events)
+
+        sigma, seed = self._jam_check()
+        if sigma > 0:
+            events.append("jam_kick")
+        return Decision(self.l0, self.pad, rule, sigma, seed, tuple(events))
+
+    def out_of_band(self, s: Stats) -> tuple[bool, bool]:
+        """(too many nodes below the band, too many above it)."""
+        return self._below_allowed(s) > self.let_be_below, self._above_allowed(s) > self.let_be
+
+    def _pressed_height(self) -> float:
+        """The envelope's height under the pad over its full height, as a lattice pressed into it shrinks: 1 - depth
+        times the pad's travel so far while it moves down (1 outside the compression, 1 - depth after)."""
+        if self.phase is Phase.PAD_DOWN:
+            span = self.pad_top - self.pad_bottom
+            if span > 0:
+                return 1.0 - self.compression.depth * ((self.pad_top - self.pad) / span)
+            return 1.0
+        if self.phase in (Phase.PAD_HOLD, Phase.PAD_UP):
+            return 1.0 - self.compression.depth
+        return 1.0
+
+    def _counted(self, s: Stats) -> bool:
+        """Whether the statistics count the nodes outside this band (else only the extreme valences are known)."""
+        p = self.params
+        return s.below is not None and s.above is not None and s.band == (p.valence_min, p.valence_max)
+
+    def _below_allowed(self, s: Stats) -> int:
+        """Nodes below the band beyond the outlier allowance (without counts: 1 where a node is below it)."""
+        if self._counted(s):
+            return s.below - self.outlier_allowance
+        return int(s.min_valence < self.params.valence_min)
+
+    def _above_allowed(self, s: Stats) -> int:
+        """Nodes above the band beyond the outlier allowance (without counts: 1 where a node is above it)."""
+        if self._counted(s):
+            return s.above - self.outlier_allowance
+        return int(s.max_valence > self.params.valence_max)
+
+    def _move_pad(self, events: list[str]) -> None:
+        if self.phase is Phase.PAD_DOWN:
+            self.pad = max(self.pad - self.scale.pad_step, self.pad_bottom)
+            if self.pad <= self.pad_bottom:
+                self._enter(Phase.PAD_HOLD)
+        elif self.phase is Phase.PAD_UP:
+            self.pad = min(self.pad + self.scale.pad_step, self.pad_top)
+            if self.pad >= self.pad_top:
+                self.compressions += 1
+                events.append("compression_done")
+                self._enter(Phase.RELAX)
+
+    def _refilling(self) -> bool:
+        """Whether l0 grows back to the before-compression l0 (``refill``: the pad is back, l0 is below it)."""
+        return self.phase is Phase.RELAX and self.params.refill and self.l0 < self.refill_target
+
+    def _expand_or_wait(self) -> str:
+        if not self.expansion_allowed():
+            self.counters.wait += 1
+            return "wait"
+        step = self.scale.l0_step
+        if self.phase is Phase.RELAX and self.params.relax_l0_cap > 0:
+            cap = self.params.relax_l0_cap * self.l0_before
+            if self.l0 + step > cap:
+                self.counters.expand_capped += 1
+                return "wait"
+        self.l0 += step
+        self.counters.expand += 1
+        return "expand"
+
+    def _on_equilibrium(self, events: list[str]) -> None:
+        if self.phase is Phase.GROW:
+            self.l0_before = self.l0
+            events.append("before_compression")
+            if self.compression.count == 0:
+                events.append("after_compression")
+                self._enter(Phase.DONE)
+            else:
+                self._enter(Phase.PAD_DOWN)
+        elif self.phase is Phase.PAD_HOLD:
+            self._enter(Phase.PAD_UP)
+        elif self.phase is Phase.RELAX:
+            if self._refill_more():
+                return
+            if self.compressions >= self.compression.count:
+                events.append("after_compression")
+                self._enter(Phase.DONE)
+            else:
+                self._enter(Phase.PAD_DOWN)
+
+    def _track_refill(self) -> None:
+        """The refill's progress: a new highest l0, or, after ``refill_stall_windows`` jam windows without one while
+        l0 is below its target, the refill stops at this l0 (``refill_settled``)."""
+        if self.l0 > self.relax_peak:
+            self.relax_peak, self.relax_peak_iteration = self.l0, self.iteration
+        elif self.l0 < self.refill_target and self.iteration - self.relax_peak_iteration >= (
+                self.params.refill_stall_windows * self.params.jam_window):
+            self.refill_settled = True
+            self.refill_target = self.l0
+
+    def _refill_more(self) -> bool:
+        """At the end of ``relax``: whether the still lattice misses the envelope (``fill_probe``) and l0 may grow
+        further; then the refill target rises by ``refill_growth`` (at most to the relax cap) and ``relax`` goes on."""
+        p = self.params
+        if not p.refill or self.fill_probe is None or self.refill_settled:
+            return False
+        cap = p.relax_l0_cap * self.l0_before if p.relax_l0_cap > 0 else math.inf
+        if self.refill_target >= cap or self.fill_probe():
+            return False
+        self.refill_target = min(self.refill_target * (1.0 + p.refill_growth), cap)
+        self.counters.fill_checks += 1
+        return True
+
+    def _enter(self, phase: Phase) -> None:
+        self.phase = phase
+        self.lowered = False
+        self.lower_from, self.let_be, self.let_be_below = -1.0, 0, 0
+        if phase is Phase.RELAX:
+            self.refill_target = self.l0_before
+            self.relax_peak, self.relax_peak_iteration, self.refill_settled = self.l0, self.iteration, False
+
+    def _jam_check(self) -> tuple[float, int]:
+        p = self.params
+        if self.iteration % p.jam_window:
+            return 0.0, 0
+        net = abs(self.l0 - self._window_l0)
+        if self.phase in (Phase.PAD_DOWN, Phase.PAD_UP) and not self.params.jam_during_pad_travel:
+            # the pad drives the lattice: flips while it travels are its doing, and end when it stops
+            self._window_raises = self._window_lowers = self._window_breakers = 0
+            self._window_above = self._window_below = 0
+            self._window_l0 = self.l0
+            return 0.0, 0
+        alternating = (
+            self._window_raises >= p.jam_min_flips
+            and self._window_lowers >= p.jam_min_flips
+            and net <= p.jam_max_net_steps * self.scale.l0_step
+        )
+        # the breaker fires only while a node is below the band and another above it: firing that
+        # often in one window is a jam its random l0 steps are not freeing (their walk is no progress)
+        jammed = alternating or self._window_breakers >= p.jam_min_flips
+        above, below = self._window_above, self._window_below
+        self._window_raises = self._window_lowers = self._window_breakers = 0
+        self._window_above = self._window_below = 0
+        self._window_l0 = self.l0
+        if not jammed:
+            self._kick_level = max(self._kick_level - 1, 0)
+            return 0.0, 0
+        if 0 < p.jam_let_be_level <= self._kick_level:  # failure mode 7: the kicks did not free it
+            self.let_be = max(self.let_be, above)
+            self.let_be_below = max(self.let_be_below, below)
+            self.counters.jam_let_be += 1
+            return 0.0, 0
+        fraction = kick_fraction(p, self._kick_level)
+        self._kick_level += 1
+        self.counters.jam_kicks += 1
+        u = draws.uniform(self.key, self.draws)
+        self.draws += 1
+        return fraction * self.l0, draws.kick_seed(u)
+
+
+def kick_fraction(p: ControllerParams, level: int) -> float:
+    """The jam kick's size over l0 at kick level ``level``: kick_fraction times kick_growth ``level`` times (one
+    product at a time, as the device computes it), at most kick_max_fraction."""
+    fraction = p.kick_fraction
+    for _ in range(level):
+        if fraction >= p.kick_max_fraction:
+            break
+        fraction *= p.kick_growth
+    return min(fraction, p.kick_max_fraction)

@@ -1,0 +1,70 @@
+"""Iterations resident on the device (engine/resident.py, kernels/resident.py): the same lattices, logs, states,
+rules and checks as the host driving each iteration, on the gallery and for batches, and the host woken for every
+schedule."""
+
+import numpy as np
+import pytest
+from run_helpers import same_result
+
+from warp_lattice import load_scene, simulate
+from warp_lattice.engine.simulate import CheckpointPolicy
+from warp_lattice.engine.simulate_batch import simulate_batch
+
+
+def scene(name, n, seed=1, iterations=6000, every=250, **extra):
+    return load_scene(name).replace(simulation={"nodes": n, "seed": seed, "max_iterations": iterations},
+                                    output={"every": every}, **extra)
+
+
+@pytest.mark.parametrize("name, n, iterations", [("cube", 30, 40000), ("torus", 40, 8000), ("cavity", 50, 6000),
+                                                 ("arch", 40, 6000), ("dumbbell", 36, 6000)])
+def test_a_resident_run_is_the_run_the_host_drives(device, name, n, iterations):
+    s = scene(name, n, iterations=iterations)
+    a = simulate(s, device, handle_signals=False, resident=False)
+    b = simulate(s, device, handle_signals=False)
+    same_result(a, b)
+    assert a.invariants == b.invariants and a.converged == b.converged and a.fill == b.fill
+    assert a.resident_iterations == 0 and b.resident_iterations > 0.5 * b.iterations  # most ran resident
+
+
+def test_a_contracting_envelope_runs_resident_alike(device):
+    s = scene("capsule", 40, iterations=5000, compression={"mode": "contract"})
+    a = simulate(s, device, handle_signals=False, resident=False)
+    b = simulate(s, device, handle_signals=False)
+    same_result(a, b)
+    assert b.press.mode == "contract" and b.resident_iterations > 0
+    assert [row["inset"] for row in a.log] == [row["inset"] for row in b.log]
+
+
+def test_a_batch_runs_resident_alike(device):
+    cube = load_scene("cube")
+    scenes = [cube.replace(simulation={"nodes": 12, "seed": 1}, compression={"count": 1}),
+              cube.replace(simulation={"nodes": 30, "seed": 2, "max_iterations": 7000}, output={"every": 333}),
+              scene("tetrahedron", 20, seed=4, iterations=4000),
+              scene("torus", 30, seed=3, iterations=9000)]
+    a = simulate_batch(scenes, device, handle_signals=False, resident=False)
+    b = simulate_batch(scenes, device, handle_signals=False)
+    for x, y in zip(a, b, strict=True):
+        same_result(x, y)
+        assert x.invariants == y.invariants and x.converged == y.converged
+        assert y.resident_iterations > 0
+    assert b[2].iterations == 4000 < b[0].iterations  # a world that ended early held none of the others
+
+
+def test_the_host_wakes_for_every_schedule(device, tmp_path):
+    """Samples at every ``every``, checks at every ``checks.every``, a checkpoint at every ``checkpoint.every``, the
+    progress at every ``progress_every``: each at its exact iteration, and a resume continues the same run."""
+    seen = []
+    s = scene("cube", 27, iterations=3000, every=170)
+    r = simulate(s, device, handle_signals=False, progress=lambda it, *_: seen.append(it), progress_every=130,
+                 checkpoint=CheckpointPolicy(tmp_path / "c.npz", every=410, at_end=True))
+    assert [row["iteration"] for row in r.log][:-1] == list(range(170, 3000, 170))
+    assert [it for it in seen if it % 130 == 0] == list(range(130, 3001, 130))
+    assert r.checkpoint_iteration == 3000 and r.resident_iterations > 1000
+    plain = simulate(s, device, handle_signals=False, resident=False)
+    assert r.log == plain.log
+    longer = s.replace(simulation={"max_iterations": 4500})
+    resumed = simulate(longer, device, handle_signals=False, resume=tmp_path / "c.npz")
+    whole = simulate(longer, device, handle_signals=False, resident=False)
+    assert resumed.log == whole.log
+    assert np.array_equal(resumed.final.lattice.positions, whole.final.lattice.positions)

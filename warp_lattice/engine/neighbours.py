@@ -1,0 +1,145 @@
+"""The Verlet candidate lists of 1..B worlds: when a world's list still holds every pair within its threshold, its
+rebuild over one grouped hash grid, and the slot reorder that comes with a rebuild of all.
+
+The list of a world holds every pair within D_build + skin of the temporary positions it was built on. While
+2 x (the largest drift of a temporary position since the build) plus the growth of D stays under the skin, every
+pair within D is in it. The drift of an iteration is measured by the predict kernel but read back only with the
+iteration's statistics, so the bound used is the last measured drift plus the most one iteration can add,
+(1 + damping) s_k + damping s_(k-1) (s: the largest move of an iteration): no extra synchronisation, and still exact.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from warp_lattice.engine.iteration import SlotSorter, grid_dimensions, list_covers, slot_grid_dims
+from warp_lattice.engine.state import LatticeState
+from warp_lattice.kernels import reorder, springs
+
+
+class CandidateLists:
+    """The candidate lists of the worlds of one :class:`~warp_lattice.engine.state.LatticeState` (world w in slots
+    ``start[w]:start[w + 1]``), and what decides their rebuilds.
+
+    Attributes (per world, (B,) host arrays):
+        valid: bool, the list may be used (False before the first build and after a kick).
+        threshold: float64, D the list was built at, scene units.
+        skin: float64, the skin it was built with, scene units.
+        drift: float64, the largest drift of a temporary position since its build, last measured.
+        speeds: (the largest move of the last iteration, of the one before), float64 each.
+        rebuilt: bool, rebuilt in the current iteration.
+        builds, reorders: how many rebuilds (of any world) and slot reorders there were.
+    """
+
+    def __init__(self, state: LatticeState, start_dev: wp.array, world: wp.array | None, spacing: np.ndarray,
+                 origin: np.ndarray, extent: np.ndarray, verlet_skin: float, reorder_every: int):
+        b = len(spacing)
+        self.state, self.start_dev, self.world, self.b = state, start_dev, world, b
+        self.spacing, self.origin, self.extent = spacing, origin, extent
+        self.verlet_skin, self.reorder_every = float(verlet_skin), int(reorder_every)
+        d = self.device = state.device
+        self.grid = wp.HashGrid(*grid_dimensions(extent, float(spacing.min()), state.n), device=d)
+        pinned = d.is_cuda
+        self._radius_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
+        self.radius = wp.zeros(b, dtype=wp.float32, device=d)
+        """float32 (B,): each world's search radius D (1 + skin) of its last build."""
+        self._rebuild_host = wp.zeros(b, dtype=wp.int32, device="cpu", pinned=pinned)
+        self.rebuild = wp.zeros(b, dtype=wp.int32, device=d)
+        """int32 (B,): the worlds the last build searched (1)."""
+        self.valid = np.zeros(b, dtype=bool)
+        self.threshold = np.zeros(b)
+        self.skin = np.zeros(b)
+        self.drift = np.zeros(b)
+        self.speeds = (np.zeros(b), np.zeros(b))
+        self.rebuilt = np.zeros(b, dtype=bool)
+        self.builds = 0
+        self.reorders = 0
+        self._sorter: SlotSorter | None = None
+
+    def cell(self, radius: np.ndarray) -> np.ndarray:
+        """Per-world hash-grid cell width for ``radius``: never below half the node spacing (l0 starts at 0)."""
+        return np.maximum(radius, 0.5 * self.spacing)
+
+    def covers_one(self, threshold: float, damping: float) -> bool:
+        """:meth:`ensure`'s test for world 0 of a batch of one, in scalars (the same float64 operations)."""
+        s_last, s_prev = self.speeds
+        return bool(list_covers(bool(self.valid[0]), float(self.drift[0]), float(s_last[0]), float(s_prev[0]),
+                                damping, threshold, float(self.threshold[0]), float(self.skin[0])))
+
+    def ensure(self, threshold: np.ndarray, damping: np.ndarray, active: np.ndarray) -> None:
+        """Rebuild the lists of the ``active`` worlds where a pair within ``threshold`` might be missing.
+
+        The hash grid (all worlds, grouped) is rebuilt whenever some world rebuilds; only those worlds' candidates
+        are searched. A reorder moves every slot, so it comes with a rebuild of all.
+        """
+        s_last, s_prev = self.speeds
+        ok = list_covers(self.valid, self.drift, s_last, s_prev, damping, threshold, self.threshold, self.skin)
+        need = active & ~ok
+        if not need.any():
+            return
+        s = self.state
+        skin = self.verlet_skin * self.cell(threshold)
+        radius = threshold + skin
+        cell = float(self.cell(radius)[active].max())
+        if self.reorder_every and need.sum() == active.sum() and self.builds % self.reorder_every == 0:
+            self.reorder(cell)
+        self._radius_host.numpy()[:] = radius
+        wp.copy(self.radius, self._radius_host)
+        self._mark(need)
+        self.grid.build(s.t, cell, groups=self.world)
+        while True:
+            if s.candidate_slots == 0:
+                s.grow_candidates(32)
+            s.candidate_overflow.zero_()
+            wp.launch(springs.build_candidates, s.n,
+                      inputs=[self.grid.id, int(self.world is not None), s.t, self.start_dev, self.rebuild,
+                              s.t_build, self.radius, s.candidates, s.candidate_count, s.candidate_overflow],
+                      device=self.device)
+            needed = int(s.candidate_overflow.numpy()[0])
+            if needed == 0:
+                break
+            s.grow_candidates(int(needed * 1.25) + 4)  # a new list: every active world builds again
+            need = active.copy()
+            self._mark(need)
+        self.rebuilt = need
+        self.valid[need] = True
+        self.threshold[need] = threshold[need]
+        self.skin[need] = skin[need]
+        self.drift[need] = 0.0
+        self.builds += 1
+
+    def _mark(self, need: np.ndarray) -> None:
+        self._rebuild_host.numpy()[:] = need
+        wp.copy(self.rebuild, self._rebuild_host)
+
+    def measured(self, speed: np.ndarray, drift: np.ndarray) -> None:
+        """An iteration's largest move and drift (float64 (B,)) of every world; a world rebuilt in it starts at 0
+        (its drift was measured against the old build)."""
+        self.drift = drift
+        self.drift[self.rebuilt] = 0.0
+        self.speeds = (speed, self.speeds[0])
+
+    def measured_one(self, speed: float, drift: float) -> None:
+        """:meth:`measured` for a batch of one, in scalars."""
+        s_last, s_prev = self.speeds
+        self.drift[0] = 0.0 if self.rebuilt[0] else drift
+        s_prev[0] = speed  # the arrays swap roles: (this speed, the last one)
+        self.speeds = (s_prev, s_last)
+
+    def invalidate(self, worlds=slice(None)) -> None:
+        """These worlds (default: all) rebuild their lists at the next iteration (after a kick: moves are
+        unbounded)."""
+        self.valid[worlds] = False
+
+    def reorder(self, cell: float) -> None:
+        """Sort the slots of each world by hash cell (world-major keys: each world keeps its slot range).
+
+        Neighbours then sit together in memory, so the spring pass reads them coalesced. Each slot's node is kept
+        in ``state.ids``; every host view is in node order.
+        """
+        s = self.state
+        self._sorter = self._sorter or SlotSorter(s)
+        dims = slot_grid_dims(self.extent, cell, self.b)
+        self._sorter.sort(reorder.cell_keys, [s.t, self.start_dev, wp.vec3(*self.origin), 1.0 / cell, *dims])
+        self.reorders += 1

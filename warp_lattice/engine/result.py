@@ -1,0 +1,143 @@
+"""What a run gives back and who watches it: :class:`Result`, :class:`Snapshot`, :class:`Recorder`, and the loop's
+policies (:class:`Checks`, :class:`CheckpointPolicy`)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from warp_lattice.analysis.basic import basic_measurements
+from warp_lattice.engine.compression import Press
+from warp_lattice.engine.controller import Controller, Phase
+from warp_lattice.lattice import Lattice
+from warp_lattice.scene.registry import Scene
+from warp_lattice.scene.scale import Scale
+
+
+@dataclass(frozen=True)
+class Checks:
+    """How often the runtime invariants are checked (also before every sample, state and checkpoint)."""
+
+    every: int = 100
+    """Iterations between checks for NaN / Inf in positions and velocities."""
+    inside_every: int = 1000
+    """Iterations between checks that every node is inside the envelope and below the pad (a mesh query a node)."""
+
+    def __post_init__(self):
+        if self.every < 1 or self.inside_every < 1:
+            raise ValueError("Checks.every and Checks.inside_every must be at least 1")
+
+
+DEFAULT_CHECKS = Checks()
+"""The checks a run does unless told otherwise."""
+
+
+@dataclass(frozen=True)
+class CheckpointPolicy:
+    """Where and when :func:`simulate` writes checkpoints (see :mod:`warp_lattice.engine.checkpoint`)."""
+
+    path: str | Path
+    every: int = 0
+    """Iterations between checkpoints; 0: none on the way."""
+    on_interrupt: bool = True
+    """Write one when SIGINT/SIGTERM stops the run (after the iteration in progress)."""
+    at_end: bool = False
+    """Write one when the run ends unconverged at max_iterations (resume it with a larger limit)."""
+    outputs: dict = field(default_factory=dict)
+    """The run's output paths, recorded in the checkpoint for the user (informational)."""
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The lattice at one iteration, on the host."""
+
+    iteration: int
+    phase: str
+    l0: float
+    pad_height: float
+    lattice: Lattice
+    """Positions after the move; struts as built this iteration (from the temporary positions)."""
+    max_speed: float
+    inset: float = 0.0
+    """How far the envelope was contracted (compression mode "contract"), scene units."""
+
+    def measurements(self) -> dict:
+        return {"iteration": self.iteration, "phase": self.phase, "l0": self.l0, "pad_height": self.pad_height,
+                "inset": self.inset, "max_speed": self.max_speed, **basic_measurements(self.lattice)}
+
+
+@dataclass
+class Result:
+    """The outcome of :func:`simulate`."""
+
+    scene: str
+    nodes: int
+    seed: int
+    device: str
+    scale: Scale
+    iterations: int = 0
+    converged: bool = False
+    interrupted: bool = False
+    phase: str = Phase.GROW.value
+    compressions: int = 0
+    states: dict[str, Snapshot] = field(default_factory=dict)
+    """``before_compression`` and ``after_compression`` (when reached)."""
+    final: Snapshot | None = None
+    log: list[dict] = field(default_factory=list)
+    """Measurements every ``output.every`` iterations and at the last one."""
+    counters: dict[str, int] = field(default_factory=dict)
+    spring_buffer_regrowths: int = 0
+    stepping: str = "launches"
+    """How the iterations ran: ``graphs`` (replayed from captured graphs) or ``launches`` (one by one)."""
+    resident_iterations: int = 0
+    """Of the iterations, those that ran resident on the device (in loops of many, :mod:`warp_lattice.engine.resident`);
+    the same lattice as one by one."""
+    wall_time_s: float = 0.0
+    """Wall time of the run, including the part before a resume."""
+    interrupted_by: str = ""
+    """SIGINT, SIGTERM or KeyboardInterrupt when ``interrupted``."""
+    late_signal: str = ""
+    """SIGINT or SIGTERM that came while the closing files were written (they were finished first; the run is
+    as it ended). The CLI then skips what it would do after the run and exits as interrupted."""
+    resumed_from: int = 0
+    """The checkpoint's iteration when the run was resumed (0: a fresh run)."""
+    checkpoint: str = ""
+    """The last checkpoint written by this run, if any..."""
+    checkpoint_iteration: int = 0
+    """...and its iteration."""
+    invariants: dict = field(default_factory=dict)
+    """Runtime checks done and what they found (see :class:`~warp_lattice.engine.invariants.InvariantCounts`)."""
+    fault: dict | None = None
+    """The failed invariant that stopped the run (then :func:`simulate` raises InvariantError)."""
+    fill: dict[str, dict] = field(default_factory=dict)
+    """The fill measures (:func:`~warp_lattice.analysis.fill.fill_measurements`) of each state and of ``final``."""
+    press: Press | None = None
+    """How the lattice was compressed (the pad or the contracting envelope, and why)."""
+    unfilled: list[str] = field(default_factory=list)
+    """Why the final lattice fails the ``[fill]`` thresholds (then, with ``fill.gate``, ``converged`` is False)."""
+    run_id: str = ""
+    """This run's identity (kept by a resume): in its checkpoints, its USD's metadata and its report."""
+    write_failures: dict[str, dict] = field(default_factory=dict)
+    """Outputs of the loop itself (the checkpoint) that could not be written: {path, error, iteration, kept}."""
+    bracing: dict | None = None
+    """The mechanisms of the final lattice and the struts that braced them (``Bracing.as_dict`` of
+    :mod:`warp_lattice.analysis.bracing`; with ``structure.brace = false`` only the check); None when the run did not
+    finish its last compression."""
+    braced: Snapshot | None = None
+    """The final lattice with its bracing struts (None without bracing): the rigid frame the run ends with."""
+
+
+class Recorder:
+    """Receives snapshots; never steers the loop. Override what you need."""
+
+    def begin(self, scene: Scene, result: Result) -> None: ...
+
+    def sample(self, snapshot: Snapshot) -> None: ...
+
+    def state(self, name: str, snapshot: Snapshot) -> None: ...
+
+    def end(self, result: Result) -> None: ...
+
+
+ProgressFn = Callable[[int, Controller, object], None]
