@@ -22,6 +22,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
                      help="replay each iteration from captured graphs or launch its kernels one by one (off): the "
                           "same lattice; auto: graphs")
+    run.add_argument("--resident", choices=("on", "off"), default="on",
+                     help="with graphs, run the iterations in which nothing is due as loops resident on the device "
+                          "(off: the host drives every iteration): the same lattice")
     run.add_argument("--out", "-o", type=Path, help="USD output (.usda text, .usdc/.usd binary), or a Rhino .3dm of "
                                                     "the final lattice and the states (no timeline)")
     run.add_argument("--report", type=Path, help="report JSON output")

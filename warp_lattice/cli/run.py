@@ -146,7 +146,8 @@ def _run_lattice(args) -> int:
     from warp_lattice.errors import CheckpointError, InvariantError
 
     options = {"checks": checks, "checkpoint": policy, "resume": saved,
-               "graph": {"auto": None, "on": True, "off": False}[args.graph], "watch": feed}
+               "graph": {"auto": None, "on": True, "off": False}[args.graph], "watch": feed,
+               "resident": args.resident == "on"}
     late = take_pending()
     if late:  # a signal during the start-up: nothing was computed, nothing written
         raise Interrupted(late)

@@ -49,7 +49,8 @@ C_D = ("ablations/c_D_seed1: c_D 1.05, 1.15 and 1.25, one seed of the population
        "at 1.25")
 PCA = "ablations/pca: the valence PCA over fractions and node counts, from 4, 30 and 100 nodes"
 GRAVITY = "ablations/gravity_step: the structural test's gravity step at 1e-5, 1e-4 and 1e-3 of the strut length"
-CEILING = "ablations/valence_max_seed1: the valence band's ceiling at 11, 12 and 14, one seed of the population"
+CEILING = ("ablations/valence_max_seed1: the valence band's ceiling at 11, 12 and 14, one seed of the population, and "
+           "the five-seed population at 11")
 ITERATIONS = "ablations/structural_iterations: the structural test run 300, 1000 and 3000 iterations"
 SPRINGS = ("ablations/spring_positions_seed1: springs and forces at the temporary positions x + v (the thesis's) and "
            "at the current ones x, one seed, and the five-seed population at the current ones (no verdict moves)")
@@ -66,10 +67,12 @@ EXPLANATIONS: dict[str, Explanation] = {
         "the mean average valence above 100 nodes is 7.93 at 0.95 and 8.06 at 0.99, either side of 8; over five "
         "seeds 7.90 and 7.87, both below", DAMPING),
     "valence_between": Explanation(
-        "d", "within 3 points of the 75 % criterion at every setting tried, and on its far side over five seeds: "
-        "the share of the counts with SCP < generated < FCC, HCP is 72 % at damping 0.95 and 74.7 % (56 of 75) at "
-        "0.99, and 71 % with the springs at the current positions; over one seed the damping put it either side "
-        "(73 % and 77 %), the band's ceiling at 11 and 12 gave 75 % and 76 %", f"{DAMPING}; {SPRINGS}; {CEILING}"),
+        "d", "near the 75 % criterion at every setting tried (71-79 %), and short of it over five seeds at the "
+        "thesis's band: the share of the counts with SCP < generated < FCC, HCP is 72 % at damping 0.95 and "
+        "74.7 % (56 of 75) at 0.99, and 71 % with the springs at the current positions; over one seed the damping "
+        "put it either side (73 % and 77 %), the band's ceiling at 11 and 12 gave 75 % and 76 %; over five seeds a "
+        "ceiling of 11, below the thesis's 12, gives 79 % (it agrees there, and statements 13 and 15 then differ)",
+        f"{DAMPING}; {SPRINGS}; {CEILING}"),
     "valence_log": Explanation(
         "d", "the fit a + b ln N keeps its sign (b > 0) but not R^2 >= 0.8: over one seed R^2 is 0.71 at damping "
         "0.95 and 0.51 at 0.99, 0.67 with the springs at the temporary positions and 0.40 at the current ones; the "
@@ -77,7 +80,7 @@ EXPLANATIONS: dict[str, Explanation] = {
     "high_valence_rare": Explanation(
         "d", "22-28 % of the nodes at valence 10-12 over one seed at c_D 1.05, 1.15 and 1.25 (27.6 % over five seeds "
         "at 1.25), 23 % and 25 % at damping 0.95 and 0.99 (23.4 % over five seeds at 0.99), 17 %, 23 % and 22 % "
-        "with the band's ceiling at 11, 12 and 14, and 23 % and 24 % "
+        "with the band's ceiling at 11, 12 and 14 (17.3 % over five seeds at 11), and 23 % and 24 % "
         "with the springs at the temporary and the current positions: neither a node's reach, the damping, the "
         "ceiling nor where the springs are taken is the cause", f"{C_D}; {DAMPING}; {CEILING}; {SPRINGS}"),
     "pca_axes": Explanation(
