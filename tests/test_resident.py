@@ -68,3 +68,19 @@ def test_the_host_wakes_for_every_schedule(device, tmp_path):
     whole = simulate(longer, device, handle_signals=False, resident=False)
     assert resumed.log == whole.log
     assert np.array_equal(resumed.final.lattice.positions, whole.final.lattice.positions)
+
+
+def test_the_cli_runs_resident_or_not_alike(tmp_path):
+    import json
+
+    from warp_lattice.cli import main
+
+    reports = []
+    for flag in ("on", "off"):
+        path = tmp_path / f"{flag}.json"
+        assert main(["run", "cube", "--nodes", "14", "--seed", "3", "--max-iterations", "4000", "--resident", flag,
+                     "--report", str(path), "--quiet"]) in (0, 1)
+        reports.append(json.loads(path.read_text()))
+    on, off = reports
+    assert on["log"] == off["log"] and on["final"] == off["final"] and on["iterations"] == off["iterations"]
+    assert on["resident_iterations"] > 0 and off["resident_iterations"] == 0
