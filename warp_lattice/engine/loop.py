@@ -32,6 +32,9 @@ from warp_lattice.engine.result import CheckpointPolicy, Checks, Recorder, Resul
 from warp_lattice.engine.worlds import Worlds
 from warp_lattice.scene.registry import Scene
 
+RESIDENT_MAX = 1000
+"""The most iterations of one resident run: the host looks for a signal at least this often."""
+
 
 @dataclass
 class LoopOptions:
@@ -124,7 +127,8 @@ class _Loop:
         resident = self.o.resident and watch is None
         due = self.next_due()
         while w.running.any():
-            last = w.run_resident(self.it, due) if resident and due - self.it > 1 and w.resident_ready() else None
+            last = (w.run_resident(self.it, min(due, self.it + RESIDENT_MAX))
+                    if resident and due - self.it > 1 and w.resident_ready() else None)
             if last is None:
                 self.it += 1
                 w.step(self.it)
