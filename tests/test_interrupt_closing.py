@@ -68,6 +68,7 @@ def test_a_signal_while_the_files_are_written_ends_the_command_there(tmp_path, c
 
 
 def test_stop_on_signals_holds_and_notes(tmp_path):
+    before = signal.getsignal(signal.SIGINT)  # (SIG_IGN where the suite was started in the background)
     with StopOnSignals() as stop:
         os.kill(os.getpid(), signal.SIGINT)
         assert stop.signal_name == "SIGINT"
@@ -77,7 +78,7 @@ def test_stop_on_signals_holds_and_notes(tmp_path):
         os.kill(os.getpid(), signal.SIGTERM)
         os.kill(os.getpid(), signal.SIGINT)
         assert stop.held == ["SIGTERM", "SIGINT"] and stop.signal_name == "SIGINT"
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the previous handlers are back
+    assert signal.getsignal(signal.SIGINT) is before  # the previous handlers are back
 
 
 def test_raise_on_signals_names_the_signal():
