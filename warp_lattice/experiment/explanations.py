@@ -46,7 +46,7 @@ DAMPING = ("ablations/damping_seed1: damping 0.95 against 0.99, one seed of the 
            "population at 0.99")
 FCC = "ablations/fcc_orientation: FCC in close-packed layers, square layers and the cubic cell"
 C_D = ("ablations/c_D_seed1: c_D 1.05, 1.15 and 1.25, one seed of the population, and the five-seed population "
-       "at 1.25")
+       "at 1.05 and 1.25")
 PCA = "ablations/pca: the valence PCA over fractions and node counts, from 4, 30 and 100 nodes"
 GRAVITY = "ablations/gravity_step: the structural test's gravity step at 1e-5, 1e-4 and 1e-3 of the strut length"
 CEILING = ("ablations/valence_max_seed1: the valence band's ceiling at 11, 12 and 14, one seed of the population, and "
@@ -78,11 +78,11 @@ EXPLANATIONS: dict[str, Explanation] = {
         "0.95 and 0.51 at 0.99, 0.67 with the springs at the temporary positions and 0.40 at the current ones; the "
         "small counts end as whole lattices (the cube at 8, SCP at 27) whose valences jump", f"{DAMPING}; {SPRINGS}"),
     "high_valence_rare": Explanation(
-        "d", "22-28 % of the nodes at valence 10-12 over one seed at c_D 1.05, 1.15 and 1.25 (27.6 % over five seeds "
-        "at 1.25), 23 % and 25 % at damping 0.95 and 0.99 (23.4 % over five seeds at 0.99), 17 %, 23 % and 22 % "
-        "with the band's ceiling at 11, 12 and 14 (17.3 % over five seeds at 11), and 23 % and 24 % "
-        "with the springs at the temporary and the current positions: neither a node's reach, the damping, the "
-        "ceiling nor where the springs are taken is the cause", f"{C_D}; {DAMPING}; {CEILING}; {SPRINGS}"),
+        "d", "22-28 % of the nodes at valence 10-12 over one seed at c_D 1.05, 1.15 and 1.25 (22.1 % and 27.6 % "
+        "over five seeds at 1.05 and 1.25), 23 % and 25 % at damping 0.95 and 0.99 (23.4 % over five seeds at "
+        "0.99), 17 %, 23 % and 22 % with the band's ceiling at 11, 12 and 14 (17.3 % over five seeds at 11), and "
+        "23 % and 24 % with the springs at the temporary and the current positions: neither a node's reach, the "
+        "damping, the ceiling nor where the springs are taken is the cause", f"{C_D}; {DAMPING}; {CEILING}; {SPRINGS}"),
     "pca_axes": Explanation(
         "d", "half explained by the rows' normalisation, which the thesis does not give: over node counts per "
         "valence PC1 loads most on 8 (then 7), as the thesis says, at every range of counts; over fractions (the "
