@@ -1,11 +1,13 @@
-"""The controller of B worlds on the device (``kernels/control.py``): one update is two launches around the fill probe.
+"""The controller of B worlds on the device (``kernels/control.py``): one update is two launches, issued inside the
+iteration's graph (:meth:`DeviceControl.launch`) and read after it (:meth:`DeviceControl.decide`, which asks the fill
+probe and updates again the worlds whose lattice does not fill).
 
 :class:`DeviceControl` holds the rows of every world (constants and state, laid out in the kernels' module
-docstring) and gives each world exactly the decisions of its own
-:class:`~warp_lattice.engine.controller.Controller`: the same float64 operations, rules, phases, events, counters,
-draws and kicks, bit for bit. Its statistics are the stepper's device array (int32 (B, WS): valence counts and the
-largest speed's float32 bits), read where it is; the host reads back the rows a loop needs (rules, events, the
-probe's request, l0 and pad).
+docstring), starts from the state of each world's :class:`~warp_lattice.engine.controller.Controller` and writes it
+back (``sync_to``); its decisions are those of the plain rules of ``tests/reference_controller.py``: the same float64
+operations, rules, phases, events, counters, draws and kicks, bit for bit. Its statistics are the stepper's device
+array (int32 (B, WS): valence counts and the largest speed's float32 bits), read where it is; the host reads back the
+rows a loop needs (rules, events, the probe's request, l0 and pad).
 """
 
 from __future__ import annotations
