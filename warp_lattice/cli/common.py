@@ -7,7 +7,6 @@ from warp_lattice.errors import LatticeError
 
 EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_OUTPUT_FAILED = 0, 1, 2, 3, 4
 EXIT_SIGHUP, EXIT_SIGINT, EXIT_SIGPIPE, EXIT_SIGTERM = 129, 130, 141, 143
-DESCRIPTION = "warp-lattice: run, scenes, analyze, solidify, reference, experiment, view (one subcommand each)."
 EPILOG = ("exit status: 0 converged, 1 not converged, 2 bad input (before the run), 3 runtime failure (during the "
           "run), 4 an output could not be written, 130/143/129 interrupted (SIGINT/SIGTERM/SIGHUP)")
 

@@ -5,11 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from warp_lattice.cli.common import DESCRIPTION, EPILOG
+from warp_lattice.cli.common import EPILOG
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="warp-lattice", description=DESCRIPTION, epilog=EPILOG)
+    import warp_lattice.cli
+
+    ap = argparse.ArgumentParser(prog="warp-lattice", description=warp_lattice.cli.__doc__.splitlines()[0],
+                                 epilog=EPILOG)
     sub = ap.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="generate a lattice in a scene", epilog=EPILOG)

@@ -61,6 +61,11 @@ class CandidateLists:
         """Per-world hash-grid cell width for ``radius``: never below half the node spacing (l0 starts at 0)."""
         return np.maximum(radius, 0.5 * self.spacing)
 
+    def covers(self, threshold: np.ndarray, damping: np.ndarray) -> np.ndarray:
+        """bool (B,): whether each world's list holds every pair within ``threshold`` this iteration."""
+        s_last, s_prev = self.speeds
+        return list_covers(self.valid, self.drift, s_last, s_prev, damping, threshold, self.threshold, self.skin)
+
     def covers_one(self, threshold: float, damping: float) -> bool:
         """:meth:`ensure`'s test for world 0 of a batch of one, in scalars (the same float64 operations)."""
         s_last, s_prev = self.speeds
@@ -73,9 +78,7 @@ class CandidateLists:
         The hash grid (all worlds, grouped) is rebuilt whenever some world rebuilds; only those worlds' candidates
         are searched. A reorder moves every slot, so it comes with a rebuild of all.
         """
-        s_last, s_prev = self.speeds
-        ok = list_covers(self.valid, self.drift, s_last, s_prev, damping, threshold, self.threshold, self.skin)
-        need = active & ~ok
+        need = active & ~self.covers(threshold, damping)
         if not need.any():
             return
         s = self.state

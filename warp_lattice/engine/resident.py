@@ -77,7 +77,7 @@ class ResidentLoop:
                           (self._loop_host, self.loop), (self._go_host, self.go)):
             wp.copy(dev, host)
         wp.capture_while(self.go, body)
-        wp.copy(st._stats_host, st.stats)
+        st.copy_stats()
         self.control.copy_rows()
         for host, dev in ((self._lists_host, self.lists), (self._mv_host, self.mean_valence),
                           (self._loop_host, self.loop), (self._used_host, self.used)):
@@ -90,7 +90,7 @@ class ResidentLoop:
         thresholds and the controllers' rows are then as after that iteration; read the decisions with
         ``control.decide``."""
         st = self.stepper
-        st._control = self.control  # (the stepper's graphs are those of this controller's worlds)
+        st.control = self.control  # (the stepper's graphs are those of this controller's worlds)
         body = st.graph_of("resident_body", self._iteration) if st.graph else None
         if body is None:
             return None

@@ -162,8 +162,9 @@ class Stepper:
         """Replay the iteration's launches as two captured graphs (CUDA graphs; Warp's replay on the CPU)."""
         self._graphs: dict[str, object] = {}
         self._graph_key = None
-        self._control = None
-        """The DeviceControl whose update runs in the iteration being stepped (None: none)."""
+        self.control = None
+        """The DeviceControl whose update runs in the iteration being stepped (None: none); its graphs are captured
+        with it."""
 
     @classmethod
     def one(cls, state: LatticeState, envelope: Envelope, constants: StepConstants,
@@ -237,9 +238,13 @@ class Stepper:
     def _forces_to_stats(self) -> None:
         """Springs and forces, boundary, move, the reductions and their copies to the host (no synchronisation)."""
         self.forces_kernels()
+        self.copy_stats()
+        if self.control is not None:  # the controllers' update on these statistics, in the same graph
+            self.control.launch(self.stats)
+
+    def copy_stats(self) -> None:
+        """The statistics to their host copy (no synchronisation): what :meth:`read_stats` reads."""
         wp.copy(self._stats_host, self.stats)
-        if self._control is not None:  # the controllers' update on these statistics, in the same graph
-            self._control.launch(self.stats)
 
     def forces_kernels(self) -> None:
         """Springs and forces, boundary, move, and the reductions into ``stats`` (on the device)."""
@@ -280,7 +285,7 @@ class Stepper:
 
         Graphs hold array addresses: they are captured again after the candidate list is reallocated.
         """
-        key = (self.state.candidates.ptr, self.state.candidate_slots, self.state.cut.ptr, id(self._control))
+        key = (self.state.candidates.ptr, self.state.candidate_slots, self.state.cut.ptr, id(self.control))
         if key != self._graph_key:
             self._graphs.clear()
             self._graph_key = key
@@ -316,7 +321,7 @@ class Stepper:
         ((B,) each; the inset, of compression mode "contract", may be one number for all). ``control`` (a
         :class:`~warp_lattice.engine.control.DeviceControl` of these worlds): its update on this iteration's
         statistics runs in the iteration (read it with ``control.decide``)."""
-        self._control = control
+        self.control = control
         self._set_inputs(np.asarray(l0, dtype=np.float64), np.asarray(pad, dtype=np.float64),
                          np.asarray(mean_valence, dtype=np.float64), inset)
         self._run("predict", self._predict)
@@ -347,7 +352,7 @@ class Stepper:
         its (B,)-array work, which is most of the host's time in a small run."""
         if self.b != 1:
             raise ParamError(f"step_one steps a batch of one world, this one has {self.b}")
-        self._control = control
+        self.control = control
         threshold = float(self.c_D[0]) * l0
         k = 1.0 / max(mean_valence, float(self.min_mean_valence[0]))
         damping = float(self.damping[0])

@@ -16,7 +16,7 @@ from warp_lattice.engine.control import DeviceControl
 from warp_lattice.engine.controller import Controller
 from warp_lattice.engine.draws import stream_key
 from warp_lattice.engine.invariants import InvariantChecker
-from warp_lattice.engine.iteration import IterationStats, StepConstants, list_covers, sample_inside
+from warp_lattice.engine.iteration import IterationStats, StepConstants, sample_inside
 from warp_lattice.engine.resident import ResidentLoop
 from warp_lattice.engine.result import Result, Snapshot
 from warp_lattice.engine.state import LatticeState
@@ -213,10 +213,7 @@ class Worlds:
         st, c = self.stepper, self.control
         if self.b == 1:
             return bool(self.running[0]) and st.lists.covers_one(float(st.c_D[0]) * c.l0_of(), float(st.damping[0]))
-        lists = st.lists
-        ok = list_covers(lists.valid, lists.drift, lists.speeds[0], lists.speeds[1], st.damping, st.c_D * c.l0,
-                         lists.threshold, lists.skin)
-        return bool(ok[self.running].all())
+        return bool(st.lists.covers(st.c_D * c.l0, st.damping)[self.running].all())
 
     def run_resident(self, it: int, due: int) -> int | None:
         """Iterations it + 1 ... resident on the device, until one needs the host (``due`` at the latest); the last
