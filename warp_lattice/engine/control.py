@@ -189,16 +189,20 @@ class DeviceControl:
             wp.copy(self._sf_saved, self.sf)
             wp.copy(self._si_saved, self.si)
         if self.device.is_capturing:  # a capture records the launches themselves
-            d, b = self.device, self.b
-            wp.launch(kc.control_rules, b, inputs=[self.cf, self.ci, self.key, stats, self.sf, self.si, self.kick,
-                                                   self._all], device=d)
-            wp.launch(kc.control_finish, b, inputs=[self.cf, self.ci, self.key, self._filled, self.sf, self.si,
-                                                    self.kick, self._all], device=d)
+            self._update_launches(stats, self._filled, self._all)
         else:
             self._rules_launch(stats).launch()
             self._finish.launch()
         if copies:
             self.copy_rows()
+
+    def _update_launches(self, stats: wp.array, fills: wp.array, mask: wp.array) -> None:
+        """The rules and their finish for the worlds of ``mask``, with the probe's answers ``fills``."""
+        d, b = self.device, self.b
+        wp.launch(kc.control_rules, b, inputs=[self.cf, self.ci, self.key, stats, self.sf, self.si, self.kick, mask],
+                  device=d)
+        wp.launch(kc.control_finish, b, inputs=[self.cf, self.ci, self.key, fills, self.sf, self.si, self.kick, mask],
+                  device=d)
 
     def decide(self, stats: wp.array) -> BatchDecision:
         """The decisions of the update :meth:`launch` issued, once it has run (after a synchronisation). Where a world
@@ -218,10 +222,7 @@ class DeviceControl:
                     wp.copy(self.fills, self._fills_host)
                 wp.launch(kc.control_restore, b, inputs=[self._redo, self._sf_saved, self._si_saved, self.sf,
                                                          self.si], device=d)
-                wp.launch(kc.control_rules, b, inputs=[self.cf, self.ci, self.key, stats, self.sf, self.si,
-                                                       self.kick, self._redo], device=d)
-                wp.launch(kc.control_finish, b, inputs=[self.cf, self.ci, self.key, self.fills, self.sf, self.si,
-                                                        self.kick, self._redo], device=d)
+                self._update_launches(stats, self.fills, self._redo)
                 self._read()
         si, sf, kick = self._si, self._sf, self._kick
         rule = si[:, kc.SI_RULE].astype(np.int8)
