@@ -53,9 +53,7 @@ class ResidentLoop:
         self._views = tuple(a.numpy() for a in (self._lists_host, self._mv_host, self._loop_host, self._go_host,
                                                 self._used_host))
         self.runs = 0
-        """Resident runs of iterations so far..."""
-        self.iterations = 0
-        """...and the iterations they ran."""
+        """Resident runs of iterations so far (their iterations are counted per world by the caller)."""
         self._captured_loop = True
         """Whether the loop itself is captured (False once a capture could not hold it: the host drives it)."""
 
@@ -114,7 +112,6 @@ class ResidentLoop:
         c.rebuilt = np.zeros(st.b, dtype=bool)
         st.threshold = used[:, kr.RU_THRESHOLD].copy()
         self.runs += 1
-        self.iterations += int(loop[kr.LOOP_IT]) - it
         return int(loop[kr.LOOP_IT]), int(loop[kr.LOOP_STOP])
 
     @property
