@@ -4,6 +4,7 @@
     python bench/converge.py --device cpu --sizes 240
     python bench/converge.py --device cuda --sizes 1000000 --batch   # one world of simulate_batch (graphs)
     python bench/converge.py --device cpu --sizes 100,1000,8000 --pace thesis,spacing   # both paces, one run
+    python bench/converge.py --sizes 3000 --pace spacing --set controller.still_fraction=0.1   # any parameter
 
 Each size runs at each pace of ``--pace`` (``controller.pace``; default the scene's), in the same process.
 
@@ -37,11 +38,14 @@ def main() -> int:
     ap.add_argument("--report-every", type=int, default=0, help="print the iteration, time and phase this often")
     ap.add_argument("--pace", default="", help="comma-separated controller.pace values to run each size at "
                                                "(thesis, spacing; default: the scene's)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="any parameter of every run (repeatable), as warp-lattice run --set")
     args = ap.parse_args()
     import warp as wp
 
     from warp_lattice import load_scene, simulate
     from warp_lattice.engine.simulate_batch import simulate_batch
+    from warp_lattice.scene.toml_input import parse_assignments
 
     t_run = [0.0]
     resident = {} if args.resident == "on" else {"resident": False}  # (a tree without the option runs as before)
@@ -71,7 +75,10 @@ def main() -> int:
         sim = {"nodes": n, "seed": args.seed}
         if args.max_iterations:
             sim["max_iterations"] = args.max_iterations
-        scene = load_scene(args.scene).replace(simulation=sim, output={"every": 10**9})
+        scene = load_scene(args.scene)
+        if args.set:
+            scene = scene.replace(**parse_assignments(args.set))
+        scene = scene.replace(simulation=sim, output={"every": 10**9})
         if pace is not None:
             scene = scene.replace(controller={"pace": pace})
         pace = scene.params.controller.pace
@@ -87,7 +94,8 @@ def main() -> int:
                "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate",
                "resident": args.resident, "resident_iterations": getattr(r, "resident_iterations", 0),
                "stepping": r.stepping, "springs": m.get("springs"),
-               "average_valence": m.get("average_valence"), "l0_step": r.scale.l0_step, "rules": r.counters}
+               "average_valence": m.get("average_valence"), "l0_step": r.scale.l0_step, "rules": r.counters,
+               "set": list(args.set)}
         rows.append(row)
         print(f"{args.scene:<8} {name:<22} {pace:<8} {n:>9} {r.iterations:>10} {str(r.converged):>5} {r.phase:<9} "
               f"{wall:8.1f} {row['iterations_per_s']:8.0f} {m.get('springs', 0):>9} "

@@ -3,6 +3,7 @@ analysis, store or cluster.
 
     python bench/population.py --device cuda --json population.json
     python bench/population.py --device cpu --counts 4:40 --seeds 1
+    python bench/population.py --device cuda --set controller.pace=spacing   # any parameter of every run
 
 The 82 node counts x 5 seeds (410 runs, the cube) are the worlds of one stepper (``simulate_worlds``, the
 experiment's default batch function: every world ends with its fill measures and bracing, as a run alone). Prints
@@ -26,6 +27,8 @@ def main() -> int:
     ap.add_argument("--counts", default="thesis")
     ap.add_argument("--seeds", default="5")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="any parameter of every run (repeatable), as warp-lattice experiment --set")
     args = ap.parse_args()
     import warp as wp
 
@@ -33,9 +36,11 @@ def main() -> int:
     from warp_lattice.experiment.batch import simulate_worlds
     from warp_lattice.experiment.counts import parse_counts, parse_seeds
     from warp_lattice.experiment.tasks import ExperimentConfig
+    from warp_lattice.scene.toml_input import parse_assignments
 
     device = str(resolve_device(args.device))
-    tasks = ExperimentConfig(counts=parse_counts(args.counts), seeds=parse_seeds(args.seeds)).tasks()
+    tasks = ExperimentConfig(counts=parse_counts(args.counts), seeds=parse_seeds(args.seeds),
+                             overrides=parse_assignments(args.set)).tasks()
     t0 = time.perf_counter()
     results = simulate_worlds(tasks, device)
     wall = time.perf_counter() - t0
@@ -43,7 +48,7 @@ def main() -> int:
     row = {"device": device, "device_name": wp.get_device(device).name, "runs": len(results),
            "converged": sum(r.converged for r in results), "wall_s": wall,
            "iterations_mean": statistics.mean(iterations), "iterations_max": max(iterations),
-           "nodes": sum(t.nodes for t in tasks), "commit": _commit()}
+           "nodes": sum(t.nodes for t in tasks), "commit": _commit(), "set": list(args.set)}
     print(f"{row['runs']} runs ({row['nodes']:,} nodes) on {row['device_name']}: {wall:.1f} s, {row['converged']} "
           f"converged, {row['iterations_mean']:,.0f} iterations a run on average (at most {row['iterations_max']:,})")
     if args.json:

@@ -18,8 +18,8 @@ Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: 
   growth, breaker min and span (in steps), kick fraction, growth and maximum (over l0), the lowering's follow
   ratio, the compression's depth; scene units per iteration;
 - ``ci`` int64 (B, CI_COLUMNS): outlier allowance, compressions asked, jam window, minimum flips, refill stall
-  (iterations), and the switches (expansion off during the pad, lock after lowering, jam judged while the pad
-  travels, refill, fill probe);
+  (iterations), the switches (expansion off during the pad, lock after lowering, jam judged while the pad
+  travels, refill, fill probe), the let-be level and the still test's allowance (-1: the largest speed's test);
 - ``key`` uint64 (B,): the draws' key;
 - ``sf`` float64 (B, SF_COLUMNS): l0, pad height, l0 before compression, refill target, relax peak, l0 at the jam
   window's start, the highest l0 of the phase's run of lowering over the pressed height (-1: none); scene units;
@@ -32,7 +32,7 @@ Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: 
 
 import warp as wp
 
-from .rows import WS_ABOVE, WS_BELOW, WS_SPEED
+from .rows import WS_ABOVE, WS_BELOW, WS_MOVING, WS_SPEED
 
 wp.set_module_options({"fuse_fp": False})
 
@@ -55,8 +55,8 @@ CF_STEP, CF_V_EPS, CF_PAD_STEP, CF_PAD_TOP, CF_PAD_BOTTOM, CF_RELAX_CAP, CF_NET_
 CF_COLUMNS = 15
 
 CI_ALLOW, CI_COUNT, CI_WINDOW, CI_FLIPS, CI_STALL, CI_NO_PAD_EXPAND, CI_LOCK, CI_JAM_TRAVEL, CI_REFILL, \
-    CI_PROBE, CI_LET_BE_LEVEL = (wp.constant(k) for k in range(11))
-CI_COLUMNS = 11
+    CI_PROBE, CI_LET_BE_LEVEL, CI_STILL = (wp.constant(k) for k in range(12))
+CI_COLUMNS = 12
 
 SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0, SF_LOWER_FROM = (wp.constant(k) for k in range(7))
 SF_COLUMNS = 7
@@ -115,6 +115,16 @@ def pressed_height(cf: wp.array2d(dtype=wp.float64), sf: wp.array2d(dtype=wp.flo
     elif phase == PAD_HOLD or phase == PAD_UP:
         h = ONE - cf[w, CF_DEPTH]
     return h
+
+
+@wp.func
+def moving(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int64), stats: wp.array2d(dtype=wp.int32),
+           w: int):
+    """Whether world w's lattice still moves: more nodes than its still allowance moved at v_eps or faster
+    (``WS_MOVING``), or, without an allowance (-1), its largest move (float32 bits) was v_eps or more."""
+    if ci[w, CI_STILL] >= I0:
+        return wp.int64(stats[w, WS_MOVING]) > ci[w, CI_STILL]
+    return wp.float64(wp.cast(stats[w, WS_SPEED], wp.float32)) >= cf[w, CF_V_EPS]
 
 
 @wp.kernel
@@ -193,7 +203,7 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
         l0 = wp.min(l0 + step, sf[w, SF_TARGET])
         si[w, SI_C_REFILL] = si[w, SI_C_REFILL] + one
         si[w, SI_W_RAISES] = si[w, SI_W_RAISES] + one
-    elif wp.float64(wp.cast(stats[w, WS_SPEED], wp.float32)) >= cf[w, CF_V_EPS]:  # the speed's float32 bits
+    elif moving(cf, ci, stats, w):
         pad_lock = (phase == PAD_DOWN or phase == PAD_HOLD or phase == PAD_UP) and (
             ci[w, CI_NO_PAD_EXPAND] != zero)
         if pad_lock or (ci[w, CI_LOCK] != zero and si[w, SI_LOWERED] != zero):

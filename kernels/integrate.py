@@ -3,7 +3,7 @@
 import warp as wp
 
 from .reduce import order_bits
-from .rows import WF_DAMPING, WF_LOOK_AHEAD, WS_DRIFT, WS_SPEED, world_of
+from .rows import WF_DAMPING, WF_LOOK_AHEAD, WS_DRIFT, WS_MOVING, WS_SPEED, world_of
 
 
 @wp.kernel
@@ -40,10 +40,13 @@ def move_and_damp(
     start: wp.array(dtype=wp.int32),
     active: wp.array(dtype=wp.int32),
     wf: wp.array2d(dtype=wp.float32),
+    rest: wp.array(dtype=wp.float32),
     slots: int,
     partial: wp.array2d(dtype=wp.int32),
 ):
     """x += v, the largest |v| of world w's move into its partial rows (as ``predict``), v *= the world's damping.
+    Where ``rest[w]`` > 0, the nodes whose |v| is at least ``rest[w]`` (or NaN) are counted too (``WS_MOVING``: the
+    controller's still test of ``controller.still_fraction``); an integer sum, so the count is exact in any order.
 
     A float atomic max is a compare-and-swap loop: on one address, the ~10^5 threads a GPU runs at once all read the
     initial 0 and queue up (80 us an iteration on an H100, measured, at any N of 10^5 and above). The bits of a float
@@ -56,10 +59,14 @@ def move_and_damp(
         return
     vi = v[i]
     x[i] = x[i] + vi
-    s = order_bits(wp.length(vi))
+    speed = wp.length(vi)
+    s = order_bits(speed)
     k = w * slots + i % slots
     if s > partial[k, WS_SPEED]:
         wp.atomic_max(partial, k, WS_SPEED, s)
+    r = rest[w]
+    if r > 0.0 and (speed >= r or wp.isnan(speed)):
+        wp.atomic_add(partial, k, WS_MOVING, 1)
     v[i] = vi * wf[w, WF_DAMPING]
 
 

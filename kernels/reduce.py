@@ -2,7 +2,7 @@
 
 import warp as wp
 
-from .rows import WS_ABOVE, WS_BELOW, WS_DEGREE_SUM, WS_DRIFT, WS_MAX, WS_MIN, WS_SPEED, world_of
+from .rows import WS_ABOVE, WS_BELOW, WS_DEGREE_SUM, WS_DRIFT, WS_MAX, WS_MIN, WS_MOVING, WS_SPEED, world_of
 
 
 @wp.func
@@ -89,6 +89,7 @@ def fold(slots: int, partial: wp.array2d(dtype=wp.int32), stats: wp.array2d(dtyp
     above = partial[k, WS_ABOVE]
     speed = partial[k, WS_SPEED]
     drift = partial[k, WS_DRIFT]
+    moving = partial[k, WS_MOVING]
     partial[k, WS_DEGREE_SUM] = 0
     partial[k, WS_MIN] = 2147483647
     partial[k, WS_MAX] = 0
@@ -96,12 +97,15 @@ def fold(slots: int, partial: wp.array2d(dtype=wp.int32), stats: wp.array2d(dtyp
     partial[k, WS_ABOVE] = 0
     partial[k, WS_SPEED] = 0
     partial[k, WS_DRIFT] = 0
+    partial[k, WS_MOVING] = 0
     if s != 0:
         wp.atomic_add(stats, w, WS_DEGREE_SUM, s)
     if below > 0:
         wp.atomic_add(stats, w, WS_BELOW, below)
     if above > 0:
         wp.atomic_add(stats, w, WS_ABOVE, above)
+    if moving > 0:
+        wp.atomic_add(stats, w, WS_MOVING, moving)
     if lo < stats[w, WS_MIN]:
         wp.atomic_min(stats, w, WS_MIN, lo)
     if hi > stats[w, WS_MAX]:

@@ -35,11 +35,13 @@ WS_SPEED = wp.constant(5)
 """The largest |v| of the move, as its float32 bits (``reduce.order_bits``: they order as int32 do)."""
 WS_DRIFT = wp.constant(6)
 """The largest drift |t - t_build| of a temporary position since the candidate list was built, float32 bits."""
-WS_COLUMNS = 7
+WS_MOVING = wp.constant(7)
+"""Nodes whose move was at least the world's rest speed (``controller.still_fraction``'s count; 0 where not counted)."""
+WS_COLUMNS = 8
 """Columns of a world's row of statistics, int32: min and max valence, the valence sum (2 springs), nodes below and
-above the band, the largest speed and drift. The kernels spread them over partial rows first (``partial``:
-(B x slots, WS_COLUMNS), slot ``w * slots + i % slots``), so no one address takes every thread's atomics, and
-``reduce.fold`` folds the slots into the world's row."""
+above the band, the largest speed and drift, the nodes moving at the rest speed or faster. The kernels spread them
+over partial rows first (``partial``: (B x slots, WS_COLUMNS), slot ``w * slots + i % slots``), so no one address
+takes every thread's atomics, and ``reduce.fold`` folds the slots into the world's row."""
 
 
 @wp.func

@@ -39,6 +39,7 @@ def make_world(i: int) -> Controller:
         "breaker_max_steps": [10.0, 7.25][i % 2],
         "lower_follow_ratio": [0.0, 1.001][(i // 7) % 2],
         "jam_let_be_level": 8 if i % 4 == 1 else (2 if i % 7 == 5 else 0),
+        "still_fraction": [0.0, 0.0, 0.05, 0.2, 1e-4][i % 5],
     }
     compression = {"count": i % 4, "depth": float(r.uniform(0.3, 0.7)), "pad_step_ratio": [1.0, 0.5, 3.0][i % 3]}
     params = Params().replace(simulation={"nodes": nodes}, controller=controller, compression=compression)
@@ -59,6 +60,8 @@ class StatsStream:
         self.rng = np.random.default_rng(seed)
         self.v_eps = np.array([c.scale.v_eps for c in worlds])
         self.allow = np.array([c.outlier_allowance for c in worlds])
+        self.still = np.array([c.still_allowance for c in worlds])
+        """The still test's allowance (-1: the largest speed's test, the moving count ignored)."""
         self.band = [(c.params.valence_min, c.params.valence_max) for c in worlds]
         self.vmin, self.vmax = (np.array(v) for v in zip(*self.band, strict=True))
         self.switch = switch
@@ -84,14 +87,20 @@ class StatsStream:
         outside = self.allow + r.integers(1, 4, (2, b))
         below, above = np.where(low, outside[0], inside[0]), np.where(high, outside[1], inside[1])
         min_valence, max_valence = self.vmin - low, self.vmax + high
-        return min_valence, max_valence, speed, below, above
+        # the moving count agrees with the speed (a fast lattice has more than the still allowance moving), but at
+        # the allowance itself in the exact-threshold mode; where the still test is off it is noise, never read
+        still = np.maximum(self.still, 0)
+        moving = np.where(speed >= self.v_eps, still + r.integers(1, 4, b), r.integers(0, still + 1, b))
+        moving = np.where(mode == 5, still + (r.random(b) < 0.5), moving)
+        moving = np.where(self.still < 0, r.integers(0, 50, b), moving)
+        return min_valence, max_valence, speed, below, above, moving
 
     def scalar(self, arrays, counted: bool = True) -> list[Stats]:
         """Each world's Stats for these arrays."""
         rows = zip(*(a.tolist() for a in arrays), self.band, strict=True)
         if not counted:
-            return [Stats(mn, mx, speed) for mn, mx, speed, *_ in rows]
-        return [Stats(*row) for row in rows]
+            return [Stats(mn, mx, speed, moving=moving) for mn, mx, speed, _, _, moving, _ in rows]
+        return [Stats(mn, mx, speed, below, above, band, moving) for mn, mx, speed, below, above, moving, band in rows]
 
 
 def bits(values) -> np.ndarray:

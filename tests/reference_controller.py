@@ -66,7 +66,7 @@ class ReferenceController(Controller):
             self.l0 = min(self.l0 + step, self.refill_target)
             self.counters.refill += 1
             self._window_raises += 1
-        elif s.max_speed >= self.scale.v_eps:
+        elif self._moving(s):
             rule = self._expand_or_wait()
         else:
             rule = "equilibrium"
@@ -82,6 +82,12 @@ class ReferenceController(Controller):
         if sigma > 0:
             events.append("jam_kick")
         return Decision(self.l0, self.pad, rule, sigma, seed, tuple(events))
+
+    def _moving(self, s: Stats) -> bool:
+        """Whether the lattice still moves: the largest move at v_eps or more, or, with a still allowance, more nodes
+        than it moving that fast."""
+        allow = self.still_allowance
+        return s.moving > allow if allow >= 0 else s.max_speed >= self.scale.v_eps
 
     def out_of_band(self, s: Stats) -> tuple[bool, bool]:
         """(too many nodes below the band, too many above it)."""

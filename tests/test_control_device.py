@@ -53,10 +53,12 @@ class Probe:
 
 def rows(arrays, device):
     """The stepper's rows of the statistics: int32 (B, WS), the counts and the speed's float32 bits."""
-    min_valence, max_valence, speed, below, above = arrays
+    min_valence, max_valence, speed, below, above, *moving = arrays
     b = len(speed)
     st = np.zeros((b, kw.WS_COLUMNS), dtype=np.int32)
     st[:, kw.WS_MIN], st[:, kw.WS_MAX], st[:, kw.WS_BELOW], st[:, kw.WS_ABOVE] = min_valence, max_valence, below, above
+    if moving:
+        st[:, kw.WS_MOVING] = moving[0]
     st[:, kw.WS_SPEED] = np.asarray(speed, dtype=np.float32).view(np.int32)
     return wp.array(st, dtype=wp.int32, device=device)
 
@@ -165,6 +167,32 @@ def test_event_bits_are_the_kernels():
 def f32(arrays):
     """The stream's arrays with the speed rounded as the stepper's float32 rows hold it."""
     return arrays[:2] + (arrays[2].astype(np.float32).astype(np.float64),) + arrays[3:]
+
+
+def test_the_still_test_counts_the_moving_nodes(device):
+    """With ``still_fraction``, a lattice whose largest move is far above v_eps but with no more nodes than the
+    allowance moving that fast is still (equilibrium); one node more, and it moves (expansion); without it, the
+    largest move decides. The device decides as the reference."""
+    scale = Scale(L=1000.0, spacing=100.0, factor=1.0, l0_step=0.125, v_eps=0.25, pad_step=2.0, l0_start=100.0,
+                  nodes=20_000)
+
+    def world(fraction):
+        return ReferenceController(ControllerParams(still_fraction=fraction), CompressionParams(count=1), scale,
+                                   pad_top=64.0, pad_bottom=32.0, key=stream_key(3))
+
+    for fraction, moving, rule in ((0.001, 20, "equilibrium"), (0.001, 21, "expand"), (0.0, 0, "expand"),
+                                   (0.0, 20_000, "expand")):
+        ref, mine = world(fraction), world(fraction)
+        assert ref.still_allowance == (20 if fraction else -1)
+        control = DeviceControl([mine], device)
+        s = Stats(3, 12, 40.0, 0, 0, (3, 12), moving)
+        d = ref.update(s)
+        arrays = tuple(np.full(1, v) for v in (s.min_valence, s.max_valence, s.max_speed, s.below, s.above, moving))
+        bd = control.update(rows(arrays, device))
+        check_same([d], bd, 0)
+        assert d.rule == rule and (("before_compression" in d.events) == (rule == "equilibrium"))
+    quiet = Stats(3, 12, 0.1, 0, 0, (3, 12), 20_000)  # below v_eps: still without the allowance, moving with it
+    assert world(0.0).update(quiet).rule == "equilibrium" and world(0.001).update(quiet).rule == "expand"
 
 
 def test_random_streams_cover_every_rule_phase_and_event(device):

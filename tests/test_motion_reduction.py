@@ -1,4 +1,5 @@
-"""The largest |v| and drift of an iteration, reduced through per-slot partial maxima, equal NumPy's maxima."""
+"""The largest |v| and drift of an iteration, reduced through per-slot partial maxima, equal NumPy's maxima; the
+count of nodes moving at the rest speed or faster equals NumPy's count."""
 
 import numpy as np
 import pytest
@@ -8,9 +9,10 @@ from warp_lattice.kernels import integrate, reduce, rows
 from warp_lattice.engine.state import MOTION_SLOTS
 
 
-def _maxima(device, x, v, t_build, sizes, slots):
+def _maxima(device, x, v, t_build, sizes, slots, rest=None, counts=None):
     """(B, 2) speed and drift maxima of the worlds of ``sizes`` through ``slots`` partial rows a world (predict, the
-    move, the fold), and the partial rows after the fold."""
+    move, the fold), and the partial rows after the fold; ``rest`` (B,) the rest speeds (default 0: no count), whose
+    counts of moving nodes are appended to ``counts`` where given."""
     b, n = len(sizes), len(x)
     arr = {k: wp.array(a, dtype=wp.vec3, device=device) for k, a in (("x", x), ("v", v), ("tb", t_build))}
     start = wp.array(np.cumsum([0, *sizes]).astype(np.int32), dtype=wp.int32, device=device)
@@ -24,9 +26,13 @@ def _maxima(device, x, v, t_build, sizes, slots):
     t = wp.zeros(n, dtype=wp.vec3, device=device)
     wp.launch(integrate.predict, n, inputs=[arr["x"], arr["v"], start, active, wf, arr["tb"], t, slots, partial],
               device=device)
-    wp.launch(integrate.move_and_damp, n, inputs=[arr["x"], arr["v"], start, active, wf, slots, partial],
+    rest = wp.array(np.zeros(b, np.float32) if rest is None else np.asarray(rest, np.float32), dtype=wp.float32,
+                    device=device)
+    wp.launch(integrate.move_and_damp, n, inputs=[arr["x"], arr["v"], start, active, wf, rest, slots, partial],
               device=device)
     wp.launch(reduce.fold, b * slots, inputs=[slots, partial, stats], device=device)
+    if counts is not None:
+        counts.append(stats.numpy()[:, rows.WS_MOVING].copy())
     bits = stats.numpy()[:, rows.WS_SPEED:rows.WS_DRIFT + 1].copy()
     return bits.view(np.float32), partial.numpy(), seed
 
@@ -62,6 +68,26 @@ def test_per_world_maxima_through_partial_slots(device):
             assert got[w, 0] == pytest.approx(np.linalg.norm(v[sl], axis=1).max(), rel=1e-6)
             assert got[w, 1] == pytest.approx(np.linalg.norm(x[sl] + v[sl] - t_build[sl], axis=1).max(), rel=1e-6)
         assert np.array_equal(partial, seed)  # reset for the next iteration
+
+
+@pytest.mark.parametrize("slots", [1, 4, 256])
+def test_moving_nodes_counted_per_world_equal_numpy(device, slots):
+    """Worlds of 5, 300 and 20,000 nodes with rest speeds 0 (no count), 0.3 and 1.1: each world's count of nodes
+    with |v| >= its rest speed is NumPy's; a NaN speed counts as moving; the rows are reset after the fold."""
+    sizes, rest = [5, 300, 20000], [0.0, 0.3, 1.1]
+    rng = np.random.default_rng(slots)
+    n = sum(sizes)
+    x = rng.uniform(-50, 50, (n, 3)).astype(np.float32)
+    v = (rng.normal(0, 2, (n, 3)) * rng.uniform(0, 1, (n, 1)) ** 4).astype(np.float32)
+    v[400] = [np.nan, 0.0, 0.0]
+    counts = []
+    _, partial, seed = _maxima(device, x, v, x, sizes, slots, rest, counts)
+    speed = np.linalg.norm(v.astype(np.float32), axis=1)
+    bounds = np.cumsum([0, *sizes])
+    want = [0] + [int(((speed[bounds[w]:bounds[w + 1]] >= np.float32(rest[w])) |
+                       np.isnan(speed[bounds[w]:bounds[w + 1]])).sum()) for w in (1, 2)]
+    assert list(counts[0]) == want and 0 < want[2] < sizes[2]
+    assert np.array_equal(partial, seed)
 
 
 def test_a_nan_speed_reads_as_infinite(device):

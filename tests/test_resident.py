@@ -27,6 +27,16 @@ def test_a_resident_run_is_the_run_the_host_drives(device, name, n, iterations):
     assert a.resident_iterations == 0 and b.resident_iterations > 0.5 * b.iterations  # most ran resident
 
 
+def test_the_still_test_runs_resident_alike(device):
+    """``controller.still_fraction``: the resident loop reads the moving nodes' count on the device as the host-driven
+    loop reads it (the same run, converged and filled)."""
+    s = scene("cube", 60, iterations=40000, controller={"pace": "spacing", "still_fraction": 0.1})
+    a = simulate(s, device, handle_signals=False, resident=False)
+    b = simulate(s, device, handle_signals=False)
+    same_result(a, b)
+    assert b.resident_iterations > 0.5 * b.iterations and b.converged and not b.unfilled
+
+
 def test_a_contracting_envelope_runs_resident_alike(device):
     s = scene("capsule", 40, iterations=5000, compression={"mode": "contract"})
     a = simulate(s, device, handle_signals=False, resident=False)

@@ -48,7 +48,7 @@ RESUMABLE_CHANGES = ("simulation.max_iterations", "output.every")
 AFTER_THE_LOOP = ("structure",)
 """Sections that act only once the iterations are over (the bracing): a checkpoint may predate them or differ."""
 NEWER_DEFAULTS = ("controller.pace", "controller.spacing_l0_step", "controller.spacing_v_eps",
-                  "controller.spacing_pad_step")
+                  "controller.spacing_pad_step", "controller.still_fraction")
 """Parameters whose default is the behaviour from before they existed: a checkpoint that predates one resumes
 exactly while this run keeps it at its default."""
 OLDER_BEHAVIOUR = {"controller.jam_let_be_level": 0}

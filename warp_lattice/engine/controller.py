@@ -14,6 +14,10 @@ Rules per iteration (thesis Appendix I.6), with the band [valence_min, valence_m
 4. all in the band and some |v| >= v_eps: l0 += l0_step (expansion) where allowed, else wait;
 5. otherwise: equilibrium.
 
+"Some |v| >= v_eps" is the thesis's test of the largest move; with ``still_fraction`` > 0 it is "more than
+floor(still_fraction N) nodes moved at v_eps or faster", so that a lattice whose bulk is still is not held by the
+slow creep of a few of its nodes somewhere (rarely absent from a large lattice).
+
 Phases (Appendix I.7): ``grow`` -> equilibrium ("before_compression") -> ``pad_down`` (the pad
 moves pad_step per iteration from the top to ``depth`` of the height) -> ``pad_hold`` (wait for
 equilibrium) -> ``pad_up`` (back to the top; one compression done) -> ``relax`` (wait for
@@ -78,11 +82,13 @@ class Stats:
     """Nodes above ``band[1]``."""
     band: tuple[int, int] | None = None
     """The valence band the counts are for."""
+    moving: int = 0
+    """Nodes that moved at v_eps or faster (counted where ``controller.still_fraction`` > 0)."""
 
     @classmethod
     def of(cls, it) -> Stats:
         """From an :class:`warp_lattice.engine.iteration.IterationStats`."""
-        return cls(it.min_valence, it.max_valence, it.max_speed, it.below, it.above, it.band)
+        return cls(it.min_valence, it.max_valence, it.max_speed, it.below, it.above, it.band, it.moving)
 
 
 @dataclass(frozen=True)
@@ -197,3 +203,10 @@ class Controller:
     def outlier_allowance(self) -> int:
         """Nodes allowed outside the valence band before a band rule fires: floor(outlier_fraction N)."""
         return int(self.params.outlier_fraction * self.scale.nodes)
+
+    @property
+    def still_allowance(self) -> int:
+        """Nodes that may move at v_eps or faster in a still lattice: floor(still_fraction N); -1 where
+        ``still_fraction`` is 0 (the thesis's test: the largest move below v_eps)."""
+        f = self.params.still_fraction
+        return int(f * self.scale.nodes) if f > 0 else -1

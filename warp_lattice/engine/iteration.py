@@ -37,6 +37,8 @@ class IterationStats:
     above: int = 0
     """Nodes with a valence above ``band[1]``."""
     band: tuple[int, int] = (3, 12)
+    moving: int = 0
+    """Nodes whose move was at least the rest speed (``StepConstants.rest_speed``; 0 where it is 0)."""
 
 
 @dataclass(frozen=True)
@@ -55,13 +57,16 @@ class StepConstants:
     """A spring exists only where its segment stays inside the envelope up to this fraction of l0 (< 0: no test)."""
     look_ahead: float = 1.0
     """The springs' positions are x + look_ahead v: 1, the temporary positions (the thesis's); 0, the current ones."""
+    rest_speed: float = 0.0
+    """Nodes moving at least this fast (scene units per iteration) are counted for the controller's still test
+    (``controller.still_fraction``); 0: not counted."""
 
     @classmethod
-    def of(cls, sim, spacing: float) -> StepConstants:
+    def of(cls, sim, spacing: float, rest_speed: float = 0.0) -> StepConstants:
         """The constants of a run's :class:`~warp_lattice.scene.params.SimulationParams` at node ``spacing``."""
         return cls(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence, sim.winding_accuracy, spacing,
                    sim.sign_mode, sim.strut_tolerance if sim.struts_inside else -1.0,
-                   1.0 if sim.spring_positions == "temporary" else 0.0)
+                   1.0 if sim.spring_positions == "temporary" else 0.0, rest_speed)
 
 
 CONCAVE_REACH = 1.6

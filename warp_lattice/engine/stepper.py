@@ -93,6 +93,8 @@ class Stepper:
         self.damping = np.array([k.damping for k in c])
         self.spacing = np.array([k.spacing for k in c])
         self.look_ahead = np.array([k.look_ahead for k in c])
+        self.rest_speed = wp.array(np.array([k.rest_speed for k in c], np.float32), dtype=wp.float32, device=d)
+        """(B,) float32: the speed counted as moving for the still test (``WS_MOVING``; 0: not counted)."""
         self.bands = [(int(s.valence_band[0]), int(s.valence_band[1])) for s in specs]
         tests = [strut_test(s.constants, s.envelope, d) for s in specs]
         self.strut_ratio = np.array([ratio for ratio, _ in tests])
@@ -272,8 +274,8 @@ class Stepper:
                       inputs=[self.meshes, s.x, s.v, s.clearance, self.start_dev, self.active, self.wf, self.max_dist,
                               self.pad_tolerance, up, FEATURE_EPS, self.winding_accuracy, self.sign_mode,
                               BOUNDARY_ROUNDS], device=d)
-        wp.launch(integrate.move_and_damp, s.n, inputs=[s.x, s.v, self.start_dev, self.active, self.wf, self.slots,
-                                                        self.partial], device=d)
+        wp.launch(integrate.move_and_damp, s.n, inputs=[s.x, s.v, self.start_dev, self.active, self.wf,
+                                                        self.rest_speed, self.slots, self.partial], device=d)
         threads = min(s.n, REDUCE_THREADS)
         wp.launch(reduce.valence_stats, threads, inputs=[s.valence, self.start_dev, self.band, s.n, threads,
                                                          self.slots, self.partial], device=d)
@@ -342,7 +344,7 @@ class Stepper:
         speed = self._motion_view[:, 0].astype(np.float64)
         self.last = WorldStats(st[:, rows.WS_DEGREE_SUM].astype(np.int64) // 2, st[:, rows.WS_MIN].copy(),
                                st[:, rows.WS_MAX].copy(), st[:, rows.WS_BELOW].copy(),
-                               st[:, rows.WS_ABOVE].copy(), speed)
+                               st[:, rows.WS_ABOVE].copy(), speed, st[:, rows.WS_MOVING].copy())
         if self.b == 1:
             self.last_one = self.last.of(0, self.bands[0])
         return speed
@@ -374,7 +376,8 @@ class Stepper:
         speed = float(self._motion_view[0, 0])
         lists.measured_one(speed, float(self._motion_view[0, 1]))
         self.last_one = IterationStats(degree // 2, int(st[rows.WS_MIN]), int(st[rows.WS_MAX]), speed,
-                                       int(st[rows.WS_BELOW]), int(st[rows.WS_ABOVE]), self.bands[0])
+                                       int(st[rows.WS_BELOW]), int(st[rows.WS_ABOVE]), self.bands[0],
+                                       int(st[rows.WS_MOVING]))
         return self.last_one
 
     def kick(self, sigma, seed) -> None:
@@ -448,4 +451,4 @@ class Stepper:
             d = record.last
             self.last_one = IterationStats(int(d["springs"]), int(d["min_valence"]), int(d["max_valence"]),
                                            float(d["max_speed"]), int(d.get("below", 0)), int(d.get("above", 0)),
-                                           tuple(d.get("band", self.bands[0])))
+                                           tuple(d.get("band", self.bands[0])), int(d.get("moving", 0)))

@@ -35,11 +35,14 @@ class WorldStats:
     above: np.ndarray
     max_speed: np.ndarray
     """float64, the largest |v| of the world's move, scene units per iteration."""
+    moving: np.ndarray
+    """int32, nodes that moved at the world's rest speed or faster (0 where not counted)."""
 
     def of(self, w: int, band: tuple[int, int]) -> IterationStats:
         """World ``w``'s numbers as one lattice's :class:`~warp_lattice.engine.iteration.IterationStats`."""
         return IterationStats(int(self.springs[w]), int(self.min_valence[w]), int(self.max_valence[w]),
-                              float(self.max_speed[w]), int(self.below[w]), int(self.above[w]), band)
+                              float(self.max_speed[w]), int(self.below[w]), int(self.above[w]), band,
+                              int(self.moving[w]))
 
 
 @dataclass

@@ -98,7 +98,8 @@ class Worlds:
                                           sim.winding_accuracy, sim.sign_mode)
             else:
                 positions = saved.state_arrays["x"]
-            specs.append(WorldSpec(positions, env, StepConstants.of(sim, scale.spacing),
+            rest = scale.v_eps if p.controller.still_fraction > 0 else 0.0
+            specs.append(WorldSpec(positions, env, StepConstants.of(sim, scale.spacing, rest),
                                    (p.controller.valence_min, p.controller.valence_max)))
             press = presses.setdefault((id(env), p.compression), plan_press(env, p.compression, device=device))
             self.presses.append(press)

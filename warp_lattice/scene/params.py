@@ -150,6 +150,11 @@ class ControllerParams:
     """l0 change per iteration, relative to L (thesis: 0.1 in the 1000-cube)."""
     v_eps: float = 1e-5
     """Equilibrium speed, relative to L (thesis: 0.01 in the 1000-cube)."""
+    still_fraction: float = 0.0
+    """The lattice counts as moving (rule 4: expansion or a wait, not yet equilibrium) when more than
+    floor(still_fraction N) of its nodes moved at v_eps or faster in the iteration. 0: the thesis's test, its largest
+    move at v_eps or faster. A large lattice is seldom still everywhere at once: somewhere a few nodes creep, and
+    waiting for the last of them is most of a run at thousands of nodes."""
     step_reference_nodes: int = 1000
     """Above this N, l0_step, v_eps and the pad step shrink with the spacing, by (N_ref / N)^(1/3)."""
     pace: str = "thesis"
@@ -220,6 +225,8 @@ class ControllerParams:
         _check(0.0 <= self.outlier_fraction < 0.5, "controller.outlier_fraction", self.outlier_fraction,
                "must lie in [0, 0.5)")
         _check(self.l0_start >= 0, "controller.l0_start", self.l0_start, "must be >= 0")
+        _check(0.0 <= self.still_fraction < 0.5, "controller.still_fraction", self.still_fraction,
+               "must lie in [0, 0.5)")
         # relative to L: a step of more than a tenth of the envelope an iteration is no controller
         _check(0 < self.l0_step <= 0.1, "controller.l0_step", self.l0_step, "must lie in (0, 0.1] (relative to L)")
         _check(0 < self.v_eps <= 0.1, "controller.v_eps", self.v_eps, "must lie in (0, 0.1] (relative to L)")
