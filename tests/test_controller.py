@@ -64,7 +64,9 @@ def test_the_spacing_pace_ties_every_step_to_the_spacing(nodes):
 
 @pytest.mark.parametrize("field,value,words", [("pace", "fast", "must be one of thesis, spacing"),
                                                ("spacing_pad_step", 0.0, "must lie in (0, 1]"),
-                                               ("spacing_v_eps", 2.0, "must lie in (0, 1]")])
+                                               ("spacing_v_eps", 2.0, "must lie in (0, 1]"),
+                                               ("still_fraction", 0.7, "must lie in [0, 0.5)"),
+                                               ("still_fraction", -0.1, "must lie in [0, 0.5)")])
 def test_a_bad_pace_is_one_line(field, value, words):
     from warp_lattice.errors import ParamError
 
