@@ -235,6 +235,11 @@ def test_the_report_names_the_pace():
     assert line.startswith("- Pace: `spacing` (l0 0.001 s, equilibrium speed 0.0001 s and pad 0.01 s")
     d = Params().to_dict()
     assert "the thesis's" in _pace_line(d["controller"], d["compression"])
+    assert _pace_line(d["controller"], d["compression"]).endswith("or faster (the thesis's test).")
+    d = Params().replace(controller={"pace": "spacing", "still_fraction": 0.1}).to_dict()
+    assert _pace_line(d["controller"], d["compression"]).endswith(
+        "Still: at most floor(0.1 N) nodes moving at the equilibrium speed or faster "
+        "(`controller.still_fraction = 0.1`), not the thesis's no node.")
 
 
 def test_the_report_says_why_a_braced_run_is_not_rigid():

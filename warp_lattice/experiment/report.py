@@ -127,14 +127,19 @@ def _population_lines(ds: Dataset, run_info: dict) -> list[str]:
 
 
 def _pace_line(controller: dict, compression: dict) -> str:
-    """Which pace the runs stepped at (``controller.pace``)."""
+    """Which pace the runs stepped at (``controller.pace``) and when a lattice counted as still
+    (``controller.still_fraction``)."""
+    f = controller.get("still_fraction", 0.0) or 0.0
+    still = (f" Still: at most floor({f:g} N) nodes moving at the equilibrium speed or faster "
+             f"(`controller.still_fraction = {f:g}`), not the thesis's no node." if f > 0 else
+             " Still: no node moving at the equilibrium speed or faster (the thesis's test).")
     if controller.get("pace", "thesis") == "spacing":
         return (f"- Pace: `spacing` (l0 {controller.get('spacing_l0_step'):g} s, equilibrium speed "
                 f"{controller.get('spacing_v_eps'):g} s and pad {controller.get('spacing_pad_step'):g} s an "
-                "iteration, s the expected spacing), not the thesis's.")
+                "iteration, s the expected spacing), not the thesis's." + still)
     return (f"- Pace: the thesis's (`controller.pace = \"thesis\"`: l0 step {controller.get('l0_step', 1e-4):g} L, "
             f"equilibrium speed {controller.get('v_eps', 1e-5):g} L, the pad {compression.get('pad_step_ratio', 1.0):g}"
-            " l0 step an iteration; 0.1, 0.01 and 0.1 in the cube of side 1000).")
+            " l0 step an iteration; 0.1, 0.01 and 0.1 in the cube of side 1000)." + still)
 
 
 def _counts_text(counts: Sequence[int]) -> str:
