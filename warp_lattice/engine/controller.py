@@ -210,3 +210,9 @@ class Controller:
         ``still_fraction`` is 0 (the thesis's test: the largest move below v_eps)."""
         f = self.params.still_fraction
         return int(f * self.scale.nodes) if f > 0 else -1
+
+    @property
+    def rest_speed(self) -> float:
+        """The speed the stepper counts nodes at for the still test (``StepConstants.rest_speed``): v_eps where the
+        test counts, 0 (no count) where the largest move decides."""
+        return self.scale.v_eps if self.still_allowance >= 0 else 0.0

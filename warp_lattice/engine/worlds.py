@@ -98,13 +98,13 @@ class Worlds:
                                           sim.winding_accuracy, sim.sign_mode)
             else:
                 positions = saved.state_arrays["x"]
-            rest = scale.v_eps if p.controller.still_fraction > 0 else 0.0
-            specs.append(WorldSpec(positions, env, StepConstants.of(sim, scale.spacing, rest),
-                                   (p.controller.valence_min, p.controller.valence_max)))
             press = presses.setdefault((id(env), p.compression), plan_press(env, p.compression, device=device))
             self.presses.append(press)
-            self.controllers.append(Controller(p.controller, p.compression, scale, pad_top=press.top,
-                                               pad_bottom=press.bottom, key=stream_key(sim.seed)))
+            control = Controller(p.controller, p.compression, scale, pad_top=press.top, pad_bottom=press.bottom,
+                                 key=stream_key(sim.seed))
+            self.controllers.append(control)
+            specs.append(WorldSpec(positions, env, StepConstants.of(sim, scale.spacing, control.rest_speed),
+                                   (p.controller.valence_min, p.controller.valence_max)))
             self.results.append(Result(scene.name, sim.nodes, sim.seed, str(device), scale, press=press))
         sims = [s.params.simulation for s in self.scenes]
         capacity = int(sum(np.ceil(m.edge_capacity_per_node * m.nodes) for m in sims))
