@@ -27,15 +27,36 @@ def free_port() -> int:
 
 
 def screenshot(url: str, path, tmp_path, wait_ms: int = 8000) -> np.ndarray:
-    """The page after ``wait_ms`` of virtual time, as (H, W, 3) uint8."""
+    """The page after ``wait_ms`` of virtual time, as (H, W, 3) uint8 (each call in a profile of its own)."""
+    import tempfile
+
     from matplotlib.image import imread
+
+    profile = tempfile.mkdtemp(prefix="chromium-profile-", dir=tmp_path)
 
     cmd = [CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
            "--hide-scrollbars", "--window-size=1000,700", f"--virtual-time-budget={wait_ms}",
-           f"--user-data-dir={tmp_path / 'chromium-profile'}", f"--screenshot={path}", url]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+           f"--user-data-dir={profile}", f"--screenshot={path}", url]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert path.is_file(), out.stderr[-2000:]
     return (imread(str(path))[..., :3] * 255).astype(np.uint8)
+
+
+def screenshot_drawn(url: str, path, tmp_path, least: int, wait_ms: int = 8000, tries: int = 3) -> np.ndarray:
+    """The page once it shows more than ``least`` lattice pixels: virtual time does not wait for the websocket
+    that carries the scene, so on a loaded machine the first screenshot can come before the scene; each retry
+    doubles the wait (a stalled Chromium counts as a try). The last image is returned either way, for the
+    caller's assert to judge."""
+    image = None
+    for k in range(tries):
+        try:
+            image = screenshot(url, path, tmp_path, wait_ms=wait_ms << k)
+        except subprocess.TimeoutExpired:  # headless Chromium can stall under virtual time: another try
+            continue
+        if lattice_pixels(image) > least:
+            break
+    assert image is not None, f"chromium took no screenshot of {url} in {tries} tries"
+    return image
 
 
 def lattice_pixels(image: np.ndarray) -> int:
@@ -60,7 +81,7 @@ def test_view_of_a_lattice_json_draws_it(tmp_path):
     try:
         assert shown.view.shown["nodes"] == lattice.n_nodes == 125 and shown.view.shown["struts"] == lattice.n_edges
         assert shown.view.node_cloud.points.shape == (125, 3)  # what it serves
-        image = screenshot(shown.url, tmp_path / "json.png", tmp_path)
+        image = screenshot_drawn(shown.url, tmp_path / "json.png", tmp_path, least=300)
     finally:
         shown.close()
     assert lattice_pixels(image) > 300
@@ -104,7 +125,7 @@ def test_view_of_a_run_usd_has_a_slider_over_its_samples_and_the_states(run_usd,
             shown.select(state, 0)
             assert shown.view.shown["struts"] == read_usd(run_usd, state=state).lattice.n_edges
         shown.select(TIMELINE, 7)
-        image = screenshot(shown.url, tmp_path / "usd.png", tmp_path)
+        image = screenshot_drawn(shown.url, tmp_path / "usd.png", tmp_path, least=100)
     finally:
         shown.close()
     assert lattice_pixels(image) > 100
@@ -117,7 +138,7 @@ def test_the_view_command_serves_until_ctrl_c(run_usd, tmp_path):
     try:
         line = proc.stderr.readline()
         assert f"at http://127.0.0.1:{port}/" in line and "40 nodes" in line, line
-        image = screenshot(f"http://127.0.0.1:{port}/", tmp_path / "cmd.png", tmp_path)
+        image = screenshot_drawn(f"http://127.0.0.1:{port}/", tmp_path / "cmd.png", tmp_path, least=100)
     finally:
         proc.send_signal(signal.SIGINT)
         rest = proc.communicate(timeout=60)[1]
@@ -140,7 +161,8 @@ def test_a_live_run_in_the_browser_then_ctrl_c(tmp_path):
             line = proc.stderr.readline()
             assert line or proc.poll() is None, "the run ended before its view started"
         assert f"view at http://127.0.0.1:{port}/" in line, line
-        image = screenshot(f"http://127.0.0.1:{port}/", tmp_path / "live.png", tmp_path, wait_ms=10000)
+        image = screenshot_drawn(f"http://127.0.0.1:{port}/", tmp_path / "live.png", tmp_path, least=100,
+                                 wait_ms=10000)
     finally:
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=120)
