@@ -5,7 +5,9 @@
 
 Each run is a scene at a node count and seed with an iteration limit (some run to the end, some stop part-way,
 in the phase the limit lands in); its row holds the iterations, whether it converged, the springs and a SHA-256
-of the final positions (float64, node order) and springs, and of the controller's counters.
+of the final positions (float64, node order) and springs, and of the controller's counters (a counter newer than
+the pinned files, :data:`PINNED_COUNTERS`, enters the digest only where it fired: a rule added later that does not
+fire in a pinned run leaves its digest as it was).
 ``tests/test_reference_runs.py`` runs them again and compares; a change of the engine that is meant to change
 lattices writes the file anew and says so in its commit.
 """
@@ -31,6 +33,17 @@ RUNS = (
 )
 
 
+PINNED_COUNTERS = ("breaker", "lower", "raise", "expand", "expand_capped", "refill", "fill_checks", "wait",
+                   "equilibrium", "jam_kicks", "lower_futile", "jam_let_be")
+"""The controller's counters when the pinned files were written: each is digested, fired or not."""
+
+
+def counters_digest(counters: dict[str, int]) -> str:
+    """SHA-256 of the counters (sorted JSON) that are pinned or fired."""
+    kept = {k: v for k, v in counters.items() if k in PINNED_COUNTERS or v}
+    return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:24]
+
+
 def digest(*arrays) -> str:
     h = hashlib.sha256()
     for a in arrays:
@@ -51,12 +64,11 @@ def run_one(scene_name: str, nodes: int, seed: int, limit: int, graph, device: s
     t0 = time.perf_counter()
     r = simulate(scene, device, graph=graph, handle_signals=False)
     lat = r.final.lattice
-    counters = json.dumps(r.counters, sort_keys=True).encode()
     return {"scene": scene_name, "nodes": nodes, "seed": seed, "limit": limit, "graph": graph,
             "iterations": r.iterations, "converged": r.converged, "phase": r.phase, "springs": int(lat.n_edges),
             "lattice": digest(np.ascontiguousarray(lat.positions, dtype=np.float64),
                               np.ascontiguousarray(lat.edges, dtype=np.int32)),
-            "counters": hashlib.sha256(counters).hexdigest()[:24], "wall_s": time.perf_counter() - t0}
+            "counters": counters_digest(r.counters), "wall_s": time.perf_counter() - t0}
 
 
 KEYS = ("iterations", "converged", "phase", "springs", "lattice", "counters")

@@ -7,7 +7,7 @@ fused: each product and sum is rounded as Python rounds it) and with the same co
 device.
 
 One update is two launches around the host's fill probe: :func:`control_rules` applies the band and motion rules to
-the iteration's statistics and, where a refilled lattice is still, asks for the probe (``SI_PROBE``);
+the iteration's statistics and, where a refilled lattice or the growth's is still, asks for the probe (``SI_PROBE``);
 :func:`control_finish` takes the probe's answer and does the rest (the phase an equilibrium leads to, l0 >= 0, the
 refill's progress, the pad's travel, the jam window). Both run in the iteration's graph, the probe's answer taken
 to be "fills"; a world whose probe then says otherwise gets its saved rows back (:func:`control_restore`) and both
@@ -16,13 +16,15 @@ again with the answer.
 Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: state):
 - ``cf`` float64 (B, CF_COLUMNS): l0 step, v_eps, pad step, pad top and bottom, relax cap, jam net limit, 1 + refill
   growth, breaker min and span (in steps), kick fraction, growth and maximum (over l0), the lowering's follow
-  ratio, the compression's depth; scene units per iteration;
+  ratio, the compression's depth, the growth's refill cap (over its first unfilled l0; 0: no growth refill); scene
+  units per iteration;
 - ``ci`` int64 (B, CI_COLUMNS): outlier allowance, compressions asked, jam window, minimum flips, refill stall
   (iterations), the switches (expansion off during the pad, lock after lowering, jam judged while the pad
   travels, refill, fill probe), the let-be level and the still test's allowance (-1: the largest speed's test);
 - ``key`` uint64 (B,): the draws' key;
 - ``sf`` float64 (B, SF_COLUMNS): l0, pad height, l0 before compression, refill target, relax peak, l0 at the jam
-  window's start, the highest l0 of the phase's run of lowering over the pressed height (-1: none); scene units;
+  window's start, the highest l0 of the phase's run of lowering over the pressed height (-1: none), the l0 of the
+  growth's first equilibrium that did not fill (0: none); scene units;
 - ``si`` int64 (B, SI_COLUMNS): phase, compressions, lowered, iteration, relax peak iteration, refill settled, kick
   level, the window's raises, lowers and breakers, draws taken, this update's rule, events, equilibrium and pad
   travel flags, probe asked, the nodes above when the run of lowering began and those let be, and the rule
@@ -51,15 +53,17 @@ F0, HALF, ONE = wp.constant(wp.float64(0.0)), wp.constant(wp.float64(0.5)), wp.c
 NONE = wp.constant(wp.float64(-1.0))
 
 CF_STEP, CF_V_EPS, CF_PAD_STEP, CF_PAD_TOP, CF_PAD_BOTTOM, CF_RELAX_CAP, CF_NET_LIMIT, CF_GROWTH1, CF_BREAK_MIN, \
-    CF_BREAK_SPAN, CF_KICK, CF_KICK_GROWTH, CF_KICK_MAX, CF_FOLLOW, CF_DEPTH = (wp.constant(k) for k in range(15))
-CF_COLUMNS = 15
+    CF_BREAK_SPAN, CF_KICK, CF_KICK_GROWTH, CF_KICK_MAX, CF_FOLLOW, CF_DEPTH, CF_GROW_CAP = (
+        wp.constant(k) for k in range(16))
+CF_COLUMNS = 16
 
 CI_ALLOW, CI_COUNT, CI_WINDOW, CI_FLIPS, CI_STALL, CI_NO_PAD_EXPAND, CI_LOCK, CI_JAM_TRAVEL, CI_REFILL, \
     CI_PROBE, CI_LET_BE_LEVEL, CI_STILL = (wp.constant(k) for k in range(12))
 CI_COLUMNS = 12
 
-SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0, SF_LOWER_FROM = (wp.constant(k) for k in range(7))
-SF_COLUMNS = 7
+SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0, SF_LOWER_FROM, SF_GROW_FROM = (
+    wp.constant(k) for k in range(8))
+SF_COLUMNS = 8
 
 SI_PHASE, SI_COMPRESSIONS, SI_LOWERED, SI_ITERATION, SI_PEAK_IT, SI_SETTLED, SI_KICK_LEVEL, SI_W_RAISES, \
     SI_W_LOWERS, SI_W_BREAKERS, SI_DRAWS, SI_RULE, SI_EVENTS, SI_EQUILIBRIUM, SI_TRAVEL, SI_PROBE, \
@@ -70,7 +74,9 @@ SI_C_BREAKER, SI_C_LOWER, SI_C_RAISE, SI_C_EXPAND, SI_C_CAPPED, SI_C_REFILL, SI_
 # failure mode 7: the nodes below the band let be, its counter, and the most nodes above and below the band (beyond
 # the allowance) in an iteration of this jam window
 SI_LET_BE_LOW, SI_C_LET_BE, SI_W_ABOVE, SI_W_BELOW = (wp.constant(29 + k) for k in range(4))
-SI_COLUMNS = 33
+# failure mode 8: the growth's fill checks that found its still lattice short of the envelope
+SI_C_GROW_CHECKS = wp.constant(33)
+SI_COLUMNS = 34
 
 GOLDEN = wp.constant(wp.uint64(0x9E3779B97F4A7C15))
 MIX1 = wp.constant(wp.uint64(0xBF58476D1CE4E5B9))
@@ -198,7 +204,7 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
         l0 = l0 + step
         si[w, SI_C_RAISE] = si[w, SI_C_RAISE] + one
         si[w, SI_W_RAISES] = si[w, SI_W_RAISES] + one
-    elif phase == RELAX and ci[w, CI_REFILL] != zero and l0 < sf[w, SF_TARGET]:
+    elif (phase == RELAX or phase == GROW) and ci[w, CI_REFILL] != zero and l0 < sf[w, SF_TARGET]:
         rule = R_REFILL
         l0 = wp.min(l0 + step, sf[w, SF_TARGET])
         si[w, SI_C_REFILL] = si[w, SI_C_REFILL] + one
@@ -224,6 +230,10 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
             cap = cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE]
             if cf[w, CF_RELAX_CAP] <= F0 or sf[w, SF_TARGET] < cap:
                 si[w, SI_PROBE] = one
+        elif phase == GROW and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (
+                si[w, SI_SETTLED] == zero) and cf[w, CF_GROW_CAP] > F0:
+            if sf[w, SF_GROW_FROM] <= F0 or sf[w, SF_TARGET] < cf[w, CF_GROW_CAP] * sf[w, SF_GROW_FROM]:
+                si[w, SI_PROBE] = one
     si[w, SI_RULE] = rule
     sf[w, SF_L0] = l0
 
@@ -243,8 +253,18 @@ def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int
         return
     phase = si[w, SI_PHASE]
     events = zero
+    it = si[w, SI_ITERATION]
     if si[w, SI_EQUILIBRIUM] != zero:
-        if phase == GROW:
+        if phase == GROW and si[w, SI_PROBE] != zero and fills[w] == 0:  # failure mode 8: the growth grows on
+            base = sf[w, SF_TARGET]
+            if sf[w, SF_GROW_FROM] <= F0:
+                base = sf[w, SF_L0]
+                sf[w, SF_GROW_FROM] = base
+                sf[w, SF_PEAK] = base
+                si[w, SI_PEAK_IT] = it
+            sf[w, SF_TARGET] = wp.min(base * cf[w, CF_GROWTH1], cf[w, CF_GROW_CAP] * sf[w, SF_GROW_FROM])
+            si[w, SI_C_GROW_CHECKS] = si[w, SI_C_GROW_CHECKS] + one
+        elif phase == GROW:
             sf[w, SF_L0_BEFORE] = sf[w, SF_L0]
             events = events | E_BEFORE
             if ci[w, CI_COUNT] == zero:
@@ -271,8 +291,8 @@ def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int
                     enter(si, sf, w, PAD_DOWN)
     l0 = wp.max(sf[w, SF_L0], F0)
     sf[w, SF_L0] = l0
-    it = si[w, SI_ITERATION]
-    if si[w, SI_PHASE] == RELAX and si[w, SI_SETTLED] == zero:  # the refill's progress
+    refilling = si[w, SI_PHASE] == RELAX or (si[w, SI_PHASE] == GROW and sf[w, SF_GROW_FROM] > F0)
+    if refilling and si[w, SI_SETTLED] == zero:  # the refill's progress
         if l0 > sf[w, SF_PEAK]:
             sf[w, SF_PEAK] = l0
             si[w, SI_PEAK_IT] = it

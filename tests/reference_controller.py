@@ -73,7 +73,8 @@ class ReferenceController(Controller):
             self.counters.equilibrium += 1
             self._on_equilibrium(events)
         self.l0 = max(self.l0, 0.0)
-        if self.phase is Phase.RELAX and not self.refill_settled:
+        refilling = self.phase is Phase.RELAX or (self.phase is Phase.GROW and self.grow_refill_from > 0)
+        if refilling and not self.refill_settled:
             self._track_refill()
         if travelling is not None:  # the pad moves after the rules judged the iteration it was used in
             self._move_pad(events)
@@ -135,8 +136,10 @@ class ReferenceController(Controller):
                 self._enter(Phase.RELAX)
 
     def _refilling(self) -> bool:
-        """Whether l0 grows back to the before-compression l0 (``refill``: the pad is back, l0 is below it)."""
-        return self.phase is Phase.RELAX and self.params.refill and self.l0 < self.refill_target
+        """Whether l0 grows back to the before-compression l0 (``refill``: the pad is back, l0 is below it), or to the
+        growth's refill target (failure mode 8; 0 until the growth's still lattice did not fill)."""
+        return (self.phase in (Phase.RELAX, Phase.GROW) and self.params.refill
+                and self.l0 < self.refill_target)
 
     def _expand_or_wait(self) -> str:
         if not self.expansion_allowed():
@@ -154,6 +157,8 @@ class ReferenceController(Controller):
 
     def _on_equilibrium(self, events: list[str]) -> None:
         if self.phase is Phase.GROW:
+            if self._grow_more():
+                return
             self.l0_before = self.l0
             events.append("before_compression")
             if self.compression.count == 0:
@@ -193,6 +198,25 @@ class ReferenceController(Controller):
             return False
         self.refill_target = min(self.refill_target * (1.0 + p.refill_growth), cap)
         self.counters.fill_checks += 1
+        return True
+
+    def _grow_more(self) -> bool:
+        """At the growth's equilibrium: whether the still lattice misses the envelope (``fill_probe``) and l0 may grow
+        further (failure mode 8); then the refill target rises by ``refill_growth`` (from this l0 the first time, at
+        most to ``grow_refill_cap`` times that l0) and the growth goes on."""
+        p = self.params
+        if not p.refill or self.fill_probe is None or self.refill_settled or p.grow_refill_cap <= 0:
+            return False
+        if self.grow_refill_from > 0 and self.refill_target >= p.grow_refill_cap * self.grow_refill_from:
+            return False
+        if self.fill_probe():
+            return False
+        base = self.refill_target
+        if self.grow_refill_from <= 0:
+            base = self.grow_refill_from = self.l0
+            self.relax_peak, self.relax_peak_iteration = self.l0, self.iteration
+        self.refill_target = min(base * (1.0 + p.refill_growth), p.grow_refill_cap * self.grow_refill_from)
+        self.counters.grow_fill_checks += 1
         return True
 
     def _enter(self, phase: Phase) -> None:

@@ -232,6 +232,9 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
     assert any(c.refill_settled for c in ref)  # a refill stalled and stopped, on both sides
     assert sum(c.counters.lower_futile for c in ref) > 0 and let_be > 0  # failure mode 6, on both sides
     assert sum(c.counters.jam_let_be for c in ref) > 0  # failure mode 7, on both sides
+    grown = [c for c in ref if c.grow_refill_from > 0]  # failure mode 8, on both sides, some to the growth's cap
+    assert sum(c.counters.grow_fill_checks for c in ref) > 0 and grown
+    assert any(c.refill_target >= c.params.grow_refill_cap * c.grow_refill_from for c in grown if c.l0_before > 0)
     control.sync_to()
     for c in ref:
         c.fill_probe = None

@@ -66,7 +66,9 @@ def test_the_spacing_pace_ties_every_step_to_the_spacing(nodes):
                                                ("spacing_pad_step", 0.0, "must lie in (0, 1]"),
                                                ("spacing_v_eps", 2.0, "must lie in (0, 1]"),
                                                ("still_fraction", 0.7, "must lie in [0, 0.5)"),
-                                               ("still_fraction", -0.1, "must lie in [0, 0.5)")])
+                                               ("still_fraction", -0.1, "must lie in [0, 0.5)"),
+                                               ("grow_refill_cap", 0.5, "must be 0 (off) or > 1"),
+                                               ("grow_refill_cap", 1.0, "must be 0 (off) or > 1")])
 def test_a_bad_pace_is_one_line(field, value, words):
     from warp_lattice.errors import ParamError
 
@@ -380,8 +382,8 @@ def test_a_still_lattice_that_does_not_fill_refills_further_up_to_the_cap():
         answers.append(c.l0)
         return len(answers) >= 3
 
-    c.fill_probe = probe
     to_phase(c, Phase.RELAX)
+    c.fill_probe = probe
     for _ in range(2000):
         if c.phase is not Phase.RELAX:
             break
@@ -389,13 +391,72 @@ def test_a_still_lattice_that_does_not_fill_refills_further_up_to_the_cap():
     assert answers == pytest.approx([100.0, 101.0, 102.01])  # asked at each still lattice, the target +1 % each
     assert c.counters.fill_checks == 2 and c.phase is Phase.PAD_DOWN
     capped = make(controller={"relax_l0_cap": 1.015, "refill_growth": 0.01})
-    capped.fill_probe = lambda: False  # never fills: the target stops at the cap, then relax ends
     to_phase(capped, Phase.RELAX)
+    capped.fill_probe = lambda: False  # never fills: the target stops at the cap, then relax ends
     for _ in range(2000):
         if capped.phase is not Phase.RELAX:
             break
         capped.update(EQUILIBRIUM)
     assert capped.phase is Phase.PAD_DOWN and capped.l0 == pytest.approx(101.5)
+
+
+def test_a_growth_whose_still_lattice_does_not_fill_grows_on():
+    """Failure mode 8: the growth's equilibrium asks the fill probe; while the lattice does not fill, the target
+    rises by refill_growth from that l0, l0 grows to it one step an iteration (still or not, locked or not), and the
+    growth ends where the probe says it fills: that l0 is the before-compression l0."""
+    answers = []
+    c = make(controller={"refill_growth": 0.01})
+
+    def probe():  # fills at the third look
+        answers.append(c.l0)
+        return len(answers) >= 3
+
+    c.fill_probe = probe
+    c.update(HIGH)  # a lowering: rule 2 locks expansion for the rest of the growth
+    rules = []
+    for _ in range(2000):
+        if c.phase is not Phase.GROW:
+            break
+        rules.append(c.update(EQUILIBRIUM).rule)
+    start = 100.0 - STEP
+    assert answers == pytest.approx([start, start * 1.01, start * 1.01**2])
+    assert c.grow_refill_from == pytest.approx(start) and c.counters.grow_fill_checks == 2
+    assert rules.count("refill") == c.counters.refill > 0 and c.counters.expand == 0
+    assert c.phase is Phase.PAD_DOWN and c.l0_before == pytest.approx(start * 1.01**2)
+
+
+def test_the_growths_refill_stops_at_its_cap_and_is_off_at_zero():
+    capped = make(controller={"grow_refill_cap": 1.015, "refill_growth": 0.01})
+    asked = []
+    capped.fill_probe = lambda: asked.append(capped.l0) or False  # never fills
+    to_phase(capped, Phase.PAD_DOWN, limit=2000)
+    assert capped.l0_before == pytest.approx(101.5) and capped.counters.grow_fill_checks == 2 and len(asked) == 2
+    for off in ({"grow_refill_cap": 0.0}, {"refill": False}):
+        c = make(controller=off)
+        c.fill_probe = lambda: pytest.fail("no probe in the growth")
+        c.update(EQUILIBRIUM)
+        assert c.phase is Phase.PAD_DOWN and c.l0_before == 100.0 and c.counters.grow_fill_checks == 0
+
+
+def test_the_growths_refill_settles_where_the_band_holds_it():
+    """A refill the band keeps lowering (no new highest l0 for refill_stall_windows jam windows) settles at its l0:
+    the next equilibrium ends the growth there, unfilled, without asking again."""
+    c = make(controller={"refill_stall_windows": 1, "jam_window": 100})
+    c.fill_probe = lambda: False
+    c.update(EQUILIBRIUM)
+    assert c.phase is Phase.GROW and c.refill_target == pytest.approx(101.0)
+    for _ in range(150):  # the band pushes back each refill step
+        c.update(HIGH)
+        c.update(EQUILIBRIUM)
+        if c.refill_settled:
+            break
+    assert c.refill_settled and c.refill_target == c.l0 <= 100.0  # short of the 101 it aimed at
+    c.fill_probe = lambda: pytest.fail("a settled refill asks no more")
+    for _ in range(10):
+        if c.phase is not Phase.GROW:
+            break
+        c.update(EQUILIBRIUM)
+    assert c.phase is Phase.PAD_DOWN and c.l0_before == c.l0
 
 
 def test_a_refill_that_makes_no_progress_stops_where_the_band_lets_it():
@@ -404,8 +465,8 @@ def test_a_refill_that_makes_no_progress_stops_where_the_band_lets_it():
     longer asked to raise it; a refill that progresses through a few lowerings is not stopped."""
     c = make(controller={"jam_window": 10, "refill_stall_windows": 3, "jam_min_flips": 1000})
     asked = []
-    c.fill_probe = lambda: asked.append(c.l0) or False
     press_down_lowering(c, lowerings=30)
+    c.fill_probe = lambda: asked.append(c.l0) or False
     for _ in range(5):  # progress: two refills for each lowering
         c.update(EQUILIBRIUM), c.update(EQUILIBRIUM), c.update(HIGH)
     assert not c.refill_settled and c.relax_peak == pytest.approx(97.6) and c.l0 == pytest.approx(97.5)
@@ -508,8 +569,13 @@ def test_lowering_is_not_judged_when_off():
 def test_a_cluster_that_shrank_with_l0_now_refills_the_cube():
     """Cube, 46 nodes, seed 1, c_D = 1.25: after the first compression a node above 12 drove l0 from about 320 to
     about 5 and the lattice ended 22 units across in the 1000-cube (coverage 0). With failure mode 6's rule the run
-    converges and fills; without it (lower_follow_ratio = 0) it does not."""
+    converges and fills; without it (lower_follow_ratio = 0) it does not. (Both without failure mode 8's growth
+    refill, which now fills this growth before its compressions: the run then converges and fills with no futile
+    lowering at all.)"""
     scene = load_scene("cube").replace(simulation={"nodes": 46, "seed": 1, "c_D": 1.25, "max_iterations": 150_000})
+    grown = simulate(scene, "cpu")
+    assert grown.converged and not grown.unfilled and grown.counters["grow_fill_checks"] >= 1
+    scene = scene.replace(controller={"grow_refill_cap": 0.0})
     fixed = simulate(scene, "cpu")
     assert fixed.converged and not fixed.unfilled and fixed.counters["lower_futile"] >= 1
     assert fixed.final.l0 > 200.0

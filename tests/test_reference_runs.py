@@ -50,3 +50,10 @@ def test_a_pinned_run_is_made_again_on_cuda(device, pinned):
         pytest.skip(f"the CUDA digests are of sm_{CUDA['arch']} ({CUDA['device_name']})")
     row = BENCH.run_one(pinned["scene"], pinned["nodes"], pinned["seed"], pinned["limit"], pinned["graph"], device)
     assert {k: row[k] for k in BENCH.KEYS} == {k: pinned[k] for k in BENCH.KEYS}
+
+
+def test_a_newer_counter_enters_the_digest_only_where_it_fired():
+    pinned = dict.fromkeys(BENCH.PINNED_COUNTERS, 3)
+    assert BENCH.counters_digest({**pinned, "newer_rule": 0}) == BENCH.counters_digest(pinned)
+    assert BENCH.counters_digest({**pinned, "newer_rule": 1}) != BENCH.counters_digest(pinned)
+    assert BENCH.counters_digest({**pinned, "lower": 0}) != BENCH.counters_digest(pinned)  # a pinned one always

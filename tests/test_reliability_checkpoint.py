@@ -172,6 +172,21 @@ def test_a_checkpoint_from_before_rule_7_resumes_with_its_behaviour(tmp_path):
     check_resumable(c, cube(n=8).replace(controller={"jam_let_be_level": 0}))
 
 
+def test_a_checkpoint_from_before_rule_8_resumes_with_its_behaviour(tmp_path):
+    """controller.grow_refill_cap changed the behaviour when it came (a growth short of the envelope grows on): a
+    checkpoint that predates it resumes only where the run sets it to 0, and then exactly."""
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    c = read_checkpoint(path)
+    c.params["controller"].pop("grow_refill_cap")
+    c.controller.pop("grow_refill_from")
+    c.controller["counters"].pop("grow_fill_checks")
+    with pytest.raises(CheckpointError, match=r"predates the parameter controller.grow_refill_cap: .* unless this "
+                                              r"run sets it .* \(--set controller.grow_refill_cap=0\)"):
+        check_resumable(c, cube(n=8))
+    check_resumable(c, cube(n=8).replace(controller={"grow_refill_cap": 0}))
+
+
 def test_cli_refuses_a_mismatched_resume(tmp_path, capsys):
     path = tmp_path / "c.npz"
     simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))

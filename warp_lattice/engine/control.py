@@ -35,7 +35,8 @@ _COUNTER_COLUMNS = (("breaker", kc.SI_C_BREAKER), ("lower", kc.SI_C_LOWER), ("ra
                     ("expand", kc.SI_C_EXPAND), ("expand_capped", kc.SI_C_CAPPED), ("refill", kc.SI_C_REFILL),
                     ("fill_checks", kc.SI_C_FILL_CHECKS), ("wait", kc.SI_C_WAIT),
                     ("equilibrium", kc.SI_C_EQUILIBRIUM), ("jam_kicks", kc.SI_C_JAM_KICKS),
-                    ("lower_futile", kc.SI_C_FUTILE), ("jam_let_be", kc.SI_C_LET_BE))
+                    ("lower_futile", kc.SI_C_FUTILE), ("jam_let_be", kc.SI_C_LET_BE),
+                    ("grow_fill_checks", kc.SI_C_GROW_CHECKS))
 """ControllerCounters field -> its column of the state rows."""
 
 
@@ -73,17 +74,18 @@ def _rows(ctrls: Sequence[Controller], probes: Sequence[bool]) -> tuple[np.ndarr
         p, s = c.params, c.scale
         cf[w, [kc.CF_STEP, kc.CF_V_EPS, kc.CF_PAD_STEP, kc.CF_PAD_TOP, kc.CF_PAD_BOTTOM, kc.CF_RELAX_CAP,
                kc.CF_NET_LIMIT, kc.CF_GROWTH1, kc.CF_BREAK_MIN, kc.CF_BREAK_SPAN, kc.CF_KICK, kc.CF_KICK_GROWTH,
-               kc.CF_KICK_MAX, kc.CF_FOLLOW, kc.CF_DEPTH]] = (
+               kc.CF_KICK_MAX, kc.CF_FOLLOW, kc.CF_DEPTH, kc.CF_GROW_CAP]] = (
             s.l0_step, s.v_eps, s.pad_step, c.pad_top, c.pad_bottom, p.relax_l0_cap, p.jam_max_net_steps * s.l0_step,
             1.0 + p.refill_growth, p.breaker_min_steps, p.breaker_max_steps - p.breaker_min_steps, p.kick_fraction,
-            p.kick_growth, p.kick_max_fraction, p.lower_follow_ratio, c.compression.depth)
+            p.kick_growth, p.kick_max_fraction, p.lower_follow_ratio, c.compression.depth, p.grow_refill_cap)
         ci[w, [kc.CI_ALLOW, kc.CI_COUNT, kc.CI_WINDOW, kc.CI_FLIPS, kc.CI_STALL, kc.CI_NO_PAD_EXPAND, kc.CI_LOCK,
                kc.CI_JAM_TRAVEL, kc.CI_REFILL, kc.CI_PROBE, kc.CI_LET_BE_LEVEL, kc.CI_STILL]] = (
             c.outlier_allowance, c.compression.count, p.jam_window, p.jam_min_flips,
             p.refill_stall_windows * p.jam_window, not p.expand_during_pad, p.lock_expansion_after_lowering,
             p.jam_during_pad_travel, p.refill, bool(probes[w]), p.jam_let_be_level, c.still_allowance)
-        sf[w, [kc.SF_L0, kc.SF_PAD, kc.SF_L0_BEFORE, kc.SF_TARGET, kc.SF_PEAK, kc.SF_WINDOW_L0, kc.SF_LOWER_FROM]] = (
-            c.l0, c.pad, c.l0_before, c.refill_target, c.relax_peak, c._window_l0, c.lower_from)
+        sf[w, [kc.SF_L0, kc.SF_PAD, kc.SF_L0_BEFORE, kc.SF_TARGET, kc.SF_PEAK, kc.SF_WINDOW_L0, kc.SF_LOWER_FROM,
+               kc.SF_GROW_FROM]] = (
+            c.l0, c.pad, c.l0_before, c.refill_target, c.relax_peak, c._window_l0, c.lower_from, c.grow_refill_from)
         si[w, [kc.SI_PHASE, kc.SI_COMPRESSIONS, kc.SI_LOWERED, kc.SI_ITERATION, kc.SI_PEAK_IT, kc.SI_SETTLED,
                kc.SI_KICK_LEVEL, kc.SI_W_RAISES, kc.SI_W_LOWERS, kc.SI_W_BREAKERS, kc.SI_DRAWS, kc.SI_LOWER_ABOVE,
                kc.SI_LET_BE, kc.SI_LET_BE_LOW, kc.SI_W_ABOVE, kc.SI_W_BELOW]] = (
@@ -99,8 +101,8 @@ class DeviceControl:
     """The controllers of B worlds as device rows, advanced by :meth:`update` once per iteration.
 
     Built from Controllers in any state (fresh, part-way, restored from a checkpoint, done); :meth:`sync_to` writes
-    the state back into them. ``fill_probe(w)`` is asked where a refilled world is still (None: every world fills,
-    and no probe is asked); ``probes`` (default: all) the worlds it is asked for, the others taken as filled.
+    the state back into them. ``fill_probe(w)`` is asked where a refilled or growing world is still (None: every world
+    fills, and no probe is asked); ``probes`` (default: all) the worlds it is asked for, the others taken as filled.
     """
 
     def __init__(self, controllers: Sequence[Controller], device, fill_probe: Callable[[int], bool] | None = None,
@@ -254,6 +256,7 @@ class DeviceControl:
             c.relax_peak_iteration, c.refill_settled = r[kc.SI_PEAK_IT], bool(r[kc.SI_SETTLED])
             c._kick_level, c.draws = r[kc.SI_KICK_LEVEL], r[kc.SI_DRAWS]
             c.lower_from, c.lower_from_above, c.let_be = f[kc.SF_LOWER_FROM], r[kc.SI_LOWER_ABOVE], r[kc.SI_LET_BE]
+            c.grow_refill_from = f[kc.SF_GROW_FROM]
             c.let_be_below, c._window_above, c._window_below = r[kc.SI_LET_BE_LOW], r[kc.SI_W_ABOVE], r[kc.SI_W_BELOW]
             c._window_raises, c._window_lowers, c._window_breakers = (
                 r[kc.SI_W_RAISES], r[kc.SI_W_LOWERS], r[kc.SI_W_BREAKERS])

@@ -46,7 +46,12 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
   by default) is the lattice's, not l0's: the most nodes outside the band in an iteration of that
   window are let be for the rest of the phase, without a kick, and each further jammed window adds
   those it then finds (failure mode 7: a cube of 3,000 nodes kept one node below the band and one
-  above it through its last relax, kicked every window at a quarter of l0, and never came to rest).
+  above it through its last relax, kicked every window at a quarter of l0, and never came to rest);
+- a growth whose still lattice does not fill the envelope grows on (failure mode 8, ``grow_refill_cap``): once a
+  lowering has locked expansion (rule 2) the growth's equilibrium can come with the lattice short of the walls (at
+  c_D 1.25, 22 of 410 cube runs); the fill probe is asked there, and while it says no the refill target rises by
+  ``refill_growth`` and l0 grows to it one step an iteration, as after a compression, up to ``grow_refill_cap``
+  times the l0 of the first such equilibrium (and settles where the band holds it back).
 """
 
 from __future__ import annotations
@@ -121,6 +126,7 @@ class ControllerCounters:
     jam_kicks: int = 0
     lower_futile: int = 0
     jam_let_be: int = 0
+    grow_fill_checks: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {k.rstrip("_"): v for k, v in self.__dict__.items()}
@@ -150,13 +156,18 @@ class Controller:
     l0_before: float = 0.0
     refill_target: float = 0.0
     """l0 that ``refill`` grows to in ``relax``: l0_before, raised by ``refill_growth`` each time the still lattice
-    was found not to fill the envelope (``fill_probe``), up to the relax cap."""
+    was found not to fill the envelope (``fill_probe``), up to the relax cap. In ``grow``: 0 until the growth's still
+    lattice is found not to fill, then its l0 raised the same way, up to the growth's cap (failure mode 8)."""
+    grow_refill_from: float = 0.0
+    """The l0 of the growth's first equilibrium that did not fill the envelope (0: none), which
+    ``grow_refill_cap`` is a multiple of."""
     relax_peak: float = 0.0
-    """The highest l0 of the current ``relax``..."""
+    """The highest l0 of the current refill (``relax``, or the growth's)..."""
     relax_peak_iteration: int = 0
     """...and the iteration it was reached at."""
     refill_settled: bool = False
-    """The refill stopped where the valence band let it: its l0 had not passed its highest value for
+    """The refill (``relax``'s, or the growth's) stopped where the valence band let it: its l0 had not passed its
+    highest value for
     ``refill_stall_windows`` jam windows (the refill and the band alternating without progress); the fill probe no
     longer raises the target."""
     lower_from: float = -1.0

@@ -193,8 +193,14 @@ class ControllerParams:
     """When the lattice is still after its refill but does not fill the envelope (the ``[fill]`` thresholds), the
     refill target rises by this fraction and relax goes on, up to relax_l0_cap times the l0 before compression."""
     refill_stall_windows: int = 5
-    """A refill whose l0 has not passed its highest value of the relax for this many jam windows (the refill and
-    the valence band alternating without progress) stops at the l0 it has."""
+    """A refill whose l0 has not passed its highest value of the relax (or of the growth's refill) for this many jam
+    windows (the refill and the valence band alternating without progress) stops at the l0 it has."""
+    grow_refill_cap: float = 2.0
+    """Failure mode 8: where the growth's still lattice does not fill the envelope (the ``[fill]`` thresholds; a
+    lowering has locked expansion, rule 2, with the lattice short of the walls), the growth goes on: its refill
+    target rises by refill_growth per such equilibrium and l0 grows to it one l0_step an iteration, as the refill
+    does after a compression, up to grow_refill_cap times the l0 of the first such equilibrium. Needs ``refill`` and
+    the fill gate. 0: off (the growth ends at its first equilibrium, filled or not)."""
     jam_window: int = 1000
     """Failure mode 3: iterations per window of the alternation detector."""
     jam_min_flips: int = 20
@@ -247,6 +253,8 @@ class ControllerParams:
         _check(0 < self.refill_growth <= 0.5, "controller.refill_growth", self.refill_growth, "must lie in (0, 0.5]")
         _check(self.refill_stall_windows >= 1, "controller.refill_stall_windows", self.refill_stall_windows,
                "must be at least 1")
+        _check(self.grow_refill_cap == 0 or self.grow_refill_cap > 1, "controller.grow_refill_cap",
+               self.grow_refill_cap, "must be 0 (off) or > 1")
         _check(self.jam_window >= 10, "controller.jam_window", self.jam_window, "must be at least 10")
         _check(self.jam_min_flips >= 1, "controller.jam_min_flips", self.jam_min_flips, "must be at least 1")
         _check(self.jam_max_net_steps >= 0, "controller.jam_max_net_steps", self.jam_max_net_steps, "must be >= 0")
