@@ -8,8 +8,9 @@ import numpy as np
 from reference_controller import ReferenceController
 
 from warp_lattice.engine.control import RULES
-from warp_lattice.engine.controller import Controller, Stats
+from warp_lattice.engine.controller import Controller
 from warp_lattice.engine.draws import stream_key
+from warp_lattice.engine.iteration import IterationStats
 from warp_lattice.scene.params import Params
 from warp_lattice.scene.scale import run_scale
 
@@ -96,12 +97,11 @@ class StatsStream:
         moving = np.where(self.still < 0, r.integers(0, 50, b), moving)
         return min_valence, max_valence, speed, below, above, moving
 
-    def scalar(self, arrays, counted: bool = True) -> list[Stats]:
-        """Each world's Stats for these arrays."""
+    def scalar(self, arrays) -> list[IterationStats]:
+        """Each world's IterationStats for these arrays."""
         rows = zip(*(a.tolist() for a in arrays), self.band, strict=True)
-        if not counted:
-            return [Stats(mn, mx, speed, moving=moving) for mn, mx, speed, _, _, moving, _ in rows]
-        return [Stats(mn, mx, speed, below, above, band, moving) for mn, mx, speed, below, above, moving, band in rows]
+        return [IterationStats(0, mn, mx, speed, below, above, band, moving)
+                for mn, mx, speed, below, above, moving, band in rows]
 
 
 def bits(values) -> np.ndarray:

@@ -11,14 +11,26 @@ from __future__ import annotations
 import math
 
 from warp_lattice.engine import draws
-from warp_lattice.engine.controller import Controller, Decision, Phase, Stats
+from warp_lattice.engine.controller import Controller, Decision, Phase
+from warp_lattice.engine.iteration import IterationStats
 from warp_lattice.scene.params import ControllerParams
+
+
+def stats(min_valence: int, max_valence: int, max_speed: float, below: int | None = None, above: int | None = None,
+          band: tuple[int, int] = (3, 12), moving: int = 0) -> IterationStats:
+    """An iteration's statistics for the band ``band``; a count not given is one node at each extreme valence outside
+    the band (0 where the extreme is inside)."""
+    if below is None:
+        below = int(min_valence < band[0])
+    if above is None:
+        above = int(max_valence > band[1])
+    return IterationStats(0, min_valence, max_valence, max_speed, below, above, band, moving)
 
 
 class ReferenceController(Controller):
     """A :class:`Controller` that advances itself: :meth:`update` once per iteration."""
 
-    def update(self, s: Stats) -> Decision:
+    def update(self, s: IterationStats) -> Decision:
         """Apply the rules to the statistics of the iteration just done."""
         if self.done:
             return Decision(self.l0, self.pad, "done")
@@ -84,13 +96,13 @@ class ReferenceController(Controller):
             events.append("jam_kick")
         return Decision(self.l0, self.pad, rule, sigma, seed, tuple(events))
 
-    def _moving(self, s: Stats) -> bool:
+    def _moving(self, s: IterationStats) -> bool:
         """Whether the lattice still moves: the largest move at v_eps or more, or, with a still allowance, more nodes
         than it moving that fast."""
         allow = self.still_allowance
         return s.moving > allow if allow >= 0 else s.max_speed >= self.scale.v_eps
 
-    def out_of_band(self, s: Stats) -> tuple[bool, bool]:
+    def out_of_band(self, s: IterationStats) -> tuple[bool, bool]:
         """(too many nodes below the band, too many above it)."""
         return self._below_allowed(s) > self.let_be_below, self._above_allowed(s) > self.let_be
 
@@ -106,22 +118,14 @@ class ReferenceController(Controller):
             return 1.0 - self.compression.depth
         return 1.0
 
-    def _counted(self, s: Stats) -> bool:
-        """Whether the statistics count the nodes outside this band (else only the extreme valences are known)."""
-        p = self.params
-        return s.below is not None and s.above is not None and s.band == (p.valence_min, p.valence_max)
+    def _below_allowed(self, s: IterationStats) -> int:
+        """Nodes below the band beyond the outlier allowance."""
+        assert s.band == (self.params.valence_min, self.params.valence_max), "counts of another band"
+        return s.below - self.outlier_allowance
 
-    def _below_allowed(self, s: Stats) -> int:
-        """Nodes below the band beyond the outlier allowance (without counts: 1 where a node is below it)."""
-        if self._counted(s):
-            return s.below - self.outlier_allowance
-        return int(s.min_valence < self.params.valence_min)
-
-    def _above_allowed(self, s: Stats) -> int:
-        """Nodes above the band beyond the outlier allowance (without counts: 1 where a node is above it)."""
-        if self._counted(s):
-            return s.above - self.outlier_allowance
-        return int(s.max_valence > self.params.valence_max)
+    def _above_allowed(self, s: IterationStats) -> int:
+        """Nodes above the band beyond the outlier allowance."""
+        return s.above - self.outlier_allowance
 
     def _move_pad(self, events: list[str]) -> None:
         if self.phase is Phase.PAD_DOWN:

@@ -16,7 +16,6 @@ from run_helpers import respond_to_boundary
 from warp_lattice.kernels import boundary
 
 from warp_lattice import load_scene
-from warp_lattice.engine.controller import Stats
 from warp_lattice.engine.draws import stream_key
 from warp_lattice.engine.iteration import FEATURE_EPS, StepConstants, sample_inside
 from warp_lattice.engine.state import LatticeState
@@ -161,7 +160,7 @@ def drive(scene, device, iterations, pad_at=None):
         pad = ctrl.pad if pad_at is None else pad_at(it)
         stats = stepper.step_one(ctrl.l0, pad, mean_valence)
         mean_valence = 2.0 * stats.springs / sim.nodes
-        d = ctrl.update(Stats(stats.min_valence, stats.max_valence, stats.max_speed))
+        d = ctrl.update(stats)
         if d.kick_sigma > 0:
             stepper.kick(d.kick_sigma, d.kick_seed)
         yield it, state, pad

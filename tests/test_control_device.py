@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 import warp as wp
 from controller_streams import StatsStream, check_same, make_world, probes, same_state, warmed_worlds
-from reference_controller import ReferenceController
+from reference_controller import ReferenceController, stats
 from warp_lattice.kernels import control as kc
 from warp_lattice.kernels import rows as kw
 
 from warp_lattice.engine import draws
 from warp_lattice.engine.control import PHASES, RULES, DeviceControl
-from warp_lattice.engine.controller import Controller, Phase, Stats
+from warp_lattice.engine.controller import Controller, Phase
 from warp_lattice.engine.draws import stream_key
 from warp_lattice.scene.params import CompressionParams, ControllerParams
 from warp_lattice.scene.scale import Scale
@@ -105,16 +105,18 @@ def test_part_way_and_done_worlds_go_on_alike(device):
     ref, mine = [make_world(i) for i in range(b)], [make_world(i) for i in range(b)]
     warm = StatsStream(ref, seed=8)
     for it in range(600):
-        stats = warm.scalar(warm.next())
+        rows = warm.scalar(warm.next())
         for w in range(b):
             if it < 50 * w:
-                ref[w].update(stats[w])
-                mine[w].update(stats[w])
+                ref[w].update(rows[w])
+                mine[w].update(rows[w])
     for c in (ref[1], mine[1]):  # one world done
+        band = (c.params.valence_min, c.params.valence_max)
         for _ in range(100_000):
             if c.done:
                 break
-            c.update(Stats(4, 10, c.scale.v_eps * (2.0 if c.phase in (Phase.PAD_DOWN, Phase.PAD_UP) else 0.5)))
+            c.update(stats(4, 10, c.scale.v_eps * (2.0 if c.phase in (Phase.PAD_DOWN, Phase.PAD_UP) else 0.5),
+                           band=band))
     assert ref[1].done and same_state(ref[1], mine[1])
     run_both(ref, mine, StatsStream(ref, seed=9), 800, device, probe_seed=None)
 
@@ -132,8 +134,8 @@ def test_exact_thresholds(device):
     ref, mine = [world(i) for i in range(4)], [world(i) for i in range(4)]
     control = DeviceControl(mine, device)
     allow = ref[0].outlier_allowance
-    at_eps = Stats(3, 12, 0.25, allow, allow, (3, 12))
-    below_eps = Stats(3, 12, float(np.nextafter(np.float32(0.25), np.float32(0.0))), 0, 0, (3, 12))
+    at_eps = stats(3, 12, 0.25, allow, allow, (3, 12))
+    below_eps = stats(3, 12, float(np.nextafter(np.float32(0.25), np.float32(0.0))), 0, 0, (3, 12))
     schedule = ([below_eps] + [at_eps] * 16 + [below_eps] + [at_eps] * 16 + [at_eps] * 60 + [below_eps]) * 2
     for it, s in enumerate(schedule):
         ds = [c.update(s) for c in ref]
@@ -185,13 +187,13 @@ def test_the_still_test_counts_the_moving_nodes(device):
         ref, mine = world(fraction), world(fraction)
         assert ref.still_allowance == (20 if fraction else -1)
         control = DeviceControl([mine], device)
-        s = Stats(3, 12, 40.0, 0, 0, (3, 12), moving)
+        s = stats(3, 12, 40.0, 0, 0, (3, 12), moving)
         d = ref.update(s)
         arrays = tuple(np.full(1, v) for v in (s.min_valence, s.max_valence, s.max_speed, s.below, s.above, moving))
         bd = control.update(rows(arrays, device))
         check_same([d], bd, 0)
         assert d.rule == rule and (("before_compression" in d.events) == (rule == "equilibrium"))
-    quiet = Stats(3, 12, 0.1, 0, 0, (3, 12), 20_000)  # below v_eps: still without the allowance, moving with it
+    quiet = stats(3, 12, 0.1, 0, 0, (3, 12), 20_000)  # below v_eps: still without the allowance, moving with it
     assert world(0.0).update(quiet).rule == "equilibrium" and world(0.001).update(quiet).rule == "expand"
 
 
@@ -273,7 +275,7 @@ def test_a_jam_the_kicks_do_not_free_lets_its_nodes_be(device):
         return ReferenceController(p, CompressionParams(count=0), scale, pad_top=64.0, pad_bottom=32.0,
                                    key=stream_key(3))
 
-    jammed, still = Stats(2, 13, 1.0, 1, 1, (3, 12)), Stats(2, 13, 0.1, 1, 1, (3, 12))
+    jammed, still = stats(2, 13, 1.0, 1, 1, (3, 12)), stats(2, 13, 0.1, 1, 1, (3, 12))
     for level in (8, 0):
         ref, mine = [world(level)], [world(level)]
         control = DeviceControl(mine, device)

@@ -4,20 +4,21 @@ import re
 
 import numpy as np
 import pytest
-from reference_controller import ReferenceController
+from reference_controller import ReferenceController, stats
 
 from warp_lattice import load_scene, simulate
-from warp_lattice.engine.controller import Phase, Stats
+from warp_lattice.engine.controller import Phase
 from warp_lattice.engine.draws import stream_key
+from warp_lattice.engine.iteration import IterationStats
 from warp_lattice.scene.params import CompressionParams, ControllerParams, Params
 from warp_lattice.scene.scale import Scale, run_scale
 
 STEP = 0.1
-EQUILIBRIUM = Stats(4, 10, 0.0)
-MOVING = Stats(4, 10, 1.0)
-LOW = Stats(2, 10, 1.0)
-HIGH = Stats(4, 13, 1.0)
-BOTH = Stats(2, 13, 1.0)
+EQUILIBRIUM = stats(4, 10, 0.0)
+MOVING = stats(4, 10, 1.0)
+LOW = stats(2, 10, 1.0)
+HIGH = stats(4, 13, 1.0)
+BOTH = stats(2, 13, 1.0)
 
 
 def make(pad_step=50.0, l0_start=100.0, controller=None, compression=None, seed=0):
@@ -85,7 +86,7 @@ def test_lower_raise_expand_equilibrium():
     assert (d.rule, d.l0) == ("raise", pytest.approx(100.0 + STEP))
     d = c.update(MOVING)
     assert (d.rule, d.l0) == ("expand", pytest.approx(100.0 + 2 * STEP))
-    d = c.update(Stats(3, 12, 0.0099))  # band ends included; below v_eps
+    d = c.update(stats(3, 12, 0.0099))  # band ends included; below v_eps
     assert d.rule == "equilibrium" and d.l0 == pytest.approx(100.0 + 2 * STEP)
     assert d.events == ("before_compression",) and c.phase is Phase.PAD_DOWN and c.l0_before == d.l0
     counters = c.counters.as_dict()
@@ -94,7 +95,7 @@ def test_lower_raise_expand_equilibrium():
 
 def test_expansion_uses_v_eps_as_threshold():
     c = make()
-    assert c.update(Stats(4, 10, 0.01)).rule == "expand"  # |v| >= v_eps moves
+    assert c.update(stats(4, 10, 0.01)).rule == "expand"  # |v| >= v_eps moves
 
 
 def test_breaker_when_both_ends_of_the_band_are_broken():
@@ -320,17 +321,15 @@ def test_band_rules_allow_a_fraction_of_outliers_in_large_lattices():
                    key=stream_key(0))
     assert c.outlier_allowance == 10  # 1e-4 of 100,000
     band = (3, 12)
-    assert c.update(Stats(2, 13, 1.0, below=10, above=10, band=band)).rule == "expand"
-    assert c.update(Stats(2, 13, 1.0, below=11, above=0, band=band)).rule == "raise"
-    assert c.update(Stats(2, 13, 1.0, below=0, above=11, band=band)).rule == "lower"
-    # counts for another band than the controller's are not used: back to min/max
-    assert c.update(Stats(2, 10, 1.0, below=0, above=0, band=(2, 12))).rule == "raise"
+    assert c.update(stats(2, 13, 1.0, below=10, above=10, band=band)).rule == "expand"
+    assert c.update(stats(2, 13, 1.0, below=11, above=0, band=band)).rule == "raise"
+    assert c.update(stats(2, 13, 1.0, below=0, above=11, band=band)).rule == "lower"
 
 
 def test_small_lattices_keep_the_thesis_rule_exactly():
     c = make()
     assert c.outlier_allowance == 0
-    assert c.update(Stats(2, 10, 1.0, below=1, above=0, band=(3, 12))).rule == "raise"
+    assert c.update(stats(2, 10, 1.0, below=1, above=0, band=(3, 12))).rule == "raise"
 
 
 def test_no_jam_is_judged_while_the_pad_travels():
@@ -482,9 +481,9 @@ def test_a_refill_that_makes_no_progress_stops_where_the_band_lets_it():
     assert not c.refill_settled and c.relax_peak == c.l0 and c.refill_target == pytest.approx(c.l0_before)
 
 
-def above(count: int, speed: float = 1.0) -> Stats:
+def above(count: int, speed: float = 1.0) -> IterationStats:
     """Moving, every node at valence >= 3, ``count`` nodes above 12 (counted)."""
-    return Stats(4, 13 if count else 12, speed, 0, count, (3, 12))
+    return stats(4, 13 if count else 12, speed, 0, count, (3, 12))
 
 
 def test_a_lowering_the_lattice_follows_stops_and_lets_its_nodes_be():

@@ -74,29 +74,6 @@ class Phase(str, Enum):
 
 
 @dataclass(frozen=True)
-class Stats:
-    """The reduced numbers of one iteration."""
-
-    min_valence: int
-    max_valence: int
-    max_speed: float
-    """Largest |v| of the move, scene units per iteration."""
-    below: int | None = None
-    """Nodes below ``band[0]`` (None: not counted, the rules use min_valence)."""
-    above: int | None = None
-    """Nodes above ``band[1]``."""
-    band: tuple[int, int] | None = None
-    """The valence band the counts are for."""
-    moving: int = 0
-    """Nodes that moved at v_eps or faster (counted where ``controller.still_fraction`` > 0)."""
-
-    @classmethod
-    def of(cls, it) -> Stats:
-        """From an :class:`warp_lattice.engine.iteration.IterationStats`."""
-        return cls(it.min_valence, it.max_valence, it.max_speed, it.below, it.above, it.band, it.moving)
-
-
-@dataclass(frozen=True)
 class Decision:
     """What the next iteration uses, and what happened."""
 

@@ -26,12 +26,15 @@ BOUNDARY_ROUNDS = 8
 
 @dataclass(frozen=True)
 class IterationStats:
-    """What one iteration reports to the controller."""
+    """What one iteration of one lattice reports: its springs, and the numbers the controller's rules read (the device
+    controller reads them from the stepper's statistics rows, ``kernels/rows.py``; the plain reference of the tests
+    from this record)."""
 
     springs: int
     min_valence: int
     max_valence: int
     max_speed: float
+    """Largest |v| of the move, scene units per iteration."""
     below: int = 0
     """Nodes with a valence below ``band[0]``."""
     above: int = 0
