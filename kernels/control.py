@@ -20,15 +20,16 @@ Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: 
   units per iteration;
 - ``ci`` int64 (B, CI_COLUMNS): outlier allowance, compressions asked, jam window, minimum flips, refill stall
   (iterations), the switches (expansion off during the pad, lock after lowering, jam judged while the pad
-  travels, refill, fill probe), the let-be level and the still test's allowance (-1: the largest speed's test);
+  travels, refill, fill probe), the let-be level, the still test's allowance (-1: the largest speed's test) and the
+  switch of a settled refill going on past the band;
 - ``key`` uint64 (B,): the draws' key;
 - ``sf`` float64 (B, SF_COLUMNS): l0, pad height, l0 before compression, refill target, relax peak, l0 at the jam
   window's start, the highest l0 of the phase's run of lowering over the pressed height (-1: none), the l0 of the
   growth's first equilibrium that did not fill (0: none); scene units;
 - ``si`` int64 (B, SI_COLUMNS): phase, compressions, lowered, iteration, relax peak iteration, refill settled, kick
   level, the window's raises, lowers and breakers, draws taken, this update's rule, events, equilibrium and pad
-  travel flags, probe asked, the nodes above when the run of lowering began and those let be, and the rule
-  counters;
+  travel flags, probe asked, the nodes above when the run of lowering began and those let be, the rule counters
+  and the most nodes above the band in an iteration of the relax's refill;
 - ``kick`` float64 (B, 2): this update's kick sigma (scene units per iteration) and seed.
 """
 
@@ -58,8 +59,8 @@ CF_STEP, CF_V_EPS, CF_PAD_STEP, CF_PAD_TOP, CF_PAD_BOTTOM, CF_RELAX_CAP, CF_NET_
 CF_COLUMNS = 16
 
 CI_ALLOW, CI_COUNT, CI_WINDOW, CI_FLIPS, CI_STALL, CI_NO_PAD_EXPAND, CI_LOCK, CI_JAM_TRAVEL, CI_REFILL, \
-    CI_PROBE, CI_LET_BE_LEVEL, CI_STILL = (wp.constant(k) for k in range(12))
-CI_COLUMNS = 12
+    CI_PROBE, CI_LET_BE_LEVEL, CI_STILL, CI_PAST_BAND = (wp.constant(k) for k in range(13))
+CI_COLUMNS = 13
 
 SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0, SF_LOWER_FROM, SF_GROW_FROM = (
     wp.constant(k) for k in range(8))
@@ -76,7 +77,10 @@ SI_C_BREAKER, SI_C_LOWER, SI_C_RAISE, SI_C_EXPAND, SI_C_CAPPED, SI_C_REFILL, SI_
 SI_LET_BE_LOW, SI_C_LET_BE, SI_W_ABOVE, SI_W_BELOW = (wp.constant(29 + k) for k in range(4))
 # failure mode 8: the growth's fill checks that found its still lattice short of the envelope
 SI_C_GROW_CHECKS = wp.constant(33)
-SI_COLUMNS = 34
+# failure mode 9: the most nodes above the band (beyond the allowance) in an iteration of this relax's refill, and the
+# settled refills that went on past the band
+SI_REFILL_ABOVE, SI_C_PAST_BAND = wp.constant(34), wp.constant(35)
+SI_COLUMNS = 36
 
 GOLDEN = wp.constant(wp.uint64(0x9E3779B97F4A7C15))
 MIX1 = wp.constant(wp.uint64(0xBF58476D1CE4E5B9))
@@ -108,6 +112,7 @@ def enter(si: wp.array2d(dtype=wp.int64), sf: wp.array2d(dtype=wp.float64), w: i
         sf[w, SF_PEAK] = sf[w, SF_L0]
         si[w, SI_PEAK_IT] = si[w, SI_ITERATION]
         si[w, SI_SETTLED] = I0
+        si[w, SI_REFILL_ABOVE] = I0
 
 
 @wp.func
@@ -167,6 +172,8 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
     high = above > si[w, SI_LET_BE]
     si[w, SI_W_ABOVE] = wp.max(si[w, SI_W_ABOVE], above)
     si[w, SI_W_BELOW] = wp.max(si[w, SI_W_BELOW], below)
+    if phase == RELAX and si[w, SI_SETTLED] == zero:
+        si[w, SI_REFILL_ABOVE] = wp.max(si[w, SI_REFILL_ABOVE], above)
     l0 = sf[w, SF_L0]
     rule = R_WAIT
     if low and high:
@@ -230,6 +237,11 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
             cap = cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE]
             if cf[w, CF_RELAX_CAP] <= F0 or sf[w, SF_TARGET] < cap:
                 si[w, SI_PROBE] = one
+        elif phase == RELAX and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (
+                ci[w, CI_PAST_BAND] != zero) and si[w, SI_REFILL_ABOVE] > si[w, SI_LET_BE]:
+            # failure mode 9: a refill the band settled, with band nodes to let be
+            if cf[w, CF_RELAX_CAP] <= F0 or l0 < cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE]:
+                si[w, SI_PROBE] = one
         elif phase == GROW and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (
                 si[w, SI_SETTLED] == zero) and cf[w, CF_GROW_CAP] > F0:
             if sf[w, SF_GROW_FROM] <= F0 or sf[w, SF_TARGET] < cf[w, CF_GROW_CAP] * sf[w, SF_GROW_FROM]:
@@ -276,7 +288,21 @@ def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int
             enter(si, sf, w, PAD_UP)
         elif phase == RELAX:
             more = False
-            if si[w, SI_PROBE] != zero and fills[w] == 0:
+            if si[w, SI_PROBE] != zero and fills[w] == 0 and si[w, SI_SETTLED] != zero:
+                # failure mode 9: the band held the refill short of the envelope: its nodes are let be, and the
+                # refill aims at the before-compression l0 again (or 1 + refill_growth past this l0)
+                here = sf[w, SF_L0]
+                si[w, SI_LET_BE] = si[w, SI_REFILL_ABOVE]
+                si[w, SI_SETTLED] = zero
+                sf[w, SF_PEAK] = here
+                si[w, SI_PEAK_IT] = it
+                aim = wp.max(sf[w, SF_L0_BEFORE], here * cf[w, CF_GROWTH1])
+                if cf[w, CF_RELAX_CAP] > F0:
+                    aim = wp.min(aim, cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE])
+                sf[w, SF_TARGET] = aim
+                si[w, SI_C_PAST_BAND] = si[w, SI_C_PAST_BAND] + one
+                more = True
+            elif si[w, SI_PROBE] != zero and fills[w] == 0:
                 grown = sf[w, SF_TARGET] * cf[w, CF_GROWTH1]
                 if cf[w, CF_RELAX_CAP] > F0:
                     grown = wp.min(grown, cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE])

@@ -42,6 +42,7 @@ def make_world(i: int) -> Controller:
         "jam_let_be_level": 8 if i % 4 == 1 else (2 if i % 7 == 5 else 0),
         "still_fraction": [0.0, 0.0, 0.05, 0.2, 1e-4][i % 5],
         "grow_refill_cap": [2.0, 0.0, 1.003][(i // 3) % 3],
+        "refill_past_band": i % 6 != 1,
     }
     compression = {"count": i % 4, "depth": float(r.uniform(0.3, 0.7)), "pad_step_ratio": [1.0, 0.5, 3.0][i % 3]}
     params = Params().replace(simulation={"nodes": nodes}, controller=controller, compression=compression)

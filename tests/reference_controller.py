@@ -42,6 +42,8 @@ class ReferenceController(Controller):
         low, high = self.out_of_band(s)
         self._window_above = max(self._window_above, self._above_allowed(s))
         self._window_below = max(self._window_below, self._below_allowed(s))
+        if self.phase is Phase.RELAX and not self.refill_settled:
+            self.refill_above = max(self.refill_above, self._above_allowed(s))
         if low and high:
             rule = "breaker"
             u, sign = draws.uniform(self.key, self.draws), draws.uniform(self.key, self.draws + 1)
@@ -195,13 +197,28 @@ class ReferenceController(Controller):
         """At the end of ``relax``: whether the still lattice misses the envelope (``fill_probe``) and l0 may grow
         further; then the refill target rises by ``refill_growth`` (at most to the relax cap) and ``relax`` goes on."""
         p = self.params
-        if not p.refill or self.fill_probe is None or self.refill_settled:
+        if not p.refill or self.fill_probe is None:
             return False
         cap = p.relax_l0_cap * self.l0_before if p.relax_l0_cap > 0 else math.inf
+        if self.refill_settled:
+            return self._past_band(cap)
         if self.refill_target >= cap or self.fill_probe():
             return False
         self.refill_target = min(self.refill_target * (1.0 + p.refill_growth), cap)
         self.counters.fill_checks += 1
+        return True
+
+    def _past_band(self, cap: float) -> bool:
+        """A settled refill at its still lattice (failure mode 9): where it does not fill and the band pushed the refill
+        back, the refill's most nodes above the band are let be and it aims at l0_before again (or refill_growth past
+        this l0, at most the cap)."""
+        p = self.params
+        if not p.refill_past_band or self.refill_above <= self.let_be or self.l0 >= cap or self.fill_probe():
+            return False
+        self.let_be, self.refill_settled = self.refill_above, False
+        self.relax_peak, self.relax_peak_iteration = self.l0, self.iteration
+        self.refill_target = min(max(self.l0_before, self.l0 * (1.0 + p.refill_growth)), cap)
+        self.counters.refill_past_band += 1
         return True
 
     def _grow_more(self) -> bool:
@@ -230,6 +247,7 @@ class ReferenceController(Controller):
         if phase is Phase.RELAX:
             self.refill_target = self.l0_before
             self.relax_peak, self.relax_peak_iteration, self.refill_settled = self.l0, self.iteration, False
+            self.refill_above = 0
 
     def _jam_check(self) -> tuple[float, int]:
         p = self.params

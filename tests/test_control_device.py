@@ -207,7 +207,7 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
     control = DeviceControl(mine, device, fill_probe=ask_dev)
     stream = StatsStream(ref, seed=6)
     rules, phases = np.zeros(len(RULES), int), np.zeros(len(PHASES), int)
-    events, kicks, silent_jams, levels, zero_l0, let_be = set(), 0, 0, set(), 0, 0
+    events, kicks, silent_jams, levels, zero_l0, let_be, settled = set(), 0, 0, set(), 0, 0, 0
     for it in range(iterations):
         arrays = f32(stream.next())
         ds = [c.update(s) for c, s in zip(ref, stream.scalar(arrays), strict=True)]
@@ -222,6 +222,7 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
         silent_jams += int(np.count_nonzero((bd.kick_seed > 0) & (bd.kick_sigma == 0)))
         levels.update(c._kick_level for c in ref)
         let_be = max(let_be, max(c.let_be for c in ref))
+        settled += sum(c.refill_settled for c in ref)
         zero_l0 += int(np.count_nonzero((bd.l0 == 0) & (bd.rule == RULES.index("lower"))))
     assert (rules > 0).all(), dict(zip(RULES, rules.tolist(), strict=True))
     assert (phases > 0).all(), dict(zip(PHASES, phases.tolist(), strict=True))
@@ -231,12 +232,13 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
     assert 0 < control.done.sum() < b and (control.compressions == [c.compressions for c in ref]).all()
     assert asked_dev == asked_ref and sum(asked_ref) > 10  # the fill probe asked of the same worlds, as often
     assert sum(c.counters.refill for c in ref) > 0 and sum(c.counters.fill_checks for c in ref) > 0
-    assert any(c.refill_settled for c in ref)  # a refill stalled and stopped, on both sides
+    assert settled > 0  # a refill stalled and stopped, on both sides
     assert sum(c.counters.lower_futile for c in ref) > 0 and let_be > 0  # failure mode 6, on both sides
     assert sum(c.counters.jam_let_be for c in ref) > 0  # failure mode 7, on both sides
     grown = [c for c in ref if c.grow_refill_from > 0]  # failure mode 8, on both sides, some to the growth's cap
     assert sum(c.counters.grow_fill_checks for c in ref) > 0 and grown
     assert any(c.refill_target >= c.params.grow_refill_cap * c.grow_refill_from for c in grown if c.l0_before > 0)
+    assert sum(c.counters.refill_past_band for c in ref) > 0  # failure mode 9, on both sides
     control.sync_to()
     for c in ref:
         c.fill_probe = None

@@ -461,8 +461,9 @@ def test_the_growths_refill_settles_where_the_band_holds_it():
 def test_a_refill_that_makes_no_progress_stops_where_the_band_lets_it():
     """Refill and the band alternating (a node passes 12 each time l0 grows back): once l0 has not passed its highest
     value of the relax for refill_stall_windows jam windows, the refill target drops to l0 and the fill probe is no
-    longer asked to raise it; a refill that progresses through a few lowerings is not stopped."""
-    c = make(controller={"jam_window": 10, "refill_stall_windows": 3, "jam_min_flips": 1000})
+    longer asked to raise it; a refill that progresses through a few lowerings is not stopped. (Without failure
+    mode 9, which asks a settled refill's still lattice once more: the tests below.)"""
+    c = make(controller={"jam_window": 10, "refill_stall_windows": 3, "jam_min_flips": 1000, "refill_past_band": False})
     asked = []
     press_down_lowering(c, lowerings=30)
     c.fill_probe = lambda: asked.append(c.l0) or False
@@ -479,6 +480,48 @@ def test_a_refill_that_makes_no_progress_stops_where_the_band_lets_it():
     assert asked == [] and c.phase is Phase.PAD_DOWN
     to_phase(c, Phase.RELAX)
     assert not c.refill_settled and c.relax_peak == c.l0 and c.refill_target == pytest.approx(c.l0_before)
+
+
+def settle_against_the_band(c, above_count=3):
+    """A relax whose refill the band keeps pushing back (``above_count`` nodes passing 12 at each step) until it
+    settles, then a still lattice."""
+    press_down_lowering(c, lowerings=30)
+    for _ in range(200):
+        if c.refill_settled:
+            break
+        c.update(EQUILIBRIUM), c.update(stats(4, 13, 1.0, above=above_count))
+    assert c.refill_settled and c.l0 < c.l0_before
+
+
+def test_a_settled_refill_short_of_the_envelope_goes_on_past_the_band():
+    """Failure mode 9: the band settled the refill below l0_before; the still lattice does not fill, so the refill's
+    most nodes above the band are let be and it aims at l0_before again; then the same count above no longer
+    lowers l0, and the relax ends where the lattice fills."""
+    c = make(controller={"jam_window": 10, "refill_stall_windows": 3, "jam_min_flips": 1000})
+    settle_against_the_band(c)
+    answers = []
+    c.fill_probe = lambda: answers.append(c.l0) or len(answers) >= 2
+    rules = [c.update(EQUILIBRIUM).rule for _ in range(2)]  # back to the settled target, then still
+    assert rules == ["refill", "equilibrium"] and c.phase is Phase.RELAX and not c.refill_settled
+    assert c.let_be == 3 and c.refill_target == pytest.approx(100.0) and c.counters.refill_past_band == 1
+    assert c.update(stats(4, 13, 1.0, above=3)).rule == "refill"  # the three are let be: no lowering...
+    assert c.update(stats(4, 13, 1.0, above=4)).rule == "lower"  # ...a fourth is not
+    for _ in range(300):
+        if c.phase is not Phase.RELAX:
+            break
+        c.update(EQUILIBRIUM)
+    assert c.phase is Phase.PAD_DOWN and c.l0 == pytest.approx(100.0) and answers[-1] == pytest.approx(100.0)
+    assert len(answers) == 2 and c.counters.fill_checks == 0
+
+
+def test_a_settled_refill_that_fills_or_without_the_rule_ends_where_it_is():
+    for controller, probe in (({}, lambda: True), ({"refill_past_band": False}, lambda: pytest.fail("not asked"))):
+        c = make(controller={"jam_window": 10, "refill_stall_windows": 3, "jam_min_flips": 1000, **controller})
+        settle_against_the_band(c)
+        c.fill_probe = probe
+        assert [c.update(EQUILIBRIUM).rule for _ in range(2)] == ["refill", "equilibrium"]
+        assert c.phase is Phase.PAD_DOWN and c.l0 == c.refill_target < c.l0_before
+        assert c.counters.refill_past_band == 0
 
 
 def above(count: int, speed: float = 1.0) -> IterationStats:
@@ -570,11 +613,11 @@ def test_a_cluster_that_shrank_with_l0_now_refills_the_cube():
     about 5 and the lattice ended 22 units across in the 1000-cube (coverage 0). With failure mode 6's rule the run
     converges and fills; without it (lower_follow_ratio = 0) it does not. (Both without failure mode 8's growth
     refill, which now fills this growth before its compressions: the run then converges and fills with no futile
-    lowering at all.)"""
+    lowering at all; and without failure mode 9, which would let the band's nodes be once the lowering settled.)"""
     scene = load_scene("cube").replace(simulation={"nodes": 46, "seed": 1, "c_D": 1.25, "max_iterations": 150_000})
     grown = simulate(scene, "cpu")
     assert grown.converged and not grown.unfilled and grown.counters["grow_fill_checks"] >= 1
-    scene = scene.replace(controller={"grow_refill_cap": 0.0})
+    scene = scene.replace(controller={"grow_refill_cap": 0.0, "refill_past_band": False})
     fixed = simulate(scene, "cpu")
     assert fixed.converged and not fixed.unfilled and fixed.counters["lower_futile"] >= 1
     assert fixed.final.l0 > 200.0

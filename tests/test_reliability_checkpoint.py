@@ -187,6 +187,20 @@ def test_a_checkpoint_from_before_rule_8_resumes_with_its_behaviour(tmp_path):
     check_resumable(c, cube(n=8).replace(controller={"grow_refill_cap": 0}))
 
 
+def test_a_checkpoint_from_before_rule_9_resumes_with_its_behaviour(tmp_path):
+    """controller.refill_past_band changed the behaviour when it came: a checkpoint that predates it resumes only
+    where the run sets it to false, and the refusal says how (in --set's TOML)."""
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
+    c = read_checkpoint(path)
+    c.params["controller"].pop("refill_past_band")
+    c.controller.pop("refill_above")
+    with pytest.raises(CheckpointError, match=r"predates the parameter controller.refill_past_band: .* unless this "
+                                              r"run sets it .* \(--set controller.refill_past_band=false\)"):
+        check_resumable(c, cube(n=8))
+    check_resumable(c, cube(n=8).replace(controller={"refill_past_band": False}))
+
+
 def test_cli_refuses_a_mismatched_resume(tmp_path, capsys):
     path = tmp_path / "c.npz"
     simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))

@@ -51,7 +51,8 @@ NEWER_DEFAULTS = ("controller.pace", "controller.spacing_l0_step", "controller.s
                   "controller.spacing_pad_step", "controller.still_fraction")
 """Parameters whose default is the behaviour from before they existed: a checkpoint that predates one resumes
 exactly while this run keeps it at its default."""
-OLDER_BEHAVIOUR = {"controller.jam_let_be_level": 0, "controller.grow_refill_cap": 0}
+OLDER_BEHAVIOUR = {"controller.jam_let_be_level": 0, "controller.grow_refill_cap": 0,
+                   "controller.refill_past_band": False}
 """Parameters whose default changed the behaviour when they came: a checkpoint that predates one resumes exactly
 where this run sets it to the value given here (the behaviour the checkpoint was written with)."""
 _CONTROLLER_SKIP = ("params", "compression", "scale", "fill_probe")
@@ -395,7 +396,7 @@ def check_resumable(ckpt: Checkpoint, scene, path: str | Path = "") -> None:
             if name in OLDER_BEHAVIOUR and value == OLDER_BEHAVIOUR[name]:
                 continue
             hint = (f" unless this run sets it to the behaviour it was written with (--set {name}="
-                    f"{OLDER_BEHAVIOUR[name]})" if name in OLDER_BEHAVIOUR else "")
+                    f"{json.dumps(OLDER_BEHAVIOUR[name])})" if name in OLDER_BEHAVIOUR else "")
             raise CheckpointError(f"{where} predates the parameter {name}: it cannot be resumed exactly{hint}")
     if ckpt.envelope_digest != envelope_digest(scene.envelope):
         raise CheckpointError(f"{where} was written for another envelope (scene {ckpt.scene!r}); this run's envelope "

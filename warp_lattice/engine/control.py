@@ -36,7 +36,7 @@ _COUNTER_COLUMNS = (("breaker", kc.SI_C_BREAKER), ("lower", kc.SI_C_LOWER), ("ra
                     ("fill_checks", kc.SI_C_FILL_CHECKS), ("wait", kc.SI_C_WAIT),
                     ("equilibrium", kc.SI_C_EQUILIBRIUM), ("jam_kicks", kc.SI_C_JAM_KICKS),
                     ("lower_futile", kc.SI_C_FUTILE), ("jam_let_be", kc.SI_C_LET_BE),
-                    ("grow_fill_checks", kc.SI_C_GROW_CHECKS))
+                    ("grow_fill_checks", kc.SI_C_GROW_CHECKS), ("refill_past_band", kc.SI_C_PAST_BAND))
 """ControllerCounters field -> its column of the state rows."""
 
 
@@ -79,19 +79,20 @@ def _rows(ctrls: Sequence[Controller], probes: Sequence[bool]) -> tuple[np.ndarr
             1.0 + p.refill_growth, p.breaker_min_steps, p.breaker_max_steps - p.breaker_min_steps, p.kick_fraction,
             p.kick_growth, p.kick_max_fraction, p.lower_follow_ratio, c.compression.depth, p.grow_refill_cap)
         ci[w, [kc.CI_ALLOW, kc.CI_COUNT, kc.CI_WINDOW, kc.CI_FLIPS, kc.CI_STALL, kc.CI_NO_PAD_EXPAND, kc.CI_LOCK,
-               kc.CI_JAM_TRAVEL, kc.CI_REFILL, kc.CI_PROBE, kc.CI_LET_BE_LEVEL, kc.CI_STILL]] = (
+               kc.CI_JAM_TRAVEL, kc.CI_REFILL, kc.CI_PROBE, kc.CI_LET_BE_LEVEL, kc.CI_STILL, kc.CI_PAST_BAND]] = (
             c.outlier_allowance, c.compression.count, p.jam_window, p.jam_min_flips,
             p.refill_stall_windows * p.jam_window, not p.expand_during_pad, p.lock_expansion_after_lowering,
-            p.jam_during_pad_travel, p.refill, bool(probes[w]), p.jam_let_be_level, c.still_allowance)
+            p.jam_during_pad_travel, p.refill, bool(probes[w]), p.jam_let_be_level, c.still_allowance,
+            p.refill_past_band)
         sf[w, [kc.SF_L0, kc.SF_PAD, kc.SF_L0_BEFORE, kc.SF_TARGET, kc.SF_PEAK, kc.SF_WINDOW_L0, kc.SF_LOWER_FROM,
                kc.SF_GROW_FROM]] = (
             c.l0, c.pad, c.l0_before, c.refill_target, c.relax_peak, c._window_l0, c.lower_from, c.grow_refill_from)
         si[w, [kc.SI_PHASE, kc.SI_COMPRESSIONS, kc.SI_LOWERED, kc.SI_ITERATION, kc.SI_PEAK_IT, kc.SI_SETTLED,
                kc.SI_KICK_LEVEL, kc.SI_W_RAISES, kc.SI_W_LOWERS, kc.SI_W_BREAKERS, kc.SI_DRAWS, kc.SI_LOWER_ABOVE,
-               kc.SI_LET_BE, kc.SI_LET_BE_LOW, kc.SI_W_ABOVE, kc.SI_W_BELOW]] = (
+               kc.SI_LET_BE, kc.SI_LET_BE_LOW, kc.SI_W_ABOVE, kc.SI_W_BELOW, kc.SI_REFILL_ABOVE]] = (
             PHASE_CODES[Phase(c.phase)], c.compressions, c.lowered, c.iteration, c.relax_peak_iteration,
             c.refill_settled, c._kick_level, c._window_raises, c._window_lowers, c._window_breakers, c.draws,
-            c.lower_from_above, c.let_be, c.let_be_below, c._window_above, c._window_below)
+            c.lower_from_above, c.let_be, c.let_be_below, c._window_above, c._window_below, c.refill_above)
         for name, col in _COUNTER_COLUMNS:
             si[w, col] = getattr(c.counters, name)
     return cf, ci, sf, si
@@ -256,7 +257,7 @@ class DeviceControl:
             c.relax_peak_iteration, c.refill_settled = r[kc.SI_PEAK_IT], bool(r[kc.SI_SETTLED])
             c._kick_level, c.draws = r[kc.SI_KICK_LEVEL], r[kc.SI_DRAWS]
             c.lower_from, c.lower_from_above, c.let_be = f[kc.SF_LOWER_FROM], r[kc.SI_LOWER_ABOVE], r[kc.SI_LET_BE]
-            c.grow_refill_from = f[kc.SF_GROW_FROM]
+            c.grow_refill_from, c.refill_above = f[kc.SF_GROW_FROM], r[kc.SI_REFILL_ABOVE]
             c.let_be_below, c._window_above, c._window_below = r[kc.SI_LET_BE_LOW], r[kc.SI_W_ABOVE], r[kc.SI_W_BELOW]
             c._window_raises, c._window_lowers, c._window_breakers = (
                 r[kc.SI_W_RAISES], r[kc.SI_W_LOWERS], r[kc.SI_W_BREAKERS])

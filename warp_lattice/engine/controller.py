@@ -51,7 +51,12 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
   lowering has locked expansion (rule 2) the growth's equilibrium can come with the lattice short of the walls (at
   c_D 1.25, 22 of 410 cube runs); the fill probe is asked there, and while it says no the refill target rises by
   ``refill_growth`` and l0 grows to it one step an iteration, as after a compression, up to ``grow_refill_cap``
-  times the l0 of the first such equilibrium (and settles where the band holds it back).
+  times the l0 of the first such equilibrium (and settles where the band holds it back);
+- a refill the band settled short of the envelope goes on past the band (failure mode 9, ``refill_past_band``): where
+  the still lattice of a settled refill does not fill, the most nodes above the band in an iteration of the refill
+  are let be for the rest of the relax and the refill aims at the before-compression l0 again (at c_D 1.25 the
+  last refill of 2 of 410 cube runs settled 1-2 % below it, a node passing 12 at each step, and the runs ended with
+  surface coverage 0.94-0.95).
 """
 
 from __future__ import annotations
@@ -104,6 +109,7 @@ class ControllerCounters:
     lower_futile: int = 0
     jam_let_be: int = 0
     grow_fill_checks: int = 0
+    refill_past_band: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {k.rstrip("_"): v for k, v in self.__dict__.items()}
@@ -147,6 +153,9 @@ class Controller:
     highest value for
     ``refill_stall_windows`` jam windows (the refill and the band alternating without progress); the fill probe no
     longer raises the target."""
+    refill_above: int = 0
+    """The most nodes above the band (beyond the outlier allowance) in an iteration of this relax's refill before it
+    settled: what failure mode 9 lets be."""
     lower_from: float = -1.0
     """The highest l0 at a lowering of this phase's run of lowering (-1: none), over the pressed height there (see
     ``_pressed_height``); the run begins again where the count above the band has fallen."""

@@ -195,6 +195,12 @@ class ControllerParams:
     refill_stall_windows: int = 5
     """A refill whose l0 has not passed its highest value of the relax (or of the growth's refill) for this many jam
     windows (the refill and the valence band alternating without progress) stops at the l0 it has."""
+    refill_past_band: bool = True
+    """Failure mode 9: where a refill has settled (``refill_stall_windows``: the band pushed it back) and its still
+    lattice does not fill the envelope, the most nodes above the band in an iteration of that refill are let be for
+    the rest of the relax, and the refill aims at the before-compression l0 again (or refill_growth past the l0 it
+    has, up to the relax cap); the fill comes before the band's ceiling for those nodes (the report's max_valence
+    says how far they went). False: a settled refill ends the relax where it is."""
     grow_refill_cap: float = 2.0
     """Failure mode 8: where the growth's still lattice does not fill the envelope (the ``[fill]`` thresholds; a
     lowering has locked expansion, rule 2, with the lattice short of the walls), the growth goes on: its refill
