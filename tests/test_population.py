@@ -132,3 +132,19 @@ def test_the_structural_tests_iterations_reach_the_references():
     assert [r["kind"] for r in short] == [r["kind"] for r in default]
     for s, d in zip(short, default, strict=True):
         assert s["displacement"] < d["displacement"]
+
+
+def test_the_reference_sizes_rule():
+    """"counts" (the default) adds, for every node count, the largest lattice of at most N nodes to the whole ones;
+    "whole" keeps the whole lattices only (the reference-size ablation); another word is one clear error."""
+    from warp_lattice.errors import ParamError
+    from warp_lattice.experiment.engineered import reference_lattices
+
+    counts = [8, 27, 40, 64, 100]
+    every, whole = (reference_lattices(1000.0, counts, sizes=s) for s in ("counts", "whole"))
+    for kind in ("fcc", "hcp"):  # in the 1000-cube: FCC 4, 18, 53 whole, and 8, 23, 36, 56, 96 sized to counts
+        assert set(whole[kind]) < set(every[kind]) and max(every[kind]) <= 100
+    assert sorted(whole["fcc"]) == [4, 18, 53] and {8, 23, 36, 56, 96} <= set(every["fcc"])
+    assert sorted(whole["scp"]) == sorted(every["scp"]) == [8, 27, 64]  # SCP's sized ones are its whole cubes
+    with pytest.raises(ParamError, match="reference sizes 'nearest'"):
+        reference_lattices(1000.0, counts, sizes="nearest")

@@ -22,13 +22,18 @@ from warp_lattice.errors import ParamError
 from warp_lattice.experiment.aggregate import analysis_row
 
 KINDS = ("fcc", "hcp", "scp")
+SIZES = ("counts", "whole")
+"""Which reference lattices are built: "counts" (the default), the whole lattices and the largest of at most N nodes
+for every node count N of the experiment; "whole", the whole lattices only (a whole number of nodes along the edge)."""
 
 
-def reference_lattices(side: float, counts: Sequence[int], fcc_layering: str | None = None
+def reference_lattices(side: float, counts: Sequence[int], fcc_layering: str | None = None, sizes: str = "counts"
                        ) -> dict[str, dict[int, object]]:
     """``{kind: {nodes: Lattice}}`` of the references up to ``max(counts)`` nodes (see the module docstring);
     ``fcc_layering``: FCC's orientation in the cube (:data:`~warp_lattice.analysis.references.FCC_LAYERINGS`; default
-    close-packed layers)."""
+    close-packed layers); ``sizes``: one of :data:`SIZES`."""
+    if sizes not in SIZES:
+        raise ParamError(f"reference sizes {sizes!r}: expected one of {', '.join(SIZES)}")
     top = max(counts)
     out: dict[str, dict[int, object]] = {}
     for kind in KINDS:
@@ -39,7 +44,7 @@ def reference_lattices(side: float, counts: Sequence[int], fcc_layering: str | N
             if lat.n_nodes > top:
                 break
             found.setdefault(lat.n_nodes, lat)
-        for n in sorted(set(counts)):
+        for n in sorted(set(counts)) if sizes == "counts" else ():
             try:
                 lat = reference_lattice(kind, side, target_nodes=n, layering=layering)
             except ParamError:  # fewer nodes than the smallest lattice of this kind
@@ -50,12 +55,13 @@ def reference_lattices(side: float, counts: Sequence[int], fcc_layering: str | N
 
 
 def reference_rows(side: float, counts: Sequence[int], device: str = "cpu", fcc_layering: str | None = None,
-                   gravity_ratio: float | None = None, structure_iterations: int | None = None) -> list[dict]:
+                   gravity_ratio: float | None = None, structure_iterations: int | None = None,
+                   sizes: str = "counts") -> list[dict]:
     """One row per reference lattice: ``kind``, ``nodes`` and the columns of :func:`.aggregate.analysis_row`
     (``gravity_ratio``: the structural test's gravity step over the mean strut length, ``structure_iterations`` its
-    iterations; default the test's)."""
+    iterations; default the test's; ``sizes``: which lattices, :data:`SIZES`)."""
     rows = []
-    for kind, lattices in reference_lattices(side, counts, fcc_layering).items():
+    for kind, lattices in reference_lattices(side, counts, fcc_layering, sizes).items():
         for n, lat in lattices.items():
             extra = {} if gravity_ratio is None else {"gravity": default_gravity(lat, gravity_ratio)}
             if structure_iterations is not None:
