@@ -29,21 +29,18 @@ def main() -> int:
 
     wp.config.quiet = True
     from warp_lattice.analysis.references import FCC_LAYERINGS
+    from warp_lattice.errors import OutputError
     from warp_lattice.experiment.engineered import reference_rows
-    from warp_lattice.experiment.outputs import stored_population
-    from warp_lattice.experiment.statements import check_statements
-    from warp_lattice.experiment.store import ResultsStore
+    from warp_lattice.experiment.outputs import reference_population
+    from warp_lattice.experiment.statements import READS_REFERENCE, check_statements
 
-    pop = stored_population(ResultsStore(args.store))
-    if not pop.records or not pop.side:
-        print(f"{args.store}: " + ("no complete runs in the store" if not pop.records else
-                                   "not an experiment in the box primitive (no engineered references)"),
-              file=sys.stderr)
+    try:
+        pop = reference_population(args.store)
+    except OutputError as exc:
+        print(exc, file=sys.stderr)
         return 2
     records = pop.records
     out = {"store": str(args.store), "runs": len(records), "layerings": {}}
-    reads_reference = ("connections_between", "length_above_engineered", "valence_between", "valence_converges",
-                       "strain_between", "strain_per_node", "displacement", "reference_ratios", "ratio_between")
     for layering in FCC_LAYERINGS:
         t = time.perf_counter()
         refs = reference_rows(pop.side, pop.counts, device=args.device, fcc_layering=layering)
@@ -57,10 +54,10 @@ def main() -> int:
             "fcc_lattices": len([r for r in refs if r["kind"] == "fcc"]), "fcc_ratio_100": ratio,
             "fcc_strain_pct_100": strain, "seconds": time.perf_counter() - t,
             "verdicts": {k: {"verdict": verdicts[k].verdict, "measured": verdicts[k].measured}
-                         for k in reads_reference}}
+                         for k in READS_REFERENCE}}
         print(f"\nFCC {layering}: {out['layerings'][layering]['fcc_lattices']} lattices; >= 100 nodes: "
               f"compressed/tensioned {ratio:.2f} (thesis 1.75), mean |strain| {strain:.4f} %", flush=True)
-        for k in reads_reference:
+        for k in READS_REFERENCE:
             print(f"  {k:<24} {verdicts[k].verdict:<12} {verdicts[k].measured}")
     if args.json:
         with open(args.json, "w") as fh:

@@ -40,17 +40,16 @@ def main() -> int:
     wp.config.quiet = True
     from warp_lattice.analysis.structure import default_gravity, dynamic_gravity_test
     from warp_lattice.analysis.summary import jsonable
+    from warp_lattice.errors import OutputError
     from warp_lattice.experiment.engineered import reference_rows
-    from warp_lattice.experiment.outputs import stored_population
+    from warp_lattice.experiment.outputs import reference_population
     from warp_lattice.experiment.record import STATES, lattice_from_record
     from warp_lattice.experiment.statements import LARGE_N, check_statements
-    from warp_lattice.experiment.store import ResultsStore
 
-    pop = stored_population(ResultsStore(args.store))
-    if not pop.records or not pop.side:
-        print(f"{args.store}: " + ("no complete runs in the store" if not pop.records else
-                                   "not an experiment in the box primitive (no engineered references)"),
-              file=sys.stderr)
+    try:
+        pop = reference_population(args.store)
+    except OutputError as exc:
+        print(exc, file=sys.stderr)
         return 2
     records = pop.records
     lattices = {(i, s): lattice_from_record(r["states"][s]) for i, r in enumerate(records) for s in STATES

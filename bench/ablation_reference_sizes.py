@@ -18,10 +18,6 @@ import json
 import sys
 import time
 
-READS_REFERENCE = ("connections_between", "length_above_engineered", "valence_between", "valence_converges",
-                   "strain_between", "strain_per_node", "displacement", "reference_ratios", "ratio_between")
-"""The statements whose criterion reads a reference lattice."""
-
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -32,16 +28,15 @@ def main() -> int:
     import warp as wp
 
     wp.config.quiet = True
+    from warp_lattice.errors import OutputError
     from warp_lattice.experiment.engineered import KINDS, SIZES, reference_rows
-    from warp_lattice.experiment.outputs import stored_population
-    from warp_lattice.experiment.statements import check_statements
-    from warp_lattice.experiment.store import ResultsStore
+    from warp_lattice.experiment.outputs import reference_population
+    from warp_lattice.experiment.statements import READS_REFERENCE, check_statements
 
-    pop = stored_population(ResultsStore(args.store))
-    if not pop.records or not pop.side:
-        print(f"{args.store}: " + ("no complete runs in the store" if not pop.records else
-                                   "not an experiment in the box primitive (no engineered references)"),
-              file=sys.stderr)
+    try:
+        pop = reference_population(args.store)
+    except OutputError as exc:
+        print(exc, file=sys.stderr)
         return 2
     out = {"store": str(args.store), "runs": len(pop.records), "sizes": {}}
     for sizes in SIZES:

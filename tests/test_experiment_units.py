@@ -252,3 +252,11 @@ def test_the_report_says_why_a_braced_run_is_not_rigid():
     assert "1 of 3 rigid after (not: 2 runs: every pair of its moving nodes within reach is a strut already" in line
     (line,) = _bracing_lines([{"bracing": rigid}])
     assert line.endswith("1 of 1 rigid after.")
+
+
+def test_an_ablation_store_without_runs_is_one_line(tmp_path):
+    from warp_lattice.errors import OutputError
+    from warp_lattice.experiment.outputs import reference_population
+
+    with pytest.raises(OutputError, match="no complete runs in the store"):
+        reference_population(tmp_path)

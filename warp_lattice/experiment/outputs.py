@@ -51,6 +51,20 @@ def stored_population(store: ResultsStore, fingerprint: str | None = None) -> St
                             packing_threshold(side) if side else None)
 
 
+def reference_population(root: str | Path) -> StoredPopulation:
+    """The stored population of the experiment in ``root`` for an ablation that rebuilds its references; raises
+    :class:`~warp_lattice.errors.OutputError` (one line) where it has no complete runs or no engineered references
+    (an envelope other than the box primitive)."""
+    from warp_lattice.errors import OutputError
+
+    pop = stored_population(ResultsStore(root))
+    if not pop.records:
+        raise OutputError(f"{root}: no complete runs in the store")
+    if not pop.side:
+        raise OutputError(f"{root}: not an experiment in the box primitive (no engineered references)")
+    return pop
+
+
 def write_outputs(store: ResultsStore, fingerprint: str, device: str = "cpu",
                   progress: Callable[[str], None] | None = None, run_info: dict | None = None) -> list[Path]:
     """Tables (CSV + JSON), references, PCA, correlations, statements, figures and ``report.md``."""

@@ -383,6 +383,9 @@ STATEMENTS: tuple[tuple[str, str, str, str, Callable], ...] = (
      correlation_pattern),
 )
 """(key, figure, thesis statement, criterion, check): the checks return (measured text, holds)."""
+READS_REFERENCE = ("connections_between", "length_above_engineered", "valence_between", "valence_converges",
+                   "strain_between", "strain_per_node", "displacement", "reference_ratios", "ratio_between")
+"""The statements whose criterion reads the engineered references (what an ablation of the references reports)."""
 
 
 def check_statements(ds: Dataset) -> list[Verdict]:
