@@ -158,47 +158,27 @@ def test_a_checkpoint_from_before_newer_parameters(tmp_path):
         check_resumable(c, cube(n=8))
 
 
-def test_a_checkpoint_from_before_rule_7_resumes_with_its_behaviour(tmp_path):
-    """controller.jam_let_be_level changed the behaviour when it came (default 8): a checkpoint that predates it
-    resumes only where the run sets it to 0, the behaviour it was written with, and the refusal says so."""
+@pytest.mark.parametrize("key,older,toml,state,counters", [
+    ("jam_let_be_level", 0, "0", ("let_be_below",), ()),  # rule 7: a jam the kicks do not free lets its nodes be
+    ("grow_refill_cap", 0, "0", ("grow_refill_from",), ("grow_fill_checks",)),  # rule 8: a short growth grows on
+    ("refill_past_band", False, "false", ("refill_above",), ("refill_past_band",)),  # rule 9 (--set reads TOML)
+])
+def test_a_checkpoint_from_before_a_rule_resumes_with_its_behaviour(tmp_path, key, older, toml, state, counters):
+    """A parameter that changed the behaviour when it came: a checkpoint that predates it (and the controller state
+    and counters that came with it) resumes only where the run sets it to the behaviour it was written with, and the
+    refusal says how, as --set reads it."""
     path = tmp_path / "c.npz"
     simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
     c = read_checkpoint(path)
-    c.params["controller"].pop("jam_let_be_level")
-    c.controller.pop("let_be_below")
-    with pytest.raises(CheckpointError, match=r"predates the parameter controller.jam_let_be_level: .* unless this "
-                                              r"run sets it .* \(--set controller.jam_let_be_level=0\)"):
+    c.params["controller"].pop(key)
+    for name in state:
+        c.controller.pop(name)
+    for name in counters:
+        c.controller["counters"].pop(name)
+    with pytest.raises(CheckpointError, match=rf"predates the parameter controller.{key}: .* unless this "
+                                              rf"run sets it .* \(--set controller.{key}={toml}\)"):
         check_resumable(c, cube(n=8))
-    check_resumable(c, cube(n=8).replace(controller={"jam_let_be_level": 0}))
-
-
-def test_a_checkpoint_from_before_rule_8_resumes_with_its_behaviour(tmp_path):
-    """controller.grow_refill_cap changed the behaviour when it came (a growth short of the envelope grows on): a
-    checkpoint that predates it resumes only where the run sets it to 0, and then exactly."""
-    path = tmp_path / "c.npz"
-    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
-    c = read_checkpoint(path)
-    c.params["controller"].pop("grow_refill_cap")
-    c.controller.pop("grow_refill_from")
-    c.controller["counters"].pop("grow_fill_checks")
-    with pytest.raises(CheckpointError, match=r"predates the parameter controller.grow_refill_cap: .* unless this "
-                                              r"run sets it .* \(--set controller.grow_refill_cap=0\)"):
-        check_resumable(c, cube(n=8))
-    check_resumable(c, cube(n=8).replace(controller={"grow_refill_cap": 0}))
-
-
-def test_a_checkpoint_from_before_rule_9_resumes_with_its_behaviour(tmp_path):
-    """controller.refill_past_band changed the behaviour when it came: a checkpoint that predates it resumes only
-    where the run sets it to false, and the refusal says how (in --set's TOML)."""
-    path = tmp_path / "c.npz"
-    simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
-    c = read_checkpoint(path)
-    c.params["controller"].pop("refill_past_band")
-    c.controller.pop("refill_above")
-    with pytest.raises(CheckpointError, match=r"predates the parameter controller.refill_past_band: .* unless this "
-                                              r"run sets it .* \(--set controller.refill_past_band=false\)"):
-        check_resumable(c, cube(n=8))
-    check_resumable(c, cube(n=8).replace(controller={"refill_past_band": False}))
+    check_resumable(c, cube(n=8).replace(controller={key: older}))
 
 
 def test_cli_refuses_a_mismatched_resume(tmp_path, capsys):
