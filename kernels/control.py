@@ -129,6 +129,21 @@ def pressed_height(cf: wp.array2d(dtype=wp.float64), sf: wp.array2d(dtype=wp.flo
 
 
 @wp.func
+def below_relax_cap(cf: wp.array2d(dtype=wp.float64), sf: wp.array2d(dtype=wp.float64), w: int, x: wp.float64):
+    """Whether ``x`` is below the relax cap, relax_l0_cap times l0_before (always, where the cap is off)."""
+    return cf[w, CF_RELAX_CAP] <= F0 or x < cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE]
+
+
+@wp.func
+def relax_capped(cf: wp.array2d(dtype=wp.float64), sf: wp.array2d(dtype=wp.float64), w: int, x: wp.float64):
+    """``x``, at most the relax cap where it is on."""
+    capped = x
+    if cf[w, CF_RELAX_CAP] > F0:
+        capped = wp.min(x, cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE])
+    return capped
+
+
+@wp.func
 def moving(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int64), stats: wp.array2d(dtype=wp.int32),
            w: int):
     """Whether world w's lattice still moves: more nodes than its still allowance moved at v_eps or faster
@@ -232,16 +247,14 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
         rule = R_EQUILIBRIUM
         si[w, SI_C_EQUILIBRIUM] = si[w, SI_C_EQUILIBRIUM] + one
         si[w, SI_EQUILIBRIUM] = one
-        if phase == RELAX and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (
-                si[w, SI_SETTLED] == zero):
-            cap = cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE]
-            if cf[w, CF_RELAX_CAP] <= F0 or sf[w, SF_TARGET] < cap:
-                si[w, SI_PROBE] = one
-        elif phase == RELAX and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (
-                ci[w, CI_PAST_BAND] != zero) and si[w, SI_REFILL_ABOVE] > si[w, SI_LET_BE]:
-            # failure mode 9: a refill the band settled, with band nodes to let be
-            if cf[w, CF_RELAX_CAP] <= F0 or l0 < cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE]:
-                si[w, SI_PROBE] = one
+        if phase == RELAX and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero:
+            if si[w, SI_SETTLED] == zero:  # a refill whose target may still rise
+                if below_relax_cap(cf, sf, w, sf[w, SF_TARGET]):
+                    si[w, SI_PROBE] = one
+            elif ci[w, CI_PAST_BAND] != zero and si[w, SI_REFILL_ABOVE] > si[w, SI_LET_BE]:
+                # failure mode 9: a refill the band settled, with band nodes to let be
+                if below_relax_cap(cf, sf, w, l0):
+                    si[w, SI_PROBE] = one
         elif phase == GROW and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (
                 si[w, SI_SETTLED] == zero) and cf[w, CF_GROW_CAP] > F0:
             if sf[w, SF_GROW_FROM] <= F0 or sf[w, SF_TARGET] < cf[w, CF_GROW_CAP] * sf[w, SF_GROW_FROM]:
@@ -296,17 +309,11 @@ def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int
                 si[w, SI_SETTLED] = zero
                 sf[w, SF_PEAK] = here
                 si[w, SI_PEAK_IT] = it
-                aim = wp.max(sf[w, SF_L0_BEFORE], here * cf[w, CF_GROWTH1])
-                if cf[w, CF_RELAX_CAP] > F0:
-                    aim = wp.min(aim, cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE])
-                sf[w, SF_TARGET] = aim
+                sf[w, SF_TARGET] = relax_capped(cf, sf, w, wp.max(sf[w, SF_L0_BEFORE], here * cf[w, CF_GROWTH1]))
                 si[w, SI_C_PAST_BAND] = si[w, SI_C_PAST_BAND] + one
                 more = True
             elif si[w, SI_PROBE] != zero and fills[w] == 0:
-                grown = sf[w, SF_TARGET] * cf[w, CF_GROWTH1]
-                if cf[w, CF_RELAX_CAP] > F0:
-                    grown = wp.min(grown, cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE])
-                sf[w, SF_TARGET] = grown
+                sf[w, SF_TARGET] = relax_capped(cf, sf, w, sf[w, SF_TARGET] * cf[w, CF_GROWTH1])
                 si[w, SI_C_FILL_CHECKS] = si[w, SI_C_FILL_CHECKS] + one
                 more = True
             if not more:
