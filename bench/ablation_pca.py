@@ -44,6 +44,10 @@ def main() -> int:
             row = {"rows": "fractions" if normalise else "node counts", "from_nodes": lo, "members": len(sub),
                    "pc1": tops[0], "pc1_share": float(share[0]), "pc2": tops[1], "pc2_share": float(share[1]),
                    "thesis_pc1": tops[0][0][0] in (7, 8, 9), "thesis_pc2": tops[1][0][0] in (4, 5, 6)}
+            holds = row["thesis_pc1"] and row["thesis_pc2"]
+            row["verdicts"] = {"pca_axes": {"verdict": "agrees" if holds else "differs",
+                                            "measured": f"PC1 largest on valence {tops[0][0][0]}, "
+                                                        f"PC2 on {tops[1][0][0]}"}}
             out.append(row)
 
             def text(t):

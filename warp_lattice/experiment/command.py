@@ -19,6 +19,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, help="local cluster: workers on cpu (default 1), at most this many GPUs")
     p.add_argument("--resume", action="store_true", help="continue the experiment in --out, skipping finished runs")
     p.add_argument("--report-only", action="store_true", help="rebuild tables, figures and report.md; run nothing")
+    p.add_argument("--ablations", type=Path, metavar="DIR", help="a folder of ablation folders (each with its "
+                   "ablation.toml): the report gets a section and a verdict figure per ablation")
     p.add_argument("--scene", default="cube", help="scene of every run (default: the thesis's cube)")
     p.add_argument("--every", type=int, help="iterations between log rows (default: the scene's, 500)")
     p.add_argument("--max-iterations", type=int, help="stop a run (converged: false) after this many iterations")
@@ -42,12 +44,16 @@ def run_command(args) -> int:
     from warp_lattice.experiment.store import ResultsStore
     from warp_lattice.experiment.tasks import ExperimentConfig
 
+    if args.ablations is not None:
+        from warp_lattice.experiment.ablations import load_ablations
+
+        load_ablations(args.ablations)  # a bad folder: one line now, not after the runs
     if args.report_only:
         store = ResultsStore(args.out)
         manifest = store.manifest()
         if manifest is None:
             raise OutputError(f"{str(args.out)!r} holds no experiment (no experiment.json)")
-        write_outputs(store, manifest["fingerprint"], device=args.device, progress=print)
+        write_outputs(store, manifest["fingerprint"], device=args.device, progress=print, ablations=args.ablations)
         return 0
     from warp_lattice.scene.toml_input import parse_assignments
 
@@ -67,7 +73,8 @@ def run_command(args) -> int:
 
         resolve_device(args.device)
     run = run_experiment(config, args.out, resume=args.resume, scheduler=args.scheduler, workers=args.workers,
-                         batch_fn=args.batch_fn, batch_size=args.batch_size, progress=print)
+                         batch_fn=args.batch_fn, batch_size=args.batch_size, ablations=args.ablations,
+                         progress=print)
     print(f"{run.ran} runs done now, {run.skipped} already there, {len(run.failed)} batches failed, "
           f"{len(run.not_converged)} runs not converged; {run.wall_s:.0f} s; results in {args.out}")
     for line in run.failed:

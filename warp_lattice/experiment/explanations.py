@@ -88,8 +88,8 @@ EXPLANATIONS: dict[str, Explanation] = {
     "pca_axes": Explanation(
         "d", "half explained by the rows' normalisation, which the thesis does not give: over node counts per "
         "valence PC1 loads most on 8 (then 7), as the thesis says, at every range of counts; over fractions (the "
-        "experiment's) on 3 and 4, the small lattices' valences; PC2 is 12 over node counts, 5 over fractions "
-        "only for the counts >= 100; no one choice gives both", PCA),
+        "experiment's) on 3 and 4, the small lattices' valences; PC2 is 12 over node counts and over fractions "
+        "never 5 alone (at the counts >= 100 it loads on 11 and 5 alike); no one choice gives both", PCA),
     "strain_between": Explanation(
         "d", "FCC's orientation explains most of it: HCP, SCP < generated < FCC holds at 1 % of the counts with "
         "FCC in close-packed layers (the default), at 68 % in square layers and 67 % as the cubic cell, short "

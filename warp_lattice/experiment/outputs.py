@@ -66,8 +66,11 @@ def reference_population(root: str | Path) -> StoredPopulation:
 
 
 def write_outputs(store: ResultsStore, fingerprint: str, device: str = "cpu",
-                  progress: Callable[[str], None] | None = None, run_info: dict | None = None) -> list[Path]:
-    """Tables (CSV + JSON), references, PCA, correlations, statements, figures and ``report.md``."""
+                  progress: Callable[[str], None] | None = None, run_info: dict | None = None,
+                  ablations: Path | None = None) -> list[Path]:
+    """Tables (CSV + JSON), references, PCA, correlations, statements, figures and ``report.md``; with
+    ``ablations`` (a folder of ablation folders, :mod:`.ablations`) the report gets a section and a figure per
+    ablation."""
     say = progress or (lambda _line: None)
     root = store.root
     pop = stored_population(store, fingerprint)
@@ -85,7 +88,19 @@ def write_outputs(store: ResultsStore, fingerprint: str, device: str = "cpu",
     say("drawing figures")
     figures, errors = write_figures(ds, root / "figures", device=device)
     paths += figures
-    paths.append(write_report(root / "report.md", ds, verdicts, figures, errors, run_info))
+    section: list[str] = []
+    if ablations is not None:
+        from warp_lattice.experiment.ablations import ablation_section, draw_verdicts, figure_name, load_ablations
+        from warp_lattice.experiment.statements import STATEMENTS
+
+        found = load_ablations(ablations)
+        order = [s[0] for s in STATEMENTS]
+        report = {v.key: v.verdict for v in verdicts}
+        drawn = {a.name: draw_verdicts(a, order, report, root / "figures" / figure_name(a)) for a in found}
+        paths += drawn.values()
+        section = ablation_section(found, order, report, drawn, root_name=Path(ablations).name)
+        say(f"{len(found)} ablations from {ablations}")
+    paths.append(write_report(root / "report.md", ds, verdicts, figures, errors, run_info, section))
     say(f"report: {root / 'report.md'}")
     return paths
 

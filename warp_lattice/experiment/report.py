@@ -176,8 +176,9 @@ def why_lines(verdicts: Sequence[Verdict]) -> list[str]:
 
 
 def write_report(path: Path, ds: Dataset, verdicts: Sequence[Verdict], figures: Sequence[Path],
-                 figure_errors: dict[str, str], run_info: dict | None = None) -> Path:
-    """Write ``report.md`` (figures linked relative to it)."""
+                 figure_errors: dict[str, str], run_info: dict | None = None,
+                 ablations: Sequence[str] = ()) -> Path:
+    """Write ``report.md`` (figures linked relative to it); ``ablations``: the lines of its ablations section."""
     run_info = run_info or {}
     tally = Counter(v.verdict for v in verdicts)
     lines = ["# The thesis's experiment, reproduced", "",
@@ -208,7 +209,7 @@ def write_report(path: Path, ds: Dataset, verdicts: Sequence[Verdict], figures: 
     if figure_errors or missing:
         lines += ["Figures not drawn: " + "; ".join(f"`{n}` ({figure_errors.get(n, 'not written')})"
                                                    for n in missing), ""]
-    lines += ["## Method notes", "",
+    lines += [*ablations, "## Method notes", "",
               "- The 82 node counts are a reconstruction (the thesis does not list them): see "
               "`warp_lattice/experiment/counts.py`.",
               "- The engineered references are the lattices with a whole number of nodes per cube edge and the "
@@ -222,7 +223,8 @@ def write_report(path: Path, ds: Dataset, verdicts: Sequence[Verdict], figures: 
               "figure 39 plots the after-compression members). The thesis prints \"(k/8)\" good correlations per "
               "row, but counted from its own values at |r| > 0.7 several differ (Nodes: 5, printed 6); the checks "
               "here count from the values.",
-              "- Where the generator departs from the literal thesis (four controller rules), see README.md.", "",
+              "- Where the generator departs from the literal thesis (its controller rules, each a switch of "
+              "`[controller]`), see README.md and `ablations/rules_off_seed1`.", "",
               "## Files", "",
               "`runs/` (one JSON per run: log, states, lattices, analyses), `runs.csv`/`runs.json` (one row per run "
               "and state), `means.csv`/`means.json` (per node count and state), `logs.csv`/`logs.json`, "

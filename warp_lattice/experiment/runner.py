@@ -50,6 +50,7 @@ def run_experiment(
     batch_fn: BatchFn | str | None = None,
     batch_size: int = 0,
     outputs: bool = True,
+    ablations: Path | None = None,
     progress: Callable[[str], None] | None = print,
     client=None,
 ) -> ExperimentRun:
@@ -68,6 +69,7 @@ def run_experiment(
         batch_size: tasks per batch; 0 (default): one batch per worker for ``worlds`` (at most
             :data:`MAX_AUTO_BATCH`; its batches mix node counts), else 1 (batches of one node count).
         outputs: aggregate, draw and report afterwards (:func:`.outputs.write_outputs`).
+        ablations: a folder of ablation folders for the report's section (:mod:`.ablations`).
         progress: called with one line per finished run or failed batch (None: silent).
         client: an existing ``distributed.Client`` to use (not closed here).
     """
@@ -86,7 +88,7 @@ def run_experiment(
     if outputs:
         from warp_lattice.experiment.outputs import write_outputs
 
-        run.outputs = write_outputs(store, fingerprint, device=config.device, progress=say)
+        run.outputs = write_outputs(store, fingerprint, device=config.device, progress=say, ablations=ablations)
     run.wall_s = time.perf_counter() - t0
     return run
 
