@@ -9,7 +9,9 @@ of the final positions (float64, node order) and springs, and of the controller'
 the pinned files, :data:`PINNED_COUNTERS`, enters the digest only where it fired: a rule added later that does not
 fire in a pinned run leaves its digest as it was).
 ``tests/test_reference_runs.py`` runs them again and compares; a change of the engine that is meant to change
-lattices writes the file anew and says so in its commit.
+lattices writes the file anew and says so in its commit. A file that cannot be written anew (the CUDA one needs
+its card) keeps holding the engine to its lattices under the parameters that give the older behaviour: its
+``"set"`` (section -> key -> value, as ``--set``) applies to every run it checks (:data:`OLDER`).
 """
 
 from __future__ import annotations
@@ -33,6 +35,10 @@ RUNS = (
 )
 
 
+OLDER = {"simulation": {"strut_fade": 1.0}}
+"""The older behaviour of the changes since the CUDA file was pinned (``checkpoint.OLDER_BEHAVIOUR``'s values)."""
+
+
 PINNED_COUNTERS = ("breaker", "lower", "raise", "expand", "expand_capped", "refill", "fill_checks", "wait",
                    "equilibrium", "jam_kicks", "lower_futile", "jam_let_be")
 """The controller's counters when the pinned files were written: each is digested, fired or not."""
@@ -51,16 +57,19 @@ def digest(*arrays) -> str:
     return h.hexdigest()[:24]
 
 
-def run_one(scene_name: str, nodes: int, seed: int, limit: int, graph, device: str) -> dict:
+def run_one(scene_name: str, nodes: int, seed: int, limit: int, graph, device: str,
+            overrides: dict | None = None) -> dict:
+    """One pinned run; ``overrides``: section -> key -> value for its parameters (a pinned file's ``"set"``)."""
     import numpy as np
 
     from warp_lattice.engine.simulate import simulate
     from warp_lattice.scene.registry import load_scene
 
-    sim = {"nodes": nodes, "seed": seed}
+    sections = {k: dict(v) for k, v in (overrides or {}).items()}
+    sim = {**sections.pop("simulation", {}), "nodes": nodes, "seed": seed}
     if limit:
         sim["max_iterations"] = limit
-    scene = load_scene(scene_name).replace(simulation=sim, output={"every": 10_000_000})
+    scene = load_scene(scene_name).replace(simulation=sim, output={"every": 10_000_000}, **sections)
     t0 = time.perf_counter()
     r = simulate(scene, device, graph=graph, handle_signals=False)
     lat = r.final.lattice
@@ -78,20 +87,24 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--json", default="", help="write the rows here")
-    ap.add_argument("--check", default="", help="compare with the rows of this file (exit 1 on a difference)")
+    ap.add_argument("--check", default="", help="compare with the rows of this file (exit 1 on a difference), "
+                    "under its \"set\"")
+    ap.add_argument("--older", action="store_true", help="run under the older behaviour (OLDER), and so record it")
     args = ap.parse_args()
     from warp_lattice.devices import resolve_device
 
     device = str(resolve_device(args.device))
-    want = {}
+    want, overrides = {}, OLDER if args.older else None
     if args.check:
         with open(args.check) as f:
-            want = {(r["scene"], r["nodes"], r["seed"], r["limit"], r["graph"]): r for r in json.load(f)["runs"]}
+            pinned = json.load(f)
+        want = {(r["scene"], r["nodes"], r["seed"], r["limit"], r["graph"]): r for r in pinned["runs"]}
+        overrides = pinned.get("set", overrides)
     rows, differ = [], 0
     print(f"{'scene':12} {'nodes':>5} {'seed':>4} {'limit':>6} {'graph':>5} {'iterations':>10} {'conv':>5} "
           f"{'springs':>7} {'lattice':24} {'s':>6}  check")
     for spec in RUNS:
-        row = run_one(*spec, device)
+        row = run_one(*spec, device, overrides)
         rows.append(row)
         ref = want.get(spec[:5])
         check = "" if not args.check else ("same" if ref and all(ref[k] == row[k] for k in KEYS) else "DIFFERS")
@@ -103,7 +116,10 @@ def main() -> int:
         import warp as wp
 
         with open(args.json, "w") as f:
-            json.dump({"device": device, "device_name": wp.get_device(device).name, "runs": rows}, f, indent=1)
+            out = {"device": device, "device_name": wp.get_device(device).name, "runs": rows}
+            if overrides:
+                out["set"] = overrides
+            json.dump(out, f, indent=1)
             f.write("\n")
     return 1 if differ else 0
 

@@ -7,7 +7,7 @@ the same whatever the order of its candidate list, the slot order or the other w
 
 import warp as wp
 
-from .rows import WF_K, WF_KA, WF_L0, WF_THRESHOLD, world_of
+from .rows import CUT_ALL, CUT_NONE, WF_K, WF_KA, WF_L0, WF_THRESHOLD, world_of
 
 
 @wp.func
@@ -81,8 +81,8 @@ def candidate_forces(
     cut: wp.array2d(dtype=wp.int8),
 ):
     """(node i's springs among its Verlet candidates within ``threshold``, their force sum in fixed point). With
-    ``use_cut``, a candidate whose ``cut`` flag is set (its segment leaves the envelope: ``struts.strut_flags``)
-    makes no spring and repels alone."""
+    ``use_cut``, a candidate whose ``cut`` is CUT_ALL (its segment leaves the envelope: ``struts.strut_flags``)
+    makes no spring and repels alone; one in part cut is a spring whose pull is the rest."""
     p = t[i]
     r2 = threshold * threshold
     deg = int(0)
@@ -90,11 +90,18 @@ def candidate_forces(
     for c in range(candidate_count[i]):
         delta = p - t[candidates[c, i]]
         if wp.dot(delta, delta) <= r2:
-            if use_cut == 0 or cut[c, i] == wp.int8(0):
+            part = CUT_NONE
+            if use_cut != 0:
+                part = cut[c, i]
+            if part == CUT_NONE:
                 deg += 1
                 s = s + to_fixed(spring_force(delta, l0, threshold, k, k_a), force_scale)
-            else:
+            elif part == CUT_ALL:
                 s = s + to_fixed(contact_force(delta, l0, k), force_scale)
+            else:  # a strut fading out (``struts.flag_pairs``): still a strut, its pull in part
+                deg += 1
+                pull = 1.0 - float(part) / float(CUT_ALL)
+                s = s + to_fixed(spring_force(delta, l0, threshold, k, pull * k_a), force_scale)
     return deg, s
 
 

@@ -31,6 +31,7 @@ from .rows import (
     WF_LOOK_AHEAD,
     WF_PAD,
     WF_STRUT,
+    WF_STRUT_FADE,
     WF_THRESHOLD,
     WS_DEGREE_SUM,
     WS_DRIFT,
@@ -41,7 +42,8 @@ wp.set_module_options({"fuse_fp": False})  # every product and sum rounded as th
 
 RC_C_D, RC_RATIO, RC_MIN_MV, RC_DAMPING, RC_STRUT, RC_LOOK, RC_CONTRACT, RC_CEILING, RC_REST, RC_NODES = (
     wp.constant(k) for k in range(10))
-RC_COLUMNS = 10
+RC_STRUT_FADE = wp.constant(10)
+RC_COLUMNS = 11
 RL_VALID, RL_THRESHOLD, RL_SKIN, RL_DRIFT, RL_S_LAST, RL_S_PREV = (wp.constant(k) for k in range(6))
 RL_COLUMNS = 6
 RU_L0, RU_PAD, RU_INSET, RU_THRESHOLD, RU_PHASE = (wp.constant(k) for k in range(5))
@@ -74,8 +76,10 @@ def world_inputs(sf: wp.array2d(dtype=wp.float64), si: wp.array2d(dtype=wp.int64
     threshold = rc[w, RC_C_D] * l0
     k = F1 / wp.max(mean_valence[w], rc[w, RC_MIN_MV])
     strut = M1
+    fade = M1
     if rc[w, RC_STRUT] >= F0:
         strut = rc[w, RC_STRUT] * l0
+        fade = rc[w, RC_STRUT] * rc[w, RC_STRUT_FADE] * l0
     wf[w, WF_L0] = wp.float32(l0)
     wf[w, WF_THRESHOLD] = wp.float32(threshold)
     wf[w, WF_K] = wp.float32(k)
@@ -85,6 +89,7 @@ def world_inputs(sf: wp.array2d(dtype=wp.float64), si: wp.array2d(dtype=wp.int64
     wf[w, WF_STRUT] = wp.float32(strut)
     wf[w, WF_INSET] = wp.float32(inset)
     wf[w, WF_LOOK_AHEAD] = wp.float32(rc[w, RC_LOOK])
+    wf[w, WF_STRUT_FADE] = wp.float32(fade)
     used[w, RU_L0] = l0
     used[w, RU_PAD] = pad
     used[w, RU_INSET] = inset

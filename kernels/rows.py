@@ -4,7 +4,7 @@ Every node slot belongs to one world: the slots of world w are the contiguous ra
 (``start``: (B + 1,) int32), found from the slot by :func:`world_of` (no per-node array is read: for one world the
 lookup reads nothing). A run alone is a batch of one world. Per-world numbers live in small arrays indexed by
 the world: ``wf`` (B, WF_COLUMNS) float32 with l0, the threshold D, k, k_a, the pad height, the damping, the strut
-test's tolerance and the inset of the iteration; ``active`` (B,) int32 (0: the world is finished and its nodes stay
+test's tolerances and the inset of the iteration; ``active`` (B,) int32 (0: the world is finished and its nodes stay
 put); the reductions go to ``stats`` (B, WS_COLUMNS) int32. Worlds never
 interact: the hash grid of several worlds is grouped by world and every query names its world. With the
 fixed-point force sums a world's lattice is bit-identical to the same lattice run alone.
@@ -24,7 +24,16 @@ WF_INSET = wp.constant(7)
 """How far the envelope is contracted (compression mode "contract"; 0: the pad's response)."""
 WF_LOOK_AHEAD = wp.constant(8)
 """The springs' positions are t = x + WF_LOOK_AHEAD v: 1, the temporary positions (the thesis's); 0, the current."""
-WF_COLUMNS = 9
+WF_STRUT_FADE = wp.constant(9)
+"""How far outside a strut has lost all its pull, scene units (``simulation.strut_fade`` times ``WF_STRUT``, where
+it begins to lose it; see ``struts.flag_pairs``)."""
+WF_COLUMNS = 10
+
+CUT_NONE = wp.constant(wp.int8(0))
+"""A candidate pair's ``cut`` (LatticeState.cut), the part of its spring's pull taken away, in CUT_ALL-ths: none,
+a whole spring (its segment inside up to the tolerance)."""
+CUT_ALL = wp.constant(wp.int8(100))
+"""All of it: no spring, the repulsion alone (its segment passes WF_STRUT_FADE or more outside)."""
 
 WS_MIN = wp.constant(0)
 WS_MAX = wp.constant(1)

@@ -3,7 +3,7 @@ the envelope (:func:`struts.strut_inside`)."""
 
 import warp as wp
 
-from .rows import WF_THRESHOLD, world_of
+from .rows import CUT_ALL, WF_THRESHOLD, world_of
 
 
 @wp.func
@@ -43,7 +43,7 @@ def write_candidate_springs(
     use_cut: int,
     cut: wp.array2d(dtype=wp.int8),
 ):
-    """Node i's springs (i < j within ``threshold``, not ``cut``) among its candidates, into the spring buffer.
+    """Node i's springs (i < j within ``threshold``, not all ``cut``) among its candidates, into the spring buffer.
 
     ``edge_count[0]`` advances for every spring, also past the buffer's capacity, so the host can
     see an overflow, grow the buffer and launch again.
@@ -54,7 +54,7 @@ def write_candidate_springs(
         j = candidates[c, i]
         if i < j:
             d = t[j] - p
-            if wp.dot(d, d) <= r2 and (use_cut == 0 or cut[c, i] == wp.int8(0)):
+            if wp.dot(d, d) <= r2 and (use_cut == 0 or cut[c, i] != CUT_ALL):
                 slot = wp.atomic_add(edge_count, 0, 1)
                 if slot < edges.shape[0]:
                     edges[slot] = wp.vec2i(i, j)

@@ -14,7 +14,7 @@ of the segment outside, bounded by ray casts, walked for their depth.
 import warp as wp
 
 from .boundary import closest_signed
-from .rows import WF_LOOK_AHEAD, WF_STRUT, WF_THRESHOLD, world_of
+from .rows import CUT_ALL, CUT_NONE, WF_LOOK_AHEAD, WF_STRUT, WF_STRUT_FADE, WF_THRESHOLD, world_of
 
 
 @wp.func
@@ -140,6 +140,57 @@ def strut_inside(
     return not half_leaves(mesh, m, tb, half, tolerance, max_dist, feature_eps, winding_accuracy, sign_mode)
 
 
+FADE_SAMPLES = wp.constant(16)
+"""Points of a segment at which :func:`fade_depth` looks for its depth outside (the ends excluded)."""
+FADE_REFINE = wp.constant(10)
+"""Golden-section steps of :func:`fade_depth` around its deepest sample (its bracket shrinks 0.618 a step)."""
+
+
+@wp.func
+def depth_at(mesh: wp.uint64, ta: wp.vec3, tb: wp.vec3, s: float, max_dist: float, feature_eps: float,
+             winding_accuracy: float, sign_mode: int):
+    r, d = outside_depth(mesh, ta + s * (tb - ta), max_dist, feature_eps, winding_accuracy, sign_mode)
+    return d
+
+
+@wp.func
+def fade_depth(mesh: wp.uint64, ta: wp.vec3, tb: wp.vec3, max_dist: float, feature_eps: float,
+               winding_accuracy: float, sign_mode: int):
+    """How deep outside the envelope a segment passes (signed: < 0 all inside): the deepest of FADE_SAMPLES evenly
+    spaced points, refined by a golden-section search between its neighbours, so that it follows the segment's
+    deepest point as the ends move, not the samples."""
+    step = 1.0 / float(FADE_SAMPLES + 1)
+    best = float(0.5)
+    deepest = depth_at(mesh, ta, tb, best, max_dist, feature_eps, winding_accuracy, sign_mode)
+    for k in range(1, FADE_SAMPLES + 1):
+        s = float(k) * step
+        d = depth_at(mesh, ta, tb, s, max_dist, feature_eps, winding_accuracy, sign_mode)
+        if d > deepest:
+            deepest = d
+            best = s
+    lo = wp.max(best - step, 0.0)
+    hi = wp.min(best + step, 1.0)
+    g = 0.6180339887
+    a = hi - g * (hi - lo)
+    b = lo + g * (hi - lo)
+    da = depth_at(mesh, ta, tb, a, max_dist, feature_eps, winding_accuracy, sign_mode)
+    db = depth_at(mesh, ta, tb, b, max_dist, feature_eps, winding_accuracy, sign_mode)
+    for _ in range(FADE_REFINE):
+        if da > db:
+            hi = b
+            b = a
+            db = da
+            a = hi - g * (hi - lo)
+            da = depth_at(mesh, ta, tb, a, max_dist, feature_eps, winding_accuracy, sign_mode)
+        else:
+            lo = a
+            a = b
+            da = db
+            b = lo + g * (hi - lo)
+            db = depth_at(mesh, ta, tb, b, max_dist, feature_eps, winding_accuracy, sign_mode)
+    return wp.max(deepest, wp.max(da, db))
+
+
 @wp.func
 def flag_pairs(
     mesh: wp.uint64,
@@ -152,6 +203,7 @@ def flag_pairs(
     concave_reach: wp.array(dtype=wp.float32),
     speed: wp.array(dtype=wp.float32),
     tolerance: float,
+    fade: float,
     concave_max: float,
     max_dist: float,
     feature_eps: float,
@@ -159,9 +211,11 @@ def flag_pairs(
     sign_mode: int,
     cut: wp.array2d(dtype=wp.int8),
 ):
-    """For node i's candidates j > i within ``threshold``: cut = 1 where their segment leaves the envelope
-    (:func:`strut_inside`), else 0, written at both ends' candidate slots (j's slot of i found by a scan of its
-    list, which holds i: the list is symmetric). One test per pair, by its lower node."""
+    """For node i's candidates j > i within ``threshold``: the part of their spring's pull the strut test takes
+    away (``cut``, in CUT_ALL-ths), written at both ends' candidate slots (j's slot of i found by a scan of its
+    list, which holds i: the list is symmetric). One test per pair, by its lower node. CUT_NONE where the segment
+    stays inside up to ``tolerance`` (:func:`strut_inside`), CUT_ALL where it leaves by more than ``fade``; between
+    the two (with ``fade`` > ``tolerance``), in proportion to its depth outside (:func:`fade_depth`)."""
     p = t[i]
     r2 = threshold * threshold
     for c in range(candidate_count[i]):
@@ -169,10 +223,17 @@ def flag_pairs(
         if j > i:
             delta = p - t[j]
             if wp.dot(delta, delta) <= r2:
-                flag = wp.int8(0)
+                flag = CUT_NONE
                 if not strut_inside(mesh, t, reach, concave_reach, speed, i, j, tolerance, concave_max, max_dist,
                                     feature_eps, winding_accuracy, sign_mode):
-                    flag = wp.int8(1)
+                    flag = CUT_ALL
+                    if fade > tolerance and strut_inside(mesh, t, reach, concave_reach, speed, i, j, fade,
+                                                         concave_max, max_dist, feature_eps, winding_accuracy,
+                                                         sign_mode):
+                        depth = fade_depth(mesh, t[wp.min(i, j)], t[wp.max(i, j)], max_dist, feature_eps,
+                                           winding_accuracy, sign_mode)
+                        part = wp.clamp((depth - tolerance) / (fade - tolerance), 0.0, 1.0)
+                        flag = wp.int8(wp.round(part * float(CUT_ALL)))
                 cut[c, i] = flag
                 for k in range(candidate_count[j]):
                     if candidates[k, j] == i:
@@ -281,4 +342,5 @@ def strut_flags(
     if active[w] == 0 or wf[w, WF_STRUT] < 0.0:
         return
     flag_pairs(meshes[w], t, candidates, candidate_count, i, wf[w, WF_THRESHOLD], reach, concave_reach, speed,
-               wf[w, WF_STRUT], concave_max[w], max_dist[w], feature_eps, winding_accuracy, sign_mode, cut)
+               wf[w, WF_STRUT], wf[w, WF_STRUT_FADE], concave_max[w], max_dist[w], feature_eps, winding_accuracy,
+               sign_mode, cut)

@@ -16,6 +16,7 @@ import warp as wp
 HERE = Path(__file__).parent
 PINNED = json.loads((HERE / "reference_runs_cpu.json").read_text())["runs"]
 CUDA = json.loads((HERE / "reference_runs_cuda.json").read_text())
+OLDER = json.loads((HERE / "reference_runs_cpu_older.json").read_text())
 
 
 def _bench():
@@ -42,13 +43,23 @@ def test_a_pinned_run_is_made_again_bit_for_bit(pinned):
     assert {k: row[k] for k in BENCH.KEYS} == {k: pinned[k] for k in BENCH.KEYS}
 
 
+@pytest.mark.parametrize("pinned", OLDER["runs"], ids=[_id(r) for r in OLDER["runs"]])
+def test_the_older_behaviour_makes_the_older_lattices_bit_for_bit(pinned):
+    """Under ``OLDER_BEHAVIOUR`` (here the strut test without its fade) the engine makes what it made before."""
+    assert OLDER["set"] == BENCH.OLDER
+    row = BENCH.run_one(pinned["scene"], pinned["nodes"], pinned["seed"], pinned["limit"], pinned["graph"], "cpu",
+                        OLDER["set"])
+    assert {k: row[k] for k in BENCH.KEYS} == {k: pinned[k] for k in BENCH.KEYS}
+
+
 @pytest.mark.parametrize("pinned", CUDA["runs"], ids=[_id(r) for r in CUDA["runs"]])
 def test_a_pinned_run_is_made_again_on_cuda(device, pinned):
     if not str(device).startswith("cuda"):
         pytest.skip("the CUDA digests are checked on CUDA")
     if wp.get_device(device).arch != CUDA["arch"]:
         pytest.skip(f"the CUDA digests are of sm_{CUDA['arch']} ({CUDA['device_name']})")
-    row = BENCH.run_one(pinned["scene"], pinned["nodes"], pinned["seed"], pinned["limit"], pinned["graph"], device)
+    row = BENCH.run_one(pinned["scene"], pinned["nodes"], pinned["seed"], pinned["limit"], pinned["graph"], device,
+                        CUDA.get("set"))
     assert {k: row[k] for k in BENCH.KEYS} == {k: pinned[k] for k in BENCH.KEYS}
 
 

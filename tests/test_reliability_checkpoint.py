@@ -158,27 +158,29 @@ def test_a_checkpoint_from_before_newer_parameters(tmp_path):
         check_resumable(c, cube(n=8))
 
 
-@pytest.mark.parametrize("key,older,toml,state,counters", [
-    ("jam_let_be_level", 0, "0", ("let_be_below",), ()),  # rule 7: a jam the kicks do not free lets its nodes be
-    ("grow_refill_cap", 0, "0", ("grow_refill_from",), ("grow_fill_checks",)),  # rule 8: a short growth grows on
-    ("refill_past_band", False, "false", ("refill_above",), ("refill_past_band",)),  # rule 9 (--set reads TOML)
+@pytest.mark.parametrize("section,key,older,toml,state,counters", [
+    ("controller", "jam_let_be_level", 0, "0", ("let_be_below",), ()),  # rule 7: a jam the kicks do not free
+    ("controller", "grow_refill_cap", 0, "0", ("grow_refill_from",), ("grow_fill_checks",)),  # rule 8
+    ("controller", "refill_past_band", False, "false", ("refill_above",), ("refill_past_band",)),  # rule 9 (TOML)
+    ("simulation", "strut_fade", 1.0, "1.0", (), ()),  # the strut test's fade
 ])
-def test_a_checkpoint_from_before_a_rule_resumes_with_its_behaviour(tmp_path, key, older, toml, state, counters):
+def test_a_checkpoint_from_before_a_rule_resumes_with_its_behaviour(tmp_path, section, key, older, toml, state,
+                                                                    counters):
     """A parameter that changed the behaviour when it came: a checkpoint that predates it (and the controller state
     and counters that came with it) resumes only where the run sets it to the behaviour it was written with, and the
     refusal says how, as --set reads it."""
     path = tmp_path / "c.npz"
     simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
     c = read_checkpoint(path)
-    c.params["controller"].pop(key)
+    c.params[section].pop(key)
     for name in state:
         c.controller.pop(name)
     for name in counters:
         c.controller["counters"].pop(name)
-    with pytest.raises(CheckpointError, match=rf"predates the parameter controller.{key}: .* unless this "
-                                              rf"run sets it .* \(--set controller.{key}={toml}\)"):
+    with pytest.raises(CheckpointError, match=rf"predates the parameter {section}.{key}: .* unless this "
+                                              rf"run sets it .* \(--set {section}.{key}={toml}\)"):
         check_resumable(c, cube(n=8))
-    check_resumable(c, cube(n=8).replace(controller={key: older}))
+    check_resumable(c, cube(n=8).replace(**{section: {key: older}}))
 
 
 def test_cli_refuses_a_mismatched_resume(tmp_path, capsys):

@@ -8,7 +8,7 @@ ray casts and clearance bounds.
 import numpy as np
 import pytest
 import warp as wp
-from warp_lattice.kernels import rows, struts
+from warp_lattice.kernels import forces, rows, struts
 
 from warp_lattice.analysis.considerations import sample_surface
 from warp_lattice.analysis.fill import interior_samples
@@ -234,3 +234,99 @@ def test_lists_of_any_skin_make_the_same_struts_in_a_concave_envelope(device):
         within = np.linalg.norm(t[:, None] - t[None], axis=-1) <= 1.15 * l0
         cut_total += int(np.triu(within, 1).sum()) - len(e)
     assert cut_total > 0, "some pairs within D were cut"
+
+
+@wp.kernel
+def fade_cuts(mesh: wp.uint64, t: wp.array(dtype=wp.vec3), candidates: wp.array2d(dtype=wp.int32),
+              count: wp.array(dtype=wp.int32), zeros: wp.array(dtype=wp.float32), threshold: float, tolerance: float,
+              fade: float, cut: wp.array2d(dtype=wp.int8)):
+    k = wp.tid()
+    struts.flag_pairs(mesh, t, candidates, count, 2 * k, threshold, zeros, zeros, zeros, tolerance, fade, 0.0, 1e5,
+                      FEATURE_EPS, 2.0, 0, cut)
+
+
+def fade_of(env, t, tolerance, fade, device):
+    """The cut (0-100) of each pair (2k, 2k + 1) of ``t`` by ``struts.flag_pairs`` (its fade ends ``fade`` x
+    ``tolerance`` outside), as its two slots hold it."""
+    n = len(t)
+    partner = np.arange(n) ^ 1
+    candidates = wp.array(partner[None, :].astype(np.int32), dtype=wp.int32, device=device)
+    cut = wp.zeros((1, n), dtype=wp.int8, device=device)
+    wp.launch(fade_cuts, n // 2, inputs=[env.warp_mesh(device).id, wp.array(t.astype(np.float32), dtype=wp.vec3,
+                                                                             device=device),
+                                         candidates, wp.full(n, 1, dtype=wp.int32, device=device),
+                                         wp.zeros(n, dtype=wp.float32, device=device), 1e9, float(tolerance),
+                                         float(fade * tolerance), cut], device=device)
+    c = cut.numpy()[0].astype(int)
+    np.testing.assert_array_equal(c[0::2], c[1::2])  # both ends of a pair hold its answer
+    return c[0::2]
+
+
+def notch_pairs(depths):
+    """Pairs across the L-prism's notch (its concave edge at x = z = 400 of the unshifted prism, along y) whose
+    segments pass ``depths`` outside at their midpoints (the deepest point: the notch's faces are at 45 degrees to
+    them), each some 300 units long."""
+    shift = np.array([500.0, 200.0, 500.0])
+    h = 100.0 + 2.0 * np.asarray(depths)
+    a = np.stack([400.0 + h, np.full_like(h, 200.0), np.full_like(h, 300.0)], 1) - shift
+    b = np.stack([np.full_like(h, 300.0), np.full_like(h, 200.0), 400.0 + h], 1) - shift
+    return np.stack([a, b], 1).reshape(-1, 3)
+
+
+def test_a_strut_leaving_by_more_than_its_tolerance_loses_its_pull_in_proportion_to_its_depth(device):
+    """strut_fade: a whole strut up to the tolerance outside, none from fade x tolerance on, linear between; on
+    random segments against the exact signed distance, and along a sweep through the notch, where it changes in small
+    steps; without a fade (1) the same sweep jumps from a whole strut to none."""
+    env = load_scene("lprism").envelope
+    tolerance, fade = 10.0, 2.0
+    rng = np.random.default_rng(5)
+    t = pairs_in(env, 3000, 300.0, rng).astype(np.float32).astype(np.float64)
+    cut = fade_of(env, t, tolerance, fade, device)
+    depth = reference_depth(lprism_sd, t)
+    part = (cut > 0) & (cut < 100)
+    assert part.sum() > 30 and (cut == 100).sum() > 300 and (cut == 0).sum() > 300
+    assert (depth[cut == 100] >= fade * tolerance - 0.05).all(), "no pull only from fade x tolerance on (float32)"
+    assert (depth[cut > 0] > tolerance - 0.05).all(), "a whole strut up to the tolerance"
+    expect = np.clip((depth[part] - tolerance) / ((fade - 1) * tolerance), 0, 1)
+    assert np.abs(cut[part] / 100 - expect).max() <= 0.01, "the segment's depth, rounded to 1 %"
+    sweep = np.linspace(5.0, 30.0, 101)  # 0.25 units a step
+    faded = fade_of(env, notch_pairs(sweep), tolerance, fade, device)
+    assert faded[0] == 0 and faded[-1] == 100 and (np.diff(faded) >= 0).all()
+    assert np.abs(np.diff(faded)).max() <= 4, "2.5 % of the pull per 0.25 units, with rounding"
+    assert np.abs(faded / 100 - np.clip((sweep - 10.0) / 10.0, 0, 1)).max() <= 0.01
+    plain = fade_of(env, notch_pairs(sweep), tolerance, 1.0, device)
+    assert set(plain.tolist()) == {0, 100} and np.abs(np.diff(plain)).max() == 100
+
+
+@wp.kernel
+def pair_force(t: wp.array(dtype=wp.vec3), candidates: wp.array2d(dtype=wp.int32), count: wp.array(dtype=wp.int32),
+               l0: float, threshold: float, cut: wp.array2d(dtype=wp.int8), out: wp.array(dtype=wp.vec3),
+               degree: wp.array(dtype=wp.int32)):
+    from_fixed_scale = wp.float64(1048576.0)
+    deg, s = forces.candidate_forces(t, candidates, count, 0, l0, threshold, 1.0, 0.5, from_fixed_scale, 1, cut)
+    out[0] = forces.from_fixed(s, from_fixed_scale)
+    degree[0] = deg
+
+
+@pytest.mark.parametrize("d", [80.0, 105.0, 120.0])
+def test_a_fading_strut_pulls_in_part_and_pushes_in_full_and_counts_until_all_its_pull_is_gone(device, d):
+    """The gather pass: a pair in part cut is a strut (valence) whose attraction is the rest of its pull; the
+    repulsion below l0 is whole whatever the cut."""
+    l0, threshold = 100.0, 115.0 * 1.1
+    t = wp.array(np.array([[0.0, 0, 0], [d, 0, 0]], np.float32), dtype=wp.vec3, device=device)
+    candidates = wp.array(np.array([[1, 0]], np.int32), dtype=wp.int32, device=device)
+    count = wp.full(2, 1, dtype=wp.int32, device=device)
+    got = {}
+    for c in (0, 25, 50, 100):
+        out, degree = wp.zeros(1, dtype=wp.vec3, device=device), wp.zeros(1, dtype=wp.int32, device=device)
+        cut = wp.array(np.full((1, 2), c, np.int8), dtype=wp.int8, device=device)
+        wp.launch(pair_force, 1, inputs=[t, candidates, count, l0, threshold, cut], outputs=[out, degree],
+                  device=device)
+        got[c] = (float(out.numpy()[0][0]), int(degree.numpy()[0]))
+    assert [got[c][1] for c in (0, 25, 50)] == [1, 1, 1] and got[100][1] == 0
+    if d < l0:  # the repulsion is whole
+        assert got[0][0] == got[50][0] == got[100][0] < 0
+    else:  # an attraction: 75 % and 50 % of it, none when all cut
+        assert got[0][0] > 0 and got[100][0] == 0.0
+        assert got[25][0] == pytest.approx(0.75 * got[0][0], rel=1e-5)
+        assert got[50][0] == pytest.approx(0.5 * got[0][0], rel=1e-5)

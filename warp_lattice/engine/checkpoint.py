@@ -52,7 +52,7 @@ NEWER_DEFAULTS = ("controller.pace", "controller.spacing_l0_step", "controller.s
 """Parameters whose default is the behaviour from before they existed: a checkpoint that predates one resumes
 exactly while this run keeps it at its default."""
 OLDER_BEHAVIOUR = {"controller.jam_let_be_level": 0, "controller.grow_refill_cap": 0,
-                   "controller.refill_past_band": False}
+                   "controller.refill_past_band": False, "simulation.strut_fade": 1.0}
 """Parameters whose default changed the behaviour when they came: a checkpoint that predates one resumes exactly
 where this run sets it to the value given here (the behaviour the checkpoint was written with)."""
 _CONTROLLER_SKIP = ("params", "compression", "scale", "fill_probe")

@@ -63,13 +63,15 @@ class StepConstants:
     rest_speed: float = 0.0
     """Nodes moving at least this fast (scene units per iteration) are counted for the controller's still test
     (``controller.still_fraction``); 0: not counted."""
+    strut_fade: float = 1.0
+    """A strut's pull fades from the tolerance outside to none at strut_fade x the tolerance (1: all or nothing)."""
 
     @classmethod
     def of(cls, sim, spacing: float, rest_speed: float = 0.0) -> StepConstants:
         """The constants of a run's :class:`~warp_lattice.scene.params.SimulationParams` at node ``spacing``."""
         return cls(sim.c_D, sim.attraction_ratio, sim.damping, sim.min_mean_valence, sim.winding_accuracy, spacing,
                    sim.sign_mode, sim.strut_tolerance if sim.struts_inside else -1.0,
-                   1.0 if sim.spring_positions == "temporary" else 0.0, rest_speed)
+                   1.0 if sim.spring_positions == "temporary" else 0.0, rest_speed, sim.strut_fade)
 
 
 CONCAVE_REACH = 1.6

@@ -34,6 +34,7 @@ class ResidentLoop:
         rc[:, kr.RC_DAMPING], rc[:, kr.RC_STRUT], rc[:, kr.RC_LOOK] = st.damping, st.strut_ratio, st.look_ahead
         rc[:, kr.RC_CONTRACT], rc[:, kr.RC_CEILING], rc[:, kr.RC_REST] = contract, ceiling, rest
         rc[:, kr.RC_NODES] = np.diff(st.start)
+        rc[:, kr.RC_STRUT_FADE] = st.strut_fade
         self.rc = wp.array(rc, dtype=wp.float64, device=d)
         """float64 (B, RC_COLUMNS): the worlds' constants (kernels/resident.py)."""
         pinned = d.is_cuda

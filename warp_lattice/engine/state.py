@@ -37,8 +37,9 @@ class LatticeState:
             64-bit, so S x N may pass 2^31 entries).
         candidate_count: (N,) int32, candidates per node (counts past S).
         candidate_overflow: (1,) int32, the largest count above S of the last build.
-        cut: (S, N) int8, the strut test's decision per candidate (1: the pair's segment leaves the envelope),
-            this iteration's; (1, 1) unless the envelope needs the test (``needs_cut``).
+        cut: (S, N) int8, the strut test's answer per candidate pair within D, this iteration's: the part of its
+            spring's pull taken away, 0 (a whole spring) to 100 (no spring: the segment leaves the envelope;
+            ``kernels/rows.py`` CUT_NONE, CUT_ALL); (1, 1) unless the envelope needs the test (``needs_cut``).
     """
 
     def __init__(self, positions: np.ndarray, device, edge_capacity: int):

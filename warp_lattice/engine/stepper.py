@@ -93,6 +93,8 @@ class Stepper:
         self.damping = np.array([k.damping for k in c])
         self.spacing = np.array([k.spacing for k in c])
         self.look_ahead = np.array([k.look_ahead for k in c])
+        self.strut_fade = np.array([k.strut_fade for k in c])
+        """Per world, the strut test's hysteresis factor (``simulation.strut_fade``)."""
         self.rest_speed = wp.array(np.array([k.rest_speed for k in c], np.float32), dtype=wp.float32, device=d)
         """(B,) float32: the speed counted as moving for the still test (``WS_MOVING``; 0: not counted)."""
         self.bands = [(int(s.valence_band[0]), int(s.valence_band[1])) for s in specs]
@@ -192,6 +194,7 @@ class Stepper:
         h[:, rows.WF_STRUT] = np.where(self.strut_ratio >= 0, self.strut_ratio * l0, -1.0)
         h[:, rows.WF_INSET] = inset
         h[:, rows.WF_LOOK_AHEAD] = self.look_ahead
+        h[:, rows.WF_STRUT_FADE] = np.where(self.strut_ratio >= 0, self.strut_ratio * self.strut_fade * l0, -1.0)
         self.threshold = threshold
 
     def finish(self, w: int) -> None:
@@ -358,9 +361,11 @@ class Stepper:
         threshold = float(self.c_D[0]) * l0
         k = 1.0 / max(mean_valence, float(self.min_mean_valence[0]))
         damping = float(self.damping[0])
-        strut = float(self.strut_ratio[0]) * l0 if self.strut_ratio[0] >= 0 else -1.0
+        ratio = float(self.strut_ratio[0])
+        strut = ratio * l0 if ratio >= 0 else -1.0
+        fade = ratio * float(self.strut_fade[0]) * l0 if ratio >= 0 else -1.0
         self._wf_view[0] = (l0, threshold, k, float(self.ratio[0]) * k, pad, damping, strut, inset,
-                            float(self.look_ahead[0]))
+                            float(self.look_ahead[0]), fade)
         self.threshold[0] = threshold
         self._run("predict", self._predict)
         lists = self.lists

@@ -96,7 +96,13 @@ class SimulationParams:
     """A spring exists only where the segment between its nodes stays inside the envelope (tested only where the
     envelope is not convex, and only for pairs near its surface). False: the thesis's rule, any pair within D."""
     strut_tolerance: float = 0.02
-    """How far a strut may pass outside the envelope before it is not made, as a fraction of l0."""
+    """How far a strut may pass outside the envelope with all its pull, as a fraction of l0 (see strut_fade)."""
+    strut_fade: float = 2.0
+    """A strut passing more than strut_tolerance outside keeps part of its pull, falling linearly with its depth
+    outside to none at strut_fade x strut_tolerance, where it stops being a strut (and its nodes only repel). The
+    force then changes continuously as a strut leaves. All or nothing at the tolerance (1: no fade), a strut there
+    can come and go, its force moving its nodes back and forth across the tolerance, a cycle that keeps a lattice
+    from ever being still."""
     spring_positions: str = "temporary"
     """Where an iteration's springs and forces are taken: "temporary", at t = x + v (the thesis's pseudocode and
     section 3.2), or "current", at x (the velocity of the last iteration not looked ahead by)."""
@@ -130,6 +136,7 @@ class SimulationParams:
         _check(self.winding_accuracy > 0, "simulation.winding_accuracy", self.winding_accuracy, "must be positive")
         _check(0.0 <= self.strut_tolerance <= 0.5, "simulation.strut_tolerance", self.strut_tolerance,
                "must lie in [0, 0.5]")
+        _check(1.0 <= self.strut_fade <= 5.0, "simulation.strut_fade", self.strut_fade, "must lie in [1, 5]")
         _check(self.max_iterations >= 1, "simulation.max_iterations", self.max_iterations, "must be at least 1")
 
 
