@@ -87,6 +87,7 @@ def test_the_folders_are_read_by_name_and_the_section_names_each_ablation_its_fi
     text = "\n".join(ablation_section(found, ORDER, REPORT, figures))
     assert "### The damping" in text and "### The gravity step" in text
     assert "![damping](figures/ablation_damping.png)" in text and "    warp-lattice experiment --out b" in text
+    assert f"`{tmp_path / 'damping'}/`." in text  # the folder as given
     assert ("at 0.99 (against 0.95): 3 (valence_between) agrees -> differs, 4 (strain_between) differs -> agrees; "
             "at 0.99, 5 seeds (against report): 2 (deviation_spread) agrees -> differs.") in text
     assert "at 1e-3 (against 1e-4): 4 (strain_between) differs -> agrees." in text
@@ -116,7 +117,14 @@ def test_the_verdict_figure_colours_each_cell_and_frames_a_moved_one(tmp_path):
     (lambda t: t.replace('title = "The damping"', 'title = ""'), "'title' must be a non-empty string"),
     (lambda t: t.replace('label = "0.99"', 'label = "0.95"'), "two settings share a label"),
     (lambda t: t + "[[", "is not valid TOML"),
-], ids=["default", "source", "against", "seeds", "title", "labels", "toml"])
+    (lambda t: t.replace('seeds = 5', 'seedz = 5'), "unknown key 'seedz'"),
+    (lambda t: t.replace('title = "The damping"', 'titel = "The damping"'), "unknown key 'titel'"),
+    (lambda t: t.replace('seeds = 5', 'seeds = true'), "'seeds' must be a positive integer"),
+    (lambda t: t.replace('against = "report"', 'against = "0.99, 5 seeds"'), "cannot be compared with itself"),
+    (lambda t: t.split("[[setting]]")[0] + "setting = [1, 2]\n", "no [[setting]] tables"),
+    (lambda t: t.replace('source = "b/statements.csv"', 'source = "b"'), "is not a file"),
+], ids=["default", "source", "against", "seeds", "title", "labels", "toml", "unknown-setting-key", "unknown-key",
+        "seeds-bool", "itself", "not-tables", "source-folder"])
 def test_a_bad_ablation_folder_is_one_line_naming_the_problem(tmp_path, edit, message):
     folder = _one_seed_folder(tmp_path)
     toml = folder / "ablation.toml"
@@ -124,6 +132,28 @@ def test_a_bad_ablation_folder_is_one_line_naming_the_problem(tmp_path, edit, me
     with pytest.raises(OutputError) as err:
         load_ablation(folder)
     assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_verdict_that_is_none_of_the_three_or_text_that_is_not_utf8_is_one_line(tmp_path):
+    folder = _one_seed_folder(tmp_path)
+    _statements(folder / "b" / "statements.csv", {"laman": "AGREES"})
+    with pytest.raises(OutputError, match="gives statement 'laman' the verdict 'AGREES'"):
+        load_ablation(folder)
+    (folder / "b" / "statements.csv").write_bytes(b"key,verdict\nlaman,\xff\n")
+    with pytest.raises(OutputError, match="is not UTF-8 text"):
+        load_ablation(folder)
+    (folder / "ablation.toml").write_bytes(b'title = "\xff"\n')
+    with pytest.raises(OutputError, match="is not UTF-8 text"):
+        load_ablation(folder)
+
+
+def test_a_folder_without_ablations_is_refused_and_one_ablation_given_alone_says_so(tmp_path):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(OutputError, match="holds no ablation folder"):
+        load_ablations(tmp_path / "empty")
+    folder = _one_seed_folder(tmp_path)
+    with pytest.raises(OutputError, match="it is one: give the folder above it"):
+        load_ablations(folder)
 
 
 def test_a_json_path_that_is_not_there_or_not_verdicts_is_one_line(tmp_path):
@@ -165,6 +195,9 @@ def test_cli_report_only_with_ablations_writes_the_section_and_refuses_a_bad_fol
     report = (out / "report.md").read_text()
     assert "## Ablations" in report and "### The damping" in report and (out / "figures/ablation_damping.png").is_file()
     assert report.index("## Ablations") < report.index("## Method notes")
+    (out / "figures" / "ablation_gone.png").write_bytes(b"")  # an ablation removed since: its figure goes
+    assert main(["experiment", "--out", str(out), "--report-only", "--ablations", str(tmp_path / "abl")]) == 0
+    assert not (out / "figures" / "ablation_gone.png").exists()
     (tmp_path / "abl" / "damping" / "ablation.toml").write_text('title = "x"\n')
     assert main(["experiment", "--out", str(out), "--report-only", "--ablations", str(tmp_path / "abl")]) == 2
     err = capsys.readouterr().err

@@ -63,7 +63,7 @@ class StepConstants:
     rest_speed: float = 0.0
     """Nodes moving at least this fast (scene units per iteration) are counted for the controller's still test
     (``controller.still_fraction``); 0: not counted."""
-    strut_fade: float = 1.0
+    strut_fade: float = 2.0
     """A strut's pull fades from the tolerance outside to none at strut_fade x the tolerance (1: all or nothing)."""
 
     @classmethod

@@ -94,7 +94,7 @@ class Stepper:
         self.spacing = np.array([k.spacing for k in c])
         self.look_ahead = np.array([k.look_ahead for k in c])
         self.strut_fade = np.array([k.strut_fade for k in c])
-        """Per world, the strut test's hysteresis factor (``simulation.strut_fade``)."""
+        """Per world, where a strut's pull has faded to none, in strut tolerances (``simulation.strut_fade``)."""
         self.rest_speed = wp.array(np.array([k.rest_speed for k in c], np.float32), dtype=wp.float32, device=d)
         """(B,) float32: the speed counted as moving for the still test (``WS_MOVING``; 0: not counted)."""
         self.bands = [(int(s.valence_band[0]), int(s.valence_band[1])) for s in specs]

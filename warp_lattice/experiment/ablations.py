@@ -45,7 +45,10 @@ from warp_lattice.errors import OutputError
 
 TOML = "ablation.toml"
 JUDGED = ("agrees", "differs")
+VERDICTS = (*JUDGED, "not testable")
 REPORT = "report"
+KEYS = ("title", "question", "command", "default", "setting")
+SETTING_KEYS = ("label", "source", "key", "seeds", "against")
 
 
 @dataclass(frozen=True)
@@ -88,13 +91,23 @@ class Ablation:
 
 
 def _table(path: Path) -> dict:
+    if not path.is_file():
+        raise OutputError(f"{str(path)!r} is not a file")
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
     except OSError as err:
         raise OutputError(f"{str(path)!r} cannot be read: {err.strerror}") from None
+    except UnicodeDecodeError:
+        raise OutputError(f"{str(path)!r} is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as err:
         raise OutputError(f"{str(path)!r} is not valid TOML: {err}") from None
+
+
+def _known(spec: Mapping, keys: Sequence[str], where: str) -> None:
+    unknown = sorted(set(spec) - set(keys))
+    if unknown:
+        raise OutputError(f"{where}: unknown key {unknown[0]!r} (known: {', '.join(keys)})")
 
 
 def _text(spec: Mapping, key: str, where: str) -> str:
@@ -107,16 +120,21 @@ def _text(spec: Mapping, key: str, where: str) -> str:
 def _verdicts(folder: Path, spec: Mapping, where: str) -> dict[str, str]:
     """The setting's verdicts by statement key, from a statements.csv or a JSON mapping."""
     source = folder / _text(spec, "source", where)
-    if not source.is_file():
+    if not source.exists():
         raise OutputError(f"{where}: its source {str(source)!r} does not exist")
+    if not source.is_file():
+        raise OutputError(f"{where}: its source {str(source)!r} is not a file")
+    try:
+        text = source.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise OutputError(f"{where}: {str(source)!r} is not UTF-8 text") from None
     if source.suffix == ".csv":
-        with source.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
+        rows = list(csv.DictReader(text.splitlines()))
         if not rows or not {"key", "verdict"} <= set(rows[0]):
             raise OutputError(f"{where}: {str(source)!r} has no 'key' and 'verdict' columns")
-        return {r["key"]: r["verdict"] for r in rows}
+        return _checked({r["key"]: r["verdict"] for r in rows}, source, where)
     try:
-        node = json.loads(source.read_text())
+        node = json.loads(text)
     except json.JSONDecodeError as err:
         raise OutputError(f"{where}: {str(source)!r} is not valid JSON ({err.msg}, line {err.lineno})") from None
     path = spec.get("key", [])
@@ -131,7 +149,15 @@ def _verdicts(folder: Path, spec: Mapping, where: str) -> dict[str, str]:
             raise OutputError(f"{where}: {str(source)!r} has no {'/'.join(map(str, path))!r}")
     if not isinstance(node, dict) or not all(isinstance(v, dict) and "verdict" in v for v in node.values()):
         raise OutputError(f"{where}: {str(source)!r} at {'/'.join(map(str, path))!r} is not a mapping of verdicts")
-    return {k: v["verdict"] for k, v in node.items()}
+    return _checked({k: v["verdict"] for k, v in node.items()}, source, where)
+
+
+def _checked(verdicts: dict, source: Path, where: str) -> dict[str, str]:
+    for key, verdict in verdicts.items():
+        if verdict not in VERDICTS:
+            raise OutputError(f"{where}: {str(source)!r} gives statement {key!r} the verdict {verdict!r} "
+                              f"(one of {', '.join(VERDICTS)})")
+    return verdicts
 
 
 def load_ablation(folder: Path) -> Ablation:
@@ -139,11 +165,14 @@ def load_ablation(folder: Path) -> Ablation:
     folder = Path(folder)
     spec = _table(folder / TOML)
     where = str(folder / TOML)
+    _known(spec, KEYS, where)
     title, question, command = (_text(spec, k, where) for k in ("title", "question", "command"))
     default = _text(spec, "default", where)
     rows = spec.get("setting")
-    if not isinstance(rows, list) or not rows:
-        raise OutputError(f"{where}: no [[setting]]")
+    if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
+        raise OutputError(f"{where}: no [[setting]] tables")
+    for k, r in enumerate(rows):
+        _known(r, SETTING_KEYS, f"{where} setting {k + 1}")
     labels = [_text(r, "label", f"{where} setting {k + 1}") for k, r in enumerate(rows)]
     if len(set(labels)) != len(labels):
         raise OutputError(f"{where}: two settings share a label")
@@ -153,11 +182,13 @@ def load_ablation(folder: Path) -> Ablation:
     for r, label in zip(rows, labels, strict=True):
         at = f"{where} setting {label!r}"
         seeds = r.get("seeds", 1)
-        if not isinstance(seeds, int) or seeds < 1:
+        if not isinstance(seeds, int) or isinstance(seeds, bool) or seeds < 1:
             raise OutputError(f"{at}: 'seeds' must be a positive integer")
         against = r.get("against", default)
         if against != REPORT and against not in labels:
             raise OutputError(f"{at}: 'against' must be '{REPORT}' or a setting's label, not {against!r}")
+        if against == label and label != default:
+            raise OutputError(f"{at}: a setting cannot be compared with itself")
         settings.append(Setting(label, _verdicts(folder, r, at), seeds, against))
     return Ablation(folder.name, folder, title, question, command, default, tuple(settings))
 
@@ -167,7 +198,11 @@ def load_ablations(root: Path) -> list[Ablation]:
     root = Path(root)
     if not root.is_dir():
         raise OutputError(f"{str(root)!r} is not a folder of ablations")
-    return [load_ablation(p.parent) for p in sorted(root.glob(f"*/{TOML}"))]
+    found = [load_ablation(p.parent) for p in sorted(root.glob(f"*/{TOML}"))]
+    if not found:
+        hint = " (it is one: give the folder above it)" if (root / TOML).exists() else ""
+        raise OutputError(f"{str(root)!r} holds no ablation folder (a folder with {TOML}){hint}")
+    return found
 
 
 def draw_verdicts(ablation: Ablation, order: Sequence[str], report: Mapping[str, str], path: Path) -> Path:
@@ -182,7 +217,7 @@ def draw_verdicts(ablation: Ablation, order: Sequence[str], report: Mapping[str,
     judged = {k for s in ablation.settings for k in s.verdicts}
     keys = [k for k in order if k in judged]
     moved = {(key, label) for key, label, _, _ in ablation.moves(report)}
-    columns = [("the report\n(5 seeds)", report, 5)] + [
+    columns = [("this report", report, 5)] + [
         (s.label + ("\n(default)" if s.label == ablation.default else ""), s.verdicts, s.seeds)
         for s in ablation.settings]
     colour = {"agrees": "#4c9f70", "differs": "#d1495b", "not testable": "#c8c8c8"}
@@ -191,8 +226,9 @@ def draw_verdicts(ablation: Ablation, order: Sequence[str], report: Mapping[str,
         for r, key in enumerate(keys):
             v = verdicts.get(key)
             ax.add_patch(Rectangle((c, r), 1, 1, facecolor=colour.get(v, "white"), edgecolor="white", lw=1.5))
-            if v is None:
-                ax.text(c + 0.5, r + 0.5, "-", ha="center", va="center", fontsize=8, color="#888888")
+            glyph = {"agrees": "=", "differs": "x", "not testable": "?"}.get(v, "-")  # a cue beside the colour
+            ax.text(c + 0.5, r + 0.5, glyph, ha="center", va="center", fontsize=8,
+                    color="#888888" if v is None else "white")
             if c > 0 and (key, ablation.settings[c - 1].label) in moved:
                 ax.add_patch(Rectangle((c + 0.06, r + 0.06), 0.88, 0.88, fill=False, edgecolor="black", lw=2.2))
     number = {k: n for n, k in enumerate(order, 1)}
@@ -206,9 +242,9 @@ def draw_verdicts(ablation: Ablation, order: Sequence[str], report: Mapping[str,
     ax.tick_params(length=0)
     for side in ax.spines.values():
         side.set_visible(False)
-    ax.legend(handles=[Patch(facecolor=colour["agrees"], label="agrees"),
-                       Patch(facecolor=colour["differs"], label="differs"),
-                       Patch(facecolor=colour["not testable"], label="not testable"),
+    ax.legend(handles=[Patch(facecolor=colour["agrees"], label="= agrees"),
+                       Patch(facecolor=colour["differs"], label="x differs"),
+                       Patch(facecolor=colour["not testable"], label="? not testable"),
                        Patch(facecolor="white", edgecolor="black", lw=2, label="moved")],
               loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=4, fontsize=8, frameon=False)
     ax.set_title(ablation.title, fontsize=9, pad=6 + 11 * max(len(c[0].split("\n")) for c in columns))
@@ -224,17 +260,18 @@ def figure_name(ablation: Ablation) -> str:
 
 
 def ablation_section(ablations: Sequence[Ablation], order: Sequence[str], report: Mapping[str, str],
-                     figures: Mapping[str, Path], root_name: str = "ablations") -> list[str]:
-    """The report's "Ablations" section: per ablation its question, command, figure and the verdicts it moves."""
+                     figures: Mapping[str, Path]) -> list[str]:
+    """The report's "Ablations" section: per ablation its folder, question, command, figure and the verdicts it
+    moves."""
     number = {k: n for n, k in enumerate(order, 1)}
     lines = ["## Ablations", "",
              "Each ablation changes one thing and judges the statements again; its folder holds the command, the "
              "results and a README with what it shows. In each figure the first column is this report's verdicts, "
              "a framed cell a verdict that differs from the one its setting is compared with (the ablation's "
-             "default, or this report for a five-seed setting), and a one-seed setting cannot test the statements "
-             "about the seeds' spread.", ""]
+             "default, or this report where the setting says so: `against = \"report\"`), and a one-seed setting "
+             "cannot test the statements about the seeds' spread.", ""]
     for ab in ablations:
-        lines += [f"### {ab.title}", "", f"`{root_name}/{ab.name}/`. {ab.question}", "", f"    {ab.command}", ""]
+        lines += [f"### {ab.title}", "", f"`{ab.folder}/`. {ab.question}", "", f"    {ab.command}", ""]
         if ab.name in figures:
             lines += [f"![{ab.name}](figures/{figures[ab.name].name})", ""]
         moves = ab.moves(report)

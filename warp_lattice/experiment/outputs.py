@@ -96,9 +96,11 @@ def write_outputs(store: ResultsStore, fingerprint: str, device: str = "cpu",
         found = load_ablations(ablations)
         order = [s[0] for s in STATEMENTS]
         report = {v.key: v.verdict for v in verdicts}
+        for old in (root / "figures").glob("ablation_*.png"):  # an ablation removed since: its figure goes too
+            old.unlink()
         drawn = {a.name: draw_verdicts(a, order, report, root / "figures" / figure_name(a)) for a in found}
         paths += drawn.values()
-        section = ablation_section(found, order, report, drawn, root_name=Path(ablations).name)
+        section = ablation_section(found, order, report, drawn)
         say(f"{len(found)} ablations from {ablations}")
     paths.append(write_report(root / "report.md", ds, verdicts, figures, errors, run_info, section))
     say(f"report: {root / 'report.md'}")

@@ -99,10 +99,10 @@ class SimulationParams:
     """How far a strut may pass outside the envelope with all its pull, as a fraction of l0 (see strut_fade)."""
     strut_fade: float = 2.0
     """A strut passing more than strut_tolerance outside keeps part of its pull, falling linearly with its depth
-    outside to none at strut_fade x strut_tolerance, where it stops being a strut (and its nodes only repel). The
-    force then changes continuously as a strut leaves. All or nothing at the tolerance (1: no fade), a strut there
-    can come and go, its force moving its nodes back and forth across the tolerance, a cycle that keeps a lattice
-    from ever being still."""
+    outside to none at strut_fade x strut_tolerance, where it stops being a strut (and its nodes only repel), so
+    that the force changes continuously as a strut leaves; in [1, 5]. 1: no fade, all or nothing at the tolerance,
+    where a strut can come and go for ever (its pull moves its nodes back and forth across the tolerance) and keep
+    a lattice from ever being still."""
     spring_positions: str = "temporary"
     """Where an iteration's springs and forces are taken: "temporary", at t = x + v (the thesis's pseudocode and
     section 3.2), or "current", at x (the velocity of the last iteration not looked ahead by)."""
