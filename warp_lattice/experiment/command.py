@@ -49,6 +49,9 @@ def run_command(args) -> int:
 
         load_ablations(args.ablations)  # a bad folder: one line now, not after the runs
     if args.report_only:
+        from warp_lattice.devices import resolve_device
+
+        resolve_device(args.device)  # Warp started quietly, as for a run
         store = ResultsStore(args.out)
         manifest = store.manifest()
         if manifest is None:
