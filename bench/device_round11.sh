@@ -8,16 +8,9 @@
 #   later calls on the warm machine: bash bench/device_round11.sh kt,refs | conv | pop | tests
 # Each mode writes its JSON and its whole output (MODE.log) under $OUT as it goes and prints the log's last lines.
 set -u
-if [ ! -d /tmp/site/warp ]; then
-  mkdir -p /tmp/site && cat ~/wcache/a ~/wcache/b .wgpu_c/p | xz -d | tar x -C /tmp/site
-  xz -d -c ~/wcache/extra | tar x -C /tmp/site
-  xz -d -c .wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so
-fi
-export PYTHONUNBUFFERED=1 MPLBACKEND=Agg PYTHONFAULTHANDLER=1
+. bench/device_parts.sh
 NEW=$PWD:/tmp/site
 OLD=$PWD/_base:/tmp/site
-nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-log() { echo "--- $1: $OUT/$1.log (its last lines)"; grep -v "Warning\|^Module\|^Warp\|^   \|return load" "$OUT/$1.log" | tail -n ${2:-30}; }
 for mode in ${1//,/ }; do
   echo "=== $mode $(date +%T)"
   case $mode in

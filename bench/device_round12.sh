@@ -7,14 +7,8 @@
 # the spacing pace, with and without the still test: PF, the fractions), large (complete runs at LS sizes, spacing pace, still test off
 # and on; TL a run's limit). Each mode writes its JSON and its whole output (MODE.log) under $OUT.
 set -u
-if [ ! -d /tmp/site/warp ]; then
-  mkdir -p /tmp/site && cat ~/wcache/a ~/wcache/b .wgpu_c/p | xz -d | tar x -C /tmp/site
-  xz -d -c ~/wcache/extra | tar x -C /tmp/site
-  xz -d -c .wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so
-fi
-export PYTHONUNBUFFERED=1 MPLBACKEND=Agg PYTHONFAULTHANDLER=1 PYTHONPATH=$PWD:/tmp/site
-nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-log() { echo "--- $1: $OUT/$1.log (its last lines)"; grep -v "Warning\|^Module\|^Warp\|^   \|return load" "$OUT/$1.log" | tail -n ${2:-30}; }
+. bench/device_parts.sh
+export PYTHONPATH=$PWD:/tmp/site
 for mode in ${1//,/ }; do
   echo "=== $mode $(date +%T)"
   case $mode in

@@ -140,10 +140,10 @@ def test_a_verdict_that_is_none_of_the_three_or_text_that_is_not_utf8_is_one_lin
     with pytest.raises(OutputError, match="gives statement 'laman' the verdict 'AGREES'"):
         load_ablation(folder)
     (folder / "b" / "statements.csv").write_bytes(b"key,verdict\nlaman,\xff\n")
-    with pytest.raises(OutputError, match="is not UTF-8 text"):
+    with pytest.raises(OutputError, match="not UTF-8"):
         load_ablation(folder)
     (folder / "ablation.toml").write_bytes(b'title = "\xff"\n')
-    with pytest.raises(OutputError, match="is not UTF-8 text"):
+    with pytest.raises(OutputError, match="not UTF-8"):
         load_ablation(folder)
 
 

@@ -36,12 +36,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10: the same parser, as the tomli package
-    import tomli as tomllib
-
 from warp_lattice.errors import OutputError
+from warp_lattice.scene.toml_input import load_toml
 
 TOML = "ablation.toml"
 JUDGED = ("agrees", "differs")
@@ -88,20 +84,6 @@ class Ablation:
                 if verdict in JUDGED and other in JUDGED and verdict != other:
                     out.append((key, s.label, verdict, other))
         return out
-
-
-def _table(path: Path) -> dict:
-    if not path.is_file():
-        raise OutputError(f"{str(path)!r} is not a file")
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except OSError as err:
-        raise OutputError(f"{str(path)!r} cannot be read: {err.strerror}") from None
-    except UnicodeDecodeError:
-        raise OutputError(f"{str(path)!r} is not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as err:
-        raise OutputError(f"{str(path)!r} is not valid TOML: {err}") from None
 
 
 def _known(spec: Mapping, keys: Sequence[str], where: str) -> None:
@@ -163,7 +145,7 @@ def _checked(verdicts: dict, source: Path, where: str) -> dict[str, str]:
 def load_ablation(folder: Path) -> Ablation:
     """The ablation of ``folder`` (its ``ablation.toml`` and the results it names); OutputError on one line."""
     folder = Path(folder)
-    spec = _table(folder / TOML)
+    spec = load_toml(folder / TOML, "ablation file", OutputError)
     where = str(folder / TOML)
     _known(spec, KEYS, where)
     title, question, command = (_text(spec, k, where) for k in ("title", "question", "command"))

@@ -16,29 +16,30 @@ MAX_SCENE_BYTES = 16e6
 """The largest scene file read (a scene is a few hundred bytes)."""
 
 
-def load_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file; a syntax error becomes one line naming the file."""
+def load_toml(path: str | Path, what: str = "scene file", error: type[Exception] = ParamError) -> dict[str, Any]:
+    """Read a TOML file; a missing or unreadable file, or a syntax error, becomes one ``error`` naming it as
+    ``what``."""
     from warp_lattice.files import check_input
 
     path = Path(path)
     if path.is_dir():
-        raise ParamError(f"scene file {str(path)!r} is a folder, not a TOML file")
-    check_input(path, "scene file", ParamError, MAX_SCENE_BYTES, empty_ok=True)  # a FIFO would block the read
+        raise error(f"{what} {str(path)!r} is a folder, not a TOML file")
+    check_input(path, what, error, MAX_SCENE_BYTES, empty_ok=True)  # a FIFO would block the read
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError:
-        raise ParamError(f"scene file {str(path)!r} does not exist") from None
+        raise error(f"{what} {str(path)!r} does not exist") from None
     except IsADirectoryError:
-        raise ParamError(f"scene file {str(path)!r} is a folder, not a TOML file") from None
+        raise error(f"{what} {str(path)!r} is a folder, not a TOML file") from None
     except OSError as exc:
-        raise ParamError(f"scene file {str(path)!r} cannot be read: {exc.strerror or exc}") from None
+        raise error(f"{what} {str(path)!r} cannot be read: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
-        raise ParamError(f"scene file {str(path)!r} is not a TOML text file (not UTF-8)") from None
+        raise error(f"{what} {str(path)!r} is not a TOML text file (not UTF-8)") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ParamError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
+        raise error(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
     except RecursionError:
-        raise ParamError(f"scene file {str(path)!r} is nested too deeply to be a scene") from None
+        raise error(f"{what} {str(path)!r} is nested too deeply") from None
 
 
 def parse_assignments(pairs) -> dict[str, dict[str, Any]]:
