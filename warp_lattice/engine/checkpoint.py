@@ -5,7 +5,7 @@ What a checkpoint holds, so that a resumed run on the CPU is bit-identical to an
 - every Warp array of the :class:`~warp_lattice.engine.state.LatticeState` (positions, velocities,
   clearance, slot order ``ids``, Verlet candidate list, spring buffer...) in slot order, as
   stored on the device, and its plain counters (``regrowths``, ``candidate_slots``);
-- the :class:`~warp_lattice.engine.stepper.StepperRecord` of the stepper (candidate-list bookkeeping, the
+- the :class:`~warp_lattice.engine.stepper_io.StepperRecord` of the stepper (candidate-list bookkeeping, the
   last statistics); the hash grid is not saved (it is rebuilt from the temporary positions before
   every use);
 - every field of the :class:`~warp_lattice.engine.controller.Controller` (phase, l0, pad, counters,
@@ -151,15 +151,17 @@ def restore_state(state, arrays: dict[str, np.ndarray], plain: dict[str, Any]) -
 
 def capture_stepper(stepper) -> dict[str, Any]:
     """The one-world :class:`~warp_lattice.engine.stepper.Stepper`'s record
-    (:class:`~warp_lattice.engine.stepper.StepperRecord`), plain."""
-    return stepper.record().to_plain()
+    (:class:`~warp_lattice.engine.stepper_io.StepperRecord`), plain."""
+    from warp_lattice.engine.stepper_io import StepperRecord
+
+    return StepperRecord.of(stepper).to_plain()
 
 
 def restore_stepper(stepper, plain: dict[str, Any]) -> None:
     """Continue a fresh Stepper from a checkpoint's record (written by any version of the one-world stepper)."""
-    from warp_lattice.engine.stepper import StepperRecord
+    from warp_lattice.engine.stepper_io import StepperRecord
 
-    stepper.restore(StepperRecord.from_plain(plain))
+    StepperRecord.from_plain(plain).restore_into(stepper)
 
 
 def capture_controller(ctrl) -> dict[str, Any]:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
-from dataclasses import asdict
 
 import numpy as np
 import warp as wp
@@ -34,7 +33,7 @@ from warp_lattice.engine.iteration import (
 )
 from warp_lattice.engine.neighbours import CandidateLists
 from warp_lattice.engine.state import MOTION_SLOTS, LatticeState
-from warp_lattice.engine.stepper_io import StepperRecord, WorldSpec, WorldStats, _valence_overflow
+from warp_lattice.engine.stepper_io import WorldSpec, WorldStats, _valence_overflow
 from warp_lattice.errors import ParamError
 from warp_lattice.kernels import boundary, forces, integrate, reduce, rows, springs, struts
 from warp_lattice.scene.envelope import Envelope
@@ -429,31 +428,3 @@ class Stepper:
     def springs_of_one(self) -> np.ndarray:
         """World 0's springs now (:meth:`springs_now` of a batch of one)."""
         return self.springs_now()[0]
-
-    # -- checkpoints (one world) ----------------------------------------------------------------
-    def record(self) -> StepperRecord:
-        """What a checkpoint keeps of this one-world stepper beside the device arrays."""
-        if self.b != 1:
-            raise ParamError("checkpoints hold one run: this stepper has several worlds")
-        last = asdict(self.last_one) if self.last_one is not None else {}
-        if last:
-            last["band"] = list(last["band"])
-        c = self.lists
-        return StepperRecord(c.builds, c.reorders, float(self.threshold[0]), bool(c.valid[0]), float(c.threshold[0]),
-                             float(c.skin[0]), float(c.drift[0]), (float(c.speeds[0][0]), float(c.speeds[1][0])), last)
-
-    def restore(self, record: StepperRecord) -> None:
-        """Continue from a checkpoint's :class:`StepperRecord` (the device arrays restored into ``state``)."""
-        c = self.lists
-        c.builds, c.reorders = record.list_builds, record.reorders
-        self.threshold[0] = record.threshold
-        c.valid[0] = record.list_valid
-        c.threshold[0] = record.list_threshold
-        c.skin[0] = record.list_skin
-        c.drift[0] = record.drift
-        c.speeds = (np.array([record.speeds[0]]), np.array([record.speeds[1]]))
-        if record.last:
-            d = record.last
-            self.last_one = IterationStats(int(d["springs"]), int(d["min_valence"]), int(d["max_valence"]),
-                                           float(d["max_speed"]), int(d.get("below", 0)), int(d.get("above", 0)),
-                                           tuple(d.get("band", self.bands[0])), int(d.get("moving", 0)))

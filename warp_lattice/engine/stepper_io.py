@@ -3,12 +3,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from warp_lattice.engine.iteration import IterationStats, StepConstants
-from warp_lattice.errors import CapacityError
+from warp_lattice.errors import CapacityError, ParamError
 from warp_lattice.scene.envelope import Envelope
 
 
@@ -73,6 +73,34 @@ class StepperRecord:
         if self.last:
             plain["last"] = dict(self.last)
         return plain
+
+    @classmethod
+    def of(cls, stepper) -> StepperRecord:
+        """What a checkpoint keeps of a one-world :class:`~warp_lattice.engine.stepper.Stepper`."""
+        if stepper.b != 1:
+            raise ParamError("checkpoints hold one run: this stepper has several worlds")
+        last = asdict(stepper.last_one) if stepper.last_one is not None else {}
+        if last:
+            last["band"] = list(last["band"])
+        c = stepper.lists
+        return cls(c.builds, c.reorders, float(stepper.threshold[0]), bool(c.valid[0]), float(c.threshold[0]),
+                   float(c.skin[0]), float(c.drift[0]), (float(c.speeds[0][0]), float(c.speeds[1][0])), last)
+
+    def restore_into(self, stepper) -> None:
+        """Continue ``stepper`` (one world, its device arrays already restored into its state) from this record."""
+        c = stepper.lists
+        c.builds, c.reorders = self.list_builds, self.reorders
+        stepper.threshold[0] = self.threshold
+        c.valid[0] = self.list_valid
+        c.threshold[0] = self.list_threshold
+        c.skin[0] = self.list_skin
+        c.drift[0] = self.drift
+        c.speeds = (np.array([self.speeds[0]]), np.array([self.speeds[1]]))
+        if self.last:
+            d = self.last
+            stepper.last_one = IterationStats(int(d["springs"]), int(d["min_valence"]), int(d["max_valence"]),
+                                              float(d["max_speed"]), int(d.get("below", 0)), int(d.get("above", 0)),
+                                              tuple(d.get("band", stepper.bands[0])), int(d.get("moving", 0)))
 
     @classmethod
     def from_plain(cls, plain: dict) -> StepperRecord:
