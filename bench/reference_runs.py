@@ -89,12 +89,11 @@ def main() -> int:
     ap.add_argument("--json", default="", help="write the rows here")
     ap.add_argument("--check", default="", help="compare with the rows of this file (exit 1 on a difference), "
                     "under its \"set\"")
-    ap.add_argument("--older", action="store_true", help="run under the older behaviour (OLDER), and so record it")
     args = ap.parse_args()
     from warp_lattice.devices import resolve_device
 
     device = str(resolve_device(args.device))
-    want, overrides = {}, OLDER if args.older else None
+    want, overrides = {}, None
     if args.check:
         with open(args.check) as f:
             pinned = json.load(f)

@@ -230,8 +230,7 @@ def flag_pairs(
                     if fade > tolerance and strut_inside(mesh, t, reach, concave_reach, speed, i, j, fade,
                                                          concave_max, max_dist, feature_eps, winding_accuracy,
                                                          sign_mode):
-                        depth = fade_depth(mesh, t[wp.min(i, j)], t[wp.max(i, j)], max_dist, feature_eps,
-                                           winding_accuracy, sign_mode)
+                        depth = fade_depth(mesh, t[i], t[j], max_dist, feature_eps, winding_accuracy, sign_mode)
                         part = wp.clamp((depth - tolerance) / (fade - tolerance), 0.0, 1.0)
                         flag = wp.int8(wp.round(part * float(CUT_ALL)))
                 cut[c, i] = flag

@@ -122,7 +122,7 @@ def test_the_verdict_figure_colours_each_cell_and_frames_a_moved_one(tmp_path):
     (lambda t: t.replace('seeds = 5', 'seeds = true'), "'seeds' must be a positive integer"),
     (lambda t: t.replace('against = "report"', 'against = "0.99, 5 seeds"'), "cannot be compared with itself"),
     (lambda t: t.split("[[setting]]")[0] + "setting = [1, 2]\n", "no [[setting]] tables"),
-    (lambda t: t.replace('source = "b/statements.csv"', 'source = "b"'), "is not a file"),
+    (lambda t: t.replace('source = "b/statements.csv"', 'source = "b"'), "is a folder, not a file"),
 ], ids=["default", "source", "against", "seeds", "title", "labels", "toml", "unknown-setting-key", "unknown-key",
         "seeds-bool", "itself", "not-tables", "source-folder"])
 def test_a_bad_ablation_folder_is_one_line_naming_the_problem(tmp_path, edit, message):

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from warp_lattice.errors import OutputError
+from warp_lattice.files import check_input
 from warp_lattice.scene.toml_input import load_toml
 
 TOML = "ablation.toml"
@@ -101,11 +102,7 @@ def _text(spec: Mapping, key: str, where: str) -> str:
 
 def _verdicts(folder: Path, spec: Mapping, where: str) -> dict[str, str]:
     """The setting's verdicts by statement key, from a statements.csv or a JSON mapping."""
-    source = folder / _text(spec, "source", where)
-    if not source.exists():
-        raise OutputError(f"{where}: its source {str(source)!r} does not exist")
-    if not source.is_file():
-        raise OutputError(f"{where}: its source {str(source)!r} is not a file")
+    source = check_input(folder / _text(spec, "source", where), f"{where}: its source", OutputError, empty_ok=True)
     try:
         text = source.read_text(encoding="utf-8")
     except UnicodeDecodeError:

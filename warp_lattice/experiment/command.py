@@ -44,10 +44,6 @@ def run_command(args) -> int:
     from warp_lattice.experiment.store import ResultsStore
     from warp_lattice.experiment.tasks import ExperimentConfig
 
-    if args.ablations is not None:
-        from warp_lattice.experiment.ablations import load_ablations
-
-        load_ablations(args.ablations)  # a bad folder: one line now, not after the runs
     if args.report_only:
         from warp_lattice.devices import resolve_device
 
@@ -71,6 +67,10 @@ def run_command(args) -> int:
                               seeds=tuple(parse_seeds(args.seeds)), overrides=overrides, device=args.device,
                               truss=not args.no_truss, rigidity=not args.no_rigidity)
     config.parameters()  # bad scene or parameter values: one line now, not on a worker
+    if args.ablations is not None:
+        from warp_lattice.experiment.ablations import load_ablations
+
+        load_ablations(args.ablations)  # a bad folder: one line now, not after the runs
     if not args.scheduler:
         from warp_lattice.devices import resolve_device
 
