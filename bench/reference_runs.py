@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import sys
 import time
 
@@ -36,7 +37,7 @@ RUNS = (
 
 
 OLDER = {"simulation": {"strut_fade": 1.0}}
-"""The older behaviour of the changes since the CUDA file was pinned (``checkpoint.OLDER_BEHAVIOUR``'s values)."""
+"""The older behaviour of the changes since the CUDA file was pinned (``resume_checks.OLDER_BEHAVIOUR``'s values)."""
 
 
 PINNED_COUNTERS = ("breaker", "lower", "raise", "expand", "expand_capped", "refill", "fill_checks", "wait",
@@ -83,13 +84,13 @@ def run_one(scene_name: str, nodes: int, seed: int, limit: int, graph, device: s
 KEYS = ("iterations", "converged", "phase", "springs", "lattice", "counters")
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--json", default="", help="write the rows here")
     ap.add_argument("--check", default="", help="compare with the rows of this file (exit 1 on a difference), "
                     "under its \"set\"")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     from warp_lattice.devices import resolve_device
 
     device = str(resolve_device(args.device))
@@ -111,16 +112,25 @@ def main() -> int:
         print(f"{row['scene']:12} {row['nodes']:>5} {row['seed']:>4} {row['limit']:>6} {str(row['graph']):>5} "
               f"{row['iterations']:>10,} {str(row['converged']):>5} {row['springs']:>7} {row['lattice']:24} "
               f"{row['wall_s']:6.1f}  {check}", flush=True)
-    if args.json:
-        import warp as wp
-
-        with open(args.json, "w") as f:
-            out = {"device": device, "device_name": wp.get_device(device).name, "runs": rows}
-            if overrides:
-                out["set"] = overrides
-            json.dump(out, f, indent=1)
-            f.write("\n")
+        if args.json:  # after every row: a run cut short by a time limit still leaves the rows it made
+            _write(args.json, device, rows, overrides, partial=len(rows) < len(RUNS))
     return 1 if differ else 0
+
+
+def _write(path: str, device: str, rows: list[dict], overrides, partial: bool) -> None:
+    """The pin file (``"partial": true`` while rows are missing: not one to pin a device with)."""
+    import warp as wp
+
+    out = {"device": device, "device_name": wp.get_device(device).name, "runs": rows}
+    if partial:
+        out["partial"] = True
+    if overrides:
+        out["set"] = overrides
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        json.dump(out, f, indent=1)
+        f.write("\n")
+    os.replace(tmp, path)
 
 
 if __name__ == "__main__":

@@ -63,7 +63,10 @@ def test_big_runs_quotes_the_size_model():
     (node_c, strut_c), (node_a, strut_a) = usd_size.PER_SAMPLE[".usdc"], usd_size.PER_SAMPLE[".usda"]
     assert f"{node_c} bytes a node and {strut_c} a strut in `.usdc`" in big
     assert f"({node_a} and {strut_a} in\n  `.usda`" in big
-    assert f"{usd_size.RUN_LENGTH_FACTOR} times the pad's travel" in big
+    f = usd_size.RUN_LENGTH_FACTOR
+    assert f"{f['thesis']} times the pad's travel at the thesis pace" in big
+    assert f"spacing pace {f['spacing']:g} (N / 100)^{usd_size.SPACING_GROWTH:g} times" in big
+    assert f"and {f['spacing_still']:g} times with\n  the still test" in big
     assert "1 GB" in big and "--states-only" in big and "--usd-budget" in big
 
 

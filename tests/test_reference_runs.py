@@ -31,6 +31,27 @@ BENCH = _bench()
 
 def test_the_pinned_runs_are_the_bench_scripts_runs():
     assert [(r["scene"], r["nodes"], r["seed"], r["limit"], r["graph"]) for r in PINNED] == list(BENCH.RUNS)
+    for name in ("reference_runs_cpu.json", "reference_runs_cuda.json", "reference_runs_cpu_older.json"):
+        assert not json.loads((HERE / name).read_text()).get("partial"), f"{name} was cut short: pin it again"
+
+
+def test_the_bench_script_writes_its_rows_as_it_goes(tmp_path, monkeypatch):
+    """A pin file cut short by a time limit keeps the rows made and says it is partial."""
+    rows = iter([{"scene": "cube", "nodes": 8, "seed": 1, "limit": 0, "graph": None, "iterations": 1,
+                  "converged": True, "springs": 12, "lattice": "x", "wall_s": 0.1}])
+
+    def one(*args):
+        try:
+            return next(rows)
+        except StopIteration:
+            raise KeyboardInterrupt from None  # the time limit
+
+    monkeypatch.setattr(BENCH, "run_one", one)
+    out = tmp_path / "pins.json"
+    with pytest.raises(KeyboardInterrupt):
+        BENCH.main(["--device", "cpu", "--json", str(out)])
+    pins = json.loads(out.read_text())
+    assert pins["partial"] is True and [r["scene"] for r in pins["runs"]] == ["cube"]
 
 
 def _id(r: dict) -> str:

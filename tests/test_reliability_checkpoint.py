@@ -15,12 +15,12 @@ from warp_lattice import load_scene, simulate
 from warp_lattice.cli import main
 from warp_lattice.engine.checkpoint import (
     capture_controller,
-    check_resumable,
     read_checkpoint,
     restore_controller,
     write_checkpoint,
 )
 from warp_lattice.engine.draws import stream_key
+from warp_lattice.engine.resume_checks import check_resumable
 from warp_lattice.engine.simulate import CheckpointPolicy
 from warp_lattice.errors import CheckpointError
 from warp_lattice.record.usd import UsdRecorder
@@ -264,6 +264,14 @@ def test_resumed_usd_continues_the_file(tmp_path, uninterrupted):
     assert times == [float(k) for k in range(len(times))] and stage.GetEndTimeCode() == times[-1]
     points = np.array(stage.GetPrimAtPath("/Lattice/Nodes").GetAttribute("points").Get(times[-1]))
     assert np.array_equal(points, resumed.final.lattice.positions.astype(np.float32))
+    fresh = tmp_path / "b.usda"  # every attribute declared as the uninterrupted run's file declares it
+    simulate(cube(), "cpu", [UsdRecorder(fresh)])
+    whole = Usd.Stage.Open(str(fresh))
+    for prim in whole.Traverse():
+        for attr in prim.GetAttributes():
+            again = stage.GetPrimAtPath(prim.GetPath()).GetAttribute(attr.GetName())
+            assert again and again.IsCustom() == attr.IsCustom(), attr.GetPath()
+            assert again.GetVariability() == attr.GetVariability(), attr.GetPath()
 
 
 def test_resume_does_not_sample_initial_positions(tmp_path, monkeypatch):

@@ -64,6 +64,21 @@ def test_expected_iterations_from_the_pad_travel():
     assert expected_iterations(cube.replace(compression={"count": 0})) == 10_000  # growth and rest only
 
 
+@pytest.mark.parametrize("nodes, still, seen", [
+    (100, 0.0, 11_146), (1000, 0.0, 34_222), (3000, 0.0, 73_934), (8000, 0.0, 108_243), (100_000, 0.0, 285_208),
+    (1000, 0.1, 23_714), (3000, 0.1, 40_359), (8000, 0.1, 46_494)])
+def test_the_spacing_paces_plan_is_near_its_runs(nodes, still, seen):
+    """The spacing pace's pad is 10 times faster above 1,000 nodes, its waits are not: the plan keeps within
+    -25 %/+50 % of the complete runs measured (cube, seed 1: ``bench/NOTES.md``; 1e5 on an H200), where 1.4 times the
+    travel fell 5-15 times short."""
+    scene = load_scene("cube").replace(simulation={"nodes": nodes, "max_iterations": 10**7},
+                                       controller={"pace": "spacing", "still_fraction": still})
+    assert pad_travel_iterations(scene) == pytest.approx(300 * nodes ** (1 / 3), rel=0.02)
+    assert 0.75 * seen <= expected_iterations(scene) <= 1.5 * seen
+    thesis = scene.replace(controller={"pace": "thesis"})
+    assert expected_iterations(thesis) == int(1.4 * pad_travel_iterations(thesis))
+
+
 @pytest.mark.parametrize("nodes", [100, 20_000, 10**6, 10**7])
 def test_the_default_plan_stays_within_1_gb_at_any_n(nodes):
     plan = plan_usd(load_scene("cube").replace(simulation={"nodes": nodes}), ".usdc")

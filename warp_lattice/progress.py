@@ -176,9 +176,13 @@ def summary_rows(report: dict) -> list[tuple[str, str]]:
                          f"avg valence {s['average_valence']:.3f}  deviation {s['mean_abs_deviation_pct']:.2f}%"))
             f = s.get("fill")
             if f and f.get("available"):
-                rows.append(("", f"fill: coverage {f['coverage']:.3f}  void {f['void']:.2f} s  top gap "
-                                 f"{round(f['top_gap'], 2) + 0.0:.2f} s  struts outside {f.get('struts_outside', 0)} "
+                rows.append(("", f"fill: coverage {f['coverage']:.3f}  void {f['void']:.3f} s  top gap "
+                                 f"{round(f['top_gap'], 3) + 0.0:.3f} s  struts outside {f.get('struts_outside', 0)} "
                                  f"(up to {f.get('strut_exit', 0.0):.3f} s)"))
+    kept = report.get("kept")
+    if kept:
+        rows.append(("final lattice", f"the lattice {kept['state'].replace('_', ' ')} (the one after the "
+                                      f"compressions fails: {'; '.join(kept['why'])}; fill.keep_before)"))
     b = report.get("bracing")
     if b:
         rows.append(("rigidity", bracing_line(b)))

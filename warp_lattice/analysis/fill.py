@@ -172,9 +172,9 @@ def fill_verdict(fill: dict, params) -> list[str]:
     if fill["coverage"] < params.coverage_min:
         why.append(f"surface coverage {fill['coverage']:.3f} < {params.coverage_min:g}")
     if fill["void"] > params.void_max:
-        why.append(f"interior void {fill['void']:.2f} s > {params.void_max:g} s")
+        why.append(f"interior void {fill['void']:.3f} s > {params.void_max:g} s")
     if fill["top_gap"] > params.top_gap_max:
-        why.append(f"top gap {fill['top_gap']:.2f} s > {params.top_gap_max:g} s")
+        why.append(f"top gap {fill['top_gap']:.3f} s > {params.top_gap_max:g} s")
     if fill.get("nodes_outside"):
         why.append(f"{fill['nodes_outside']} nodes outside the envelope (up to {fill['node_exit']:.3f} s)")
     if fill.get("strut_exit", 0.0) > params.strut_exit_max:

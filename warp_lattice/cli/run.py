@@ -107,7 +107,7 @@ def _run_lattice(args) -> int:
 
     preflight(scene, args.device)  # float32 range and memory, before anything is allocated
     if saved is not None:
-        from warp_lattice.engine.checkpoint import check_resumable
+        from warp_lattice.engine.resume_checks import check_resumable
 
         check_resumable(saved, scene, args.resume)
 

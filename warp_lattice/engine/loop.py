@@ -178,6 +178,9 @@ class _Loop:
                 r.fill[name] = w.fill(k, snaps[k].lattice)
                 for rec in self.recorders[k]:
                     rec.state(name, snaps[k])
+        for k in np.flatnonzero(done).tolist():
+            if k not in bad:
+                self._keep_before(k, snaps)
         for k in np.flatnonzero(sampled).tolist():
             if k not in bad:
                 w.last_sample[k] = snaps[k]
@@ -195,6 +198,22 @@ class _Loop:
         if self.stop.signal_name:  # (a world done at this iteration is whole: it ends as done)
             ending |= set(self._interrupt(self.stop.signal_name))
         return sorted(ending)
+
+    def _keep_before(self, k: int, snaps: dict[int, Snapshot]) -> None:
+        """Failure mode 10 (``fill.keep_before``): world k, done at this iteration, ends with its lattice before the
+        compressions where the lattice after them fails a ``[fill]`` threshold and the one before passes every one;
+        its last sample (``snaps[k]``) becomes that lattice at this iteration (the after state stays as measured)."""
+        w = self.w
+        r, p = w.results[k], w.scenes[k].params.fill
+        before, now = r.states.get("before_compression"), snaps[k]
+        if not (p.gate and p.keep_before) or before is None or "after_compression" not in r.states:
+            return
+        why = fill_verdict(r.fill["after_compression"], p)
+        if not why or fill_verdict(r.fill["before_compression"], p):
+            return
+        r.kept = {"state": "before_compression", "why": why}
+        snaps[k] = replace(before, iteration=now.iteration, phase=now.phase, pad_height=now.pad_height,
+                           inset=now.inset, kept_state="before_compression")
 
     def _interrupt(self, name: str) -> list[int]:
         """Every running world not done (nor failed) ends as interrupted by ``name``, checked once more where its
@@ -242,7 +261,9 @@ class _Loop:
         r.iterations = int(w.iterations[k])
         r.converged = ctrl.done and fault is None
         if last is not None and fault is None:
-            r.fill["final"] = w.fill(k, last.lattice)
+            # the final lattice is mostly a state already measured (after_compression, or the one rule 10 kept)
+            same = next((name for name, s in r.states.items() if s.lattice is last.lattice and name in r.fill), None)
+            r.fill["final"] = dict(r.fill[same]) if same else w.fill(k, last.lattice)
             r.unfilled = fill_verdict(r.fill["final"], scene.params.fill) if ctrl.done else []
             r.converged = r.converged and not (scene.params.fill.gate and r.unfilled)
         r.phase, r.compressions = ctrl.phase.value, ctrl.compressions

@@ -61,10 +61,16 @@ class Snapshot:
     max_speed: float
     inset: float = 0.0
     """How far the envelope was contracted (compression mode "contract"), scene units."""
+    kept_state: str = ""
+    """The state this lattice is, where the run ended with an earlier one (failure mode 10: "before_compression";
+    then ``l0`` and ``max_speed`` are that state's; the log row's ``kept``); empty otherwise."""
 
     def measurements(self) -> dict:
-        return {"iteration": self.iteration, "phase": self.phase, "l0": self.l0, "pad_height": self.pad_height,
-                "inset": self.inset, "max_speed": self.max_speed, **basic_measurements(self.lattice)}
+        m = {"iteration": self.iteration, "phase": self.phase, "l0": self.l0, "pad_height": self.pad_height,
+             "inset": self.inset, "max_speed": self.max_speed, **basic_measurements(self.lattice)}
+        if self.kept_state:
+            m["kept"] = self.kept_state
+        return m
 
 
 @dataclass
@@ -116,6 +122,9 @@ class Result:
     """How the lattice was compressed (the pad or the contracting envelope, and why)."""
     unfilled: list[str] = field(default_factory=list)
     """Why the final lattice fails the ``[fill]`` thresholds (then, with ``fill.gate``, ``converged`` is False)."""
+    kept: dict | None = None
+    """Failure mode 10 (``fill.keep_before``): ``{"state": "before_compression", "why": [...]}`` where the run ends
+    with the lattice before the compressions, ``why`` the thresholds the lattice after them fails; None otherwise."""
     run_id: str = ""
     """This run's identity (kept by a resume): in its checkpoints, its USD's metadata and its report."""
     write_failures: dict[str, dict] = field(default_factory=dict)

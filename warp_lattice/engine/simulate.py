@@ -24,6 +24,7 @@ from warp_lattice.engine.result import (  # noqa: F401  (the run's types, import
     Result,
     Snapshot,
 )
+from warp_lattice.engine.resume_checks import check_resumable
 from warp_lattice.engine.worlds import Worlds, checked
 from warp_lattice.errors import InvariantError
 from warp_lattice.scene.registry import Scene
@@ -92,5 +93,5 @@ def _load_resume(resume, scene: Scene) -> ck.Checkpoint | None:
     if resume is None:
         return None
     saved = resume if isinstance(resume, ck.Checkpoint) else ck.read_checkpoint(resume)
-    ck.check_resumable(saved, scene, "" if isinstance(resume, ck.Checkpoint) else resume)
+    check_resumable(saved, scene, "" if isinstance(resume, ck.Checkpoint) else resume)
     return saved

@@ -19,6 +19,7 @@ from warp_lattice.engine.invariants import InvariantChecker
 from warp_lattice.engine.iteration import IterationStats, StepConstants, sample_inside
 from warp_lattice.engine.resident import ResidentLoop
 from warp_lattice.engine.result import Result, Snapshot
+from warp_lattice.engine.resume_checks import check_shapes
 from warp_lattice.engine.state import LatticeState
 from warp_lattice.engine.stepper import Stepper, WorldSpec
 from warp_lattice.errors import ParamError
@@ -112,7 +113,7 @@ class Worlds:
         if b == 1:  # one run's state is built here, so that a checkpoint's arrays replace it before any launch
             state = LatticeState(specs[0].positions, device, edge_capacity=capacity)
             if saved is not None:
-                ck.check_shapes(saved, state)  # before any saved array reaches a kernel
+                check_shapes(saved, state)  # before any saved array reaches a kernel
                 ck.restore_state(state, saved.state_arrays, saved.state_plain)
         self.stepper = Stepper(specs, device, capacity, verlet_skin=sims[0].verlet_skin,
                                reorder_every=sims[0].reorder_every, graph=graph, state=state)

@@ -44,15 +44,20 @@ def _fill_lines(recs) -> list[str]:
                  f.get("available")]
         if not fills:
             continue
-        ok = sum(1 for r in recs if r.get("converged") and not r.get("unfilled")) \
-            if state == "after_compression" else None
+        tail = "."
+        if state == "after_compression":
+            passed = [r for r in recs if r.get("converged") and not r.get("unfilled")]
+            kept = sum(1 for r in passed if r.get("kept"))
+            tail = (f"; {len(passed)} of {len(recs)} runs converged with a final lattice that passes the [fill] "
+                    "thresholds" + (f", {kept} of them with {'its' if kept == 1 else 'their'} before-compression "
+                                    "lattice (the lattice after the compressions failed them: fill.keep_before)"
+                                    if kept else "") + ".")
         lines.append(
             f"- Fill of the {state.replace('_', ' ')} states ({len(fills)}; s = the mean strut length): coverage "
-            f"{min(f['coverage'] for f in fills):.3f} at least, interior void {max(f['void'] for f in fills):.2f} s "
-            f"at most, top gap {max(f['top_gap'] for f in fills):.2f} s at most, "
+            f"{min(f['coverage'] for f in fills):.3f} at least, interior void {max(f['void'] for f in fills):.3f} s "
+            f"at most, top gap {max(f['top_gap'] for f in fills):.3f} s at most, "
             f"{sum(f['nodes_outside'] for f in fills)} nodes and {sum(f['struts_outside'] for f in fills)} struts "
-            "outside" + (f"; {ok} of {len(recs)} runs converged with a final lattice that passes the [fill] "
-                         "thresholds." if ok is not None else "."))
+            "outside" + tail)
     return lines
 
 

@@ -49,6 +49,7 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
         "states": states,
         "final": ({**result.final.measurements(), "fill": result.fill.get("final")} if result.final else None),
         "unfilled": result.unfilled,
+        "kept": result.kept,
         "bracing": result.bracing,
         "log": result.log,
     }

@@ -93,6 +93,8 @@ class UsdRecorder(Recorder):
         """The iteration of the last sample in the file on disk (None: nothing saved yet)."""
         self.complete = False
         """The file on disk is the whole run in one layer (the end was written)."""
+        self.kept_state = ""
+        """Failure mode 10: the state the final lattice is ("before_compression"), written to the layer's data."""
         self._iterations: list[int] = []
         self._chunks: list[tuple[str, int, int]] = []
         self._flushed = 0
@@ -203,6 +205,7 @@ class UsdRecorder(Recorder):
         self._save()
 
     def end(self, result: Result) -> None:
+        self.kept_state = (result.kept or {}).get("state", "")
         if self.pending is not None:  # the final lattice, skipped by the stride, the budget or --states-only
             self._write_sample(self.pending)
         if not self._save(final=True) and self.saved_iteration is None:  # no file lists the clips: they go
@@ -221,6 +224,8 @@ class UsdRecorder(Recorder):
         data.update({"warp_lattice:run_id": self.run_id, "warp_lattice:complete": complete,
                      "warp_lattice:samples": self.frame,
                      "warp_lattice:saved_iteration": self._iterations[-1] if self._iterations else -1})
+        if self.kept_state:  # the last time sample is the lattice before the compressions (failure mode 10)
+            data["warp_lattice:kept"] = self.kept_state
         if self.resumed_from:
             from pxr import Vt
 

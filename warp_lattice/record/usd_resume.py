@@ -102,7 +102,8 @@ class AppendingUsdRecorder(UsdRecorder):
                         continue
                     target = dst.GetAttributeAtPath(target_prim.path.AppendProperty(attr.name))
                     if not target:
-                        target = Sdf.AttributeSpec(target_prim, attr.name, attr.typeName)
+                        target = Sdf.AttributeSpec(target_prim, attr.name, attr.typeName, attr.variability,
+                                                   declaresCustom=attr.custom)  # as declared: custom stays custom
                     for t in times:
                         dst.SetTimeSample(target.path, renumber[t], layer.QueryTimeSample(attr.path, t))
         self._iterations = [iteration_at[t] for t in keep]

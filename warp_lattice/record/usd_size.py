@@ -9,7 +9,14 @@ node pair. Measured with :class:`~warp_lattice.record.usd.LatticeStage` (``bench
     .usda (text):           38.5 B a node + 111.4 B a strut  (about 2.5 times more)
 
 The run's length is estimated from the pad's travel (``count`` compressions, down and up, ``pad_step`` a
-iteration): complete runs took 1.2 to 2.3 times that (1.5 at 1,000 nodes), so the plan takes 1.6 times. The
+iteration), times :func:`run_length_factor`. At the thesis pace complete runs took 1.2 to 2.3 times the travel (1.5
+at 1,000 nodes): the plan takes 1.4. The spacing pace's pad is 10 times faster above 1,000 nodes, its waits for
+equilibrium are not (cube, seed 1, iterations against the travel): with the thesis's still test 100 nodes 9,358-11,146
+against 1,392 (6.7-8.0 times), 1,000 nodes 34,222 against 3,000 (11.4), 3,000 nodes 73,934 against 4,327 (17.1),
+8,000 nodes 108,243 against 6,000 (18.0), 100,000 nodes 285,208 against 13,925 (20.5, on an H200): the plan takes
+8 (N / 100)^0.15; with ``still_fraction`` 0.1, 1,000 nodes 23,714 (7.9), 3,000 nodes 40,359 (9.3), 8,000 nodes
+46,494 (7.7): the plan takes 8.5 (measured at 1,000-8,000 nodes only; the thesis pace with the still test is taken
+as the thesis pace, unmeasured). The
 default budget (:data:`DEFAULT_BUDGET`, 1 GB) thins the samples (every k-th kept) so that the expected file
 stays at 80 % of it, and the recorder stops the timeline if the real run outgrows it (the states and the last
 sample are always written); an explicit ``--every`` or ``--frames`` is taken as asked (with a warning above the
@@ -27,8 +34,10 @@ PER_SAMPLE = {".usdc": (12.3, 44.3), ".usd": (12.3, 44.3), ".usda": (38.5, 111.4
 """Bytes a sample costs: (per node, per strut), by file suffix (``.usd`` is written binary)."""
 SAMPLE_OVERHEAD = 600
 """Bytes a sample costs beyond its arrays (its time codes, extents and the per-sample attributes of /Lattice)."""
-RUN_LENGTH_FACTOR = 1.4
-"""Expected iterations of a complete run, as a multiple of the pad's travel."""
+RUN_LENGTH_FACTOR = {"thesis": 1.4, "spacing": 8.0, "spacing_still": 8.5}
+"""Expected iterations of a complete run, as a multiple of the pad's travel: the thesis pace; the spacing pace at 100
+nodes (growing as (N / 100)^SPACING_GROWTH above); the spacing pace with the still test (``still_fraction`` > 0)."""
+SPACING_GROWTH = 0.15
 PLAN_SHARE = 0.8
 """The share of the budget the planned samples aim at (the run may be longer than expected)."""
 
@@ -65,10 +74,20 @@ def pad_travel_iterations(scene) -> int:
     return round(p.compression.count * 2 * travel / scale.pad_step) if scale.pad_step > 0 else 0
 
 
+def run_length_factor(scene) -> float:
+    """How many times the pad's travel a complete run of ``scene`` is expected to take (:data:`RUN_LENGTH_FACTOR`)."""
+    c = scene.params.controller
+    if c.pace == "thesis":
+        return RUN_LENGTH_FACTOR["thesis"]
+    if c.still_fraction > 0:
+        return RUN_LENGTH_FACTOR["spacing_still"]
+    return RUN_LENGTH_FACTOR["spacing"] * max(1.0, scene.params.simulation.nodes / 100) ** SPACING_GROWTH
+
+
 def expected_iterations(scene) -> int:
     """The iterations a complete run of ``scene`` is expected to take (at most ``max_iterations``)."""
     travel = pad_travel_iterations(scene)
-    expected = int(RUN_LENGTH_FACTOR * travel) if travel else 10_000  # no compression: growth and rest only
+    expected = int(run_length_factor(scene) * travel) if travel else 10_000  # no compression: growth and rest only
     return max(1, min(expected, scene.params.simulation.max_iterations))
 
 
