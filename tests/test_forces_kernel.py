@@ -158,7 +158,8 @@ def test_stepper_uses_k_from_previous_mean_valence(device, mean_valence, k):
     st._predict()
     st.ensure_list()
     wp.launch(forces.gather, 40, inputs=[state.t, state.candidates, state.candidate_count, st.start_dev, st.active,
-                                         st.wf, st.force_scale, state.v, state.valence, 0, state.cut], device=device)
+                                         st.wf, st.geometry.force_scale, state.v, state.valence, 0, state.cut],
+              device=device)
     pairs = st.springs_of_one()
     assert len(pairs) > 40
     want = reference(pts.astype(np.float32), pairs, l0, C_D * l0, k, RATIO * k)

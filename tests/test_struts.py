@@ -208,7 +208,7 @@ def test_lists_of_any_skin_make_the_same_struts_in_a_concave_envelope(device):
     steppers = [Stepper.one(LatticeState(pts, device, 8 * n), env,
                             StepConstants(1.15, 0.025, 0.95, 1.0, 2.0, spacing), verlet_skin=skin, reorder_every=0)
                 for skin in (0.25, 0.0)]
-    assert steppers[0].strut_tests
+    assert steppers[0].geometry.strut_tests
     lead = steppers[0]
     l0, mv = 1.05 * spacing, 0.0
     cut_total = 0

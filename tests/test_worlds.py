@@ -101,7 +101,7 @@ def test_gather_force_sum_does_not_depend_on_candidate_order(device):
 
     def gather():
         wp.launch(forces.gather, n, inputs=[s.t, s.candidates, s.candidate_count, st.start_dev, st.active, st.wf,
-                                            st.force_scale, s.v, s.valence, 0, s.cut], device=device)
+                                            st.geometry.force_scale, s.v, s.valence, 0, s.cut], device=device)
 
     v0 = s.v.numpy().copy()
     gather()

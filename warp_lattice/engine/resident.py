@@ -31,7 +31,7 @@ class ResidentLoop:
         st, d, b = stepper, stepper.device, stepper.b
         rc = np.zeros((b, kr.RC_COLUMNS))
         rc[:, kr.RC_C_D], rc[:, kr.RC_RATIO], rc[:, kr.RC_MIN_MV] = st.c_D, st.ratio, st.min_mean_valence
-        rc[:, kr.RC_DAMPING], rc[:, kr.RC_STRUT], rc[:, kr.RC_LOOK] = st.damping, st.strut_ratio, st.look_ahead
+        rc[:, kr.RC_DAMPING], rc[:, kr.RC_STRUT], rc[:, kr.RC_LOOK] = st.damping, st.geometry.strut_ratio, st.look_ahead
         rc[:, kr.RC_CONTRACT], rc[:, kr.RC_CEILING], rc[:, kr.RC_REST] = contract, ceiling, rest
         rc[:, kr.RC_NODES] = np.diff(st.start)
         rc[:, kr.RC_STRUT_FADE] = st.strut_fade

@@ -20,16 +20,14 @@ from collections.abc import Sequence
 import numpy as np
 import warp as wp
 
+from warp_lattice.engine.geometry import WorldGeometry
 from warp_lattice.engine.iteration import (
     BOUNDARY_ROUNDS,
     FEATURE_EPS,
     REDUCE_THREADS,
     IterationStats,
     StepConstants,
-    concave_reach,
-    force_scale,
     queue_by_default,
-    strut_test,
 )
 from warp_lattice.engine.neighbours import CandidateLists
 from warp_lattice.engine.state import MOTION_SLOTS, LatticeState
@@ -66,9 +64,6 @@ class Stepper:
             raise ParamError("a batch needs at least one world")
         if verlet_skin < 0:
             raise ParamError("simulation.verlet_skin must be >= 0")
-        shared = {(s.constants.winding_accuracy, s.constants.sign_mode) for s in specs}
-        if len(shared) > 1:
-            raise ParamError("the worlds of a batch must share simulation.winding_accuracy and simulation.sign_mode")
         self.specs = list(specs)
         self.b = b = len(specs)
         self.device = d = wp.get_device(device)
@@ -97,36 +92,14 @@ class Stepper:
         self.rest_speed = wp.array(np.array([k.rest_speed for k in c], np.float32), dtype=wp.float32, device=d)
         """(B,) float32: the speed counted as moving for the still test (``WS_MOVING``; 0: not counted)."""
         self.bands = [(int(s.valence_band[0]), int(s.valence_band[1])) for s in specs]
-        tests = [strut_test(s.constants, s.envelope, d) for s in specs]
-        self.strut_ratio = np.array([ratio for ratio, _ in tests])
-        """Per world, the strut test's tolerance per unit of l0 (-1: no test, a convex envelope)."""
-        self._concaves = [mesh for _, mesh in tests]  # kept alive: the ids below point into them
-        self.concaves = wp.array(np.array([0 if m is None else m.id for m in self._concaves], dtype=np.uint64),
-                                 dtype=wp.uint64, device=d)
-        self.concave_max = wp.array(np.array([concave_reach(s.constants) if m is not None else -1.0
-                                              for s, m in zip(specs, self._concaves, strict=True)], np.float32),
-                                    dtype=wp.float32, device=d)
-        self.strut_tests = any(m is not None for m in self._concaves)
-        if self.strut_tests and not st.needs_cut:
+        self.geometry = g = WorldGeometry.of(specs, d)
+        """The worlds' envelopes as the kernels read them (:class:`~warp_lattice.engine.geometry.WorldGeometry`)."""
+        if g.strut_tests and not st.needs_cut:
             st.needs_cut = True
             if st.candidate_slots:
                 st.grow_candidates(st.candidate_slots)
-        self.winding_accuracy, self.sign_mode = c[0].winding_accuracy, c[0].sign_mode
-        meshes: dict[int, wp.Mesh] = {}
-        for s in specs:
-            meshes.setdefault(id(s.envelope), s.envelope.warp_mesh(d))
-        self._meshes = meshes
-        self.meshes = wp.array(np.array([meshes[id(s.envelope)].id for s in specs], dtype=np.uint64),
-                               dtype=wp.uint64, device=d)
-        bounds = np.array([np.concatenate(s.envelope.bounds) for s in specs], dtype=np.float64)
-        diag = np.linalg.norm(bounds[:, 3:] - bounds[:, :3], axis=1)
-        self.max_dist = wp.array((4.0 * diag + 1.0).astype(np.float32), dtype=wp.float32, device=d)
-        self.pad_tolerance = wp.array((1e-6 * diag).astype(np.float32), dtype=wp.float32, device=d)
-        self.force_scale = wp.array(np.array([force_scale(s.envelope) for s in specs]), dtype=wp.float64, device=d)
         self.band = wp.array(np.array(self.bands, dtype=np.int32), dtype=wp.int32, device=d)
-        self.origin, hi = bounds[:, :3].min(axis=0), bounds[:, 3:].max(axis=0)
-        self.extent = hi - self.origin
-        self.lists = CandidateLists(st, self.start_dev, self.world, self.spacing, self.origin, self.extent,
+        self.lists = CandidateLists(st, self.start_dev, self.world, self.spacing, g.origin, g.extent,
                                     verlet_skin, reorder_every)
         """The worlds' Verlet candidate lists (:mod:`warp_lattice.engine.neighbours`)."""
         self.boundary_queue = bool(queue_by_default(d, st.n) if boundary_queue is None else boundary_queue)
@@ -190,10 +163,11 @@ class Stepper:
         h[:, rows.WF_KA] = self.ratio * k
         h[:, rows.WF_PAD] = pad
         h[:, rows.WF_DAMPING] = self.damping
-        h[:, rows.WF_STRUT] = np.where(self.strut_ratio >= 0, self.strut_ratio * l0, -1.0)
+        ratio = self.geometry.strut_ratio
+        h[:, rows.WF_STRUT] = np.where(ratio >= 0, ratio * l0, -1.0)
         h[:, rows.WF_INSET] = inset
         h[:, rows.WF_LOOK_AHEAD] = self.look_ahead
-        h[:, rows.WF_STRUT_FADE] = np.where(self.strut_ratio >= 0, self.strut_ratio * self.strut_fade * l0, -1.0)
+        h[:, rows.WF_STRUT_FADE] = np.where(ratio >= 0, ratio * self.strut_fade * l0, -1.0)
         self.threshold = threshold
 
     def finish(self, w: int) -> None:
@@ -231,10 +205,10 @@ class Stepper:
 
     def predict_kernels(self) -> None:
         """The strut test's bounds (from the last t), then the temporary positions and each world's drift."""
-        s, d = self.state, self.device
-        if self.strut_tests:  # the strut test's bounds, from the last t (before it is overwritten)
-            wp.launch(struts.strut_reach, s.n, inputs=[self.concaves, s.x, s.v, s.t, s.clearance, self.start_dev,
-                                                          self.active, self.wf, self.concave_max, s.reach,
+        s, d, g = self.state, self.device, self.geometry
+        if g.strut_tests:  # the strut test's bounds, from the last t (before it is overwritten)
+            wp.launch(struts.strut_reach, s.n, inputs=[g.concaves, s.x, s.v, s.t, s.clearance, self.start_dev,
+                                                          self.active, self.wf, g.concave_max, s.reach,
                                                           s.concave_reach, s.speed], device=d)
         wp.launch(integrate.predict, s.n, inputs=[s.x, s.v, self.start_dev, self.active, self.wf, s.t_build, s.t,
                                                   self.slots, self.partial], device=d)
@@ -252,29 +226,29 @@ class Stepper:
 
     def forces_kernels(self) -> None:
         """Springs and forces, boundary, move, and the reductions into ``stats`` (on the device)."""
-        s, d = self.state, self.device
+        s, d, g = self.state, self.device, self.geometry
         up = wp.vec3(0.0, 0.0, 1.0)
         wp.copy(self.stats, self._stats_init)
-        if self.strut_tests:
+        if g.strut_tests:
             wp.launch(struts.strut_flags, s.n,
-                      inputs=[self.meshes, s.t, s.candidates, s.candidate_count, self.start_dev, self.active, self.wf,
-                              s.reach, s.concave_reach, s.speed, self.concave_max, self.max_dist, FEATURE_EPS,
-                              self.winding_accuracy, self.sign_mode, s.cut], device=d)
+                      inputs=[g.meshes, s.t, s.candidates, s.candidate_count, self.start_dev, self.active, self.wf,
+                              s.reach, s.concave_reach, s.speed, g.concave_max, g.max_dist, FEATURE_EPS,
+                              g.winding_accuracy, g.sign_mode, s.cut], device=d)
         wp.launch(forces.gather, s.n,
                   inputs=[s.t, s.candidates, s.candidate_count, self.start_dev, self.active, self.wf,
-                          self.force_scale, s.v, s.valence, int(self.strut_tests), s.cut], device=d)
+                          g.force_scale, s.v, s.valence, int(g.strut_tests), s.cut], device=d)
         if self.boundary_queue:
             self._queued.zero_()
             wp.launch(boundary.respond_or_queue, s.n, inputs=[s.x, s.v, s.clearance, self.start_dev, self.active,
                                                                self.wf, up, self._queue, self._queued], device=d)
             wp.launch(boundary.respond_to_queued, s.n,
-                      inputs=[self.meshes, s.x, s.v, s.clearance, self.start_dev, self.wf, self.max_dist,
-                              self.pad_tolerance, up, FEATURE_EPS, self.winding_accuracy, self.sign_mode,
+                      inputs=[g.meshes, s.x, s.v, s.clearance, self.start_dev, self.wf, g.max_dist,
+                              g.pad_tolerance, up, FEATURE_EPS, g.winding_accuracy, g.sign_mode,
                               BOUNDARY_ROUNDS, self._queue, self._queued], device=d)
         else:
             wp.launch(boundary.respond_to_boundary, s.n,
-                      inputs=[self.meshes, s.x, s.v, s.clearance, self.start_dev, self.active, self.wf, self.max_dist,
-                              self.pad_tolerance, up, FEATURE_EPS, self.winding_accuracy, self.sign_mode,
+                      inputs=[g.meshes, s.x, s.v, s.clearance, self.start_dev, self.active, self.wf, g.max_dist,
+                              g.pad_tolerance, up, FEATURE_EPS, g.winding_accuracy, g.sign_mode,
                               BOUNDARY_ROUNDS], device=d)
         wp.launch(integrate.move_and_damp, s.n, inputs=[s.x, s.v, self.start_dev, self.active, self.wf,
                                                         self.rest_speed, self.slots, self.partial], device=d)
@@ -360,7 +334,7 @@ class Stepper:
         threshold = float(self.c_D[0]) * l0
         k = 1.0 / max(mean_valence, float(self.min_mean_valence[0]))
         damping = float(self.damping[0])
-        ratio = float(self.strut_ratio[0])
+        ratio = float(self.geometry.strut_ratio[0])
         strut = ratio * l0 if ratio >= 0 else -1.0
         fade = ratio * float(self.strut_fade[0]) * l0 if ratio >= 0 else -1.0
         self._wf_view[0] = (l0, threshold, k, float(self.ratio[0]) * k, pad, damping, strut, inset,
@@ -411,7 +385,7 @@ class Stepper:
             self._edge_count.zero_()
             wp.launch(springs.springs_from_candidates, s.n,
                       inputs=[s.t, s.candidates, s.candidate_count, self.start_dev, self.active, self.wf, s.edges,
-                              self._edge_count, int(self.strut_tests), s.cut],
+                              self._edge_count, int(self.geometry.strut_tests), s.cut],
                       device=self.device)
             count = int(self._edge_count.numpy()[0])
             if count <= s.edge_capacity:
