@@ -20,8 +20,9 @@ Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: 
   units per iteration;
 - ``ci`` int64 (B, CI_COLUMNS): outlier allowance, compressions asked, jam window, minimum flips, refill stall
   (iterations), the switches (expansion off during the pad, lock after lowering, jam judged while the pad
-  travels, refill, fill probe), the let-be level, the still test's allowance (-1: the largest speed's test) and the
-  switch of a settled refill going on past the band;
+  travels, refill, fill probe), the let-be level, the still test's allowance (-1: the largest speed's test), the
+  switch of a settled refill going on past the band and the still allowance of the holds and the relaxes before the
+  last;
 - ``key`` uint64 (B,): the draws' key;
 - ``sf`` float64 (B, SF_COLUMNS): l0, pad height, l0 before compression, refill target, relax peak, l0 at the jam
   window's start, the highest l0 of the phase's run of lowering over the pressed height (-1: none), the l0 of the
@@ -35,6 +36,7 @@ Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: 
 
 import warp as wp
 
+from .draws import draw
 from .rows import WS_ABOVE, WS_BELOW, WS_MOVING, WS_SPEED
 
 wp.set_module_options({"fuse_fp": False})
@@ -59,8 +61,8 @@ CF_STEP, CF_V_EPS, CF_PAD_STEP, CF_PAD_TOP, CF_PAD_BOTTOM, CF_RELAX_CAP, CF_NET_
 CF_COLUMNS = 16
 
 CI_ALLOW, CI_COUNT, CI_WINDOW, CI_FLIPS, CI_STALL, CI_NO_PAD_EXPAND, CI_LOCK, CI_JAM_TRAVEL, CI_REFILL, \
-    CI_PROBE, CI_LET_BE_LEVEL, CI_STILL, CI_PAST_BAND = (wp.constant(k) for k in range(13))
-CI_COLUMNS = 13
+    CI_PROBE, CI_LET_BE_LEVEL, CI_STILL, CI_PAST_BAND, CI_STILL_BETWEEN = (wp.constant(k) for k in range(14))
+CI_COLUMNS = 14
 
 SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0, SF_LOWER_FROM, SF_GROW_FROM = (
     wp.constant(k) for k in range(8))
@@ -82,21 +84,7 @@ SI_C_GROW_CHECKS = wp.constant(33)
 SI_REFILL_ABOVE, SI_C_PAST_BAND = wp.constant(34), wp.constant(35)
 SI_COLUMNS = 36
 
-GOLDEN = wp.constant(wp.uint64(0x9E3779B97F4A7C15))
-MIX1 = wp.constant(wp.uint64(0xBF58476D1CE4E5B9))
-MIX2 = wp.constant(wp.uint64(0x94D049BB133111EB))
-UNIT = wp.constant(wp.float64(2.0**-53))
 KICK_SEEDS = wp.constant(wp.float64(2**31 - 2))
-
-
-@wp.func
-def draw(key: wp.uint64, counter: wp.int64):
-    """Draw ``counter`` of stream ``key`` in [0, 1) (:func:`warp_lattice.engine.draws.uniform`)."""
-    z = key + wp.uint64(counter + I1) * GOLDEN
-    z = (z ^ (z >> wp.uint64(30))) * MIX1
-    z = (z ^ (z >> wp.uint64(27))) * MIX2
-    z = z ^ (z >> wp.uint64(31))
-    return wp.float64(z >> wp.uint64(11)) * UNIT
 
 
 @wp.func
@@ -145,11 +133,16 @@ def relax_capped(cf: wp.array2d(dtype=wp.float64), sf: wp.array2d(dtype=wp.float
 
 @wp.func
 def moving(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int64), stats: wp.array2d(dtype=wp.int32),
-           w: int):
-    """Whether world w's lattice still moves: more nodes than its still allowance moved at v_eps or faster
-    (``WS_MOVING``), or, without an allowance (-1), its largest move (float32 bits) was v_eps or more."""
-    if ci[w, CI_STILL] >= I0:
-        return wp.int64(stats[w, WS_MOVING]) > ci[w, CI_STILL]
+           si: wp.array2d(dtype=wp.int64), w: int):
+    """Whether world w's lattice still moves: more nodes than its still allowance (the between one in a hold and in
+    a relax before the last) moved at v_eps or faster (``WS_MOVING``), or, without an allowance (-1), its largest
+    move (float32 bits) was v_eps or more."""
+    allow = ci[w, CI_STILL]
+    phase = si[w, SI_PHASE]
+    if phase == PAD_HOLD or (phase == RELAX and si[w, SI_COMPRESSIONS] < ci[w, CI_COUNT]):
+        allow = ci[w, CI_STILL_BETWEEN]
+    if allow >= I0:
+        return wp.int64(stats[w, WS_MOVING]) > allow
     return wp.float64(wp.cast(stats[w, WS_SPEED], wp.float32)) >= cf[w, CF_V_EPS]
 
 
@@ -231,7 +224,7 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
         l0 = wp.min(l0 + step, sf[w, SF_TARGET])
         si[w, SI_C_REFILL] = si[w, SI_C_REFILL] + one
         si[w, SI_W_RAISES] = si[w, SI_W_RAISES] + one
-    elif moving(cf, ci, stats, w):
+    elif moving(cf, ci, stats, si, w):
         pad_lock = (phase == PAD_DOWN or phase == PAD_HOLD or phase == PAD_UP) and (
             ci[w, CI_NO_PAD_EXPAND] != zero)
         if pad_lock or (ci[w, CI_LOCK] != zero and si[w, SI_LOWERED] != zero):

@@ -41,6 +41,7 @@ def make_world(i: int) -> Controller:
         "lower_follow_ratio": [0.0, 1.001][(i // 7) % 2],
         "jam_let_be_level": 8 if i % 4 == 1 else (2 if i % 7 == 5 else 0),
         "still_fraction": [0.0, 0.0, 0.05, 0.2, 1e-4][i % 5],
+        "still_fraction_between": [-1.0, 0.3, 0.0, -1.0, 0.1, 0.45][(i // 2) % 6],
         "grow_refill_cap": [2.0, 0.0, 1.003][(i // 3) % 3],
         "refill_past_band": i % 6 != 1,
     }
@@ -61,10 +62,13 @@ class StatsStream:
 
     def __init__(self, worlds, seed: int, switch: float = 0.015):
         self.rng = np.random.default_rng(seed)
+        self.between_rng = np.random.default_rng(seed + 1_000_003)
         self.v_eps = np.array([c.scale.v_eps for c in worlds])
         self.allow = np.array([c.outlier_allowance for c in worlds])
         self.still = np.array([c.still_allowance for c in worlds])
         """The still test's allowance (-1: the largest speed's test, the moving count ignored)."""
+        self.still_between = np.array([c.still_allowance_between for c in worlds])
+        """...and that of the holds and the relaxes before the last."""
         self.band = [(c.params.valence_min, c.params.valence_max) for c in worlds]
         self.vmin, self.vmax = (np.array(v) for v in zip(*self.band, strict=True))
         self.switch = switch
@@ -96,6 +100,12 @@ class StatsStream:
         moving = np.where(speed >= self.v_eps, still + r.integers(1, 4, b), r.integers(0, still + 1, b))
         moving = np.where(mode == 5, still + (r.random(b) < 0.5), moving)
         moving = np.where(self.still < 0, r.integers(0, 50, b), moving)
+        # now and then at the between allowance (the phase decides which one the rules read), from a stream of its
+        # own: the rest of the stream stays as it was
+        q = self.between_rng
+        near = (self.still_between >= 0) & (self.still_between != self.still) & (q.random(b) < 0.3)
+        between = self.still_between + q.integers(0, 2, b) - (q.random(b) < 0.3)
+        moving = np.where(near, np.maximum(between, 0), moving)
         return min_valence, max_valence, speed, below, above, moving
 
     def scalar(self, arrays) -> list[IterationStats]:

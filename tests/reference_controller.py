@@ -99,9 +99,9 @@ class ReferenceController(Controller):
         return Decision(self.l0, self.pad, rule, sigma, seed, tuple(events))
 
     def _moving(self, s: IterationStats) -> bool:
-        """Whether the lattice still moves: the largest move at v_eps or more, or, with a still allowance, more nodes
-        than it moving that fast."""
-        allow = self.still_allowance
+        """Whether the lattice still moves: the largest move at v_eps or more, or, with a still allowance (this
+        phase's), more nodes than it moving that fast."""
+        allow = self.still_allowance_now(self.phase, self.compressions)
         return s.moving > allow if allow >= 0 else s.max_speed >= self.scale.v_eps
 
     def out_of_band(self, s: IterationStats) -> tuple[bool, bool]:

@@ -197,6 +197,43 @@ def test_the_still_test_counts_the_moving_nodes(device):
     assert world(0.0).update(quiet).rule == "equilibrium" and world(0.001).update(quiet).rule == "expand"
 
 
+@pytest.mark.parametrize("phase, compressions, between, moving, still", [
+    (Phase.PAD_HOLD, 0, 0.01, 200, True),     # a hold: the between allowance (200 of 20,000)
+    (Phase.PAD_HOLD, 0, 0.01, 201, False),
+    (Phase.PAD_HOLD, 0, -1.0, 150, False),    # -1: still_fraction's allowance (20) there too
+    (Phase.RELAX, 1, 0.01, 150, True),        # a relax before the last compression's
+    (Phase.RELAX, 2, 0.01, 150, False),       # the last relax ends "after compression": still_fraction's test
+    (Phase.GROW, 0, 0.01, 150, False),        # the growth ends "before compression": the same
+    (Phase.PAD_HOLD, 0, 0.0, 0, False),       # 0: the largest move (40 > v_eps) decides in the hold
+])
+def test_the_between_still_test_holds_the_holds_and_the_relaxes_before_the_last(device, phase, compressions,
+                                                                                 between, moving, still):
+    """``still_fraction_between``: the holds and the relaxes before the last compression's end at their own still
+    allowance; the growth and the last relax, whose lattices are measured, at ``still_fraction``'s. The device
+    decides as the reference."""
+    scale = Scale(L=1000.0, spacing=100.0, factor=1.0, l0_step=0.125, v_eps=0.25, pad_step=2.0, l0_start=100.0,
+                  nodes=20_000)
+    params = ControllerParams(still_fraction=0.001, still_fraction_between=between, refill=False)
+
+    def world():
+        c = ReferenceController(params, CompressionParams(count=2), scale, pad_top=64.0, pad_bottom=32.0,
+                                key=stream_key(3))
+        c.phase, c.compressions, c.l0_before = phase, compressions, c.l0
+        c.pad = c.pad_bottom if phase is Phase.PAD_HOLD else c.pad_top
+        return c
+
+    ref, mine = world(), world()
+    assert ref.still_allowance == 20
+    assert ref.still_allowance_between == {0.01: 200, -1.0: 20, 0.0: -1}[between]
+    assert ref.rest_speed == scale.v_eps
+    control = DeviceControl([mine], device)
+    s = stats(3, 12, 40.0, 0, 0, (3, 12), moving)
+    d = ref.update(s)
+    arrays = tuple(np.full(1, v) for v in (s.min_valence, s.max_valence, s.max_speed, s.below, s.above, moving))
+    check_same([d], control.update(rows(arrays, device)), 0)
+    assert (d.rule == "equilibrium") == still, d.rule
+
+
 def test_random_streams_cover_every_rule_phase_and_event(device):
     b, iterations = 40, 5000
     ref, mine = warmed_worlds(b, seed=5)

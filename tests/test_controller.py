@@ -68,6 +68,8 @@ def test_the_spacing_pace_ties_every_step_to_the_spacing(nodes):
                                                ("spacing_v_eps", 2.0, "must lie in (0, 1]"),
                                                ("still_fraction", 0.7, "must lie in [0, 0.5)"),
                                                ("still_fraction", -0.1, "must lie in [0, 0.5)"),
+                                               ("still_fraction_between", -0.5, "must be -1 (as still_fraction)"),
+                                               ("still_fraction_between", 0.5, "or lie in [0, 0.5)"),
                                                ("grow_refill_cap", 0.5, "must be 0 (off) or > 1"),
                                                ("grow_refill_cap", 1.0, "must be 0 (off) or > 1")])
 def test_a_bad_pace_is_one_line(field, value, words):

@@ -240,6 +240,10 @@ def test_the_report_names_the_pace():
     assert _pace_line(d["controller"], d["compression"]).endswith(
         "Still: at most floor(0.1 N) nodes moving at the equilibrium speed or faster "
         "(`controller.still_fraction = 0.1`), not the thesis's no node.")
+    d = Params().replace(controller={"pace": "spacing", "still_fraction": 0.1, "still_fraction_between": 0.4}).to_dict()
+    assert _pace_line(d["controller"], d["compression"]).endswith(
+        "not the thesis's no node. In the holds and the relaxes before the last: at most floor(0.4 N) nodes "
+        "(`controller.still_fraction_between = 0.4`).")
 
 
 def test_the_report_says_why_a_braced_run_is_not_rigid():

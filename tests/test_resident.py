@@ -27,10 +27,13 @@ def test_a_resident_run_is_the_run_the_host_drives(device, name, n, iterations):
     assert a.resident_iterations == 0 and b.resident_iterations > 0.5 * b.iterations  # most ran resident
 
 
-def test_the_still_test_runs_resident_alike(device):
-    """``controller.still_fraction``: the resident loop reads the moving nodes' count on the device as the host-driven
-    loop reads it (the same run, converged and filled)."""
-    s = scene("cube", 60, iterations=40000, controller={"pace": "spacing", "still_fraction": 0.1})
+@pytest.mark.parametrize("still", [{"still_fraction": 0.1}, {"still_fraction": 0.1, "still_fraction_between": 0.4},
+                                   {"still_fraction_between": 0.3}])
+def test_the_still_test_runs_resident_alike(device, still):
+    """``controller.still_fraction`` (and ``still_fraction_between``, the holds' and early relaxes' own, counted even
+    where the measured phases take the largest move): the resident loop reads the moving nodes' count on the device
+    as the host-driven loop reads it (the same run, converged and filled)."""
+    s = scene("cube", 60, iterations=40000, controller={"pace": "spacing", **still})
     a = simulate(s, device, handle_signals=False, resident=False)
     b = simulate(s, device, handle_signals=False)
     same_result(a, b)
@@ -94,3 +97,16 @@ def test_the_cli_runs_resident_or_not_alike(tmp_path):
     on, off = reports
     assert on["log"] == off["log"] and on["final"] == off["final"] and on["iterations"] == off["iterations"]
     assert on["resident_iterations"] > 0 and off["resident_iterations"] == 0
+
+
+def test_the_between_still_test_changes_only_what_follows_the_growth(device):
+    """``still_fraction_between`` ends the holds and the relaxes before the last at their own allowance: the growth
+    (measured: "before compression") is the same lattice, the rest of the run is not."""
+    base = {"pace": "spacing", "still_fraction": 0.1}
+    a = simulate(scene("cube", 60, iterations=40000, controller=base), device, handle_signals=False)
+    b = simulate(scene("cube", 60, iterations=40000, controller={**base, "still_fraction_between": 0.4}), device,
+                 handle_signals=False)
+    before_a, before_b = a.states["before_compression"], b.states["before_compression"]
+    assert before_a.iteration == before_b.iteration
+    np.testing.assert_array_equal(before_a.lattice.positions, before_b.lattice.positions)
+    assert a.converged and b.converged and a.iterations != b.iterations

@@ -209,7 +209,24 @@ class Controller:
         return int(f * self.scale.nodes) if f > 0 else -1
 
     @property
+    def still_allowance_between(self) -> int:
+        """:attr:`still_allowance` of the holds and the relaxes before the last (``still_fraction_between``; -1
+        there: the same as the measured phases')."""
+        f = self.params.still_fraction_between
+        if f < 0:
+            return self.still_allowance
+        return int(f * self.scale.nodes) if f > 0 else -1
+
+    def still_allowance_now(self, phase: Phase, compressions: int) -> int:
+        """The still allowance of ``phase`` after ``compressions``: the between one in a hold and in a relax before
+        the last compression's, the measured one elsewhere."""
+        phase = Phase(phase)
+        if phase is Phase.PAD_HOLD or (phase is Phase.RELAX and compressions < self.compression.count):
+            return self.still_allowance_between
+        return self.still_allowance
+
+    @property
     def rest_speed(self) -> float:
-        """The speed the stepper counts nodes at for the still test (``StepConstants.rest_speed``): v_eps where the
-        test counts, 0 (no count) where the largest move decides."""
-        return self.scale.v_eps if self.still_allowance >= 0 else 0.0
+        """The speed the stepper counts nodes at for the still test (``StepConstants.rest_speed``): v_eps where some
+        phase's test counts, 0 (no count) where the largest move decides in every phase."""
+        return self.scale.v_eps if max(self.still_allowance, self.still_allowance_between) >= 0 else 0.0

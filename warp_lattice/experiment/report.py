@@ -138,6 +138,11 @@ def _pace_line(controller: dict, compression: dict) -> str:
     still = (f" Still: at most floor({f:g} N) nodes moving at the equilibrium speed or faster "
              f"(`controller.still_fraction = {f:g}`), not the thesis's no node." if f > 0 else
              " Still: no node moving at the equilibrium speed or faster (the thesis's test).")
+    fb = controller.get("still_fraction_between", -1.0)
+    if fb is not None and fb >= 0:
+        still += (f" In the holds and the relaxes before the last: at most floor({fb:g} N) nodes "
+                  f"(`controller.still_fraction_between = {fb:g}`)." if fb > 0 else
+                  " In the holds and the relaxes before the last: no node (`controller.still_fraction_between = 0`).")
     if controller.get("pace", "thesis") == "spacing":
         return (f"- Pace: `spacing` (l0 {controller.get('spacing_l0_step'):g} s, equilibrium speed "
                 f"{controller.get('spacing_v_eps'):g} s and pad {controller.get('spacing_pad_step'):g} s an "

@@ -31,6 +31,13 @@ class ControllerParams:
     floor(still_fraction N) of its nodes moved at v_eps or faster in the iteration. 0: the thesis's test, its largest
     move at v_eps or faster. A large lattice is seldom still everywhere at once: somewhere a few nodes creep, and
     waiting for the last of them is most of a run at thousands of nodes."""
+    still_fraction_between: float = -1.0
+    """The still test of the equilibria between the measured states: the holds under the pad and the relaxes after
+    every compression but the last (the method measures the growth's end, "before compression", and the last
+    relax's, "after compression"); the lattice counts as moving while more than floor(still_fraction_between N)
+    nodes moved at v_eps or faster. -1: ``still_fraction``'s test there too; 0: the largest move's. A pressed
+    lattice creeps: most of a hold waits for its last few hundredths of a spacing of flow, which the next
+    compression undoes."""
     step_reference_nodes: int = 1000
     """Above this N, l0_step, v_eps and the pad step shrink with the spacing, by (N_ref / N)^(1/3)."""
     pace: str = "thesis"
@@ -115,6 +122,9 @@ class ControllerParams:
         _check(self.l0_start >= 0, "controller.l0_start", self.l0_start, "must be >= 0")
         _check(0.0 <= self.still_fraction < 0.5, "controller.still_fraction", self.still_fraction,
                "must lie in [0, 0.5)")
+        _check(self.still_fraction_between == -1 or 0.0 <= self.still_fraction_between < 0.5,
+               "controller.still_fraction_between", self.still_fraction_between,
+               "must be -1 (as still_fraction) or lie in [0, 0.5)")
         # relative to L: a step of more than a tenth of the envelope an iteration is no controller
         _check(0 < self.l0_step <= 0.1, "controller.l0_step", self.l0_step, "must lie in (0, 0.1] (relative to L)")
         _check(0 < self.v_eps <= 0.1, "controller.v_eps", self.v_eps, "must lie in (0, 0.1] (relative to L)")
