@@ -21,8 +21,8 @@ Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: 
 - ``ci`` int64 (B, CI_COLUMNS): outlier allowance, compressions asked, jam window, minimum flips, refill stall
   (iterations), the switches (expansion off during the pad, lock after lowering, jam judged while the pad
   travels, refill, fill probe), the let-be level, the still test's allowance (-1: the largest speed's test), the
-  switch of a settled refill going on past the band and the still allowance of the holds and the relaxes before the
-  last;
+  switch of a settled refill going on past the band, the still allowance of the holds and the relaxes before the
+  last, and the switch of a let-be ending its phase's refill;
 - ``key`` uint64 (B,): the draws' key;
 - ``sf`` float64 (B, SF_COLUMNS): l0, pad height, l0 before compression, refill target, relax peak, l0 at the jam
   window's start, the highest l0 of the phase's run of lowering over the pressed height (-1: none), the l0 of the
@@ -61,8 +61,9 @@ CF_STEP, CF_V_EPS, CF_PAD_STEP, CF_PAD_TOP, CF_PAD_BOTTOM, CF_RELAX_CAP, CF_NET_
 CF_COLUMNS = 16
 
 CI_ALLOW, CI_COUNT, CI_WINDOW, CI_FLIPS, CI_STALL, CI_NO_PAD_EXPAND, CI_LOCK, CI_JAM_TRAVEL, CI_REFILL, \
-    CI_PROBE, CI_LET_BE_LEVEL, CI_STILL, CI_PAST_BAND, CI_STILL_BETWEEN = (wp.constant(k) for k in range(14))
-CI_COLUMNS = 14
+    CI_PROBE, CI_LET_BE_LEVEL, CI_STILL, CI_PAST_BAND, CI_STILL_BETWEEN, CI_LET_BE_HOLDS = (
+        wp.constant(k) for k in range(15))
+CI_COLUMNS = 15
 
 SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0, SF_LOWER_FROM, SF_GROW_FROM = (
     wp.constant(k) for k in range(8))
@@ -363,6 +364,9 @@ def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int
                 si[w, SI_LET_BE] = wp.max(si[w, SI_LET_BE], most_above)
                 si[w, SI_LET_BE_LOW] = wp.max(si[w, SI_LET_BE_LOW], most_below)
                 si[w, SI_C_LET_BE] = si[w, SI_C_LET_BE] + one
+                if ci[w, CI_LET_BE_HOLDS] != zero and (phase == RELAX or phase == GROW):  # the refill ends here
+                    sf[w, SF_TARGET] = wp.min(sf[w, SF_TARGET], l0)
+                    si[w, SI_SETTLED] = one
             elif alternating or breakers >= flips:
                 fraction = cf[w, CF_KICK]
                 k = zero

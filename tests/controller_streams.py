@@ -42,6 +42,7 @@ def make_world(i: int) -> Controller:
         "jam_let_be_level": 8 if i % 4 == 1 else (2 if i % 7 == 5 else 0),
         "still_fraction": [0.0, 0.0, 0.05, 0.2, 1e-4][i % 5],
         "still_fraction_between": [-1.0, 0.3, 0.0, -1.0, 0.1, 0.45][(i // 2) % 6],
+        "let_be_holds_l0": i % 3 != 0,
         "grow_refill_cap": [2.0, 0.0, 1.003][(i // 3) % 3],
         "refill_past_band": i % 6 != 1,
     }

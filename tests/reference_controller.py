@@ -279,6 +279,9 @@ class ReferenceController(Controller):
             self.let_be = max(self.let_be, above)
             self.let_be_below = max(self.let_be_below, below)
             self.counters.jam_let_be += 1
+            if p.let_be_holds_l0 and self.phase in (Phase.RELAX, Phase.GROW):  # the phase's refill ends here
+                self.refill_target = min(self.refill_target, self.l0)
+                self.refill_settled = True
             return 0.0, 0
         fraction = kick_fraction(p, self._kick_level)
         self._kick_level += 1

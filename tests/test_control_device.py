@@ -340,3 +340,34 @@ def test_a_jam_the_kicks_do_not_free_lets_its_nodes_be(device):
         else:
             assert kicks == 20 and ref[0].counters.jam_let_be == 0 and not ref[0].done  # every window
             assert set(rules) == {"breaker"}
+
+
+@pytest.mark.parametrize("holds", [True, False])
+def test_a_let_be_in_a_relax_ends_its_refill_with_let_be_holds_l0(device, holds):
+    """``let_be_holds_l0``: rule 7's let-be in a relax lowers the refill's target to the l0 it has and settles the
+    refill (off: the refill aims on at the l0 before compression). The device decides as the reference."""
+    scale = Scale(L=1000.0, spacing=100.0, factor=1.0, l0_step=0.125, v_eps=0.25, pad_step=2.0, l0_start=100.0,
+                  nodes=100)
+
+    def world():
+        p = ControllerParams(jam_window=10, jam_min_flips=5, jam_let_be_level=2, let_be_holds_l0=holds)
+        c = ReferenceController(p, CompressionParams(count=1), scale, pad_top=64.0, pad_bottom=32.0,
+                                key=stream_key(3))
+        c.phase, c.compressions, c.l0_before, c.refill_target = Phase.RELAX, 1, 150.0, 150.0
+        return c
+
+    ref, mine = world(), world()
+    control = DeviceControl([mine], device)
+    jammed = stats(2, 13, 1.0, 1, 1, (3, 12))
+    for it in range(30):
+        d = ref.update(jammed)
+        arrays = tuple(np.full(1, v) for v in (jammed.min_valence, jammed.max_valence, jammed.max_speed,
+                                               jammed.below, jammed.above))
+        check_same([d], control.update(rows(arrays, device)), it)
+    control.sync_to()
+    assert same_state(ref, mine)
+    assert ref.counters.jam_let_be == 1 and ref.let_be == 1  # two kicks (windows 10, 20), the third lets them be
+    if holds:
+        assert ref.refill_settled and ref.refill_target == ref.l0 < 150.0
+    else:
+        assert not ref.refill_settled and ref.refill_target == 150.0

@@ -110,6 +110,12 @@ class ControllerParams:
     of that window are let be for the rest of the phase (no kick; the count grows with each such window), so the
     phase can reach its equilibrium. 0: never (kicks for ever)."""
 
+    let_be_holds_l0: bool = False
+    """With rule 7's let-be in the growth or a relax, that phase's refill also ends at the l0 it has (its target
+    lowered to it, the refill settled; a later fill check may still raise it, rules 8 and 9). A refill going on
+    past the let-be grows l0 until more than the nodes let be are above the band, and the lattice ends denser (8,000
+    nodes: average valence 10.1 against the thesis pace's 8.7). False: the refill goes on."""
+
     def __post_init__(self):
         _check_fields(self)
         _check(self.valence_min >= 0, "controller.valence_min", self.valence_min, "must be >= 0")
