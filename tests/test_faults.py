@@ -420,8 +420,10 @@ def test_an_experiment_range_is_checked_before_it_is_expanded(capsys):
 def test_a_signal_during_start_up(tmp_path, delay, signum, code):
     """While the command imports its libraries and checks its inputs: the promised line and status, never a
     traceback, never ignored."""
-    proc = subprocess.Popen([*CLI, *SMALL, "--out", "X.usda"], cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    # a run long enough (2.5 s on the 2-core VM) that every delay falls before its end, on a fast machine too (8 nodes
+    # ended in 1.4 s, and a signal at 1.2 s came in its last milliseconds: see the teardown test below)
+    proc = subprocess.Popen([*CLI, "run", "cube", "--nodes", "100", "--seed", "1", "--quiet", "--out", "X.usda"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(delay)
     proc.send_signal(signum)
     out, err = proc.communicate(timeout=120)
@@ -484,3 +486,21 @@ def test_a_signal_during_analyze(tmp_path):
         pytest.skip("the analysis ended before the signal")
     assert proc.returncode == 143 and clean(err), (proc.returncode, err)
     assert err.strip().splitlines()[-1] == "warp-lattice: interrupted by SIGTERM"
+
+
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)],
+                         ids=["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_signal_while_the_process_tears_down(signum, code):
+    """After the command has answered, while the process exits (atexit handlers, the libraries' finalisers): the
+    signal's line and status at once, never the default action's silent kill."""
+    script = ("import atexit, sys, time; atexit.register(time.sleep, 30); sys.argv = ['warp-lattice', 'scenes']; "
+              "from warp_lattice.cli import entry; entry()")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    out = proc.stdout.readline()  # the command is under way; its table ends before the teardown's sleep
+    time.sleep(2.0)
+    proc.send_signal(signum)
+    rest, err = proc.communicate(timeout=60)
+    name = signal.Signals(signum).name
+    assert out and proc.returncode == code, (proc.returncode, err)
+    assert err.strip().splitlines()[-1] == f"warp-lattice: interrupted by {name}" and clean(err), err

@@ -15,6 +15,7 @@ Exit status (``run``; the other commands use 0, 2, 3 and 130/143 alike):
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import warnings
 
@@ -103,6 +104,31 @@ def main(argv: list[str] | None = None) -> int:
                     signal.signal(sig, handler)
             if previous_xfsz is not None:
                 signal.signal(xfsz, previous_xfsz)
+
+
+def entry() -> None:
+    """The ``warp-lattice`` process: :func:`main`, then its exit. A signal that comes once :func:`main` has
+    answered, while the process tears down (atexit handlers, the libraries' finalisers), ends it at once with the
+    signal's line and status, not by the signal's default action (killed without a word): every file is closed by
+    then."""
+    code = main()
+    if _main_thread():
+        import os
+        import signal
+
+        from warp_lattice.engine.interrupts import EXIT_CODES, SIGNALS
+
+        def answer(signum, frame):
+            name = signal.Signals(signum).name
+            with contextlib.suppress(Exception):
+                sys.stdout.flush()
+                print(f"warp-lattice: interrupted by {name}", file=sys.stderr, flush=True)
+            os._exit(EXIT_CODES.get(name, EXIT_SIGINT))
+
+        for sig in SIGNALS:
+            with contextlib.suppress(ValueError, OSError):
+                signal.signal(sig, answer)
+    sys.exit(code)
 
 
 def _main_thread() -> bool:
