@@ -101,7 +101,9 @@ class ReferenceController(Controller):
     def _moving(self, s: IterationStats) -> bool:
         """Whether the lattice still moves: the largest move at v_eps or more, or, with a still allowance (this
         phase's), more nodes than it moving that fast."""
-        allow = self.still_allowance_now(self.phase, self.compressions)
+        between = self.phase is Phase.PAD_HOLD or (
+            self.phase is Phase.RELAX and self.compressions < self.compression.count)
+        allow = self.still_allowance_between if between else self.still_allowance
         return s.moving > allow if allow >= 0 else s.max_speed >= self.scale.v_eps
 
     def out_of_band(self, s: IterationStats) -> tuple[bool, bool]:

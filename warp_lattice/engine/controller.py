@@ -201,29 +201,22 @@ class Controller:
         """Nodes allowed outside the valence band before a band rule fires: floor(outlier_fraction N)."""
         return int(self.params.outlier_fraction * self.scale.nodes)
 
+    def _still_count(self, fraction: float) -> int:
+        """floor(fraction N) nodes that may move at v_eps or faster in a still lattice; -1 where ``fraction`` is 0
+        (the thesis's test: the largest move below v_eps)."""
+        return int(fraction * self.scale.nodes) if fraction > 0 else -1
+
     @property
     def still_allowance(self) -> int:
-        """Nodes that may move at v_eps or faster in a still lattice: floor(still_fraction N); -1 where
-        ``still_fraction`` is 0 (the thesis's test: the largest move below v_eps)."""
-        f = self.params.still_fraction
-        return int(f * self.scale.nodes) if f > 0 else -1
+        """The still test's allowance of the growth and the last relax (``still_fraction``)."""
+        return self._still_count(self.params.still_fraction)
 
     @property
     def still_allowance_between(self) -> int:
         """:attr:`still_allowance` of the holds and the relaxes before the last (``still_fraction_between``; -1
         there: the same as the measured phases')."""
         f = self.params.still_fraction_between
-        if f < 0:
-            return self.still_allowance
-        return int(f * self.scale.nodes) if f > 0 else -1
-
-    def still_allowance_now(self, phase: Phase, compressions: int) -> int:
-        """The still allowance of ``phase`` after ``compressions``: the between one in a hold and in a relax before
-        the last compression's, the measured one elsewhere."""
-        phase = Phase(phase)
-        if phase is Phase.PAD_HOLD or (phase is Phase.RELAX and compressions < self.compression.count):
-            return self.still_allowance_between
-        return self.still_allowance
+        return self.still_allowance if f < 0 else self._still_count(f)
 
     @property
     def rest_speed(self) -> float:
