@@ -63,7 +63,28 @@ def test_the_spacing_pace_ties_every_step_to_the_spacing(nodes):
         assert (thesis.pad_step, s.pad_step) == pytest.approx((7 * thesis.l0_step, 10 * s.l0_step))
 
 
+@pytest.mark.parametrize("nodes", [1000, 10**6, 8 * 10**6, 10**7, 10**8])
+def test_the_pad_stroke_bound_caps_the_pads_iterations(nodes):
+    """spacing_pad_stroke = K: the pad crosses L / 2 in at most K iterations; below (2 spacing_pad_step K)^3 nodes
+    (10^6 at K = 5,000) it keeps spacing_pad_step, and the bound moves nothing else."""
+    p = Params().replace(simulation={"nodes": nodes}, controller={"pace": "spacing"})
+    free = run_scale(p, 2000.0**3)
+    bound = run_scale(p.replace(controller={"spacing_pad_stroke": 5000}), 2000.0**3)
+    assert (bound.l0_step, bound.v_eps, bound.spacing) == (free.l0_step, free.v_eps, free.spacing)
+    assert free.pad_step == pytest.approx(1e-2 * free.spacing)
+    strokes = (2000.0 / 2) / np.array([free.pad_step, bound.pad_step])
+    assert strokes[1] <= 5000 * (1 + 1e-12)
+    if nodes <= 10**6:
+        assert bound.pad_step == free.pad_step
+    else:
+        assert strokes[1] == pytest.approx(5000) and strokes[0] == pytest.approx(nodes ** (1 / 3) / 2 / 1e-2)
+    thesis = run_scale(p.replace(controller={"pace": "thesis", "spacing_pad_stroke": 5000}), 2000.0**3)
+    assert thesis == run_scale(p.replace(controller={"pace": "thesis"}), 2000.0**3)  # the thesis pace: no part
+
+
 @pytest.mark.parametrize("field,value,words", [("pace", "fast", "must be one of thesis, spacing"),
+                                               ("spacing_pad_stroke", -1, "must be 0 (no bound) or a positive"),
+                                               ("spacing_pad_stroke", 2.5, "must be int, got float 2.5"),
                                                ("spacing_pad_step", 0.0, "must lie in (0, 1]"),
                                                ("spacing_v_eps", 2.0, "must lie in (0, 1]"),
                                                ("still_fraction", 0.7, "must lie in [0, 0.5)"),

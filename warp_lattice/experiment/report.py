@@ -144,9 +144,11 @@ def _pace_line(controller: dict, compression: dict) -> str:
                   f"(`controller.still_fraction_between = {fb:g}`)." if fb > 0 else
                   " In the holds and the relaxes before the last: no node (`controller.still_fraction_between = 0`).")
     if controller.get("pace", "thesis") == "spacing":
+        k = controller.get("spacing_pad_stroke", 0) or 0
+        stroke = f"; a pad stroke of L / 2 in at most {k:,} iterations" if k > 0 else ""
         return (f"- Pace: `spacing` (l0 {controller.get('spacing_l0_step'):g} s, equilibrium speed "
                 f"{controller.get('spacing_v_eps'):g} s and pad {controller.get('spacing_pad_step'):g} s an "
-                "iteration, s the expected spacing), not the thesis's." + still)
+                f"iteration, s the expected spacing{stroke}), not the thesis's." + still)
     return (f"- Pace: the thesis's (`controller.pace = \"thesis\"`: l0 step {controller.get('l0_step', 1e-4):g} L, "
             f"equilibrium speed {controller.get('v_eps', 1e-5):g} L, the pad {compression.get('pad_step_ratio', 1.0):g}"
             " l0 step an iteration; 0.1, 0.01 and 0.1 in the cube of side 1000)." + still)

@@ -51,6 +51,12 @@ class ControllerParams:
     the growth early: lattices 7 % shorter, the before-compression states short of the walls)."""
     spacing_pad_step: float = 1e-2
     """With pace "spacing": pad travel per iteration, in s."""
+    spacing_pad_stroke: int = 0
+    """With pace "spacing": the most iterations the pad may take to travel L / 2 (half the edge of the cube of the
+    envelope's volume). Above N = (2 spacing_pad_step spacing_pad_stroke)^3 (10^6 at 5,000) the pad step grows to
+    L / (2 spacing_pad_stroke), so a run's six strokes stop growing as N^(1/3) (64,600 iterations at 10^7 nodes
+    with the fixed step). The pad stays slower than a growing lattice's outer nodes (l0's growth moves them about
+    N^(1/3) / 2 spacing_l0_step s an iteration). 0: no bound (spacing_pad_step at every N)."""
     breaker_min_steps: float = 2.0
     """Thesis jam breaker (a node < band and another > band): random step of this many l0_steps at least..."""
     breaker_max_steps: float = 10.0
@@ -140,6 +146,8 @@ class ControllerParams:
         for name in ("spacing_l0_step", "spacing_v_eps", "spacing_pad_step"):
             value = getattr(self, name)
             _check(0 < value <= 1, f"controller.{name}", value, "must lie in (0, 1] (a fraction of the spacing)")
+        _check(self.spacing_pad_stroke >= 0,
+               "controller.spacing_pad_stroke", self.spacing_pad_stroke, "must be 0 (no bound) or a positive integer")
         _check(self.step_reference_nodes >= 1, "controller.step_reference_nodes", self.step_reference_nodes,
                "must be at least 1")
         _check(0 < self.breaker_min_steps <= self.breaker_max_steps, "controller.breaker_min_steps",

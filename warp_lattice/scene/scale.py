@@ -20,7 +20,8 @@ the same fraction of the spacing.
 
 (the defaults 1e-3, 1e-4, 1e-2: the thesis's l0 step and equilibrium speed at N_ref and a pad 10
 times faster), so a run's length no longer grows with N through its steps:
-the pad's travel is (height / 2) / pad_step = N^(1/3) / 2 / spacing_pad_step iterations in the cube.
+the pad's travel is (height / 2) / pad_step = N^(1/3) / 2 / spacing_pad_step iterations in the cube, or at most
+``spacing_pad_stroke`` where that is set: pad_step = max(spacing_pad_step * s, L / (2 spacing_pad_stroke)).
 """
 
 from __future__ import annotations
@@ -57,6 +58,8 @@ def run_scale(params: Params, volume: float) -> Scale:
     spacing = L / n ** (1.0 / 3.0)
     if c.pace == "spacing":
         l0_step, v_eps, pad_step = c.spacing_l0_step * spacing, c.spacing_v_eps * spacing, c.spacing_pad_step * spacing
+        if c.spacing_pad_stroke > 0:
+            pad_step = max(pad_step, L / (2.0 * c.spacing_pad_stroke))
     else:
         l0_step = c.l0_step * L * factor
         v_eps, pad_step = c.v_eps * L * factor, params.compression.pad_step_ratio * l0_step
