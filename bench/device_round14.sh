@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# Device calls of issues 16 and 20 on one card: the suite's CUDA cases and the CUDA pins written anew at the defaults
+# (tests), the one engine against the tree before it (dd4669b, copied into _base/: warp_lattice/, kernels/, scenes/,
+# bench/{step,converge,kernel_times}.py; excluded from git, carry it) and the paces' complete runs (bench).
+# Parts as in bench/device_round10.sh's header (gpu-warp-parts.sh with WITH_USD=1, WARP_VERSION=1.20.1 and the EXTRA
+# wheels scipy pytest pluggy iniconfig packaging hypothesis attrs sortedcontainers networkx charset-normalizer rich
+# markdown-it-py mdurl pygments manifold3d; .wgpu_clang/warp-clang.so.xz); calls, back to back:
+#   carry .wgpu_a: rm -rf ~/wcache && mkdir -p ~/wcache && cp .wgpu_a/p ~/wcache/a
+#   carry .wgpu_b ...: cp .wgpu_b/p ~/wcache/b   (each middle part)
+#   carry the last part, .wgpu_clang: LAST=.wgpu_X bash bench/device_round14.sh tests
+#   carry _base: bash bench/device_round14.sh step,pace,pop
+# Modes:
+#   tests  the suite's CUDA cases in G parallel pytest processes (a file each in turn; one kernel cache each), and
+#          beside them bench/reference_runs.py --device cuda at the defaults (the new pins); logs joined in tests.log
+#   step   bench/step.py of both trees at SZ sizes (one card, one call): the stepper's iteration
+#   pace   complete runs (bench/converge.py): the tree before and this one at the thesis pace (100, 10,000 nodes), and
+#          this one at the thesis pace and at the spacing pace with the three options (S3) at 100 to 10,000,000
+#          (CB, CL: both; CT: thesis only; CX: S3 with XSET; comma lists, empty for none)
+#   pop    bench/population.py (410 worlds on one card): thesis pace and S3
+set -u
+if [ ! -d /tmp/site/warp ]; then
+  mkdir -p /tmp/site && cat ~/wcache/* ${LAST:-.wgpu_c}/p | xz -d | tar x -C /tmp/site
+  xz -d -c .wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so
+fi
+export PYTHONUNBUFFERED=1 MPLBACKEND=Agg PYTHONFAULTHANDLER=1
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+log() { echo "--- $1: $OUT/$1.log (its last lines)"; grep -v "Warning\|^Module\|^Warp\|^   \|return load" "$OUT/$1.log" | tail -n ${2:-30}; }
+NEW=$PWD:/tmp/site
+mkdir -p /tmp/r14
+OLD=$PWD/_base:/tmp/site
+S3="--set controller.still_fraction=0.1 --set controller.still_fraction_between=0.49 --set controller.let_be_holds_l0=true"
+for mode in ${1//,/ }; do
+  echo "=== $mode $(date +%T)"
+  case $mode in
+    tests) G=${G:-6}; files=(tests/test_*.py)
+           for ((g = 0; g < G; g++)); do
+             mine=(); for ((i = g; i < ${#files[@]}; i += G)); do mine+=("${files[$i]}"); done
+             (WARP_CACHE_PATH=/tmp/wcache_$g PYTHONPATH=$NEW timeout ${T1:-420} python -m pytest -q -rfE \
+                -p no:cacheprovider --continue-on-collection-errors -k "${TK:-cuda}" "${mine[@]}" \
+                > /tmp/tests_$g.log 2>&1; echo "group $g rc $?" >> /tmp/tests_$g.log) &
+           done
+           (WARP_CACHE_PATH=/tmp/wcache_refs PYTHONPATH=$NEW timeout ${TR:-420} python bench/reference_runs.py \
+              --device cuda --json $OUT/reference_runs_cuda.json > $OUT/refs.log 2>&1; echo "refs rc $?" >> $OUT/refs.log) &
+           wait
+           for ((g = 0; g < G; g++)); do echo "##### group $g"; cat /tmp/tests_$g.log; done > $OUT/tests.log
+           grep -h "passed\|failed\|rc " /tmp/tests_*.log; log tests 40; log refs 12 ;;
+    step) for n in $(echo ${SZ:-10000,100000,1000000,10000000} | tr , ' '); do
+            PYTHONPATH=$OLD timeout ${TS:-150} python _base/bench/step.py --device cuda --sizes $n --scenes cube \
+              --variants gather-verlet,queued --iterations 40 --settle 300 --json /tmp/r14/step_before_$n.json >> $OUT/step.log 2>&1
+            PYTHONPATH=$NEW timeout ${TS:-150} python bench/step.py --device cuda --sizes $n --scenes cube \
+              --variants graphs,queued --iterations 40 --settle 300 --json /tmp/r14/step_after_$n.json >> $OUT/step.log 2>&1
+          done
+          python - "$OUT" <<'EOF'
+import glob, json, sys
+out = sys.argv[1]
+rows = {}
+for f in sorted(glob.glob("/tmp/r14/step_*_*.json")):
+    rows[f.rsplit("/", 1)[1][:-5]] = json.load(open(f))
+json.dump(rows, open(f"{out}/step.json", "w"), indent=1)
+EOF
+          log step 40 ;;
+    pace) for n in $(echo ${CB-100,10000} | tr , ' '); do
+            PYTHONPATH=$OLD timeout ${TC:-120} python _base/bench/converge.py --device cuda --sizes $n \
+              --json /tmp/r14/conv_before_$n.json >> $OUT/pace.log 2>&1
+            PYTHONPATH=$NEW timeout ${TC:-120} python bench/converge.py --device cuda --sizes $n --pace thesis \
+              --json /tmp/r14/conv_thesis_$n.json >> $OUT/pace.log 2>&1
+            PYTHONPATH=$NEW timeout ${TC:-120} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
+              --json /tmp/r14/conv_s3_$n.json >> $OUT/pace.log 2>&1
+          done
+          for n in $(echo ${CL-100000,1000000} | tr , ' '); do
+            PYTHONPATH=$NEW timeout ${TC:-150} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
+              --json /tmp/r14/conv_s3_$n.json >> $OUT/pace.log 2>&1
+            PYTHONPATH=$NEW timeout ${TC:-150} python bench/converge.py --device cuda --sizes $n --pace thesis \
+              --json /tmp/r14/conv_thesis_$n.json >> $OUT/pace.log 2>&1
+          done
+          for n in $(echo ${CT:-} | tr , ' '); do
+            PYTHONPATH=$NEW timeout ${TC:-150} python bench/converge.py --device cuda --sizes $n --pace thesis \
+              --json /tmp/r14/conv_thesis_$n.json >> $OUT/pace.log 2>&1
+          done
+          for n in $(echo ${CX:-} | tr , ' '); do
+            PYTHONPATH=$NEW timeout ${TX:-240} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
+              ${XSET:-} --report-every 20000 --json /tmp/r14/conv_s3x_$n.json >> $OUT/pace.log 2>&1
+          done
+          python - "$OUT" <<'EOF'
+import glob, json, sys
+out = sys.argv[1]
+rows = {}
+for f in sorted(glob.glob("/tmp/r14/conv_*.json")):
+    rows[f.rsplit("/", 1)[1][:-5]] = json.load(open(f))
+json.dump(rows, open(f"{out}/pace.json", "w"), indent=1)
+EOF
+          log pace 40 ;;
+    pop) PYTHONPATH=$NEW timeout ${TP:-120} python bench/population.py --device cuda \
+           --json $OUT/population_thesis.json >> $OUT/pop.log 2>&1
+         PYTHONPATH=$NEW timeout ${TP:-120} python bench/population.py --device cuda --set controller.pace=spacing $S3 \
+           --json $OUT/population_s3.json >> $OUT/pop.log 2>&1
+         log pop 12 ;;
+  esac
+done
+echo "=== end $(date +%T)"
