@@ -38,6 +38,8 @@ def main() -> int:
     ap.add_argument("--report-every", type=int, default=0, help="print the iteration, time and phase this often")
     ap.add_argument("--pace", default="", help="comma-separated controller.pace values to run each size at "
                                                "(thesis, spacing; default: the scene's)")
+    ap.add_argument("--preset", default="", help="named parameter values below --set (thesis, fast), as warp-lattice "
+                                                 "run --preset")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="any parameter of every run (repeatable), as warp-lattice run --set")
     args = ap.parse_args()
@@ -45,6 +47,7 @@ def main() -> int:
 
     from warp_lattice import load_scene, simulate
     from warp_lattice.engine.simulate_batch import simulate_batch
+    from warp_lattice.scene.presets import merged, preset_values
     from warp_lattice.scene.toml_input import parse_assignments
 
     t_run = [0.0]
@@ -76,8 +79,8 @@ def main() -> int:
         if args.max_iterations:
             sim["max_iterations"] = args.max_iterations
         scene = load_scene(args.scene)
-        if args.set:
-            scene = scene.replace(**parse_assignments(args.set))
+        if args.set or args.preset:
+            scene = scene.replace(**merged(preset_values(args.preset), parse_assignments(args.set)))
         scene = scene.replace(simulation=sim, output={"every": 10**9})
         if pace is not None:
             scene = scene.replace(controller={"pace": pace})

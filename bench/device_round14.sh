@@ -28,7 +28,7 @@ log() { echo "--- $1: $OUT/$1.log (its last lines)"; grep -v "Warning\|^Module\|
 NEW=$PWD:/tmp/site
 mkdir -p /tmp/r14
 OLD=$PWD/_base:/tmp/site
-S3="--set controller.still_fraction=0.1 --set controller.still_fraction_between=0.49 --set controller.let_be_holds_l0=true"
+S3="--preset fast"  # the spacing pace, both still tests, let_be_holds_l0 and the pad stroke bound of 5,000
 for mode in ${1//,/ }; do
   echo "=== $mode $(date +%T)"
   case $mode in

@@ -27,6 +27,7 @@ def main() -> int:
     ap.add_argument("--counts", default="thesis")
     ap.add_argument("--seeds", default="5")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--preset", default="", help="named parameter values below --set (thesis, fast)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="any parameter of every run (repeatable), as warp-lattice experiment --set")
     args = ap.parse_args()
@@ -36,11 +37,12 @@ def main() -> int:
     from warp_lattice.experiment.batch import simulate_worlds
     from warp_lattice.experiment.counts import parse_counts, parse_seeds
     from warp_lattice.experiment.tasks import ExperimentConfig
+    from warp_lattice.scene.presets import merged, preset_values
     from warp_lattice.scene.toml_input import parse_assignments
 
     device = str(resolve_device(args.device))
     tasks = ExperimentConfig(counts=parse_counts(args.counts), seeds=parse_seeds(args.seeds),
-                             overrides=parse_assignments(args.set)).tasks()
+                             overrides=merged(preset_values(args.preset), parse_assignments(args.set))).tasks()
     t0 = time.perf_counter()
     results = simulate_worlds(tasks, device)
     wall = time.perf_counter() - t0

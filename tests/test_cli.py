@@ -152,3 +152,42 @@ def test_run_sets_any_parameter(tmp_path, capsys):
     assert main(["run", "cube", "--set", "controler.pace=spacing"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "did you mean 'controller'" in err[0]
+
+
+def test_a_preset_sets_its_values_below_set(tmp_path, capsys):
+    """--preset fast reaches the run's parameters, --set overrides a value of it, a preset TOML file works the same,
+    and an unknown name or a bad value in a file is one line, exit 2."""
+    from warp_lattice.scene.presets import PRESETS
+
+    report = tmp_path / "r.json"
+    code = main(["run", "cube", "--nodes", "8", "--max-iterations", "200", "--preset", "fast",
+                 "--set", "controller.still_fraction=0.2", "--report", str(report)])
+    assert code == 1
+    controller = json.loads(report.read_text())["parameters"]["controller"]
+    for key, value in PRESETS["fast"]["controller"].items():
+        assert controller[key] == (0.2 if key == "still_fraction" else value), key
+    preset = tmp_path / "mine.toml"
+    preset.write_text("[controller]\npace = \"spacing\"\nspacing_pad_stroke = 700\n")
+    code = main(["run", "cube", "--nodes", "8", "--max-iterations", "200", "--preset", str(preset),
+                 "--report", str(report)])
+    controller = json.loads(report.read_text())["parameters"]["controller"]
+    assert controller["pace"] == "spacing" and controller["spacing_pad_stroke"] == 700
+    assert controller["still_fraction"] == 0.0  # the default: not in the file
+    capsys.readouterr()
+    for bad, words in (("quick", "unknown preset 'quick'"), (str(tmp_path / "none.toml"), "does not exist")):
+        assert main(["run", "cube", "--nodes", "8", "--preset", bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+    preset.write_text("[controller]\nspacing_pad_stroke = -3\n")
+    assert main(["run", "cube", "--nodes", "8", "--preset", str(preset)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "spacing_pad_stroke" in err[0], err
+
+
+def test_the_thesis_preset_is_the_defaults():
+    """--preset thesis names the defaults: a scene with it has the same parameters as one without."""
+    from warp_lattice import load_scene
+    from warp_lattice.scene.presets import preset_values
+
+    scene = load_scene("cube")
+    assert scene.replace(**preset_values("thesis")).params == scene.params

@@ -40,11 +40,13 @@ def _run_lattice(args) -> int:
     from warp_lattice.progress import LiveProgress, print_summary, summary_rows
     from warp_lattice.record.report import ReportRecorder, report_dict
     from warp_lattice.record.usd_size import human
+    from warp_lattice.scene.presets import merged, preset_values
     from warp_lattice.scene.registry import load_scene
     from warp_lattice.scene.toml_input import parse_assignments
 
     scene = load_scene(args.scene)
-    for section, values in parse_assignments(args.set).items():  # the named flags below take precedence
+    # the preset, then --set over it; the named flags below take precedence
+    for section, values in merged(preset_values(args.preset), parse_assignments(args.set)).items():
         scene = scene.replace(**{section: values})
     overrides: dict[str, dict] = {"simulation": {}, "output": {}, "envelope": {}, "compression": {}, "structure": {}}
     if args.nodes is not None:

@@ -25,6 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--every", type=int, help="iterations between log rows (default: the scene's, 500)")
     p.add_argument("--max-iterations", type=int, help="stop a run (converged: false) after this many iterations")
     p.add_argument("--compressions", type=int, help="compressions per run (thesis: 3)")
+    p.add_argument("--preset", metavar="NAME",
+                   help="named parameter values below --set: thesis (the defaults) or fast (the spacing pace and "
+                        "adaptive waits), or a TOML file")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="a parameter of every run (repeatable), e.g. controller.kick_max_fraction=0.05 or "
                         "simulation.damping=0.99: one switch of an ablation, stated in the report")
@@ -54,9 +57,10 @@ def run_command(args) -> int:
             raise OutputError(f"{str(args.out)!r} holds no experiment (no experiment.json)")
         write_outputs(store, manifest["fingerprint"], device=args.device, progress=print, ablations=args.ablations)
         return 0
+    from warp_lattice.scene.presets import merged, preset_values
     from warp_lattice.scene.toml_input import parse_assignments
 
-    overrides: dict[str, dict] = parse_assignments(args.set)
+    overrides: dict[str, dict] = merged(preset_values(args.preset), parse_assignments(args.set))
     if args.every is not None:
         overrides.setdefault("output", {})["every"] = args.every
     if args.max_iterations is not None:

@@ -1,0 +1,48 @@
+"""Named sets of parameter values (``--preset NAME``): a pace and its waits chosen as one, below ``--set``.
+
+``thesis``: the thesis's fixed pace and still test (every default); ``fast``: the spacing pace with the adaptive
+waits measured in ``bench/NOTES.md`` ("Where the waits go"): a step per spacing at any N, a still test that lets
+10 % of the nodes creep at the growth's end and the last relax and 49 % in the holds and the relaxes between, the
+let-be ending its phase's refill, and a pad stroke of at most 5,000 iterations. A TOML file of sections
+(``[controller]`` ...) is a preset too.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from warp_lattice.errors import ParamError
+
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    "thesis": {"controller": {"pace": "thesis", "still_fraction": 0.0, "still_fraction_between": -1.0,
+                              "let_be_holds_l0": False, "spacing_pad_stroke": 0}},
+    "fast": {"controller": {"pace": "spacing", "still_fraction": 0.1, "still_fraction_between": 0.49,
+                            "let_be_holds_l0": True, "spacing_pad_stroke": 5000}},
+}
+
+
+def preset_values(name: str | None) -> dict[str, dict[str, Any]]:
+    """The sections of a named preset or of a preset TOML file (a copy); ``{}`` for ``None``."""
+    if not name:
+        return {}
+    if name in PRESETS:
+        return {section: dict(values) for section, values in PRESETS[name].items()}
+    if name.endswith(".toml") or Path(name).is_file():
+        from warp_lattice.scene.toml_input import load_toml
+
+        data = load_toml(name, what="preset file")
+        for section, values in data.items():
+            if not isinstance(values, dict):
+                raise ParamError(f"preset file {name!r}: {section!r} is not a section ([{section}] ...)")
+        return data
+    raise ParamError(f"unknown preset {name!r}: one of {', '.join(PRESETS)}, or a .toml file of sections")
+
+
+def merged(*layers: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Sections of several layers, later keys over earlier ones (a preset, then ``--set``)."""
+    out: dict[str, dict[str, Any]] = {}
+    for layer in layers:
+        for section, values in layer.items():
+            out.setdefault(section, {}).update(values)
+    return out
