@@ -38,7 +38,7 @@ def main() -> int:
     ap.add_argument("--report-every", type=int, default=0, help="print the iteration, time and phase this often")
     ap.add_argument("--pace", default="", help="comma-separated controller.pace values to run each size at "
                                                "(thesis, spacing; default: the scene's)")
-    ap.add_argument("--preset", default="", help="named parameter values below --set (thesis, fast), as warp-lattice "
+    ap.add_argument("--preset", default=None, help="named parameter values below --set (thesis, fast), as warp-lattice "
                                                  "run --preset")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="any parameter of every run (repeatable), as warp-lattice run --set")

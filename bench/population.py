@@ -27,7 +27,7 @@ def main() -> int:
     ap.add_argument("--counts", default="thesis")
     ap.add_argument("--seeds", default="5")
     ap.add_argument("--json", type=Path)
-    ap.add_argument("--preset", default="", help="named parameter values below --set (thesis, fast)")
+    ap.add_argument("--preset", default=None, help="named parameter values below --set (thesis, fast)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="any parameter of every run (repeatable), as warp-lattice experiment --set")
     args = ap.parse_args()

@@ -178,10 +178,37 @@ def test_a_preset_sets_its_values_below_set(tmp_path, capsys):
         assert main(["run", "cube", "--nodes", "8", "--preset", bad]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0], err
-    preset.write_text("[controller]\nspacing_pad_stroke = -3\n")
-    assert main(["run", "cube", "--nodes", "8", "--preset", str(preset)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "spacing_pad_stroke" in err[0], err
+    assert json.loads(report.read_text())["preset"] == str(preset)
+    bad_files = {"[controller]\nspacing_pad_stroke = -3\n": "spacing_pad_stroke",
+                 "[controller]\npase = \"spacing\"\n": "controller.pase",
+                 "pace = \"spacing\"\n": "'pace' is not a section",
+                 "[envelope]\nmesh = \"torus.stl\"\n": "belongs to a scene file"}
+    for text, words in bad_files.items():
+        preset.write_text(text)
+        assert main(["run", "cube", "--nodes", "8", "--preset", str(preset)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0] and str(preset) in err[0], err
+    for bad, words in (("fats", "did you mean 'fast'"), ("", "--preset is empty"), (str(tmp_path), "is a folder")):
+        assert main(["run", "cube", "--nodes", "8", "--preset", bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+    preset.write_text("name = \"mine\"\ndescription = \"a slow pad\"\n[controller]\nspacing_pad_step = 5e-3\n")
+    assert main(["run", "cube", "--nodes", "8", "--max-iterations", "50", "--preset", str(preset),
+                 "--report", str(report)]) == 1
+    assert json.loads(report.read_text())["parameters"]["controller"]["spacing_pad_step"] == 5e-3
+
+
+def test_a_preset_is_over_the_scene_file(tmp_path):
+    """The order: the scene file, the preset over it, --set over both."""
+    scene = tmp_path / "mine.toml"
+    scene.write_text("[envelope]\nprimitive = \"box\"\n[controller]\npace = \"spacing\"\nstill_fraction = 0.2\n"
+                     "l0_step = 2e-4\n")
+    report = tmp_path / "r.json"
+    assert main(["run", str(scene), "--nodes", "8", "--max-iterations", "50", "--preset", "thesis",
+                 "--set", "controller.still_fraction=0.05", "--report", str(report)]) == 1
+    controller = json.loads(report.read_text())["parameters"]["controller"]
+    assert controller["pace"] == "thesis" and controller["still_fraction"] == 0.05
+    assert controller["l0_step"] == 2e-4  # not in the preset: the scene's
 
 
 def test_the_thesis_preset_is_the_defaults():

@@ -22,8 +22,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                      help="any parameter of the scene (repeatable), e.g. controller.pace=spacing")
     run.add_argument("--preset", metavar="NAME",
-                     help="named parameter values below --set: thesis (the defaults: the thesis's pace and still "
-                          "test), fast (the spacing pace and adaptive waits, README 'The pace'), or a TOML file")
+                     help="named parameter values over the scene file's, below --set: thesis (the defaults: the "
+                          "thesis's pace and still test), fast (the spacing pace and adaptive waits; README "
+                          "'Presets'), or a TOML file of sections")
     run.add_argument("--device", default="cpu", help="Warp device: cpu, cuda or cuda:N (default cpu)")
     run.add_argument("--graph", choices=("auto", "on", "off"), default="auto",
                      help="replay each iteration from captured graphs or launch its kernels one by one (off): the "

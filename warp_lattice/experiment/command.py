@@ -26,8 +26,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-iterations", type=int, help="stop a run (converged: false) after this many iterations")
     p.add_argument("--compressions", type=int, help="compressions per run (thesis: 3)")
     p.add_argument("--preset", metavar="NAME",
-                   help="named parameter values below --set: thesis (the defaults) or fast (the spacing pace and "
-                        "adaptive waits), or a TOML file")
+                   help="named parameter values over the scene file's, below --set: thesis (the defaults) or fast "
+                        "(the spacing pace and adaptive waits; README 'Presets'), or a TOML file of sections")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="a parameter of every run (repeatable), e.g. controller.kick_max_fraction=0.05 or "
                         "simulation.damping=0.99: one switch of an ablation, stated in the report")
