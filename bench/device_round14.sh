@@ -20,13 +20,16 @@
 set -u
 if [ ! -d /tmp/site/warp ]; then
   mkdir -p /tmp/site && cat ~/wcache/* ${LAST:-.wgpu_c}/p | xz -d | tar x -C /tmp/site
-  xz -d -c .wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so
+fi
+if [ ! -s /tmp/site/warp/bin/warp-clang.so ]; then
+  xz -d -c .wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so || { echo "no warp-clang.so: carry .wgpu_clang"; exit 3; }
 fi
 export PYTHONUNBUFFERED=1 MPLBACKEND=Agg PYTHONFAULTHANDLER=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 log() { echo "--- $1: $OUT/$1.log (its last lines)"; grep -v "Warning\|^Module\|^Warp\|^   \|return load" "$OUT/$1.log" | tail -n ${2:-30}; }
 NEW=$PWD:/tmp/site
-mkdir -p /tmp/r14
+R=$OUT/r14  # every run's JSON as it ends: a call cut short still brings back what ended
+mkdir -p $R
 OLD=$PWD/_base:/tmp/site
 S3="--preset fast"  # the spacing pace, both still tests, let_be_holds_l0 and the pad stroke bound of 5,000
 for mode in ${1//,/ }; do
@@ -46,46 +49,46 @@ for mode in ${1//,/ }; do
            grep -h "passed\|failed\|rc " /tmp/tests_*.log; log tests 40; log refs 12 ;;
     step) for n in $(echo ${SZ:-10000,100000,1000000,10000000} | tr , ' '); do
             PYTHONPATH=$OLD timeout ${TS:-150} python _base/bench/step.py --device cuda --sizes $n --scenes cube \
-              --variants gather-verlet,queued --iterations 40 --settle 300 --json /tmp/r14/step_before_$n.json >> $OUT/step.log 2>&1
+              --variants gather-verlet,queued --iterations 40 --settle 300 --json $R/step_before_$n.json >> $OUT/step.log 2>&1
             PYTHONPATH=$NEW timeout ${TS:-150} python bench/step.py --device cuda --sizes $n --scenes cube \
-              --variants graphs,queued --iterations 40 --settle 300 --json /tmp/r14/step_after_$n.json >> $OUT/step.log 2>&1
+              --variants graphs,queued --iterations 40 --settle 300 --json $R/step_after_$n.json >> $OUT/step.log 2>&1
           done
           python - "$OUT" <<'EOF'
 import glob, json, sys
 out = sys.argv[1]
 rows = {}
-for f in sorted(glob.glob("/tmp/r14/step_*_*.json")):
+for f in sorted(glob.glob(f"{out}/r14/step_*_*.json")):
     rows[f.rsplit("/", 1)[1][:-5]] = json.load(open(f))
 json.dump(rows, open(f"{out}/step.json", "w"), indent=1)
 EOF
           log step 40 ;;
-    pace) for n in $(echo ${CB-100,10000} | tr , ' '); do
+    pace) for n in $(echo ${CX:-} | tr , ' '); do
+            PYTHONPATH=$NEW timeout ${TX:-240} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
+              ${XSET:-} --report-every 20000 --json $R/conv_s3x_$n.json >> $OUT/pace.log 2>&1
+          done
+          for n in $(echo ${CB-100,10000} | tr , ' '); do
             PYTHONPATH=$OLD timeout ${TC:-120} python _base/bench/converge.py --device cuda --sizes $n \
-              --json /tmp/r14/conv_before_$n.json >> $OUT/pace.log 2>&1
+              --json $R/conv_before_$n.json >> $OUT/pace.log 2>&1
             PYTHONPATH=$NEW timeout ${TC:-120} python bench/converge.py --device cuda --sizes $n --pace thesis \
-              --json /tmp/r14/conv_thesis_$n.json >> $OUT/pace.log 2>&1
+              --json $R/conv_thesis_$n.json >> $OUT/pace.log 2>&1
             PYTHONPATH=$NEW timeout ${TC:-120} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
-              --json /tmp/r14/conv_s3_$n.json >> $OUT/pace.log 2>&1
+              --json $R/conv_s3_$n.json >> $OUT/pace.log 2>&1
           done
           for n in $(echo ${CL-100000,1000000} | tr , ' '); do
             PYTHONPATH=$NEW timeout ${TC:-150} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
-              --json /tmp/r14/conv_s3_$n.json >> $OUT/pace.log 2>&1
+              --json $R/conv_s3_$n.json >> $OUT/pace.log 2>&1
             PYTHONPATH=$NEW timeout ${TC:-150} python bench/converge.py --device cuda --sizes $n --pace thesis \
-              --json /tmp/r14/conv_thesis_$n.json >> $OUT/pace.log 2>&1
+              --json $R/conv_thesis_$n.json >> $OUT/pace.log 2>&1
           done
           for n in $(echo ${CT:-} | tr , ' '); do
             PYTHONPATH=$NEW timeout ${TC:-150} python bench/converge.py --device cuda --sizes $n --pace thesis \
-              --json /tmp/r14/conv_thesis_$n.json >> $OUT/pace.log 2>&1
-          done
-          for n in $(echo ${CX:-} | tr , ' '); do
-            PYTHONPATH=$NEW timeout ${TX:-240} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
-              ${XSET:-} --report-every 20000 --json /tmp/r14/conv_s3x_$n.json >> $OUT/pace.log 2>&1
+              --json $R/conv_thesis_$n.json >> $OUT/pace.log 2>&1
           done
           python - "$OUT" <<'EOF'
 import glob, json, sys
 out = sys.argv[1]
 rows = {}
-for f in sorted(glob.glob("/tmp/r14/conv_*.json")):
+for f in sorted(glob.glob(f"{out}/r14/conv_*.json")):
     rows[f.rsplit("/", 1)[1][:-5]] = json.load(open(f))
 json.dump(rows, open(f"{out}/pace.json", "w"), indent=1)
 EOF
