@@ -8,9 +8,11 @@
 
 Each size runs at each pace of ``--pace`` (``controller.pace``; default the scene's), in the same process.
 
-Each row: nodes, iterations, converged, the phase it ended in, wall time, iterations per
-second, and the after-compression springs and average valence. Kernels are compiled before
-the clock starts.
+Each row: nodes, iterations, converged, the phase it ended in, wall time (the whole run, its rank check and bracing
+included), the loop's seconds (``Result.wall_time_s``: the iterations and their fill checks), iterations per second,
+and the after-compression springs and average valence. Kernels are compiled before the clock starts. At millions of
+nodes the rank check on the host takes minutes: ``--rigidity off`` (``structure.rigidity_check = false``) leaves it
+out, as ``warp-lattice run --brace skip`` does.
 """
 
 from __future__ import annotations
@@ -38,6 +40,9 @@ def main() -> int:
     ap.add_argument("--report-every", type=int, default=0, help="print the iteration, time and phase this often")
     ap.add_argument("--pace", default="", help="comma-separated controller.pace values to run each size at "
                                                "(thesis, spacing; default: the scene's)")
+    ap.add_argument("--rigidity", choices=("on", "off"), default="on",
+                    help="the final lattice's rank check and bracing (structure.rigidity_check; on: as a run does it, "
+                         "minutes at 1e6 nodes on the host; the row gives the loop's seconds apart)")
     ap.add_argument("--preset", default=None, help="named parameter values below --set (thesis, fast), as warp-lattice "
                                                  "run --preset")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -72,7 +77,7 @@ def main() -> int:
     name = wp.get_device(args.device).name
     rows = []
     print(f"{'scene':<8} {'device':<22} {'pace':<8} {'N':>9} {'iterations':>10} {'conv':>5} {'phase':<9} "
-          f"{'wall s':>8} {'it/s':>8} {'springs':>9} {'avg val':>7} {'dev %':>6}")
+          f"{'wall s':>8} {'loop s':>8} {'it/s':>8} {'springs':>9} {'avg val':>7} {'dev %':>6}")
     paces = [p for p in args.pace.split(",") if p] or [None]
     for n, pace in ((int(float(s)), pace) for s in args.sizes.split(",") for pace in paces):
         sim = {"nodes": n, "seed": args.seed}
@@ -84,6 +89,8 @@ def main() -> int:
         scene = scene.replace(simulation=sim, output={"every": 10**9})
         if pace is not None:
             scene = scene.replace(controller={"pace": pace})
+        if args.rigidity == "off":
+            scene = scene.replace(structure={"rigidity_check": False})
         pace = scene.params.controller.pace
         t = time.perf_counter()
         r = run(scene, args.report_every)
@@ -94,6 +101,7 @@ def main() -> int:
                "seed": args.seed, "mean_abs_deviation_pct": m.get("mean_abs_deviation_pct"),
                "fill": r.fill.get("final"),
                "iterations": r.iterations, "converged": r.converged, "phase": r.phase, "wall_s": wall,
+               "loop_s": r.wall_time_s, "rigidity": args.rigidity,
                "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate",
                "resident": args.resident, "resident_iterations": getattr(r, "resident_iterations", 0),
                "stepping": r.stepping, "springs": m.get("springs"),
@@ -101,7 +109,7 @@ def main() -> int:
                "set": list(args.set)}
         rows.append(row)
         print(f"{args.scene:<8} {name:<22} {pace:<8} {n:>9} {r.iterations:>10} {str(r.converged):>5} {r.phase:<9} "
-              f"{wall:8.1f} {row['iterations_per_s']:8.0f} {m.get('springs', 0):>9} "
+              f"{wall:8.1f} {r.wall_time_s:8.1f} {row['iterations_per_s']:8.0f} {m.get('springs', 0):>9} "
               f"{m.get('average_valence', 0):7.3f} {m.get('mean_abs_deviation_pct', 0):6.2f}", flush=True)
         if args.json:
             with open(args.json, "w") as fh:

@@ -31,3 +31,22 @@ def test_the_cube_ends_braced_and_brace_false_keeps_it_as_made():
     assert kept.braced is None and (k["braced"], k["rank_before"], k["mechanisms_before"], k["rigid"]) == (
         False, 12, 6, False)
     np.testing.assert_array_equal(kept.final.lattice.edges, braced.final.lattice.edges)
+
+
+def test_rigidity_check_false_skips_the_check_and_the_bracing(tmp_path, capsys):
+    """structure.rigidity_check = false (`run --brace skip`): no rank, no bracing, the same lattice; the summary says
+    it was not checked and the report's bracing is null."""
+    import json
+
+    from warp_lattice.cli import main
+
+    scene = load_scene("cube").replace(simulation={"nodes": 8, "seed": 1}, output={"every": 5000})
+    checked = simulate(scene, "cpu", handle_signals=False)
+    skipped = simulate(scene.replace(structure={"rigidity_check": False}), "cpu", handle_signals=False)
+    assert skipped.converged and skipped.bracing is None and skipped.braced is None
+    np.testing.assert_array_equal(skipped.final.lattice.edges, checked.final.lattice.edges)
+    report = tmp_path / "r.json"
+    assert main(["run", "cube", "--nodes", "8", "--brace", "skip", "--report", str(report)]) == 0
+    assert "not checked (structure.rigidity_check = false)" in capsys.readouterr().out
+    data = json.loads(report.read_text())
+    assert data["bracing"] is None and data["parameters"]["structure"]["rigidity_check"] is False

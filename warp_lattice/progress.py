@@ -186,6 +186,8 @@ def summary_rows(report: dict) -> list[tuple[str, str]]:
     b = report.get("bracing")
     if b:
         rows.append(("rigidity", bracing_line(b)))
+    elif not (report.get("parameters") or {}).get("structure", {}).get("rigidity_check", True):
+        rows.append(("rigidity", "not checked (structure.rigidity_check = false): no rank, no bracing"))
     return rows
 
 

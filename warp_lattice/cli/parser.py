@@ -50,9 +50,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--max-iterations", type=int, help="stop (converged: false) after this many iterations")
     run.add_argument("--compressions", type=int, help="number of compressions (thesis: 3)")
     run.add_argument("--repair", action="store_true", help="try to repair a mesh that is not watertight")
-    run.add_argument("--brace", choices=("on", "off"),
+    run.add_argument("--brace", choices=("on", "off", "skip"),
                      help="after the last compression add the fewest, shortest struts that make the final lattice "
-                          "rigid (default: the scene's structure.brace, on); off keeps it as the method made it")
+                          "rigid (default: the scene's structure.brace, on); off keeps it as the method made it (its "
+                          "mechanisms counted); skip checks nothing (structure.rigidity_check = false: minutes saved "
+                          "at millions of nodes)")
     run.add_argument("--analyze", action="store_true",
                      help="measure the before/after states (geometry, topology, structure, rigidity) into the report")
     run.add_argument("--figures", type=Path, metavar="DIR", help="PNG figures of the before/after states")

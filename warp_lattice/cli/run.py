@@ -65,6 +65,7 @@ def _run_lattice(args) -> int:
         overrides["envelope"]["repair"] = True
     if args.brace is not None:
         overrides["structure"]["brace"] = args.brace == "on"
+        overrides["structure"]["rigidity_check"] = args.brace != "skip"
     scene = scene.replace(**{k: v for k, v in overrides.items() if v})
     from warp_lattice.record.usd_size import expected_iterations, parse_size
 

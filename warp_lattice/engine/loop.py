@@ -278,7 +278,7 @@ class _Loop:
         if fault is not None:
             r.fault = _fault(fault, int(w.iterations[k]), PHASES[int(w.phase_before[k])].value,
                              int(w.last_good[k]), last, o.checks, r, k if w.b > 1 else None, scene)
-        elif ctrl.done and last is not None:
+        elif ctrl.done and last is not None and scene.params.structure.rigidity_check:
             r.bracing, r.braced = brace_final(scene, last, str(w.device))
             if r.braced is not None:
                 for rec in self.recorders[k]:

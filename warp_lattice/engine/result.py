@@ -132,7 +132,7 @@ class Result:
     bracing: dict | None = None
     """The mechanisms of the final lattice and the struts that braced them (``Bracing.as_dict`` of
     :mod:`warp_lattice.analysis.bracing`; with ``structure.brace = false`` only the check); None when the run did not
-    finish its last compression."""
+    finish its last compression or ``structure.rigidity_check`` is false."""
     braced: Snapshot | None = None
     """The final lattice with its bracing struts (None without bracing): the rigid frame the run ends with."""
 

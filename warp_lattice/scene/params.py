@@ -223,6 +223,11 @@ class StructureParams:
     """Deepest a bracing strut may reach outside the envelope, in mean strut lengths."""
     rigidity_method: str = "auto"
     """"dense" (every eigenpair of R^T R), "lobpcg" (the iterative eigensolver) or "auto" (dense up to 400 nodes)."""
+    rigidity_check: bool = True
+    """Check the final lattice's rigidity after the run (count its mechanisms, and brace them with ``brace``); False
+    skips the check and the bracing: the lattice as the method made it, with no rank computed (the report's
+    ``bracing`` is null). The check runs on the host and grows with N (about 4 minutes at 10^6 nodes on 2 cores,
+    bench/NOTES.md "The rank check at scale"): for millions of nodes, or benchmarks of the iterations."""
 
     def __post_init__(self):
         _check_fields(self)
