@@ -36,7 +36,7 @@ def test_labels_name_the_phase_the_compression_and_the_pad():
     assert phase_label(ctrl("pad_hold", 1, 500.0)) == "compression 2/3: waiting for equilibrium"
     assert phase_label(ctrl("pad_up", 2, 875.0)) == "compression 3/3: pad up 75%"
     assert phase_label(ctrl("relax", 2)) == "relax 2/3: waiting for equilibrium"
-    assert phase_label(ctrl("done", 3)) == "done"
+    assert phase_label(ctrl("done", 3)).startswith("done, finishing")
 
 
 def test_an_unknown_phase_is_shown_by_its_name_and_the_bar_counts_compressions():
@@ -96,7 +96,7 @@ def test_a_real_run_reports_progress_to_the_end(tmp_path):
         result = simulate(scene, "cpu", progress=bar, progress_every=500)
     assert result.converged
     labels = [s[0] for s in seen]
-    assert labels[0] == "growth" and labels[-1] == "done" and seen[-1][1] == 1.0
+    assert labels[0] == "growth" and labels[-1].startswith("done") and seen[-1][1] == 1.0
     assert any(label.startswith("compression 3/3: pad down") for label in labels)
     fractions = [s[1] for s in seen]
     assert all(b >= a for a, b in zip(fractions, fractions[1:], strict=False))

@@ -11,9 +11,10 @@ PHASE_LABELS = {
     "pad_hold": "compression {k}/{n}: waiting for equilibrium",
     "pad_up": "compression {k}/{n}: pad up {pad}",
     "relax": "relax {done}/{n}: waiting for equilibrium",
-    "done": "done",
+    "done": "done, finishing: fill, rigidity, outputs",
 }
-"""The live line's words for the controller's phases; any other phase is shown by its name."""
+"""The live line's words for the controller's phases; any other phase is shown by its name. The line stays on
+``done`` while the run measures, braces and writes its final lattice (minutes at 10^6 nodes: the rank check)."""
 WITHIN = {"pad_down": (0.0, 0.45), "pad_hold": (0.45, 0.5), "pad_up": (0.5, 0.95), "relax": (0.95, 1.0)}
 """Where each phase of one compression lies in that compression's share of the bar (the pad travel takes most
 iterations); the pad's position moves the bar within pad_down and pad_up."""
