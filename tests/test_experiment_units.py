@@ -264,3 +264,24 @@ def test_an_ablation_store_without_runs_is_one_line(tmp_path):
 
     with pytest.raises(OutputError, match="no complete runs in the store"):
         reference_population(tmp_path)
+
+
+def test_the_automatic_batch_size_by_device():
+    """worlds: one batch per GPU worker, about ten per CPU worker (a batch steps until its longest world ends); each:
+    one run a batch; never above MAX_AUTO_BATCH."""
+    from warp_lattice.experiment.runner import CPU_BATCHES_PER_WORKER, MAX_AUTO_BATCH, _auto_batch_size
+
+    class Client:
+        def __init__(self, workers):
+            self.workers = workers
+
+        def scheduler_info(self):
+            return {"workers": {f"w{k}": {} for k in range(self.workers)}}
+
+    assert _auto_batch_size(simulate_worlds, 410, Client(2), "cuda") == 205
+    assert _auto_batch_size(simulate_worlds, 410, Client(2), "cpu") == -(-410 // (2 * CPU_BATCHES_PER_WORKER)) == 21
+    tasks = ExperimentConfig(counts=tuple(range(4, 86)), seeds=(1, 2, 3, 4, 5)).tasks()
+    assert len(make_batches(tasks, 21, mix_counts=True)) == 20  # ceil(410 / 21): about ten a worker
+    assert _auto_batch_size(simulate_worlds, 7, Client(2), "cpu") == 1
+    assert _auto_batch_size(simulate_each, 410, Client(2), "cpu") == 1
+    assert _auto_batch_size(simulate_worlds, 10**6, Client(1), "cuda:0") == MAX_AUTO_BATCH

@@ -31,8 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="a parameter of every run (repeatable), e.g. controller.kick_max_fraction=0.05 or "
                         "simulation.damping=0.99: one switch of an ablation, stated in the report")
-    p.add_argument("--batch-size", type=int, default=0, help="runs per Dask task (default 0: one batch per worker "
-                                                              "for worlds, 1 for each)")
+    p.add_argument("--batch-size", type=int, default=0, help="runs per Dask task (default 0, for worlds: one batch "
+                                                              "per GPU worker, about ten per CPU worker; 1 for each)")
     p.add_argument("--batch-fn", metavar="NAME|MODULE:FUNCTION", help="worlds (default: a batch's runs share "
                    "the launches), each (one simulate per run) or a function")
     p.add_argument("--no-truss", action="store_true", help="skip the truss solve of each state")

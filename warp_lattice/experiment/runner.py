@@ -66,8 +66,8 @@ def run_experiment(
         processes: local workers as processes (False: threads of this process; for tests).
         batch_fn: the batch function, ``"worlds"`` (default: a batch is many worlds of one loop), ``"each"``
             (one ``simulate`` per task) or ``"module:function"``.
-        batch_size: tasks per batch; 0 (default): one batch per worker for ``worlds`` (at most
-            :data:`MAX_AUTO_BATCH`; its batches mix node counts), else 1 (batches of one node count).
+        batch_size: tasks per batch; 0 (default): for ``worlds`` one batch per GPU worker, about ten per CPU worker
+            (at most :data:`MAX_AUTO_BATCH`; its batches mix node counts), else 1 (batches of one node count).
         outputs: aggregate, draw and report afterwards (:func:`.outputs.write_outputs`).
         ablations: a folder of ablation folders for the report's section (:mod:`.ablations`).
         progress: called with one line per finished run or failed batch (None: silent).
@@ -103,7 +103,7 @@ def _execute(config, store, fingerprint, pending, fn, batch_size, scheduler, wor
         if devices and processes:
             warm_kernel_cache(devices[0])
         client, cluster = open_client(scheduler, devices, processes=processes)
-    batches = make_batches(pending, batch_size or _auto_batch_size(fn, len(pending), client),
+    batches = make_batches(pending, batch_size or _auto_batch_size(fn, len(pending), client, config.device),
                            mix_counts=fn is simulate_worlds)
     done = run.skipped
     try:
@@ -144,15 +144,23 @@ MAX_AUTO_BATCH = 512
 """Largest automatic batch: bounds the runs redone when an interrupted batch is retried."""
 
 
-def _auto_batch_size(fn, pending: int, client) -> int:
-    """One batch per worker for ``worlds`` (the most worlds per launch), else 1."""
+def _auto_batch_size(fn, pending: int, client, device: str = "cuda") -> int:
+    """For ``worlds``: on a GPU one batch per worker (the most worlds per launch); on the CPU about
+    :data:`CPU_BATCHES_PER_WORKER` batches a worker, since a batch steps until its longest world ends and a CPU gains
+    little from wider launches. Else 1."""
     if fn is not simulate_worlds:
         return 1
     try:
         workers = max(len(client.scheduler_info().get("workers", {})), 1)
     except Exception:  # an unusual client: be conservative
         workers = 1
-    return max(1, min(-(-pending // workers), MAX_AUTO_BATCH))
+    per_worker = CPU_BATCHES_PER_WORKER if str(device).startswith("cpu") else 1
+    return max(1, min(-(-pending // (workers * per_worker)), MAX_AUTO_BATCH))
+
+
+CPU_BATCHES_PER_WORKER = 10
+"""Batches a CPU worker gets by default: the 410-run population on 2 workers took 258 s in 2 batches and 210 s in
+21 at the ``fast`` preset (bench/NOTES.md, "Batches on the CPU"), and a batch's runs are reported when it ends."""
 
 
 def warm_kernel_cache(device: str) -> None:
