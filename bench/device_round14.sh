@@ -16,7 +16,8 @@
 #   pace   complete runs (bench/converge.py): the tree before and this one at the thesis pace (100, 10,000 nodes), and
 #          this one at the thesis pace and at the spacing pace with the three options (S3) at 100 to 10,000,000
 #          (CB, CL: both; CT: thesis only; CX: S3 with XSET; comma lists, empty for none; CT and CX without the rank
-#          check after the loop, which takes minutes at 1e6 nodes on the host: converge.py --rigidity off)
+#          check after the loop, which takes minutes at 1e6 nodes on the host: converge.py --rigidity off; CS: the CX
+#          runs again with simulation.verlet_skin = SKIN, default 0.5)
 #   pop    bench/population.py (410 worlds on one card): thesis pace and S3
 set -u
 if [ ! -d /tmp/site/warp ]; then
@@ -66,6 +67,11 @@ EOF
     pace) for n in $(echo ${CX:-} | tr , ' '); do
             PYTHONPATH=$NEW timeout ${TX:-240} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
               ${XSET:-} --rigidity off --report-every 20000 --json $R/conv_s3x_$n.json >> $OUT/pace.log 2>&1
+          done
+          for n in $(echo ${CS:-} | tr , ' '); do  # the same with a wider list skin (the same lattice, fewer rebuilds)
+            PYTHONPATH=$NEW timeout ${TX:-240} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
+              ${XSET:-} --set simulation.verlet_skin=${SKIN:-0.5} --rigidity off --report-every 20000 \
+              --json $R/conv_s3skin_$n.json >> $OUT/pace.log 2>&1
           done
           for n in $(echo ${CB-100,10000} | tr , ' '); do
             PYTHONPATH=$OLD timeout ${TC:-120} python _base/bench/converge.py --device cuda --sizes $n \
