@@ -96,6 +96,18 @@ def test_disk_full_at_the_usd_keeps_every_sample_as_clips(tmp_path):
     assert layer_data(tmp_path / "X.usda")["warp_lattice:complete"] is False
 
 
+def test_the_saves_on_the_way_are_quiet_from_another_folder(tmp_path):
+    """A run whose USD lies in another folder than the working one saves its samples as clips on the way without a
+    word from USD (no clip layer looked for relative to the working folder), and ends as one layer of every sample."""
+    (tmp_path / "out").mkdir()
+    out = cli([*SMALL, "--every", "5", "--max-iterations", "2000", "--out", "out/X.usdc", "--report", "R.json"],
+              tmp_path)
+    assert out.returncode == 1 and clean(out.stderr), out.stderr
+    assert "Unable to open clip layer" not in out.stderr and "Warning" not in out.stderr, out.stderr
+    report = json.loads((tmp_path / "R.json").read_text())
+    assert [s[1] for s in usd_samples(tmp_path / "out" / "X.usdc")] == [row["iteration"] for row in report["log"]]
+
+
 def test_disk_full_everywhere_is_one_line_per_file(tmp_path):
     out = cli([*SMALL, "--every", "5", "--max-iterations", "500", "--out", "X.usda", "--report", "R.json"],
               tmp_path, limit=3000)

@@ -289,7 +289,7 @@ class UsdRecorder(Recorder):
                 + (f", its samples as clips in {self._clips_dir.name!r}" if self._chunks else ""))
 
     def _write_clipped(self) -> None:
-        from pxr import Sdf, Usd
+        from pxr import Gf, Sdf, Vt
 
         if self.frame > self._flushed:  # the new samples, as one more clip
             first, last = self._flushed, self.frame - 1
@@ -301,13 +301,14 @@ class UsdRecorder(Recorder):
         layer = Sdf.Layer.CreateAnonymous(self.path.suffix)
         layer.TransferContent(self.out.stage.GetRootLayer())
         if self._chunks:
-            stage = Usd.Stage.Open(layer)  # (kept: a prim lives as long as its stage)
-            clips = Usd.ClipsAPI(stage.GetPrimAtPath("/Lattice"))
-            clips.SetClipAssetPaths(Sdf.AssetPathArray([c[0] for c in self._chunks]))
-            clips.SetClipPrimPath("/Lattice")
-            clips.SetClipActive([(float(first), float(k)) for k, (_, first, _) in enumerate(self._chunks)])
-            clips.SetClipTimes([(float(t), float(t)) for _, first, last in self._chunks
-                                for t in ((first, last) if last > first else (first,))])
+            # the clip set authored on the prim's spec, as Usd.ClipsAPI writes it: composing a stage of this anonymous
+            # layer would look for the clips relative to the working folder and warn for each it cannot open
+            times = [Gf.Vec2d(t, t) for _, first, last in self._chunks
+                     for t in ((first, last) if last > first else (first,))]
+            layer.GetPrimAtPath("/Lattice").SetInfo("clips", {"default": {
+                "assetPaths": Sdf.AssetPathArray([c[0] for c in self._chunks]), "primPath": "/Lattice",
+                "active": Vt.Vec2dArray([Gf.Vec2d(first, k) for k, (_, first, _) in enumerate(self._chunks)]),
+                "times": Vt.Vec2dArray(times)}})
         self._metadata(layer, complete=False)
         export_layer(layer, self.path)
         self._drop_stale_clips()
