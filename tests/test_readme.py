@@ -67,6 +67,7 @@ def test_big_runs_quotes_the_size_model():
     assert f"{f['thesis']} times the pad's travel at the thesis pace" in big
     assert f"spacing pace {f['spacing']:g} (N / 100)^{usd_size.SPACING_GROWTH:g} times" in big
     assert f"and {f['spacing_still']:g} times with\n  the still test" in big
+    assert f"{f['spacing_between']:g} (N / 100)^{usd_size.BETWEEN_GROWTH:g} times with the holds' own still test" in big
     assert "1 GB" in big and "--states-only" in big and "--usd-budget" in big
 
 

@@ -34,10 +34,14 @@ PER_SAMPLE = {".usdc": (12.3, 44.3), ".usd": (12.3, 44.3), ".usda": (38.5, 111.4
 """Bytes a sample costs: (per node, per strut), by file suffix (``.usd`` is written binary)."""
 SAMPLE_OVERHEAD = 600
 """Bytes a sample costs beyond its arrays (its time codes, extents and the per-sample attributes of /Lattice)."""
-RUN_LENGTH_FACTOR = {"thesis": 1.4, "spacing": 8.0, "spacing_still": 8.5}
+RUN_LENGTH_FACTOR = {"thesis": 1.4, "spacing": 8.0, "spacing_still": 8.5, "spacing_between": 7.0}
 """Expected iterations of a complete run, as a multiple of the pad's travel: the thesis pace; the spacing pace at 100
-nodes (growing as (N / 100)^SPACING_GROWTH above); the spacing pace with the still test (``still_fraction`` > 0)."""
+nodes (growing as (N / 100)^SPACING_GROWTH above); the spacing pace with the still test (``still_fraction`` > 0); and
+with the holds' own still test as well (``still_fraction_between`` > 0, as in ``--preset fast``) at 100 nodes,
+shrinking as (N / 100)^BETWEEN_GROWTH above (measured 6.85 at 100 nodes, 5.64 at 1,000, 4.06-4.53 at 8,000, 2.99 at
+10^6)."""
 SPACING_GROWTH = 0.15
+BETWEEN_GROWTH = -0.09
 PLAN_SHARE = 0.8
 """The share of the budget the planned samples aim at (the run may be longer than expected)."""
 
@@ -79,6 +83,9 @@ def run_length_factor(scene) -> float:
     c = scene.params.controller
     if c.pace == "thesis":
         return RUN_LENGTH_FACTOR["thesis"]
+    if c.still_fraction > 0 and c.still_fraction_between > 0:
+        grow = max(1.0, scene.params.simulation.nodes / 100) ** BETWEEN_GROWTH
+        return RUN_LENGTH_FACTOR["spacing_between"] * grow
     if c.still_fraction > 0:
         return RUN_LENGTH_FACTOR["spacing_still"]
     return RUN_LENGTH_FACTOR["spacing"] * max(1.0, scene.params.simulation.nodes / 100) ** SPACING_GROWTH
