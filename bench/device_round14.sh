@@ -28,6 +28,9 @@ if [ ! -s /tmp/site/warp/bin/warp-clang.so ]; then
 fi
 export PYTHONUNBUFFERED=1 MPLBACKEND=Agg PYTHONFAULTHANDLER=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+join() {  # join $OUT/$1*.json into $OUT/$2.json, one entry per file (its name)
+  python -c 'import glob, json, sys; out, pre, name = sys.argv[1:]; json.dump({f.rsplit("/", 1)[1][:-5]: json.load(open(f)) for f in sorted(glob.glob(f"{out}/{pre}*.json"))}, open(f"{out}/{name}.json", "w"), indent=1)' "$OUT" "$1" "$2"
+}
 log() { echo "--- $1: $OUT/$1.log (its last lines)"; grep -v "Warning\|^Module\|^Warp\|^   \|return load" "$OUT/$1.log" | tail -n ${2:-30}; }
 NEW=$PWD:/tmp/site
 R=$OUT/r14  # every run's JSON as it ends: a call cut short still brings back what ended
@@ -55,14 +58,7 @@ for mode in ${1//,/ }; do
             PYTHONPATH=$NEW timeout ${TS:-150} python bench/step.py --device cuda --sizes $n --scenes cube \
               --variants graphs,queued --iterations 40 --settle 300 --json $R/step_after_$n.json >> $OUT/step.log 2>&1
           done
-          python - "$OUT" <<'EOF'
-import glob, json, sys
-out = sys.argv[1]
-rows = {}
-for f in sorted(glob.glob(f"{out}/r14/step_*_*.json")):
-    rows[f.rsplit("/", 1)[1][:-5]] = json.load(open(f))
-json.dump(rows, open(f"{out}/step.json", "w"), indent=1)
-EOF
+          join r14/step_ step
           log step 40 ;;
     pace) for n in $(echo ${CX:-} | tr , ' '); do
             PYTHONPATH=$NEW timeout ${TX:-240} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
@@ -91,14 +87,7 @@ EOF
             PYTHONPATH=$NEW timeout ${TC:-150} python bench/converge.py --device cuda --sizes $n --pace thesis --rigidity off \
               --json $R/conv_thesis_$n.json >> $OUT/pace.log 2>&1
           done
-          python - "$OUT" <<'EOF'
-import glob, json, sys
-out = sys.argv[1]
-rows = {}
-for f in sorted(glob.glob(f"{out}/r14/conv_*.json")):
-    rows[f.rsplit("/", 1)[1][:-5]] = json.load(open(f))
-json.dump(rows, open(f"{out}/pace.json", "w"), indent=1)
-EOF
+          join r14/conv_ pace
           log pace 40 ;;
     pop) PYTHONPATH=$NEW timeout ${TP:-120} python bench/population.py --device cuda \
            --json $OUT/population_thesis.json >> $OUT/pop.log 2>&1
