@@ -34,7 +34,7 @@ def _write_report(args, scene, result, analyses, failed: list[dict]) -> None:
                                                      ("export", args.export), ("solid", args.solid),
                                                      ("figures", args.figures),
                                                      ("checkpoint", result.checkpoint or None)) if path}
-    write_json(args.report, {**report_dict(result, scene, analyses), "preset": getattr(args, "preset", None) or None,
+    write_json(args.report, {**report_dict(result, scene, analyses), "preset": args.preset or None,
                              "reliability": _reliability(result),
                              **({"usd": usd} if usd else {}),
                              "outputs": {"paths": outputs, "failed": [{k: v for k, v in f.items()} for f in failures]}})

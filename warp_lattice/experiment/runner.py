@@ -144,7 +144,7 @@ MAX_AUTO_BATCH = 512
 """Largest automatic batch: bounds the runs redone when an interrupted batch is retried."""
 
 
-def _auto_batch_size(fn, pending: int, client, device: str = "cuda") -> int:
+def _auto_batch_size(fn, pending: int, client, device: str) -> int:
     """For ``worlds``: on a GPU one batch per worker (the most worlds per launch); on the CPU about
     :data:`CPU_BATCHES_PER_WORKER` batches a worker, since a batch steps until its longest world ends and a CPU gains
     little from wider launches. Else 1."""

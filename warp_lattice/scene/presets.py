@@ -10,11 +10,11 @@ to a scene; top-level ``name`` and ``description`` are allowed) is a preset too.
 
 from __future__ import annotations
 
-import difflib
 from pathlib import Path
 from typing import Any
 
 from warp_lattice.errors import ParamError
+from warp_lattice.scene.fields import _suggest
 
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "thesis": {"controller": {"pace": "thesis", "still_fraction": 0.0, "still_fraction_between": -1.0,
@@ -38,9 +38,8 @@ def preset_values(name: str | None) -> dict[str, dict[str, Any]]:
     if path.is_dir():
         raise ParamError(f"preset file {name!r} is a folder, not a TOML file")
     if not (name.endswith(".toml") or path.is_file()):
-        close = difflib.get_close_matches(name, PRESETS, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ParamError(f"unknown preset {name!r}{hint}: one of {', '.join(PRESETS)}, or a .toml file of sections")
+        raise ParamError(f"unknown preset {name!r}{_suggest(name, PRESETS)}: one of {', '.join(PRESETS)}, or a .toml "
+                         "file of sections")
     from warp_lattice.scene.params import Params
     from warp_lattice.scene.toml_input import load_toml
 
