@@ -17,7 +17,7 @@
 #          this one at the thesis pace and at the spacing pace with the three options (S3) at 100 to 10,000,000
 #          (CB, CL: both; CT: thesis only; CX: S3 with XSET; comma lists, empty for none; CT and CX without the rank
 #          check after the loop, which takes minutes at 1e6 nodes on the host: converge.py --rigidity off; CS: the CX
-#          runs again with simulation.verlet_skin = SKIN, default 0.5)
+#          runs again with simulation.verlet_skin = SKIN, default 0.5; REP: their progress rows this often, default 20000)
 #   pop    bench/population.py (410 worlds on one card): thesis pace and S3
 set -u
 if [ ! -d /tmp/site/warp ]; then
@@ -62,7 +62,7 @@ for mode in ${1//,/ }; do
           log step 40 ;;
     pace) for n in $(echo ${CX:-} | tr , ' '); do
             PYTHONPATH=$NEW timeout ${TX:-240} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
-              ${XSET:-} --rigidity off --report-every 20000 --json $R/conv_s3x_$n.json >> $OUT/pace.log 2>&1
+              ${XSET:-} --rigidity off --report-every ${REP:-20000} --json $R/conv_s3x_$n.json >> $OUT/pace.log 2>&1
           done
           for n in $(echo ${CS:-} | tr , ' '); do  # the same with a wider list skin (the same lattice, fewer rebuilds)
             PYTHONPATH=$NEW timeout ${TX:-240} python bench/converge.py --device cuda --sizes $n --pace spacing $S3 \
@@ -84,7 +84,7 @@ for mode in ${1//,/ }; do
               --json $R/conv_thesis_$n.json >> $OUT/pace.log 2>&1
           done
           for n in $(echo ${CT:-} | tr , ' '); do
-            PYTHONPATH=$NEW timeout ${TC:-150} python bench/converge.py --device cuda --sizes $n --pace thesis --rigidity off \
+            PYTHONPATH=$NEW timeout ${TC:-150} python bench/converge.py --device cuda --sizes $n --pace thesis --rigidity off --report-every ${REP:-20000} \
               --json $R/conv_thesis_$n.json >> $OUT/pace.log 2>&1
           done
           join r14/conv_ pace
