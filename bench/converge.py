@@ -104,6 +104,7 @@ def main() -> int:
                "loop_s": r.wall_time_s, "rigidity": args.rigidity,
                "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate",
                "resident": args.resident, "resident_iterations": getattr(r, "resident_iterations", 0),
+               "resident_stops": getattr(r, "resident_stops", {}), "list_builds": getattr(r, "list_builds", None),
                "stepping": r.stepping, "springs": m.get("springs"),
                "average_valence": m.get("average_valence"), "l0_step": r.scale.l0_step, "rules": r.counters,
                "set": list(args.set)}
@@ -111,6 +112,9 @@ def main() -> int:
         print(f"{args.scene:<8} {name:<22} {pace:<8} {n:>9} {r.iterations:>10} {str(r.converged):>5} {r.phase:<9} "
               f"{wall:8.1f} {r.wall_time_s:8.1f} {row['iterations_per_s']:8.0f} {m.get('springs', 0):>9} "
               f"{m.get('average_valence', 0):7.3f} {m.get('mean_abs_deviation_pct', 0):6.2f}", flush=True)
+        if row["resident_stops"]:
+            print(f"  {row['list_builds']:,} list builds; the host took over after resident runs for: "
+                  + ", ".join(f"{k} {v:,}" for k, v in row["resident_stops"].items()), flush=True)
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump(rows, fh, indent=1)

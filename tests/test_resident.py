@@ -110,3 +110,12 @@ def test_the_between_still_test_changes_only_what_follows_the_growth(device):
     assert before_a.iteration == before_b.iteration
     np.testing.assert_array_equal(before_a.lattice.positions, before_b.lattice.positions)
     assert a.converged and b.converged and a.iterations != b.iterations
+
+
+def test_resident_stops_count_the_host_returns():
+    """Every resident run gives the host back for at least one reason, and the list rebuilds are counted."""
+    scene = load_scene("cube").replace(simulation={"nodes": 60, "seed": 2, "max_iterations": 3000})
+    r = simulate(scene, "cpu", handle_signals=False)
+    assert set(r.resident_stops) == {"due", "event", "list", "overflow"}
+    assert r.resident_iterations > 0 and sum(r.resident_stops.values()) > 0
+    assert r.list_builds >= r.resident_stops["list"] > 0

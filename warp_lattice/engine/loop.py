@@ -30,6 +30,7 @@ from warp_lattice.engine.interrupts import StopOnSignals
 from warp_lattice.engine.invariants import Violation
 from warp_lattice.engine.result import CheckpointPolicy, Checks, Recorder, Result, Snapshot
 from warp_lattice.engine.worlds import Worlds
+from warp_lattice.kernels.resident import STOP_NAMES
 from warp_lattice.scene.registry import Scene
 
 RESIDENT_MAX = 1000
@@ -272,6 +273,8 @@ class _Loop:
         r.spring_buffer_regrowths = w.state.regrowths
         r.stepping = "graphs" if w.stepper.graph else "launches"
         r.resident_iterations = int(w.resident_iterations[k])
+        r.resident_stops = dict(zip(STOP_NAMES, (int(c) for c in w.resident_stops), strict=True))
+        r.list_builds = int(w.stepper.list_builds)
         r.wall_time_s = time.perf_counter() - self.t0
         r.invariants = {**w.checker.world_counts[k].as_dict(), "check_every": o.checks.every,
                         "inside_every": o.checks.inside_every, "tolerance": float(w.checker.tolerances[k])}

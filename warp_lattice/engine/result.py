@@ -99,6 +99,12 @@ class Result:
     resident_iterations: int = 0
     """Of the iterations, those that ran resident on the device (in loops of many, :mod:`warp_lattice.engine.resident`);
     the same lattice as one by one."""
+    resident_stops: dict[str, int] = field(default_factory=dict)
+    """Why the resident runs of iterations gave the host back (``due``: a sample, check, log row or limit; ``event``:
+    a controller event, probe, kick or end; ``list``: a candidate list to rebuild; ``overflow``: a buffer to regrow),
+    counted over the run's worlds together since its start or resume; a run may stop for several at once."""
+    list_builds: int = 0
+    """Candidate-list rebuilds (of any of the run's worlds) since its start or resume."""
     wall_time_s: float = 0.0
     """Wall time of the run, including the part before a resume."""
     interrupted_by: str = ""

@@ -151,6 +151,8 @@ class Worlds:
         self._resident: ResidentLoop | None = None
         self.resident_iterations = np.zeros(b, dtype=np.int64)
         """int64 (B,): each world's iterations that ran resident on the device."""
+        self.resident_stops = np.zeros(len(kr.STOP_NAMES), dtype=np.int64)
+        """int64 (4,): the resident runs that stopped for each ``kernels.resident.STOP_NAMES`` reason."""
 
     def _resume(self, saved: ck.Checkpoint) -> None:
         r, env = self.results[0], self.envelopes[0]
@@ -225,7 +227,8 @@ class Worlds:
         ran = self._resident.run(it, due, self.mean_valence)
         if ran is None:
             return None
-        last, _why = ran
+        last, why = ran
+        self.resident_stops += [(why >> k) & 1 for k in range(len(kr.STOP_NAMES))]
         st = self.stepper
         st.read_stats()  # (raises on a wrapped valence sum)
         used = self._resident.used_now

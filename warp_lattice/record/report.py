@@ -45,6 +45,8 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
         "spring_buffer_regrowths": result.spring_buffer_regrowths,
         "stepping": result.stepping,
         "resident_iterations": result.resident_iterations,
+        "resident_stops": result.resident_stops,
+        "list_builds": result.list_builds,
         "parameters": scene.params.to_dict(),
         "states": states,
         "final": ({**result.final.measurements(), "fill": result.fill.get("final")} if result.final else None),
