@@ -19,6 +19,8 @@
 #          check after the loop, which takes minutes at 1e6 nodes on the host: converge.py --rigidity off; CS: the CX
 #          runs again with simulation.verlet_skin = SKIN, default 0.5; REP: their progress rows this often, default 20000)
 #   pop    bench/population.py (410 worlds on one card): thesis pace and S3
+#   trace  bench/wait_trace.py --preset fast at WN nodes (default 1e6; the host drives every iteration): each phase's
+#          iterations and rules
 set -u
 if [ ! -d /tmp/site/warp ]; then
   mkdir -p /tmp/site && cat ~/wcache/* ${LAST:-.wgpu_c}/p | xz -d | tar x -C /tmp/site
@@ -94,6 +96,11 @@ for mode in ${1//,/ }; do
          PYTHONPATH=$NEW timeout ${TP:-120} python bench/population.py --device cuda --set controller.pace=spacing $S3 \
            --json $OUT/population_s3.json >> $OUT/pop.log 2>&1
          log pop 12 ;;
+    trace) for n in $(echo ${WN:-1000000} | tr , ' '); do
+             PYTHONPATH=$NEW timeout ${TW:-240} python bench/wait_trace.py --device cuda --nodes $n --preset fast \
+               --json $R/trace_$n.json >> $OUT/trace.log 2>&1
+           done
+           log trace 40 ;;
   esac
 done
 echo "=== end $(date +%T)"

@@ -1,7 +1,6 @@
 """Where a run's iterations go: every iteration's phase, rule and moving nodes, per phase (the host drives the loop).
 
-    python bench/wait_trace.py --nodes 1000 --set controller.pace=spacing --set controller.still_fraction=0.1 \
-        --json wait_trace_1000.json
+    python bench/wait_trace.py --nodes 1000 --preset fast --json wait_trace_1000.json
 
 One run of ``--scene`` (default the cube), host-driven (``resident=False``: the same lattice as resident, and the
 controller's rows readable after every iteration). Rows per phase: iterations, each rule's firings, and the median
@@ -27,7 +26,8 @@ BAND = (0, 1, 2, 7)  # breaker, lower, raise, refill: the rules that step l0
 SINCE = ((1, 5), (5, 20), (20, 50), (50, 100), (100, 200), (200, 500), (500, None))
 
 
-def trace(scene_name: str, nodes: int, seed: int, sets: list[str]) -> tuple[np.ndarray, object, int]:
+def trace(scene_name: str, nodes: int, seed: int, sets: list[str], preset: str | None = None,
+          device: str = "cpu") -> tuple[np.ndarray, object, int]:
     """(rows (iterations, 5): phase, rule, moving, events, iteration; the result; the still allowance)."""
     import warp as wp
 
@@ -37,10 +37,11 @@ def trace(scene_name: str, nodes: int, seed: int, sets: list[str]) -> tuple[np.n
 
     from warp_lattice.engine import worlds
     from warp_lattice.engine.simulate import simulate
+    from warp_lattice.scene.presets import merged, preset_values
     from warp_lattice.scene.registry import load_scene
     from warp_lattice.scene.toml_input import parse_assignments
 
-    sections = {k: dict(v) for k, v in parse_assignments(sets).items()}
+    sections = {k: dict(v) for k, v in merged(preset_values(preset), parse_assignments(sets)).items()}
     sections.setdefault("simulation", {}).update({"nodes": nodes, "seed": seed})
     scene = load_scene(scene_name).replace(**sections)
     out = []
@@ -53,7 +54,7 @@ def trace(scene_name: str, nodes: int, seed: int, sets: list[str]) -> tuple[np.n
 
     worlds.Worlds.step = recorded
     try:
-        result = simulate(scene, "cpu", resident=False, handle_signals=False)
+        result = simulate(scene, device, resident=False, handle_signals=False)
     finally:
         worlds.Worlds.step = step
     allowance = int(scene.params.controller.still_fraction * nodes)
@@ -95,14 +96,18 @@ def main() -> int:
     ap.add_argument("--nodes", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    ap.add_argument("--preset", default=None, help="named parameter values below --set (thesis, fast), as warp-lattice "
+                    "run's")
+    ap.add_argument("--device", default="cpu")
     ap.add_argument("--json", default="")
     args = ap.parse_args()
     from warp_lattice.engine.control import RULES
 
     rules = list(RULES)
-    a, result, allowance = trace(args.scene, args.nodes, args.seed, args.set)
+    a, result, allowance = trace(args.scene, args.nodes, args.seed, args.set, args.preset, args.device)
     table = phase_rows(a, rules)
-    print(f"{args.scene}, {args.nodes} nodes, seed {args.seed}, {' '.join(args.set) or 'defaults'}: "
+    print(f"{args.scene}, {args.nodes} nodes, seed {args.seed}, {' '.join(args.set) or 'defaults'}, "
+          f"preset {args.preset}, {args.device}: "
           f"{result.iterations} iterations, converged {result.converged}, still allowance {allowance}")
     print(f"{'phase':9s} {'first':>6s} {'iters':>6s}  waits' median moving  rules")
     for r in table:
@@ -116,7 +121,8 @@ def main() -> int:
     print(f"jam kicks at {kicks}")
     if args.json:
         Path(args.json).write_text(json.dumps({
-            "scene": args.scene, "nodes": args.nodes, "seed": args.seed, "set": args.set,
+            "scene": args.scene, "nodes": args.nodes, "seed": args.seed, "set": args.set, "preset": args.preset,
+            "device": args.device,
             "iterations": result.iterations, "converged": result.converged, "still_allowance": allowance,
             "phases": table, "settling": settle, "jam_kicks": kicks}, indent=1))
     return 0
