@@ -9,6 +9,8 @@
 #   carry .wgpu_b ...: cp .wgpu_b/p ~/wcache/b   (each middle part)
 #   carry the last part, .wgpu_clang: LAST=.wgpu_X bash bench/device_round14.sh tests
 #   carry _base: bash bench/device_round14.sh step,pace,pop
+# (Or the parts without usd-core, WITH_USD=0 EXTRA=manifold3d, three of them, and usd-core's wheel carried in .whl for
+# the tests: the machine's image has numpy, scipy, pytest, hypothesis, rich and networkx already.)
 # Modes:
 #   tests  the suite's CUDA cases in G parallel pytest processes (a file each in turn; one kernel cache each), and
 #          beside them bench/reference_runs.py --device cuda at the defaults (the new pins); logs joined in tests.log
@@ -35,6 +37,10 @@ join() {  # join $OUT/$1*.json into $OUT/$2.json, one entry per file (its name)
 }
 log() { echo "--- $1: $OUT/$1.log (its last lines)"; grep -v "Warning\|^Module\|^Warp\|^   \|return load" "$OUT/$1.log" | tail -n ${2:-30}; }
 NEW=$PWD:/tmp/site
+if [ -d .whl ] && [ ! -d /tmp/usd ]; then  # wheels carried beside the parts (usd-core for the suite's USD cases)
+  python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/usd .whl/*.whl
+fi
+[ -d /tmp/usd ] && NEW=$NEW:/tmp/usd
 R=$OUT/r14  # every run's JSON as it ends: a call cut short still brings back what ended
 mkdir -p $R
 OLD=$PWD/_base:/tmp/site
