@@ -7,6 +7,7 @@ import pytest
 
 from warp_lattice import cli
 from warp_lattice.record import usd_size
+from warp_lattice.scene import run_length
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
@@ -63,11 +64,12 @@ def test_big_runs_quotes_the_size_model():
     (node_c, strut_c), (node_a, strut_a) = usd_size.PER_SAMPLE[".usdc"], usd_size.PER_SAMPLE[".usda"]
     assert f"{node_c} bytes a node and {strut_c} a strut in `.usdc`" in big
     assert f"({node_a} and {strut_a} in\n  `.usda`" in big
-    f = usd_size.RUN_LENGTH_FACTOR
+    f = run_length.RUN_LENGTH_FACTOR
     assert f"{f['thesis']} times the pad's travel at the thesis pace" in big
-    assert f"spacing pace {f['spacing']:g} (N / 100)^{usd_size.SPACING_GROWTH:g} times" in big
+    assert f"spacing pace {f['spacing']:g} (N / 100)^{run_length.SPACING_GROWTH:g} times" in big
     assert f"and {f['spacing_still']:g} times with\n  the still test" in big
-    assert f"{f['spacing_between']:g} (N / 100)^{usd_size.BETWEEN_GROWTH:g} times with the holds' own still test" in big
+    growth = run_length.BETWEEN_GROWTH
+    assert f"{f['spacing_between']:g} (N / 100)^{growth:g} times with the holds' own still test" in big
     assert "1 GB" in big and "--states-only" in big and "--usd-budget" in big
 
 

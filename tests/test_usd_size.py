@@ -13,14 +13,13 @@ from warp_lattice.lattice import Lattice
 from warp_lattice.record.usd import LatticeStage, UsdRecorder
 from warp_lattice.record.usd_size import (
     DEFAULT_BUDGET,
-    expected_iterations,
     human,
-    pad_travel_iterations,
     parse_size,
     plan_usd,
     sample_bytes,
     struts_per_node,
 )
+from warp_lattice.scene.run_length import expected_iterations, iteration_limit, pad_travel_iterations
 
 
 def random_lattice(n, per_node, rng):
@@ -197,3 +196,26 @@ def test_frames_aims_at_about_that_many_samples(tmp_path):
                  "--quiet"]) == 0
     rows = len(json.loads(report.read_text())["log"])
     assert 10 <= rows <= 30, rows
+
+
+def test_the_automatic_guard_follows_the_expected_length():
+    """max_iterations = 0 (the default) guards at three times the expected length, at least 400,000: the thesis
+    pace at 10^6 nodes gets room for its complete run (more than 400,000 iterations), a given limit is kept."""
+    cube = load_scene("cube")
+    assert cube.params.simulation.max_iterations == 0
+    assert iteration_limit(cube) == 400_000  # 100 nodes: 42,000 expected
+    big = cube.replace(simulation={"nodes": 1_000_000})
+    assert iteration_limit(big) == 3 * expected_iterations(big, capped=False) > 1_000_000
+    assert expected_iterations(big) == expected_iterations(big, capped=False)
+    assert iteration_limit(big.replace(simulation={"max_iterations": 5000})) == 5000
+
+
+def test_a_run_stops_at_its_given_limit_and_the_report_names_the_guard():
+    from warp_lattice.record.report import report_dict
+
+    scene = load_scene("cube").replace(simulation={"nodes": 30, "max_iterations": 700})
+    r = simulate(scene, "cpu", handle_signals=False)
+    assert r.iterations == 700 and not r.converged
+    assert report_dict(r, scene)["iteration_limit"] == 700
+    auto = scene.replace(simulation={"max_iterations": 0})
+    assert report_dict(r, auto)["iteration_limit"] == 400_000

@@ -67,7 +67,8 @@ def _run_lattice(args) -> int:
         overrides["structure"]["brace"] = args.brace == "on"
         overrides["structure"]["rigidity_check"] = args.brace != "skip"
     scene = scene.replace(**{k: v for k, v in overrides.items() if v})
-    from warp_lattice.record.usd_size import expected_iterations, parse_size
+    from warp_lattice.record.usd_size import parse_size
+    from warp_lattice.scene.run_length import expected_iterations
 
     try:
         usd_budget = parse_size(args.usd_budget)

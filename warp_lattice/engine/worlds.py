@@ -27,6 +27,7 @@ from warp_lattice.kernels import resident as kr
 from warp_lattice.lattice import Lattice
 from warp_lattice.scene.memory import check_batch_memory, estimate
 from warp_lattice.scene.registry import Scene
+from warp_lattice.scene.run_length import iteration_limit
 from warp_lattice.scene.scale import run_scale
 from warp_lattice.scene.validate import preflight
 
@@ -123,7 +124,7 @@ class Worlds:
         self._meters: dict = {}
         self.nodes = np.array([m.nodes for m in sims], dtype=np.int64)
         self.every = np.array([s.params.output.every for s in self.scenes], dtype=np.int64)
-        self.limit = np.array([m.max_iterations for m in sims], dtype=np.int64)
+        self.limit = np.array([iteration_limit(s) for s in self.scenes], dtype=np.int64)
         self.iterations = np.zeros(b, dtype=np.int64)
         self.mean_valence = np.zeros(b)
         self.stepped = np.zeros(b, dtype=bool)

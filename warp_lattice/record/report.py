@@ -8,6 +8,7 @@ from pathlib import Path
 
 from warp_lattice import __version__
 from warp_lattice.engine.result import Recorder, Result
+from warp_lattice.scene.run_length import iteration_limit
 
 
 def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict:
@@ -38,6 +39,7 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
         "phase": result.phase,
         "compressions": result.compressions,
         "wall_time_s": result.wall_time_s,
+        "iteration_limit": iteration_limit(scene),
         "scale": {"L": sc.L, "spacing": sc.spacing, "factor": sc.factor, "l0_step": sc.l0_step, "v_eps": sc.v_eps,
                   "pad_step": sc.pad_step, "l0_start": sc.l0_start},
         "compression": result.press.as_dict() if result.press else None,

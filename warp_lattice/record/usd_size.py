@@ -8,15 +8,7 @@ node pair. Measured with :class:`~warp_lattice.record.usd.LatticeStage` (``bench
                                                                nodes, 9.1 at 10^6)
     .usda (text):           38.5 B a node + 111.4 B a strut  (about 2.5 times more)
 
-The run's length is estimated from the pad's travel (``count`` compressions, down and up, ``pad_step`` a
-iteration), times :func:`run_length_factor`. At the thesis pace complete runs took 1.2 to 2.3 times the travel (1.5
-at 1,000 nodes): the plan takes 1.4. The spacing pace's pad is 10 times faster above 1,000 nodes, its waits for
-equilibrium are not (cube, seed 1, iterations against the travel): with the thesis's still test 100 nodes 9,358-11,146
-against 1,392 (6.7-8.0 times), 1,000 nodes 34,222 against 3,000 (11.4), 3,000 nodes 73,934 against 4,327 (17.1),
-8,000 nodes 108,243 against 6,000 (18.0), 100,000 nodes 285,208 against 13,925 (20.5, on an H200): the plan takes
-8 (N / 100)^0.15; with ``still_fraction`` 0.1, 1,000 nodes 23,714 (7.9), 3,000 nodes 40,359 (9.3), 8,000 nodes
-46,494 (7.7): the plan takes 8.5 (measured at 1,000-8,000 nodes only; the thesis pace with the still test is taken
-as the thesis pace, unmeasured). The
+The run's length is :func:`warp_lattice.scene.run_length.expected_iterations`. The
 default budget (:data:`DEFAULT_BUDGET`, 1 GB) thins the samples (every k-th kept) so that the expected file
 stays at 80 % of it, and the recorder stops the timeline if the real run outgrows it (the states and the last
 sample are always written); an explicit ``--every`` or ``--frames`` is taken as asked (with a warning above the
@@ -28,20 +20,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from warp_lattice.scene.run_length import expected_iterations
+
 DEFAULT_BUDGET = 1_000_000_000
 """Bytes a USD may take unless asked otherwise (``--usd-budget``)."""
 PER_SAMPLE = {".usdc": (12.3, 44.3), ".usd": (12.3, 44.3), ".usda": (38.5, 111.4)}
 """Bytes a sample costs: (per node, per strut), by file suffix (``.usd`` is written binary)."""
 SAMPLE_OVERHEAD = 600
 """Bytes a sample costs beyond its arrays (its time codes, extents and the per-sample attributes of /Lattice)."""
-RUN_LENGTH_FACTOR = {"thesis": 1.4, "spacing": 8.0, "spacing_still": 8.5, "spacing_between": 7.0}
-"""Expected iterations of a complete run, as a multiple of the pad's travel: the thesis pace; the spacing pace at 100
-nodes (growing as (N / 100)^SPACING_GROWTH above); the spacing pace with the still test (``still_fraction`` > 0); and
-with the holds' own still test as well (``still_fraction_between`` > 0, as in ``--preset fast``) at 100 nodes,
-shrinking as (N / 100)^BETWEEN_GROWTH above (measured 6.85 at 100 nodes, 5.64 at 1,000, 4.06-4.53 at 8,000, 2.99 at
-10^6)."""
-SPACING_GROWTH = 0.15
-BETWEEN_GROWTH = -0.09
 PLAN_SHARE = 0.8
 """The share of the budget the planned samples aim at (the run may be longer than expected)."""
 
@@ -64,38 +50,6 @@ def envelope_bytes(envelope, suffix: str = ".usdc") -> float:
     return raw * (3.0 if suffix.lower() == ".usda" else 1.0)
 
 
-def pad_travel_iterations(scene) -> int:
-    """Iterations the pad needs to travel: ``count`` compressions, each down to ``depth`` of the height and back
-    up, ``pad_step`` an iteration (the floor of a complete run's length)."""
-    from warp_lattice.scene.scale import run_scale
-
-    p = scene.params
-    env = scene.envelope
-    lo, hi = env.bounds
-    height = float(hi[2] - lo[2])
-    scale = run_scale(p, env.volume)
-    travel = (1.0 - p.compression.depth) * height
-    return round(p.compression.count * 2 * travel / scale.pad_step) if scale.pad_step > 0 else 0
-
-
-def run_length_factor(scene) -> float:
-    """How many times the pad's travel a complete run of ``scene`` is expected to take (:data:`RUN_LENGTH_FACTOR`)."""
-    c = scene.params.controller
-    if c.pace == "thesis":
-        return RUN_LENGTH_FACTOR["thesis"]
-    if c.still_fraction > 0 and c.still_fraction_between > 0:
-        grow = max(1.0, scene.params.simulation.nodes / 100) ** BETWEEN_GROWTH
-        return RUN_LENGTH_FACTOR["spacing_between"] * grow
-    if c.still_fraction > 0:
-        return RUN_LENGTH_FACTOR["spacing_still"]
-    return RUN_LENGTH_FACTOR["spacing"] * max(1.0, scene.params.simulation.nodes / 100) ** SPACING_GROWTH
-
-
-def expected_iterations(scene) -> int:
-    """The iterations a complete run of ``scene`` is expected to take (at most ``max_iterations``)."""
-    travel = pad_travel_iterations(scene)
-    expected = int(run_length_factor(scene) * travel) if travel else 10_000  # no compression: growth and rest only
-    return max(1, min(expected, scene.params.simulation.max_iterations))
 
 
 def parse_size(text: str) -> float | None:

@@ -91,8 +91,9 @@ class SimulationParams:
     (the winding number everywhere: the same answers, several times dearer on large meshes)."""
     winding_accuracy: float = 2.0
     """Accuracy of the winding-number inside test (Warp's ``accuracy``, higher is more exact)."""
-    max_iterations: int = 400_000
-    """Guard: a run that has not finished by then ends with ``converged: false``."""
+    max_iterations: int = 0
+    """Guard: a run that has not finished by then ends with ``converged: false``. 0: three times the run's expected
+    length, at least 400,000 (:func:`warp_lattice.scene.run_length.iteration_limit`)."""
     struts_inside: bool = True
     """A spring exists only where the segment between its nodes stays inside the envelope (tested only where the
     envelope is not convex, and only for pairs near its surface). False: the thesis's rule, any pair within D."""
@@ -138,7 +139,8 @@ class SimulationParams:
         _check(0.0 <= self.strut_tolerance <= 0.5, "simulation.strut_tolerance", self.strut_tolerance,
                "must lie in [0, 0.5]")
         _check(1.0 <= self.strut_fade <= 5.0, "simulation.strut_fade", self.strut_fade, "must lie in [1, 5]")
-        _check(self.max_iterations >= 1, "simulation.max_iterations", self.max_iterations, "must be at least 1")
+        _check(self.max_iterations >= 0, "simulation.max_iterations", self.max_iterations,
+               "must be at least 1 (0: automatic)")
 
 
 @dataclass(frozen=True)
