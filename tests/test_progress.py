@@ -1,12 +1,14 @@
 """The live line: the phase in words, a bar over the planned phases (never max_iterations), at most 80 columns."""
 
 import io
+import json
 from types import SimpleNamespace
 
 import pytest
 
 from warp_lattice import load_scene, simulate
-from warp_lattice.progress import LiveProgress, phase_label, progress_fraction, status_line
+from warp_lattice.cli import main
+from warp_lattice.progress import LiveProgress, phase_label, progress_fraction, status_line, summary_rows
 
 STATS = SimpleNamespace(min_valence=3, max_valence=12, max_speed=1.23e-3)
 
@@ -101,3 +103,17 @@ def test_a_real_run_reports_progress_to_the_end(tmp_path):
     fractions = [s[1] for s in seen]
     assert all(b >= a for a, b in zip(fractions, fractions[1:], strict=False))
     assert all(len(s[2]) <= 80 for s in seen)
+
+
+def test_the_summary_says_a_run_stopped_at_its_guard_and_how_to_go_on(tmp_path):
+    """An unconverged end at the iteration limit names the limit and the flags that lift or continue it; an end in
+    mid-run for another reason (here the limit not reached) says only the phase."""
+    report = tmp_path / "r.json"
+    assert main(["run", "cube", "--nodes", "30", "--max-iterations", "500", "--report", str(report), "--quiet"]) == 1
+    data = json.loads(report.read_text())
+    assert data["iteration_limit"] == 500
+    row = dict(summary_rows(data))["converged"]
+    assert row.startswith("false (in grow: stopped at the guard of 500 iterations")
+    assert "--max-iterations" in row and "--resume" in row
+    data["iterations"] = 499
+    assert dict(summary_rows(data))["converged"] == "false (in grow)"

@@ -158,13 +158,22 @@ class LiveProgress:
         self.live.update(self.render(iteration, controller, stats), refresh=True)
 
 
+def _not_converged(report: dict) -> str:
+    """Why a run that fills nothing wrong ended unconverged: its phase, and the guard where it stopped there."""
+    limit = report.get("iteration_limit")
+    if limit and report["iterations"] >= limit and not report.get("interrupted") and not report.get("fault"):
+        return (f"false (in {report['phase']}: stopped at the guard of {limit:,} iterations; a larger "
+                f"--max-iterations lets it finish, and a run with --checkpoint FILE goes on with --resume FILE)")
+    return f"false (in {report['phase']})"
+
+
 def summary_rows(report: dict) -> list[tuple[str, str]]:
     """(label, value) rows of a run report."""
     rows = [("scene", report["scene"]), ("device", report["device"]), ("nodes", str(report["nodes"])),
             ("seed", str(report["seed"])), ("iterations", str(report["iterations"])),
             ("converged", "true" if report["converged"] else
              f"false (does not fill: {'; '.join(report['unfilled'])})" if report.get("unfilled") else
-             f"false (in {report['phase']})"),
+             _not_converged(report)),
             ("compressions", str(report["compressions"])), ("wall time", f"{report['wall_time_s']:.1f} s"
                                                  + (" (graphs)" if report.get("stepping") == "graphs" else ""))]
     if report.get("interrupted"):
