@@ -23,6 +23,8 @@
 #   pop    bench/population.py (410 worlds on one card): thesis pace and S3
 #   trace  bench/wait_trace.py --preset fast at WN nodes (default 1e6; the host drives every iteration): each phase's
 #          iterations and rules
+#   prof   bench/converge.py --preset fast --rigidity off at PN nodes (default 1e6) under cProfile: the host's share
+#          (the states, the fill probe, the list rebuilds' host side), the 40 costliest calls by cumulative time
 set -u
 if [ ! -d /tmp/site/warp ]; then
   mkdir -p /tmp/site && cat ~/wcache/* ${LAST:-.wgpu_c}/p | xz -d | tar x -C /tmp/site
@@ -102,6 +104,12 @@ for mode in ${1//,/ }; do
          PYTHONPATH=$NEW timeout ${TP:-120} python bench/population.py --device cuda --set controller.pace=spacing $S3 \
            --json $OUT/population_s3.json >> $OUT/pop.log 2>&1
          log pop 12 ;;
+    prof) PYTHONPATH=$NEW timeout ${TPR:-300} python -m cProfile -o $OUT/prof.out bench/converge.py --device cuda \
+            --sizes ${PN:-1000000} --preset fast --rigidity off --report-every 10000 --json $R/prof_${PN:-1000000}.json \
+            > $OUT/prof.log 2>&1
+          python -c 'import pstats, sys; pstats.Stats(sys.argv[1]).sort_stats("cumulative").print_stats(40)' \
+            $OUT/prof.out >> $OUT/prof.log 2>&1
+          log prof 60 ;;
     trace) for n in $(echo ${WN:-1000000} | tr , ' '); do
              PYTHONPATH=$NEW timeout ${TW:-240} python bench/wait_trace.py --device cuda --nodes $n --preset fast \
                --json $R/trace_$n.json >> $OUT/trace.log 2>&1
