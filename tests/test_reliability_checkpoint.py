@@ -201,6 +201,24 @@ def test_a_finished_run_cannot_be_resumed(tmp_path):
         simulate(cube(n=8), "cpu", resume=path)
 
 
+def test_a_resume_at_its_limit_is_refused_before_anything_is_written(tmp_path, capsys):
+    """A run saved at its guard, resumed with the same limit, would do nothing and rewrite its files as unfinished:
+    one line names the checkpoint's iteration and the limit (exit 2), and the files stay as they were."""
+    usd, ckpt = tmp_path / "c.usdc", tmp_path / "c.ckpt.npz"
+    args = ["run", "cube", "--nodes", "30", "--max-iterations", "500", "--out", str(usd), "--checkpoint", str(ckpt),
+            "--quiet"]
+    assert main(args) == 1 and ckpt.is_file()
+    capsys.readouterr()
+    before = usd.read_bytes()
+    assert main([*args, "--resume", str(ckpt)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "is at iteration 500, this run's limit is 500" in err[0] and "--max-iterations" in err[0]
+    assert usd.read_bytes() == before
+    assert main(["run", "cube", "--nodes", "30", "--max-iterations", "700", "--out", str(usd), "--checkpoint",
+                 str(ckpt), "--resume", str(ckpt), "--quiet"]) == 1  # a larger limit goes on (to 700)
+    assert read_checkpoint(ckpt).iteration == 700
+
+
 # --- interrupts ----------------------------------------------------------------------------------------------------
 
 

@@ -19,7 +19,7 @@ from warp_lattice.record.usd_size import (
     sample_bytes,
     struts_per_node,
 )
-from warp_lattice.scene.run_length import expected_iterations, iteration_limit, pad_travel_iterations
+from warp_lattice.scene.run_length import GUARD_FACTOR, expected_iterations, iteration_limit, pad_travel_iterations
 
 
 def random_lattice(n, per_node, rng):
@@ -199,13 +199,13 @@ def test_frames_aims_at_about_that_many_samples(tmp_path):
 
 
 def test_the_automatic_guard_follows_the_expected_length():
-    """max_iterations = 0 (the default) guards at three times the expected length, at least 400,000: the thesis
-    pace at 10^6 nodes gets room for its complete run (more than 400,000 iterations), a given limit is kept."""
+    """max_iterations = 0 (the default) guards at GUARD_FACTOR (4) times the expected length, at least 400,000: the
+    thesis pace at 10^6 nodes gets room for its complete run (more than 400,000 iterations), a given limit is kept."""
     cube = load_scene("cube")
     assert cube.params.simulation.max_iterations == 0
     assert iteration_limit(cube) == 400_000  # 100 nodes: 42,000 expected
     big = cube.replace(simulation={"nodes": 1_000_000})
-    assert iteration_limit(big) == 3 * expected_iterations(big, capped=False) > 1_000_000
+    assert iteration_limit(big) == GUARD_FACTOR * expected_iterations(big, capped=False) > 1_000_000
     assert expected_iterations(big) == expected_iterations(big, capped=False)
     assert iteration_limit(big.replace(simulation={"max_iterations": 5000})) == 5000
 

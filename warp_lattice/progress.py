@@ -161,9 +161,10 @@ class LiveProgress:
 def _not_converged(report: dict) -> str:
     """Why a run that fills nothing wrong ended unconverged: its phase, and the guard where it stopped there."""
     limit = report.get("iteration_limit")
-    if limit and report["iterations"] >= limit and not report.get("interrupted") and not report.get("fault"):
+    if limit and report["iterations"] >= limit and not report.get("interrupted"):
         return (f"false (in {report['phase']}: stopped at the guard of {limit:,} iterations; a larger "
-                f"--max-iterations lets it finish, and a run with --checkpoint FILE goes on with --resume FILE)")
+                f"--max-iterations may let it finish; a run given --checkpoint FILE goes on with --resume FILE "
+                f"--max-iterations M, M > {limit:,})")
     return f"false (in {report['phase']})"
 
 

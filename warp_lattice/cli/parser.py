@@ -48,7 +48,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="USD without the timeline: the envelope, the before/after states and the final lattice "
                           "(for huge runs)")
     run.add_argument("--max-iterations", type=int, help="stop (converged: false) after this many iterations "
-                     "(default: 3 times the run's expected length, at least 400,000)")
+                     "(default: 4 times the run's expected length, at least 400,000)")
     run.add_argument("--compressions", type=int, help="number of compressions (thesis: 3)")
     run.add_argument("--repair", action="store_true", help="try to repair a mesh that is not watertight")
     run.add_argument("--brace", choices=("on", "off", "skip"),

@@ -104,7 +104,7 @@ class Result:
     a controller event, probe, kick or end; ``list``: a candidate list to rebuild; ``overflow``: a buffer to regrow),
     counted over the run's worlds together since its start or resume; a run may stop for several at once."""
     list_builds: int = 0
-    """Candidate-list rebuilds (of any of the run's worlds) since its start or resume."""
+    """Candidate-list rebuilds (of any of the run's worlds) since the run's start (a checkpoint carries the count)."""
     wall_time_s: float = 0.0
     """Wall time of the run, including the part before a resume."""
     interrupted_by: str = ""

@@ -123,6 +123,12 @@ def check_resumable(ckpt: Checkpoint, scene, path: str | Path = "") -> None:
         raise CheckpointError(f"{where} holds an unknown phase {ckpt.controller.get('phase')!r}") from None
     if phase is Phase.DONE:
         raise CheckpointError(f"{where} is of a finished run (iteration {ckpt.iteration}): nothing to resume")
+    from warp_lattice.scene.run_length import iteration_limit
+
+    limit = iteration_limit(scene)
+    if ckpt.iteration >= limit:
+        raise CheckpointError(f"{where} is at iteration {ckpt.iteration:,}, this run's limit is {limit:,}: give a "
+                              f"larger --max-iterations (simulation.max_iterations) to go on")
     if not isinstance(ckpt.controller.get("draws"), int) or not isinstance(ckpt.controller.get("key"), int):
         raise CheckpointError(f"{where} lacks the controller's draw counter")
     n = scene.params.simulation.nodes

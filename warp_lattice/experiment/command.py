@@ -23,7 +23,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "ablation.toml): the report gets a section and a verdict figure per ablation")
     p.add_argument("--scene", default="cube", help="scene of every run (default: the thesis's cube)")
     p.add_argument("--every", type=int, help="iterations between log rows (default: the scene's, 500)")
-    p.add_argument("--max-iterations", type=int, help="stop a run (converged: false) after this many iterations")
+    p.add_argument("--max-iterations", type=int, help="stop a run (converged: false) after this many iterations "
+                   "(default: 4 times its expected length, at least 400,000)")
     p.add_argument("--compressions", type=int, help="compressions per run (thesis: 3)")
     p.add_argument("--preset", metavar="NAME",
                    help="named parameter values over the scene file's, below --set: thesis (the defaults) or fast "

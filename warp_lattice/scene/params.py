@@ -92,7 +92,7 @@ class SimulationParams:
     winding_accuracy: float = 2.0
     """Accuracy of the winding-number inside test (Warp's ``accuracy``, higher is more exact)."""
     max_iterations: int = 0
-    """Guard: a run that has not finished by then ends with ``converged: false``. 0: three times the run's expected
+    """Guard: a run that has not finished by then ends with ``converged: false``. 0: four times the run's expected
     length, at least 400,000 (:func:`warp_lattice.scene.run_length.iteration_limit`)."""
     struts_inside: bool = True
     """A spring exists only where the segment between its nodes stays inside the envelope (tested only where the
@@ -140,7 +140,7 @@ class SimulationParams:
                "must lie in [0, 0.5]")
         _check(1.0 <= self.strut_fade <= 5.0, "simulation.strut_fade", self.strut_fade, "must lie in [1, 5]")
         _check(self.max_iterations >= 0, "simulation.max_iterations", self.max_iterations,
-               "must be at least 1 (0: automatic)")
+               "must be 0 (automatic) or positive")
 
 
 @dataclass(frozen=True)

@@ -1,18 +1,20 @@
 """How long a complete run is expected to take, and the guard that ends one that does not finish.
 
-The run's length is estimated from the pad's travel (``count`` compressions, down and up, ``pad_step`` an
-iteration), times :func:`run_length_factor`. At the thesis pace complete runs took 1.2 to 2.3 times the travel (1.5
-at 1,000 nodes): the plan takes 1.4. The spacing pace's pad is 10 times faster above 1,000 nodes, its waits for
-equilibrium are not (cube, seed 1, iterations against the travel): with the thesis's still test 100 nodes 9,358-11,146
-against 1,392 (6.7-8.0 times), 1,000 nodes 34,222 against 3,000 (11.4), 3,000 nodes 73,934 against 4,327 (17.1),
-8,000 nodes 108,243 against 6,000 (18.0), 100,000 nodes 285,208 against 13,925 (20.5, on an H200): the plan takes
-8 (N / 100)^0.15; with ``still_fraction`` 0.1, 1,000 nodes 23,714 (7.9), 3,000 nodes 40,359 (9.3), 8,000 nodes
-46,494 (7.7): the plan takes 8.5 (measured at 1,000-8,000 nodes only; the thesis pace with the still test is taken
-as the thesis pace, unmeasured).
+The run's length is estimated from the pad's travel (``count`` compressions, down and up, ``pad_step`` an iteration),
+times :func:`run_length_factor`. At the thesis pace complete runs took 1.2 times the travel at 100 nodes (35,964
+iterations), 2.3 at 1,000 (70,197), 2.5-2.9 at 8,000 (149,572-175,946, seeds 2 and 1) and about 2.3 at 10^6 (about
+700,000, from a run stopped at 400,000): the plan takes 1.4, which fits the small runs of the population. The spacing
+pace's pad is 10 times faster above 1,000 nodes, its waits for equilibrium are not (cube, seed 1, iterations against
+the travel): with the thesis's still test 100 nodes 9,358-11,146 against 1,392 (6.7-8.0 times), 1,000 nodes 34,222
+against 3,000 (11.4), 3,000 nodes 73,934 against 4,327 (17.1), 8,000 nodes 108,243 against 6,000 (18.0), 100,000 nodes
+285,208 against 13,925 (20.5, on an H200): the plan takes 8 (N / 100)^0.15; with ``still_fraction`` 0.1, 1,000 nodes
+23,714 (7.9), 3,000 nodes 40,359 (9.3), 8,000 nodes 46,494 (7.7): the plan takes 8.5 (measured at 1,000-8,000 nodes
+only; the thesis pace with the still test is taken as the thesis pace, unmeasured).
 
 The guard (``simulation.max_iterations = 0``, the default) is :data:`GUARD_FACTOR` times that, at least
 :data:`GUARD_MIN`: at 10^6 nodes the thesis pace needs more than 400,000 iterations (bench/NOTES.md), so a fixed
-guard there ended every default run unconverged; a run that loops for ever still ends.
+guard there ended every default run unconverged. Four times the plan is 5.6 times the travel at the thesis pace,
+1.9 times the longest run measured; a run that loops for ever still ends.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ shrinking as (N / 100)^BETWEEN_GROWTH above (measured 6.85 at 100 nodes, 5.64 at
 10^6)."""
 SPACING_GROWTH = 0.15
 BETWEEN_GROWTH = -0.09
-GUARD_FACTOR = 3
+GUARD_FACTOR = 4
 """The automatic guard is this many times the expected length..."""
 GUARD_MIN = 400_000
 """...and at least this many iterations (the fixed guard it replaces)."""
