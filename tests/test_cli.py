@@ -107,7 +107,7 @@ def test_unfinished_run_exits_1_with_its_phase(tmp_path, capsys):
     r = json.loads(report.read_text())
     assert r["converged"] is False and r["phase"] == "grow" and r["iterations"] == 100
     assert r["states"] == {} and r["log"][-1]["iteration"] == 100
-    assert "false (in grow)" in capsys.readouterr().out
+    assert "false (in grow: stopped at the guard of 100 iterations" in capsys.readouterr().out
 
 
 def run_export(folder, seed, capsys):
