@@ -51,10 +51,10 @@ RU_COLUMNS = 5
 LOOP_IT, LOOP_DUE, LOOP_STOP = (wp.constant(k) for k in range(3))
 LOOP_COLUMNS = 3
 STOP_DUE, STOP_EVENT, STOP_LIST, STOP_OVERFLOW = (wp.constant(wp.int64(1 << k)) for k in range(4))
-STOP_NAMES = ("due", "event", "list", "overflow")
-"""The names of the ``STOP_*`` bits, lowest first."""
 """Why a resident loop stopped: the host's schedule reached; a world's event, end, probe or kick; a world's candidate
 list no longer covers the next iteration; a valence sum that wrapped."""
+STOP_NAMES = ("due", "event", "list", "overflow")
+"""The names of the ``STOP_*`` bits, lowest first."""
 
 F0 = wp.constant(wp.float64(0.0))
 F1 = wp.constant(wp.float64(1.0))

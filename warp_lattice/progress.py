@@ -159,7 +159,8 @@ class LiveProgress:
 
 
 def _not_converged(report: dict) -> str:
-    """Why a run that fills nothing wrong ended unconverged: its phase, and the guard where it stopped there."""
+    """The summary's word for a run that ended unconverged with no fill failure: its phase, and its guard where the
+    run stopped at it."""
     limit = report.get("iteration_limit")
     if limit and report["iterations"] >= limit and not report.get("interrupted"):
         return (f"false (in {report['phase']}: stopped at the guard of {limit:,} iterations; a larger "

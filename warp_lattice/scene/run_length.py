@@ -62,10 +62,11 @@ def run_length_factor(scene) -> float:
 
 def expected_iterations(scene, capped: bool = True) -> int:
     """The iterations a complete run of ``scene`` is expected to take (``capped``: at most its
-    :func:`iteration_limit`)."""
+    :func:`iteration_limit`, which only a given ``max_iterations`` can be: the automatic one is larger)."""
     travel = pad_travel_iterations(scene)
     expected = int(run_length_factor(scene) * travel) if travel else 10_000  # no compression: growth and rest only
-    return max(1, min(expected, iteration_limit(scene)) if capped else expected)
+    given = scene.params.simulation.max_iterations
+    return max(1, min(expected, given) if capped and given > 0 else expected)
 
 
 def iteration_limit(scene) -> int:
