@@ -53,14 +53,14 @@ def cell_keys(
     p: wp.array(dtype=wp.vec3),
     start: wp.array(dtype=wp.int32),
     origin: wp.vec3,
-    inv_cell: float,
-    dim_x: int,
-    dim_y: int,
-    dim_z: int,
+    inv_cell: wp.array(dtype=wp.float32),
+    dims: wp.array(dtype=wp.int32),
     keys: wp.array(dtype=wp.int32),
     slots: wp.array(dtype=wp.int32),
 ):
-    """keys[i] = world-major cell index of p[i] (the slots of a world stay one contiguous range); slots[i] = i."""
+    """keys[i] = world-major cell index of p[i] (the slots of a world stay one contiguous range); slots[i] = i.
+    ``inv_cell`` (1,): 1 / the cell width; ``dims`` (3,): cells per axis (set on the device or by the host)."""
     i = wp.tid()
-    keys[i] = world_of(start, i) * (dim_x * dim_y * dim_z) + cell_index(p[i], origin, inv_cell, dim_x, dim_y, dim_z)
+    dx, dy, dz = dims[0], dims[1], dims[2]
+    keys[i] = world_of(start, i) * (dx * dy * dz) + cell_index(p[i], origin, inv_cell[0], dx, dy, dz)
     slots[i] = i

@@ -1,22 +1,27 @@
 """Iterations resident on the device: what the host computes between two iterations, as kernels, so that many
 iterations run as one loop of a captured graph (``wp.capture_while``) until something needs the host.
 
-:func:`world_inputs` writes an iteration's per-world row (``wf``) from the controllers' rows, and
-:func:`resident_next`, after the iteration and its controllers' update, carries the candidate lists' state forward
-and decides whether the next iteration may run without the host: the same float64 operations, in the same order, as
-the host's (``Stepper._set_inputs``, ``CandidateLists.measured`` and ``covers``), so the lattices are bit for bit
-those of the iterations the host drives.
+:func:`world_inputs` writes an iteration's per-world row (``wf``) from the controllers' rows; :func:`list_plan`
+decides which worlds rebuild their candidate lists before the iteration's springs (and whether the slots are sorted
+first), :func:`list_built` checks the rebuild's buffer; :func:`resident_next`, after the iteration and its
+controllers' update, carries the lists' state forward and decides whether the next iteration may run without the
+host. The same float64 operations, in the same order, as the host's (``Stepper._set_inputs``,
+``CandidateLists.ensure``, ``measured`` and ``covers``), so the lattices are bit for bit those of the iterations the
+host drives.
 
 Layouts:
 - ``rc`` float64 (B, RC_COLUMNS): per world, c_D, the attraction ratio, the mean valence's guard, the damping, the
   strut test's ratio (< 0: none), the springs' look-ahead, the compression's mode (1: the envelope contracts), the
-  contracted mode's pad ceiling and rest height, the node count;
+  contracted mode's pad ceiling and rest height, the node count, the strut fade, the list's skin (a fraction) and
+  half the node spacing;
 - ``lists`` float64 (B, RL_COLUMNS): per world, the candidate list's validity (1/0), the D it was built at, its skin,
   the last measured drift and the last two iterations' largest moves;
 - ``used`` float64 (B, RU_COLUMNS): what the last iteration used: l0, the pad height, the inset, D, and the phase
   code before its update;
 - ``loop`` int64 (LOOP_COLUMNS,): the iteration, the first iteration the host must see (the loop stops after it),
-  and why the loop stopped (bits ``STOP_*``); ``go`` int32 (1,): the loop's condition.
+  why the loop stopped (bits ``STOP_*``), and the list builds and slot reorders so far; ``go`` int32 (1,): the loop's
+  condition; ``build``, ``reorder``, ``ok`` int32 (1,): this iteration rebuilds lists, reorders the slots first, goes
+  on past its lists (the conditions of its branches).
 """
 
 import warp as wp
@@ -42,17 +47,18 @@ wp.set_module_options({"fuse_fp": False})  # every product and sum rounded as th
 
 RC_C_D, RC_RATIO, RC_MIN_MV, RC_DAMPING, RC_STRUT, RC_LOOK, RC_CONTRACT, RC_CEILING, RC_REST, RC_NODES = (
     wp.constant(k) for k in range(10))
-RC_STRUT_FADE = wp.constant(10)
-RC_COLUMNS = 11
+RC_STRUT_FADE, RC_SKIN, RC_HALF_SPACING = (wp.constant(k) for k in range(10, 13))
+RC_COLUMNS = 13
 RL_VALID, RL_THRESHOLD, RL_SKIN, RL_DRIFT, RL_S_LAST, RL_S_PREV = (wp.constant(k) for k in range(6))
 RL_COLUMNS = 6
 RU_L0, RU_PAD, RU_INSET, RU_THRESHOLD, RU_PHASE = (wp.constant(k) for k in range(5))
 RU_COLUMNS = 5
-LOOP_IT, LOOP_DUE, LOOP_STOP = (wp.constant(k) for k in range(3))
-LOOP_COLUMNS = 3
+LOOP_IT, LOOP_DUE, LOOP_STOP, LOOP_BUILDS, LOOP_REORDERS = (wp.constant(k) for k in range(5))
+LOOP_COLUMNS = 5
 STOP_DUE, STOP_EVENT, STOP_LIST, STOP_OVERFLOW = (wp.constant(wp.int64(1 << k)) for k in range(4))
-"""Why a resident loop stopped: the host's schedule reached; a world's event, end, probe or kick; a world's candidate
-list no longer covers the next iteration; a valence sum that wrapped."""
+"""Why a resident loop stopped: the host's schedule reached; a world's event, end, probe or kick; a candidate list
+the loop could not rebuild (its buffer must grow, or the device cannot rebuild it inside a captured loop); a valence
+sum that wrapped."""
 STOP_NAMES = ("due", "event", "list", "overflow")
 """The names of the ``STOP_*`` bits, lowest first."""
 
@@ -100,14 +106,104 @@ def world_inputs(sf: wp.array2d(dtype=wp.float64), si: wp.array2d(dtype=wp.int64
 
 
 @wp.kernel
-def resident_next(stats: wp.array2d(dtype=wp.int32), sf: wp.array2d(dtype=wp.float64),
-                  si: wp.array2d(dtype=wp.int64), kick: wp.array2d(dtype=wp.float64),
+def list_plan(sf: wp.array2d(dtype=wp.float64), rc: wp.array2d(dtype=wp.float64), active: wp.array(dtype=wp.int32),
+              lists: wp.array2d(dtype=wp.float64), worlds: int, rebuild_here: int, reorder_every: int,
+              loop: wp.array(dtype=wp.int64), rebuild: wp.array(dtype=wp.int32), radius: wp.array(dtype=wp.float32),
+              build: wp.array(dtype=wp.int32), reorder: wp.array(dtype=wp.int32), ok: wp.array(dtype=wp.int32),
+              go: wp.array(dtype=wp.int32), extent_x: wp.float64, extent_y: wp.float64, extent_z: wp.float64,
+              sort_inv_cell: wp.array(dtype=wp.float32), sort_dims: wp.array(dtype=wp.int32)):
+    """Before an iteration's springs (one thread): the active worlds whose list may miss a pair within this
+    iteration's D rebuild it at radius D + skin (``CandidateLists.ensure``'s test and radius); the slots are sorted
+    first where all rebuild at a build count that ``reorder_every`` divides, in cells of the largest radius (the
+    host's ``CandidateLists.reorder`` width and ``slot_grid_dims`` over the ``extent``). ``rebuild_here`` 0 (the
+    device cannot rebuild inside the loop): a needed rebuild stops the loop inside this iteration, which the host
+    then ends."""
+    need = int(0)
+    running = int(0)
+    for w in range(worlds):
+        rebuild[w] = 0
+        if active[w] != 0:
+            running += 1
+            damping = rc[w, RC_DAMPING]
+            bound = lists[w, RL_DRIFT] + (F1 + damping) * lists[w, RL_S_LAST] + damping * lists[w, RL_S_PREV]
+            threshold = rc[w, RC_C_D] * sf[w, SF_L0]
+            covered = lists[w, RL_VALID] > F0 and (
+                F2 * bound + (threshold - lists[w, RL_THRESHOLD]) <= lists[w, RL_SKIN])
+            if not covered:
+                need += 1
+                rebuild[w] = 1
+    ok[0] = 1
+    build[0] = 0
+    reorder[0] = 0
+    if need == 0:
+        return
+    if rebuild_here == 0:
+        ok[0] = 0
+        go[0] = 0
+        wp.atomic_or(loop, LOOP_STOP, STOP_LIST)
+        return
+    build[0] = 1
+    for w in range(worlds):
+        if rebuild[w] != 0:
+            threshold = rc[w, RC_C_D] * sf[w, SF_L0]
+            skin = rc[w, RC_SKIN] * wp.max(threshold, rc[w, RC_HALF_SPACING])
+            radius[w] = wp.float32(threshold + skin)
+            lists[w, RL_THRESHOLD] = threshold
+            lists[w, RL_SKIN] = skin
+    if reorder_every > 0 and need == running and loop[LOOP_BUILDS] % wp.int64(reorder_every) == wp.int64(0):
+        reorder[0] = 1
+        loop[LOOP_REORDERS] = loop[LOOP_REORDERS] + wp.int64(1)
+        cell = F0
+        for w in range(worlds):
+            if active[w] != 0:
+                threshold = rc[w, RC_C_D] * sf[w, SF_L0]
+                reach = threshold + rc[w, RC_SKIN] * wp.max(threshold, rc[w, RC_HALF_SPACING])
+                cell = wp.max(cell, wp.max(reach, rc[w, RC_HALF_SPACING]))
+        dx = wp.max(wp.int64(wp.ceil(extent_x / cell)), wp.int64(1))
+        dy = wp.max(wp.int64(wp.ceil(extent_y / cell)), wp.int64(1))
+        dz = wp.max(wp.int64(wp.ceil(extent_z / cell)), wp.int64(1))
+        while wp.int64(worlds) * dx * dy * dz >= wp.int64(2147483647):
+            dx = wp.max(dx // wp.int64(2), wp.int64(1))
+            dy = wp.max(dy // wp.int64(2), wp.int64(1))
+            dz = wp.max(dz // wp.int64(2), wp.int64(1))
+        sort_inv_cell[0] = wp.float32(F1 / cell)
+        sort_dims[0] = wp.int32(dx)
+        sort_dims[1] = wp.int32(dy)
+        sort_dims[2] = wp.int32(dz)
+
+
+@wp.kernel
+def list_built(overflow: wp.array(dtype=wp.int32), rebuild: wp.array(dtype=wp.int32), worlds: int,
+               lists: wp.array2d(dtype=wp.float64), reorder: wp.array(dtype=wp.int32), loop: wp.array(dtype=wp.int64),
+               ok: wp.array(dtype=wp.int32), go: wp.array(dtype=wp.int32)):
+    """After a rebuild (one thread): the rebuilt lists are valid and their drift starts at 0, one build more; a list
+    that outgrew its buffer stops the loop before the iteration's springs (the rebuilt lists invalid, the slot sort
+    not counted: the host grows the buffer and ends the iteration as it would have from its start)."""
+    if overflow[0] != 0:
+        ok[0] = 0
+        go[0] = 0
+        wp.atomic_or(loop, LOOP_STOP, STOP_LIST)
+        if reorder[0] != 0:
+            loop[LOOP_REORDERS] = loop[LOOP_REORDERS] - wp.int64(1)
+    for w in range(worlds):
+        if rebuild[w] != 0:
+            lists[w, RL_DRIFT] = F0
+            lists[w, RL_VALID] = F1
+            if overflow[0] != 0:
+                lists[w, RL_VALID] = F0
+    if overflow[0] == 0:
+        loop[LOOP_BUILDS] = loop[LOOP_BUILDS] + wp.int64(1)
+
+
+@wp.kernel
+def resident_next(stats: wp.array2d(dtype=wp.int32), si: wp.array2d(dtype=wp.int64), kick: wp.array2d(dtype=wp.float64),
                   rc: wp.array2d(dtype=wp.float64), active: wp.array(dtype=wp.int32),
                   mean_valence: wp.array(dtype=wp.float64), lists: wp.array2d(dtype=wp.float64),
-                  loop: wp.array(dtype=wp.int64), go: wp.array(dtype=wp.int32)):
-    """After an iteration and its update, per active world: the next mean valence, the list's measured drift and
-    moves, and whether the next iteration may run here (the host's quiet test and the list's cover); thread 0 counts
-    the iteration. Any reason to stop clears ``go`` and sets its bit in ``loop[LOOP_STOP]``."""
+                  rebuild: wp.array(dtype=wp.int32), loop: wp.array(dtype=wp.int64), go: wp.array(dtype=wp.int32)):
+    """After an iteration and its update, per active world: the next mean valence, the list's measured drift (0 for
+    a list rebuilt in it: measured against the old build) and moves, and whether the next iteration may run here
+    (the host's quiet test); thread 0 counts the iteration. Any reason to stop clears ``go`` and sets its bit in
+    ``loop[LOOP_STOP]``."""
     w = wp.tid()
     if w == 0:
         it = loop[LOOP_IT] + wp.int64(1)
@@ -125,16 +221,43 @@ def resident_next(stats: wp.array2d(dtype=wp.int32), sf: wp.array2d(dtype=wp.flo
     mean_valence[w] = F2 * wp.float64(degree // 2) / rc[w, RC_NODES]
     speed = wp.float64(wp.cast(stats[w, WS_SPEED], wp.float32))
     lists[w, RL_DRIFT] = wp.float64(wp.cast(stats[w, WS_DRIFT], wp.float32))
+    if rebuild[w] != 0:
+        lists[w, RL_DRIFT] = F0
     lists[w, RL_S_PREV] = lists[w, RL_S_LAST]
     lists[w, RL_S_LAST] = speed
     if si[w, SI_EVENTS] != wp.int64(0) or si[w, SI_PHASE] == DONE or si[w, SI_PROBE] != wp.int64(0) or (
             kick[w, 0] > F0):
         go[0] = 0
         wp.atomic_or(loop, LOOP_STOP, STOP_EVENT)
-    damping = rc[w, RC_DAMPING]
-    bound = lists[w, RL_DRIFT] + (F1 + damping) * lists[w, RL_S_LAST] + damping * lists[w, RL_S_PREV]
-    threshold = rc[w, RC_C_D] * sf[w, SF_L0]
-    covered = lists[w, RL_VALID] > F0 and (F2 * bound + (threshold - lists[w, RL_THRESHOLD]) <= lists[w, RL_SKIN])
-    if not covered:
+
+
+@wp.kernel
+def probe_move(p: wp.array(dtype=wp.vec3), keys: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32),
+               k: wp.array(dtype=wp.int32), flag: wp.array(dtype=wp.int32)):
+    """The probe of ``engine.resident.rebuilds_replay``: points move, get sort keys; every other pass rebuilds."""
+    i = wp.tid()
+    p[i] = p[i] + wp.vec3(0.37, 0.11, 0.0)
+    keys[i] = int(wp.floor(p[i][0] * 3.0)) % 7
+    order[i] = i
+    if i == 0:
+        k[0] = k[0] + 1
+        flag[0] = k[0] % 2
+
+
+@wp.kernel
+def probe_count(grid: wp.uint64, p: wp.array(dtype=wp.vec3), order: wp.array(dtype=wp.int32), r: float,
+                out: wp.array(dtype=wp.int32)):
+    """The probe's neighbour counts from the rebuilt grid, weighted by the sorted order."""
+    i = wp.tid()
+    c = int(0)
+    for j in wp.hash_grid_query(grid, p[i], r):
+        if wp.length(p[j] - p[i]) <= r:
+            c += 1
+    out[i] = out[i] + c * (order[i] % 5 + 1)
+
+
+@wp.kernel
+def probe_next(k: wp.array(dtype=wp.int32), go: wp.array(dtype=wp.int32)):
+    """The probe's loop ends after six passes."""
+    if k[0] >= 6:
         go[0] = 0
-        wp.atomic_or(loop, LOOP_STOP, STOP_LIST)

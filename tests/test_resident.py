@@ -113,9 +113,44 @@ def test_the_between_still_test_changes_only_what_follows_the_growth(device):
 
 
 def test_resident_stops_count_the_host_returns():
-    """Every resident run gives the host back for at least one reason, and the list rebuilds are counted."""
-    scene = load_scene("cube").replace(simulation={"nodes": 60, "seed": 2, "max_iterations": 3000})
+    """Every resident run gives the host back for at least one reason; the lists are rebuilt inside the loop (the
+    rebuilds are counted, none stops it)."""
+    scene = load_scene("cube").replace(simulation={"nodes": 60, "seed": 2, "max_iterations": 3000},
+                                       output={"every": 1000})
     r = simulate(scene, "cpu", handle_signals=False)
     assert set(r.resident_stops) == {"due", "event", "list", "overflow"}
     assert r.resident_iterations > 0 and sum(r.resident_stops.values()) > 0
-    assert r.list_builds >= r.resident_stops["list"] > 0
+    assert r.list_builds > 0 and r.resident_stops["list"] == 0 and r.resident_iterations > 0.9 * r.iterations
+
+
+def test_the_cpu_replays_a_rebuild_inside_the_loop():
+    from warp_lattice.engine.resident import rebuilds_replay
+
+    assert rebuilds_replay("cpu") is True
+
+
+@pytest.mark.parametrize("name, n", [("cube", 40), ("torus", 40), ("cavity", 50)])
+def test_a_list_outgrowing_its_buffer_in_the_loop_is_ended_by_the_host(device, name, n):
+    """A skin wide enough that the candidates outgrow their first buffer inside the loop: the loop stops inside
+    that iteration, the host grows the buffer and ends it; the same run as the host driving every iteration."""
+    s = load_scene(name).replace(simulation={"nodes": n, "seed": 1, "max_iterations": 6000, "verlet_skin": 2.5},
+                                 output={"every": 250})
+    a = simulate(s, device, handle_signals=False, resident=False)
+    b = simulate(s, device, handle_signals=False)
+    same_result(a, b)
+    assert a.list_builds == b.list_builds
+    assert b.resident_stops["list"] > 0 and b.resident_iterations > 0.5 * b.iterations
+
+
+def test_where_the_device_cannot_rebuild_in_the_loop_the_host_does(device, monkeypatch):
+    """A device whose captured graphs cannot replay a grid build (older releases on the CPU): every rebuild stops the
+    loop inside its iteration and the host builds the list; the same run."""
+    from warp_lattice.engine import resident
+
+    monkeypatch.setattr(resident, "rebuilds_replay", lambda d: False)
+    s = scene("arch", 40, iterations=4000)
+    a = simulate(s, device, handle_signals=False, resident=False)
+    b = simulate(s, device, handle_signals=False)
+    same_result(a, b)
+    assert a.list_builds == b.list_builds
+    assert b.resident_stops["list"] > 0.5 * b.list_builds and b.resident_iterations > 0.5 * b.iterations

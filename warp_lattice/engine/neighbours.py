@@ -33,17 +33,30 @@ class CandidateLists:
     """
 
     def __init__(self, state: LatticeState, start_dev: wp.array, world: wp.array | None, spacing: np.ndarray,
-                 origin: np.ndarray, extent: np.ndarray, verlet_skin: float, reorder_every: int):
+                 origin: np.ndarray, extent: np.ndarray, verlet_skin: float, reorder_every: int,
+                 c_D: np.ndarray | None = None):
         b = len(spacing)
         self.state, self.start_dev, self.world, self.b = state, start_dev, world, b
         self.spacing, self.origin, self.extent = spacing, origin, extent
         self.verlet_skin, self.reorder_every = float(verlet_skin), int(reorder_every)
+        c_D = np.ones(b) if c_D is None else np.asarray(c_D, dtype=np.float64)
+        self.cell_width = float(((1.0 + self.verlet_skin) * np.maximum(c_D, 0.5) * spacing).max())
+        """The hash grid's cell width, scene units: the search radius at l0 = the spacing, fixed for the run (a build
+        inside a captured graph keeps the width it was captured with; every width finds the same candidates)."""
         d = self.device = state.device
-        self.grid = wp.HashGrid(*grid_dimensions(extent, float(spacing.min()), state.n), device=d)
+        self.grid = wp.HashGrid(*grid_dimensions(extent, self.cell_width, state.n), device=d)
+        if hasattr(self.grid, "reserve"):  # its buffers made now, not inside a capture
+            self.grid.reserve(state.n, with_groups=world is not None)
         pinned = d.is_cuda
         self._radius_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
         self.radius = wp.zeros(b, dtype=wp.float32, device=d)
         """float32 (B,): each world's search radius D (1 + skin) of its last build."""
+        self._sort_host = wp.zeros(1, dtype=wp.float32, device="cpu", pinned=pinned)
+        self.sort_inv_cell = wp.zeros(1, dtype=wp.float32, device=d)
+        """float32 (1,): 1 / the cell width of the last slot sort."""
+        self._dims_host = wp.zeros(3, dtype=wp.int32, device="cpu", pinned=pinned)
+        self.sort_dims = wp.zeros(3, dtype=wp.int32, device=d)
+        """int32 (3,): the cells per axis of the last slot sort."""
         self._rebuild_host = wp.zeros(b, dtype=wp.int32, device="cpu", pinned=pinned)
         self.rebuild = wp.zeros(b, dtype=wp.int32, device=d)
         """int32 (B,): the worlds the last build searched (1)."""
@@ -57,9 +70,10 @@ class CandidateLists:
         self.reorders = 0
         self._sorter: SlotSorter | None = None
 
-    def cell(self, radius: np.ndarray) -> np.ndarray:
-        """Per-world hash-grid cell width for ``radius``: never below half the node spacing (l0 starts at 0)."""
-        return np.maximum(radius, 0.5 * self.spacing)
+    def cell(self, threshold: np.ndarray) -> np.ndarray:
+        """Per world, what the skin is a fraction of at ``threshold``: never below half the node spacing (l0 starts at
+        0)."""
+        return np.maximum(threshold, 0.5 * self.spacing)
 
     def covers(self, threshold: np.ndarray, damping: np.ndarray) -> np.ndarray:
         """bool (B,): whether each world's list holds every pair within ``threshold`` this iteration."""
@@ -84,21 +98,16 @@ class CandidateLists:
         s = self.state
         skin = self.verlet_skin * self.cell(threshold)
         radius = threshold + skin
-        cell = float(self.cell(radius)[active].max())
         if self.reorder_every and need.sum() == active.sum() and self.builds % self.reorder_every == 0:
-            self.reorder(cell)
+            self.reorder(float(self.cell(radius)[active].max()))
         self._radius_host.numpy()[:] = radius
         wp.copy(self.radius, self._radius_host)
         self._mark(need)
-        self.grid.build(s.t, cell, groups=self.world)
+        self.build_grid()
         while True:
             if s.candidate_slots == 0:
                 s.grow_candidates(32)
-            s.candidate_overflow.zero_()
-            wp.launch(springs.build_candidates, s.n,
-                      inputs=[self.grid.id, int(self.world is not None), s.t, self.start_dev, self.rebuild,
-                              s.t_build, self.radius, s.candidates, s.candidate_count, s.candidate_overflow],
-                      device=self.device)
+            self.search()
             needed = int(s.candidate_overflow.numpy()[0])
             if needed == 0:
                 break
@@ -111,6 +120,19 @@ class CandidateLists:
         self.skin[need] = skin[need]
         self.drift[need] = 0.0
         self.builds += 1
+
+    def build_grid(self) -> None:
+        """The hash grid of every slot's temporary position (grouped by world where there are several)."""
+        self.grid.build(self.state.t, self.cell_width, groups=self.world)
+
+    def search(self) -> None:
+        """The candidates of the worlds marked in ``rebuild`` within their ``radius``, from the grid (the count of the
+        longest list into ``candidate_overflow`` where it outgrows the buffer; no synchronisation)."""
+        s = self.state
+        s.candidate_overflow.zero_()
+        wp.launch(springs.build_candidates, s.n,
+                  inputs=[self.grid.id, int(self.world is not None), s.t, self.start_dev, self.rebuild, s.t_build,
+                          self.radius, s.candidates, s.candidate_count, s.candidate_overflow], device=self.device)
 
     def _mark(self, need: np.ndarray) -> None:
         self._rebuild_host.numpy()[:] = need
@@ -135,14 +157,29 @@ class CandidateLists:
         unbounded)."""
         self.valid[worlds] = False
 
+    @property
+    def sorter(self) -> SlotSorter:
+        """The slot sort's scratch arrays (made at the first use)."""
+        self._sorter = self._sorter or SlotSorter(self.state)
+        return self._sorter
+
+    def sort_slots(self) -> None:
+        """Sort the slots of each world by the cell of its temporary position in the grid of ``sort_inv_cell`` and
+        ``sort_dims`` (world-major keys: each world keeps its slot range; no synchronisation, no count)."""
+        s = self.state
+        self.sorter.sort(reorder.cell_keys, [s.t, self.start_dev, wp.vec3(*self.origin), self.sort_inv_cell,
+                                             self.sort_dims])
+
     def reorder(self, cell: float) -> None:
-        """Sort the slots of each world by hash cell (world-major keys: each world keeps its slot range).
+        """Sort the slots of each world by their cell at width ``cell`` (:meth:`sort_slots`), counted.
 
         Neighbours then sit together in memory, so the spring pass reads them coalesced. Each slot's node is kept
-        in ``state.ids``; every host view is in node order.
+        in ``state.ids``; every host view is in node order. (Which slot of a pair is the lower decides which end
+        runs its strut test: the width is the largest search radius, as the resident loop computes it too.)
         """
-        s = self.state
-        self._sorter = self._sorter or SlotSorter(s)
-        dims = slot_grid_dims(self.extent, cell, self.b)
-        self._sorter.sort(reorder.cell_keys, [s.t, self.start_dev, wp.vec3(*self.origin), 1.0 / cell, *dims])
+        self._sort_host.numpy()[0] = 1.0 / cell
+        self._dims_host.numpy()[:] = slot_grid_dims(self.extent, cell, self.b)
+        wp.copy(self.sort_inv_cell, self._sort_host)
+        wp.copy(self.sort_dims, self._dims_host)
+        self.sort_slots()
         self.reorders += 1

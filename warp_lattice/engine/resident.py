@@ -1,12 +1,16 @@
-"""Iterations resident on the device: many iterations of the stepper's worlds, and their controllers' updates, as one
-loop of captured graphs (``wp.capture_while``), until something needs the host (``kernels/resident.py``).
+"""Iterations resident on the device: many iterations of the stepper's worlds, their candidate lists' rebuilds and
+their controllers' updates, as one loop of captured graphs (``wp.capture_while``), until something needs the host
+(``kernels/resident.py``).
 
-The loop runs while every running world's next iteration is quiet: no event, end, probe or kick, its candidate list
-still covers it, and the host's schedule (samples, checks, progress, limits: the loop's ``due``) not reached. The
-host then reads the rows back once and goes on as if it had driven each iteration itself: the same kernels in the
-same order, the same lattices bit for bit. On CUDA the loop is a conditional node of one graph (one launch and one
-synchronisation for the whole run of iterations); where a capture cannot hold the loop (the CPU, an older CUDA
-toolkit), ``wp.capture_while`` runs it from the host, replaying the captured iteration.
+The loop runs while every running world's next iteration is quiet: no event, end, probe or kick, and the host's
+schedule (samples, checks, progress, limits: the loop's ``due``) not reached. A list that may miss a pair is rebuilt
+in the loop (a conditional branch: the hash grid, the candidates, the slot sort where it is due); one whose buffer
+must grow stops the loop inside its iteration, which the host then ends. The host reads the rows back once and goes
+on as if it had driven each iteration itself: the same kernels in the same order, the same lattices bit for bit. On
+CUDA the loop is a conditional node of one graph (one launch and one synchronisation for the whole run of
+iterations); where a capture cannot hold the loop (an older CUDA toolkit), ``wp.capture_while`` runs it from the
+host, replaying the captured iteration. Where a captured graph cannot replay a hash-grid build
+(:func:`rebuilds_replay`), every rebuild stops the loop and the host builds the list.
 """
 
 from __future__ import annotations
@@ -15,6 +19,60 @@ import numpy as np
 import warp as wp
 
 from warp_lattice.kernels import resident as kr
+
+_REPLAYS: dict[str, bool] = {}
+
+
+def rebuilds_replay(device) -> bool:
+    """Whether ``device`` replays a hash-grid build and a radix sort inside a conditional branch of a captured loop
+    as running them does (measured once per device on a small case: a captured graph that silently skips a build, as
+    the CPU replay of older Warp releases did, would leave stale candidates)."""
+    d = wp.get_device(device)
+    if d.alias in _REPLAYS:
+        return _REPLAYS[d.alias]
+    n = 64
+    start = np.random.default_rng(7).random((n, 3)).astype(np.float32) * 4.0
+
+    def case():
+        grid = wp.HashGrid(8, 8, 8, device=d)
+        if hasattr(grid, "reserve"):
+            grid.reserve(n)
+        p = wp.array(start, dtype=wp.vec3, device=d)
+        grid.build(p, 0.6)
+        arrays = (p, wp.zeros(2 * n, dtype=wp.int32, device=d), wp.zeros(2 * n, dtype=wp.int32, device=d),
+                  wp.zeros(1, dtype=wp.int32, device=d), wp.zeros(1, dtype=wp.int32, device=d),
+                  wp.zeros(n, dtype=wp.int32, device=d), wp.ones(1, dtype=wp.int32, device=d))
+        return grid, arrays
+
+    def body(grid, arrays):
+        p, keys, order, k, flag, out, go = arrays
+        wp.launch(kr.probe_move, n, inputs=[p, keys, order, k, flag], device=d)
+
+        def rebuild():
+            wp.utils.radix_sort_pairs(keys, order, n)
+            grid.build(p, 0.6)
+            wp.launch(kr.probe_count, n, inputs=[grid.id, p, order, 0.6, out], device=d)
+
+        wp.capture_if(flag, rebuild)
+        wp.launch(kr.probe_next, 1, inputs=[k, go], device=d)
+
+    try:
+        eager = case()
+        while eager[1][6].numpy()[0]:
+            body(*eager)
+        captured = case()
+        wp.capture_begin(d)
+        try:
+            wp.capture_while(captured[1][6], lambda: body(*captured))
+        finally:
+            graph = wp.capture_end(d)
+        wp.capture_launch(graph)
+        wp.synchronize_device(d)
+        ok = bool(np.array_equal(eager[1][5].numpy(), captured[1][5].numpy()) and eager[1][5].numpy().any())
+    except Exception:  # a capture that cannot hold it: the host rebuilds
+        ok = False
+    _REPLAYS[d.alias] = ok
+    return ok
 
 
 class ResidentLoop:
@@ -35,6 +93,7 @@ class ResidentLoop:
         rc[:, kr.RC_CONTRACT], rc[:, kr.RC_CEILING], rc[:, kr.RC_REST] = contract, ceiling, rest
         rc[:, kr.RC_NODES] = np.diff(st.start)
         rc[:, kr.RC_STRUT_FADE] = st.strut_fade
+        rc[:, kr.RC_SKIN], rc[:, kr.RC_HALF_SPACING] = st.verlet_skin, 0.5 * st.spacing
         self.rc = wp.array(rc, dtype=wp.float64, device=d)
         """float64 (B, RC_COLUMNS): the worlds' constants (kernels/resident.py)."""
         pinned = d.is_cuda
@@ -51,6 +110,10 @@ class ResidentLoop:
         self._go_host, self.go = pair(1, wp.int32)
         self._used_host, self.used = pair((b, kr.RU_COLUMNS), wp.float64)
         """float64 (B, RU_COLUMNS): what the last iteration used (l0, pad, inset, D, the phase before its update)."""
+        self.build, self.reorder, self.ok = (wp.zeros(1, dtype=wp.int32, device=d) for _ in range(3))
+        """int32 (1,) each: this iteration rebuilds lists, sorts the slots first, goes on past its lists."""
+        self.rebuild_here = rebuilds_replay(d)
+        """Whether the loop rebuilds the lists itself (:func:`rebuilds_replay`); else a rebuild stops it."""
         self._views = tuple(a.numpy() for a in (self._lists_host, self._mv_host, self._loop_host, self._go_host,
                                                 self._used_host))
         self.runs = 0
@@ -59,15 +122,36 @@ class ResidentLoop:
         """Whether the loop itself is captured (False once a capture could not hold it: the host drives it)."""
 
     def _iteration(self) -> None:
-        """One iteration of every active world and its update, then what decides the next (the loop's body)."""
+        """One iteration of every active world (its lists rebuilt where they may miss a pair) and its update, then
+        what decides the next (the loop's body)."""
         st, c, b = self.stepper, self.control, self.stepper.b
+        lists = st.lists
         wp.launch(kr.world_inputs, b, inputs=[c.sf, c.si, self.mean_valence, self.rc, st.wf, self.used],
                   device=st.device)
         st.predict_kernels()
+        wp.launch(kr.list_plan, 1, inputs=[c.sf, self.rc, st.active, self.lists, b, int(self.rebuild_here),
+                                           lists.reorder_every, self.loop, lists.rebuild, lists.radius, self.build,
+                                           self.reorder, self.ok, self.go, *(float(e) for e in lists.extent),
+                                           lists.sort_inv_cell, lists.sort_dims], device=st.device)
+        wp.capture_if(self.reorder, lists.sort_slots)
+        wp.capture_if(self.build, self._rebuild)
+        wp.capture_if(self.ok, self._rest)
+
+    def _rebuild(self) -> None:
+        """The marked worlds' lists from a new grid; their state, or the stop where the buffer is outgrown."""
+        st = self.stepper
+        st.lists.build_grid()
+        st.lists.search()
+        wp.launch(kr.list_built, 1, inputs=[st.state.candidate_overflow, st.lists.rebuild, st.b, self.lists,
+                                            self.reorder, self.loop, self.ok, self.go], device=st.device)
+
+    def _rest(self) -> None:
+        """The iteration past its lists: springs, forces, boundary, move, the update, what decides the next."""
+        st, c = self.stepper, self.control
         st.forces_kernels()
         c.launch(st.stats, copies=False)
-        wp.launch(kr.resident_next, b, inputs=[st.stats, c.sf, c.si, c.kick, self.rc, st.active, self.mean_valence,
-                                               self.lists, self.loop, self.go], device=st.device)
+        wp.launch(kr.resident_next, st.b, inputs=[st.stats, c.si, c.kick, self.rc, st.active, self.mean_valence,
+                                                  self.lists, st.lists.rebuild, self.loop, self.go], device=st.device)
 
     def _run(self, body) -> None:
         """The inputs to the device, the loop, and what the host reads back (no synchronisation)."""
@@ -87,30 +171,39 @@ class ResidentLoop:
         lists' state and the worlds' mean valences; returns (the last iteration done, why the loop stopped:
         ``STOP_*`` bits), or None where the stepper has no graphs (nothing ran). The stepper's statistics, lists and
         thresholds and the controllers' rows are then as after that iteration; read the decisions with
-        ``control.decide``."""
+        ``control.decide``. After a ``STOP_LIST`` the next iteration's temporary positions are made and its lists
+        need the host: end it with the stepper's ``predicted`` step."""
         st = self.stepper
         st.control = self.control  # (the stepper's graphs are those of this controller's worlds)
+        c = st.lists
+        if st.state.candidate_slots == 0:  # (before the first build: the graphs hold the buffer's address)
+            st.state.grow_candidates(32)
+        if c.reorder_every:
+            c.sorter  # noqa: B018 (its scratch arrays made outside the capture)
         body = st.graph_of("resident_body", self._iteration) if st.graph else None
         if body is None:
             return None
         lists, mv, loop, go, used = self._views
-        c = st.lists
         lists[:, kr.RL_VALID] = c.valid
         lists[:, kr.RL_THRESHOLD], lists[:, kr.RL_SKIN], lists[:, kr.RL_DRIFT] = c.threshold, c.skin, c.drift
         lists[:, kr.RL_S_LAST], lists[:, kr.RL_S_PREV] = c.speeds
         mv[:] = mean_valence
-        loop[:] = (it, due, 0)
+        loop[:] = (it, due, 0, c.builds, c.reorders)
         go[0] = 1
-        outer = st.graph_of("resident", lambda: self._run(body), essential=False) if self._captured_loop else None
+        outer = (st.graph_of("resident", lambda: self._run(self._iteration), essential=False)
+                 if self._captured_loop else None)
         if outer is None:  # the capture cannot hold the loop here: the host drives it
             self._captured_loop = False
             self._run(body)
         else:
             wp.capture_launch(outer)
         wp.synchronize_device(st.device)
+        c.valid = lists[:, kr.RL_VALID] > 0.0
+        c.threshold, c.skin = lists[:, kr.RL_THRESHOLD].copy(), lists[:, kr.RL_SKIN].copy()
         c.drift = lists[:, kr.RL_DRIFT].copy()
         c.speeds = (lists[:, kr.RL_S_LAST].copy(), lists[:, kr.RL_S_PREV].copy())
         c.rebuilt = np.zeros(st.b, dtype=bool)
+        c.builds, c.reorders = int(loop[kr.LOOP_BUILDS]), int(loop[kr.LOOP_REORDERS])
         st.threshold = used[:, kr.RU_THRESHOLD].copy()
         self.runs += 1
         return int(loop[kr.LOOP_IT]), int(loop[kr.LOOP_STOP])

@@ -100,7 +100,7 @@ class Stepper:
                 st.grow_candidates(st.candidate_slots)
         self.band = wp.array(np.array(self.bands, dtype=np.int32), dtype=wp.int32, device=d)
         self.lists = CandidateLists(st, self.start_dev, self.world, self.spacing, g.origin, g.extent,
-                                    verlet_skin, reorder_every)
+                                    verlet_skin, reorder_every, self.c_D)
         """The worlds' Verlet candidate lists (:mod:`warp_lattice.engine.neighbours`)."""
         self.boundary_queue = bool(queue_by_default(d, st.n) if boundary_queue is None else boundary_queue)
         """Whether the boundary response runs in two passes (fixed at construction: the queue is sized then)."""
@@ -294,15 +294,25 @@ class Stepper:
         else:
             wp.capture_launch(g)
 
-    def step(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray, inset=0.0, control=None) -> WorldStats:
+    def _predict_or_inputs(self, predicted: bool) -> None:
+        """The iteration's temporary positions, or, where the resident loop made them (``predicted``), only its
+        per-world inputs to the device."""
+        if predicted:
+            wp.copy(self.wf, self._wf_host)
+        else:
+            self._run("predict", self._predict)
+
+    def step(self, l0: np.ndarray, pad: np.ndarray, mean_valence: np.ndarray, inset=0.0, control=None,
+             predicted: bool = False) -> WorldStats:
         """One iteration of every active world at its rest length, pad height, last mean valence and envelope inset
         ((B,) each; the inset, of compression mode "contract", may be one number for all). ``control`` (a
         :class:`~warp_lattice.engine.control.DeviceControl` of these worlds): its update on this iteration's
-        statistics runs in the iteration (read it with ``control.decide``)."""
+        statistics runs in the iteration (read it with ``control.decide``). ``predicted``: the iteration's
+        temporary positions are made already (a resident loop stopped at its lists)."""
         self.control = control
         self._set_inputs(np.asarray(l0, dtype=np.float64), np.asarray(pad, dtype=np.float64),
                          np.asarray(mean_valence, dtype=np.float64), inset)
-        self._run("predict", self._predict)
+        self._predict_or_inputs(predicted)
         self.lists.rebuilt = np.zeros(self.b, dtype=bool)
         self.ensure_list()
         self._run("forces", self._forces_to_stats)
@@ -325,7 +335,8 @@ class Stepper:
             self.last_one = self.last.of(0, self.bands[0])
         return speed
 
-    def step_one(self, l0: float, pad: float, mean_valence: float, inset: float = 0.0, control=None) -> IterationStats:
+    def step_one(self, l0: float, pad: float, mean_valence: float, inset: float = 0.0, control=None,
+                 predicted: bool = False) -> IterationStats:
         """:meth:`step` for a batch of one world, in scalars. The same float64 arithmetic as :meth:`step`, without
         its (B,)-array work, which is most of the host's time in a small run."""
         if self.b != 1:
@@ -340,7 +351,7 @@ class Stepper:
         self._wf_view[0] = (l0, threshold, k, float(self.ratio[0]) * k, pad, damping, strut, inset,
                             float(self.look_ahead[0]), fade)
         self.threshold[0] = threshold
-        self._run("predict", self._predict)
+        self._predict_or_inputs(predicted)
         lists = self.lists
         lists.rebuilt[0] = False
         if self._active[0] and not lists.covers_one(threshold, damping):  # the rule of ensure, in scalars
@@ -392,6 +403,8 @@ class Stepper:
                 break
             s.grow_edges(count)
         e = s.spring_pairs(count)
+        if self.b == 1:
+            return [e]
         owner = np.searchsorted(self.start, e[:, 0], side="right") - 1 if len(e) else np.zeros(0, dtype=np.int64)
         out = []
         for w in range(self.b):

@@ -176,16 +176,16 @@ class Worlds:
         return (np.where(self._contract, self._ceiling, pad),
                 np.where(self._contract, np.maximum(self._rest - pad, 0.0), 0.0))
 
-    def step(self, it: int) -> None:
+    def step(self, it: int, predicted: bool = False) -> None:
         """Iteration ``it`` of every running world at its controller's l0 and pad, then the controllers' update and
         the kicks it decides. A batch of one takes the stepper's scalar path (the same arithmetic, less host
-        time)."""
+        time). ``predicted``: its temporary positions are made (a resident loop stopped at its lists)."""
         c, st = self.control, self.stepper
         if self.b == 1:
             l0 = c.l0_of()
             pad, inset = self.presses[0].heights(c.pad_of())
             self.phase_before[0] = c.phase_code_of()
-            s = st.step_one(l0, pad, float(self.mean_valence[0]), inset, control=c)
+            s = st.step_one(l0, pad, float(self.mean_valence[0]), inset, control=c, predicted=predicted)
             self.mean_valence[0] = 2.0 * s.springs / float(self.nodes[0])
             self.l0[0], self.pad[0], self.inset[0] = l0, pad, inset
             self.iterations[0], self.stepped[0] = it, True
@@ -194,7 +194,7 @@ class Worlds:
             self.l0 = c.l0
             self.pad, self.inset = self.heights(c.pad)
             self.phase_before = c.phase
-            s = st.step(self.l0, self.pad, self.mean_valence, self.inset, control=c)
+            s = st.step(self.l0, self.pad, self.mean_valence, self.inset, control=c, predicted=predicted)
             self.mean_valence = np.where(act, 2.0 * s.springs / self.nodes, self.mean_valence)
             self.iterations[act] = it
             self.stepped |= act
@@ -213,16 +213,13 @@ class Worlds:
     # -- iterations resident on the device --------------------------------------------------------
 
     def resident_ready(self) -> bool:
-        """Whether every running world's candidate list covers its next iteration (its D from its controller's l0):
-        the condition for a resident run of iterations to begin."""
-        st, c = self.stepper, self.control
-        if self.b == 1:
-            return bool(self.running[0]) and st.lists.covers_one(float(st.c_D[0]) * c.l0_of(), float(st.damping[0]))
-        return bool(st.lists.covers(st.c_D * c.l0, st.damping)[self.running].all())
+        """Whether a resident run of iterations may begin: a world runs (the loop rebuilds the lists it needs)."""
+        return bool(self.running.any())
 
     def run_resident(self, it: int, due: int) -> int | None:
         """Iterations it + 1 ... resident on the device, until one needs the host (``due`` at the latest); the last
-        one done (None: none, the stepper has no graphs). Afterwards every view is as after that iteration."""
+        one done (None: none, the stepper has no graphs). Afterwards every view is as after that iteration. Where the
+        loop stopped at an iteration's lists, the host rebuilds them (growing the buffer) and ends that iteration."""
         if self._resident is None:
             self._resident = ResidentLoop(self.stepper, self.control, self._contract, self._ceiling, self._rest)
         ran = self._resident.run(it, due, self.mean_valence)
@@ -241,6 +238,9 @@ class Worlds:
         self.iterations[act] = last
         self.stepped |= act
         self._decided(self.control.decide(st.stats))
+        if why & int(kr.STOP_LIST):
+            last += 1
+            self.step(last, predicted=True)
         return last
 
     def any_done(self) -> bool:
