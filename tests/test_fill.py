@@ -84,3 +84,24 @@ def test_fill_needs_an_envelope_and_nodes():
     assert fill_measurements(Lattice(np.zeros((3, 3)), np.zeros((0, 2)))) == {"available": False,
                                                                                "reason": "no envelope"}
     assert fill_measurements(Lattice(np.zeros((0, 3)), np.zeros((0, 2)), BOX))["available"] is False
+
+
+@pytest.mark.parametrize("name", ["torus", "cavity", "arch"])
+def test_the_struts_left_unsampled_are_those_that_cannot_leave(name):
+    """Every strut between random points of a concave envelope (inside and a little outside): the depths equal a
+    reference that samples every strut alike (the two-ball bound only skips struts whose samples all lie inside)."""
+    env = load_scene(name).envelope
+    rng = np.random.default_rng(3)
+    lo, hi = env.bounds
+    p = lo + rng.random((400, 3)) * (hi - lo)
+    pairs = rng.integers(0, len(p), (3000, 2))
+    d = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
+    edges = pairs[(d > 0) & (d < 0.3 * float(np.linalg.norm(hi - lo)))]
+    depth = env.signed_distance(p)
+    got = strut_exit_depths(p, edges, env, depth, samples=17)
+    a, b = p[edges[:, 0]], p[edges[:, 1]]
+    w = np.linspace(0.0, 1.0, 17)
+    pts = a[:, None, :] + w[None, :, None] * (b - a)[:, None, :]
+    want = np.maximum(env.signed_distance(pts.reshape(-1, 3)).reshape(len(edges), 17).max(axis=1), 0.0)
+    np.testing.assert_array_equal(got, want)
+    assert (want > 0).any() and (want == 0).any()

@@ -50,27 +50,30 @@ def interior_samples(envelope: Envelope, count: int, seed: int = 0, device="cpu"
 
 
 def strut_exit_depths(positions: np.ndarray, edges: np.ndarray, envelope: Envelope, node_depth: np.ndarray,
-                      samples: int = 33, device="cpu") -> np.ndarray:
+                      samples: int = 33, device="cpu", lengths: np.ndarray | None = None) -> np.ndarray:
     """(E,) float64: how far each strut reaches outside the envelope (0 where it stays inside).
 
-    ``node_depth``: (N,) signed distance of the nodes (negative inside). A strut no longer than the depth of one of
-    its ends inside lies in the ball of that radius around it, hence inside; the others are sampled at ``samples``
-    evenly spaced points, ends included, and their largest signed distance is taken.
+    ``node_depth``: (N,) signed distance of the nodes (negative inside). A strut no longer than the sum of its
+    ends' depths inside lies in the two balls of those radii around them (every point of it is nearer one end than
+    that end's depth), hence inside; the others are sampled at ``samples`` evenly spaced points, ends included, and
+    their largest signed distance is taken. ``lengths``: the (E,) strut lengths where already computed.
     """
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     out = np.zeros(len(e))
     if len(e) == 0:
         return out
-    a, b = positions[e[:, 0]], positions[e[:, 1]]
-    length = np.linalg.norm(b - a, axis=1)
-    inside_ball = np.maximum(-node_depth[e[:, 0]], -node_depth[e[:, 1]]) >= length
+    length = np.linalg.norm(positions[e[:, 1]] - positions[e[:, 0]], axis=1) if lengths is None else lengths
+    da, db = -node_depth[e[:, 0]], -node_depth[e[:, 1]]
+    inside_ball = (da > 0.0) & (db > 0.0) & (da + db >= length)
     near = np.flatnonzero(~inside_ball)
     if len(near) == 0:
         return out
     w = np.linspace(0.0, 1.0, samples)
+    a, b = positions[e[near, 0]], positions[e[near, 1]]
     for lo in range(0, len(near), 20000):
         k = near[lo:lo + 20000]
-        pts = a[k, None, :] + w[None, :, None] * (b[k] - a[k])[:, None, :]
+        ak, bk = a[lo:lo + 20000], b[lo:lo + 20000]
+        pts = ak[:, None, :] + w[None, :, None] * (bk - ak)[:, None, :]
         sd = envelope.signed_distance(pts.reshape(-1, 3), device).reshape(len(k), samples)
         out[k] = np.maximum(sd.max(axis=1), 0.0)
     return out
@@ -115,10 +118,11 @@ def fill_measurements(lattice: Lattice, envelope: Envelope | None = None, *, cov
     if samples is None or samples.envelope is not env:
         samples = FillSamples.draw(env, seed=seed, device=device)
     p = lattice.positions
-    s = float(lattice.lengths().mean()) if lattice.n_edges else env.scale / n ** (1.0 / 3.0)
-    tree = cKDTree(p)
-    d_surface, _ = tree.query(samples.surface)
-    d_interior = tree.query(samples.interior)[0] if len(samples.interior) else np.zeros(1)
+    lengths = lattice.lengths() if lattice.n_edges else None
+    s = float(lengths.mean()) if lengths is not None else env.scale / n ** (1.0 / 3.0)
+    tree = cKDTree(p, balanced_tree=False, compact_nodes=False)  # (a faster build; the same nearest distances)
+    d_surface, _ = tree.query(samples.surface, workers=-1)
+    d_interior = tree.query(samples.interior, workers=-1)[0] if len(samples.interior) else np.zeros(1)
     top = float(env.bounds[1][2])
     out = {
         "available": True,
@@ -132,7 +136,7 @@ def fill_measurements(lattice: Lattice, envelope: Envelope | None = None, *, cov
     }
     if outside:
         depth = env.signed_distance(p, device)
-        exits = strut_exit_depths(p, lattice.edges, env, depth, strut_samples, device)
+        exits = strut_exit_depths(p, lattice.edges, env, depth, strut_samples, device, lengths)
         tol = OUTSIDE_TOLERANCE * s
         out.update(nodes_outside=int(np.count_nonzero(depth > tol)), node_exit=max(float(depth.max()), 0.0) / s,
                    struts_outside=int(np.count_nonzero(exits > tol)),
