@@ -154,3 +154,20 @@ def test_where_the_device_cannot_rebuild_in_the_loop_the_host_does(device, monke
     same_result(a, b)
     assert a.list_builds == b.list_builds
     assert b.resident_stops["list"] > 0.5 * b.list_builds and b.resident_iterations > 0.5 * b.iterations
+
+
+def test_a_capture_that_cannot_hold_the_rebuild_keeps_the_loop_without_it(device, monkeypatch, recwarn):
+    """Where the capture of the rebuild's branches fails (a case the probe did not cover), the loop is captured
+    without them: every rebuild stops it, the graphs stay on (no warning), the same run."""
+    from warp_lattice.engine.resident import ResidentLoop
+
+    def refuse(self):
+        raise RuntimeError("not in a capture")
+
+    monkeypatch.setattr(ResidentLoop, "_rebuild", refuse)
+    s = scene("torus", 40, iterations=4000)
+    a = simulate(s, device, handle_signals=False, resident=False)
+    b = simulate(s, device, handle_signals=False)
+    same_result(a, b)
+    assert b.stepping == "graphs" and not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+    assert b.resident_stops["list"] > 0.5 * b.list_builds and b.resident_iterations > 0.5 * b.iterations

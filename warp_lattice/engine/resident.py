@@ -133,8 +133,9 @@ class ResidentLoop:
                                            lists.reorder_every, self.loop, lists.rebuild, lists.radius, self.build,
                                            self.reorder, self.ok, self.go, *(float(e) for e in lists.extent),
                                            lists.sort_inv_cell, lists.sort_dims], device=st.device)
-        wp.capture_if(self.reorder, lists.sort_slots)
-        wp.capture_if(self.build, self._rebuild)
+        if self.rebuild_here:
+            wp.capture_if(self.reorder, lists.sort_slots)
+            wp.capture_if(self.build, self._rebuild)
         wp.capture_if(self.ok, self._rest)
 
     def _rebuild(self) -> None:
@@ -166,6 +167,21 @@ class ResidentLoop:
                           (self._loop_host, self.loop), (self._used_host, self.used)):
             wp.copy(host, dev)
 
+    def _graphs(self):
+        """(the captured iteration, the captured loop or None where a capture cannot hold it). Where a capture
+        cannot hold the rebuild's branches (the probe passed, this case's arrays did not), the loop goes on without
+        them: every rebuild stops it."""
+        st = self.stepper
+        while True:
+            body = st.graph_of("resident_body", self._iteration, essential=not self.rebuild_here)
+            outer = (st.graph_of("resident", lambda: self._run(self._iteration), essential=False)
+                     if self._captured_loop and body is not None else None)
+            if self.rebuild_here and (body is None or outer is None):
+                self.rebuild_here = False
+                st.drop_graphs("resident_body", "resident")
+                continue
+            return body, outer
+
     def run(self, it: int, due: int, mean_valence: np.ndarray) -> tuple[int, int] | None:
         """Iterations it + 1, it + 2, ... until one needs the host (at ``due`` at the latest), from the candidate
         lists' state and the worlds' mean valences; returns (the last iteration done, why the loop stopped:
@@ -180,7 +196,9 @@ class ResidentLoop:
             st.state.grow_candidates(32)
         if c.reorder_every:
             c.sorter  # noqa: B018 (its scratch arrays made outside the capture)
-        body = st.graph_of("resident_body", self._iteration) if st.graph else None
+        if not st.graph or (st.device.is_cuda and not wp.is_conditional_graph_supported()):
+            return None
+        body, outer = self._graphs()
         if body is None:
             return None
         lists, mv, loop, go, used = self._views
@@ -190,8 +208,6 @@ class ResidentLoop:
         mv[:] = mean_valence
         loop[:] = (it, due, 0, c.builds, c.reorders)
         go[0] = 1
-        outer = (st.graph_of("resident", lambda: self._run(self._iteration), essential=False)
-                 if self._captured_loop else None)
         if outer is None:  # the capture cannot hold the loop here: the host drives it
             self._captured_loop = False
             self._run(body)

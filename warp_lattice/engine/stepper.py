@@ -286,6 +286,11 @@ class Stepper:
             self._graphs[name] = g
         return g
 
+    def drop_graphs(self, *names: str) -> None:
+        """Forget these captured graphs (captured again at their next use)."""
+        for name in names:
+            self._graphs.pop(name, None)
+
     def _run(self, name: str, part) -> None:
         """Run ``part`` (a method issuing launches), from its captured graph when ``graph`` is on."""
         g = self.graph_of(name, part) if self.graph else None
