@@ -12,8 +12,9 @@
 # (Or the parts without usd-core, WITH_USD=0 EXTRA=manifold3d, three of them, and usd-core's wheel carried in .whl for
 # the tests: the machine's image has numpy, scipy, pytest, hypothesis, rich and networkx already.)
 # Modes:
-#   tests  the suite's CUDA cases in G parallel pytest processes (a file each in turn; one kernel cache each), and
-#          beside them bench/reference_runs.py --device cuda at the defaults (the new pins); logs joined in tests.log
+#   tests  the suite's CUDA cases in G parallel pytest processes (a file each in turn; one kernel cache each; FILES:
+#          a space-separated list of test files instead of all), and beside them bench/reference_runs.py --device cuda
+#          at the defaults (the new pins; TR=0 skips them); logs joined in tests.log
 #   step   bench/step.py of both trees at SZ sizes (one card, one call): the stepper's iteration
 #   pace   complete runs (bench/converge.py): the tree before and this one at the thesis pace (100, 10,000 nodes), and
 #          this one at the thesis pace and at the spacing pace with the three options (S3) at 100 to 10,000,000
@@ -50,18 +51,19 @@ S3="--preset fast"  # the spacing pace, both still tests, let_be_holds_l0 and th
 for mode in ${1//,/ }; do
   echo "=== $mode $(date +%T)"
   case $mode in
-    tests) G=${G:-6}; files=(tests/test_*.py)
+    tests) G=${G:-6}; files=(${FILES:-tests/test_*.py})
            for ((g = 0; g < G; g++)); do
              mine=(); for ((i = g; i < ${#files[@]}; i += G)); do mine+=("${files[$i]}"); done
              (WARP_CACHE_PATH=/tmp/wcache_$g PYTHONPATH=$NEW timeout ${T1:-420} python -m pytest -q -rfE \
                 -p no:cacheprovider --continue-on-collection-errors -k "${TK:-cuda}" "${mine[@]}" \
                 > /tmp/tests_$g.log 2>&1; echo "group $g rc $?" >> /tmp/tests_$g.log) &
            done
-           (WARP_CACHE_PATH=/tmp/wcache_refs PYTHONPATH=$NEW timeout ${TR:-420} python bench/reference_runs.py \
-              --device cuda --json $OUT/reference_runs_cuda.json > $OUT/refs.log 2>&1; echo "refs rc $?" >> $OUT/refs.log) &
+           [ "${TR:-420}" != 0 ] && (WARP_CACHE_PATH=/tmp/wcache_refs PYTHONPATH=$NEW timeout ${TR:-420} \
+              python bench/reference_runs.py --device cuda --json $OUT/reference_runs_cuda.json > $OUT/refs.log 2>&1
+              echo "refs rc $?" >> $OUT/refs.log) &
            wait
            for ((g = 0; g < G; g++)); do echo "##### group $g"; cat /tmp/tests_$g.log; done > $OUT/tests.log
-           grep -h "passed\|failed\|rc " /tmp/tests_*.log; log tests 40; log refs 12 ;;
+           grep -h "passed\|failed\|rc " /tmp/tests_*.log; log tests 40; [ -f $OUT/refs.log ] && log refs 12 ;;
     step) for n in $(echo ${SZ:-10000,100000,1000000,10000000} | tr , ' '); do
             PYTHONPATH=$OLD timeout ${TS:-150} python _base/bench/step.py --device cuda --sizes $n --scenes cube \
               --variants gather-verlet,queued --iterations 40 --settle 300 --json $R/step_before_$n.json >> $OUT/step.log 2>&1
