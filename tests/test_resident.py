@@ -148,11 +148,11 @@ def test_where_the_device_cannot_rebuild_in_the_loop_the_host_does(device, monke
     from warp_lattice.engine import resident
 
     monkeypatch.setattr(resident, "rebuilds_replay", lambda d: False)
-    s = scene("arch", 40, iterations=4000)
+    s = scene("cube", 60, seed=2, iterations=40000)  # (a jam kick: the run after it stops inside its first iteration)
     a = simulate(s, device, handle_signals=False, resident=False)
     b = simulate(s, device, handle_signals=False)
     same_result(a, b)
-    assert a.list_builds == b.list_builds
+    assert a.list_builds == b.list_builds and a.counters["jam_kicks"] == b.counters["jam_kicks"] > 0
     assert b.resident_stops["list"] > 0.5 * b.list_builds and b.resident_iterations > 0.5 * b.iterations
 
 

@@ -227,17 +227,18 @@ class Worlds:
             return None
         last, why = ran
         self.resident_stops += [(why >> k) & 1 for k in range(len(kr.STOP_NAMES))]
-        st = self.stepper
-        st.read_stats()  # (raises on a wrapped valence sum)
-        used = self._resident.used_now
-        act = self.running
-        self.mean_valence = np.where(act, self._resident.mean_valence_now, self.mean_valence)
-        self.l0, self.pad, self.inset = (used[:, k].copy() for k in (kr.RU_L0, kr.RU_PAD, kr.RU_INSET))
-        self.phase_before = used[:, kr.RU_PHASE].astype(np.int8)
-        self.resident_iterations[act] += last - it
-        self.iterations[act] = last
-        self.stepped |= act
-        self._decided(self.control.decide(st.stats))
+        if last > it:  # (a loop stopped inside its first iteration did none: the host's views are still right)
+            st = self.stepper
+            st.read_stats()  # (raises on a wrapped valence sum)
+            used = self._resident.used_now
+            act = self.running
+            self.mean_valence = np.where(act, self._resident.mean_valence_now, self.mean_valence)
+            self.l0, self.pad, self.inset = (used[:, k].copy() for k in (kr.RU_L0, kr.RU_PAD, kr.RU_INSET))
+            self.phase_before = used[:, kr.RU_PHASE].astype(np.int8)
+            self.resident_iterations[act] += last - it
+            self.iterations[act] = last
+            self.stepped |= act
+            self._decided(self.control.decide(st.stats))
         if why & int(kr.STOP_LIST):
             last += 1
             self.step(last, predicted=True)
