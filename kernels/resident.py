@@ -232,28 +232,22 @@ def resident_next(stats: wp.array2d(dtype=wp.int32), si: wp.array2d(dtype=wp.int
 
 
 @wp.kernel
-def probe_move(p: wp.array(dtype=wp.vec3), keys: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32),
-               k: wp.array(dtype=wp.int32), flag: wp.array(dtype=wp.int32)):
-    """The probe of ``engine.resident.rebuilds_replay``: points move, get sort keys; every other pass rebuilds."""
+def probe_move(p: wp.array(dtype=wp.vec3), k: wp.array(dtype=wp.int32), flag: wp.array(dtype=wp.int32)):
+    """The probe of ``engine.resident.rebuilds_replay``: points move; every other pass rebuilds."""
     i = wp.tid()
     p[i] = p[i] + wp.vec3(0.37, 0.11, 0.0)
-    keys[i] = int(wp.floor(p[i][0] * 3.0)) % 7
-    order[i] = i
     if i == 0:
         k[0] = k[0] + 1
         flag[0] = k[0] % 2
 
 
 @wp.kernel
-def probe_count(grid: wp.uint64, p: wp.array(dtype=wp.vec3), order: wp.array(dtype=wp.int32), r: float,
-                out: wp.array(dtype=wp.int32)):
-    """The probe's neighbour counts from the rebuilt grid, weighted by the sorted order."""
-    i = wp.tid()
-    c = int(0)
-    for j in wp.hash_grid_query(grid, p[i], r):
-        if wp.length(p[j] - p[i]) <= r:
-            c += 1
-    out[i] = out[i] + c * (order[i] % 5 + 1)
+def probe_count(keys: wp.array(dtype=wp.int32), order: wp.array(dtype=wp.int32), cell_start: wp.array(dtype=wp.int32),
+                cell_end: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32)):
+    """The probe's sums over the rebuilt cell grid: each slot's cell population, weighted by its sorted place."""
+    k = wp.tid()
+    key = keys[k]
+    out[order[k]] = out[order[k]] + (cell_end[key] - cell_start[key]) * (k % 5 + 1)
 
 
 @wp.kernel

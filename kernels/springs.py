@@ -3,32 +3,8 @@ the envelope (:func:`struts.strut_inside`)."""
 
 import warp as wp
 
+from .grid import collect_in_cells
 from .rows import CUT_ALL, WF_THRESHOLD, world_of
-
-
-@wp.func
-def collect_candidates(
-    query: wp.HashGridQuery,
-    t: wp.array(dtype=wp.vec3),
-    i: int,
-    radius: float,
-    candidates: wp.array2d(dtype=wp.int32),
-):
-    """Every j != i of ``query`` within ``radius`` of t[i] into column i of ``candidates`` (as far as its S rows
-    go); returns the true count, also past S."""
-    p = t[i]
-    r2 = radius * radius
-    slots = candidates.shape[0]
-    c = int(0)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        if j != i:
-            d = t[j] - p
-            if wp.dot(d, d) <= r2:
-                if c < slots:
-                    candidates[c, i] = j
-                c += 1
-    return c
 
 
 @wp.func
@@ -62,8 +38,14 @@ def write_candidate_springs(
 
 @wp.kernel
 def build_candidates(
-    grid: wp.uint64,
-    grouped: int,
+    origin: wp.vec3,
+    inv_cell: float,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    cell_start: wp.array(dtype=wp.int32),
+    cell_end: wp.array(dtype=wp.int32),
+    order: wp.array(dtype=wp.int32),
     t: wp.array(dtype=wp.vec3),
     start: wp.array(dtype=wp.int32),
     rebuild: wp.array(dtype=wp.int32),
@@ -73,24 +55,20 @@ def build_candidates(
     candidate_count: wp.array(dtype=wp.int32),
     overflow: wp.array(dtype=wp.int32),
 ):
-    """Verlet candidates of each node among its own world's nodes within that world's ``radius``, for the
-    worlds with ``rebuild[w]`` set (the others keep their lists); t_build = t for the nodes rebuilt.
-    ``grouped``: the grid is grouped by world (several worlds; one world's grid is built without groups).
+    """Verlet candidates of each node among its own world's nodes within that world's ``radius``, from the cell grid
+    (``kernels/grid.py``: its cells, their ranges of the sorted slots), for the worlds with ``rebuild[w]`` set (the
+    others keep their lists); t_build = t for the nodes rebuilt.
 
-    Layout and overflow counting as ``springs.build_candidates`` (candidate c of slot i at [c, i];
-    the true count is kept past the list's S slots).
+    Candidate c of slot i at [c, i]; the true count is kept past the list's S slots, and the longest list's count
+    into ``overflow`` where it outgrows them.
     """
     i = wp.tid()
     w = world_of(start, i)
     if rebuild[w] == 0:
         return
     t_build[i] = t[i]
-    r = radius[w]
-    c = int(0)
-    if grouped != 0:
-        c = collect_candidates(wp.hash_grid_query(grid, t[i], r, w), t, i, r, candidates)
-    else:
-        c = collect_candidates(wp.hash_grid_query(grid, t[i], r), t, i, r, candidates)
+    c = collect_in_cells(t, i, w, radius[w], origin, inv_cell, dim_x, dim_y, dim_z, cell_start, cell_end, order,
+                         candidates)
     candidate_count[i] = c
     if c > candidates.shape[0]:
         wp.atomic_max(overflow, 0, c)

@@ -93,20 +93,6 @@ def strut_test(constants: StepConstants, envelope: Envelope, device):
     return (-1.0, None) if concave is None else (constants.strut_tolerance, concave)
 
 
-def grid_dimensions(extent: np.ndarray, cell: float, n: int) -> tuple[int, int, int]:
-    """Hash-grid cells per axis covering ``extent`` at ``cell`` width, at most ~4N + 64 cells in all.
-
-    The grid wraps cells modulo its dimensions: fewer cells alias distant nodes into one
-    bucket (more candidates, still exact after the distance test), so dimensions follow
-    the envelope, capped so the grid's memory stays proportional to N.
-    """
-    dims = np.maximum(np.ceil(np.asarray(extent) / max(cell, 1e-30)).astype(np.int64) + 1, 1)
-    budget = 4 * n + 64
-    while int(np.prod(dims)) > budget:
-        dims = np.maximum((dims * 0.8).astype(np.int64), 1)
-    return int(dims[0]), int(dims[1]), int(dims[2])
-
-
 def force_scale(envelope: Envelope) -> float:
     """Fixed-point units per scene unit of the gather passes' force sums: 2^50 / (the bounding-box diagonal
     rounded up to a power of two). Sums up to 2^13 diagonals fit an int64, at a resolution of 2^-50 diagonals."""

@@ -13,9 +13,47 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from warp_lattice.engine.iteration import SlotSorter, grid_dimensions, list_covers, slot_grid_dims
+from warp_lattice.engine.iteration import SlotSorter, list_covers, slot_grid_dims
 from warp_lattice.engine.state import LatticeState
-from warp_lattice.kernels import reorder, springs
+from warp_lattice.kernels import grid, reorder, springs
+
+
+class CellGrid:
+    """The cell grid of the candidate search (``kernels/grid.py``) over B worlds of N slots in all: cells of one width
+    over the worlds' common box (``origin``, ``extent``), world-major, widened until they number at most 4N + 64.
+
+    Attributes: origin (wp.vec3), inv_cell (float, 1 / the width), dims (cells per axis, ints); keys and order
+    (int32 (2N,): the sort's keys and the slots in key order), cell_start and cell_end (int32 (B x cells,): each
+    cell's range of the sorted slots).
+    """
+
+    def __init__(self, n: int, b: int, origin: np.ndarray, extent: np.ndarray, width: float, device):
+        width = max(float(width), 1e-30)
+        extent = np.maximum(np.asarray(extent, dtype=np.float64), 0.0)
+        while True:
+            dims = [max(int(np.ceil(e / width)), 1) for e in extent]
+            if b * dims[0] * dims[1] * dims[2] <= 4 * n + 64:
+                break
+            width *= 1.25
+        self.width, self.dims = width, dims
+        self.origin, self.inv_cell = wp.vec3(*(float(o) for o in origin)), 1.0 / width
+        self.n, self.device = n, device
+        self.keys = wp.zeros(2 * n, dtype=wp.int32, device=device)  # radix_sort_pairs needs twice the length
+        self.order = wp.zeros(2 * n, dtype=wp.int32, device=device)
+        cells = b * dims[0] * dims[1] * dims[2]
+        self.cell_start = wp.zeros(cells, dtype=wp.int32, device=device)
+        self.cell_end = wp.zeros(cells, dtype=wp.int32, device=device)
+
+    def build(self, t: wp.array, start: wp.array) -> None:
+        """Sort the slots of ``t`` (world w in ``start[w]:start[w + 1]``) by cell and mark each cell's range: launches,
+        one radix sort and two memsets (no synchronisation; a conditional graph branch holds them)."""
+        d, n = self.device, self.n
+        wp.launch(grid.slot_cells, n, inputs=[t, start, self.origin, self.inv_cell, *self.dims],
+                  outputs=[self.keys, self.order], device=d)
+        wp.utils.radix_sort_pairs(self.keys, self.order, n)
+        self.cell_start.zero_()
+        self.cell_end.zero_()
+        wp.launch(grid.cell_ranges, n, inputs=[self.keys, n, self.cell_start, self.cell_end], device=d)
 
 
 class CandidateLists:
@@ -40,13 +78,11 @@ class CandidateLists:
         self.spacing, self.origin, self.extent = spacing, origin, extent
         self.verlet_skin, self.reorder_every = float(verlet_skin), int(reorder_every)
         c_D = np.ones(b) if c_D is None else np.asarray(c_D, dtype=np.float64)
-        self.cell_width = float(((1.0 + self.verlet_skin) * np.maximum(c_D, 0.5) * spacing).max())
-        """The hash grid's cell width, scene units: the search radius at l0 = the spacing, fixed for the run (a build
-        inside a captured graph keeps the width it was captured with; every width finds the same candidates)."""
         d = self.device = state.device
-        self.grid = wp.HashGrid(*grid_dimensions(extent, self.cell_width, state.n), device=d)
-        if hasattr(self.grid, "reserve"):  # its buffers made now, not inside a capture
-            self.grid.reserve(state.n, with_groups=world is not None)
+        self.grid = CellGrid(state.n, b, origin, extent,
+                             float(((1.0 + self.verlet_skin) * np.maximum(c_D, 0.5) * spacing).max()), d)
+        """The cell grid of the candidate search (its width the search radius at l0 = the spacing, fixed for the
+        run: the candidates' set does not depend on it, only their order)."""
         pinned = d.is_cuda
         self._radius_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
         self.radius = wp.zeros(b, dtype=wp.float32, device=d)
@@ -122,17 +158,18 @@ class CandidateLists:
         self.builds += 1
 
     def build_grid(self) -> None:
-        """The hash grid of every slot's temporary position (grouped by world where there are several)."""
-        self.grid.build(self.state.t, self.cell_width, groups=self.world)
+        """The cell grid of every slot's temporary position (:meth:`CellGrid.build`)."""
+        self.grid.build(self.state.t, self.start_dev)
 
     def search(self) -> None:
         """The candidates of the worlds marked in ``rebuild`` within their ``radius``, from the grid (the count of the
         longest list into ``candidate_overflow`` where it outgrows the buffer; no synchronisation)."""
-        s = self.state
+        s, g = self.state, self.grid
         s.candidate_overflow.zero_()
         wp.launch(springs.build_candidates, s.n,
-                  inputs=[self.grid.id, int(self.world is not None), s.t, self.start_dev, self.rebuild, s.t_build,
-                          self.radius, s.candidates, s.candidate_count, s.candidate_overflow], device=self.device)
+                  inputs=[g.origin, g.inv_cell, *g.dims, g.cell_start, g.cell_end, g.order, s.t, self.start_dev,
+                          self.rebuild, s.t_build, self.radius, s.candidates, s.candidate_count,
+                          s.candidate_overflow], device=self.device)
 
     def _mark(self, need: np.ndarray) -> None:
         self._rebuild_host.numpy()[:] = need

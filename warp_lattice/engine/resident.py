@@ -9,8 +9,8 @@ must grow stops the loop inside its iteration, which the host then ends. The hos
 on as if it had driven each iteration itself: the same kernels in the same order, the same lattices bit for bit. On
 CUDA the loop is a conditional node of one graph (one launch and one synchronisation for the whole run of
 iterations); where a capture cannot hold the loop (an older CUDA toolkit), ``wp.capture_while`` runs it from the
-host, replaying the captured iteration. Where a captured graph cannot replay a hash-grid build
-(:func:`rebuilds_replay`), every rebuild stops the loop and the host builds the list.
+host, replaying the captured iteration. Where a captured graph cannot replay a list rebuild
+(:func:`rebuilds_replay`), every rebuild stops the loop inside its iteration and the host builds the list.
 """
 
 from __future__ import annotations
@@ -24,51 +24,49 @@ _REPLAYS: dict[str, bool] = {}
 
 
 def rebuilds_replay(device) -> bool:
-    """Whether ``device`` replays a hash-grid build and a radix sort inside a conditional branch of a captured loop
-    as running them does (measured once per device on a small case: a captured graph that silently skips a build, as
-    the CPU replay of older Warp releases did, would leave stale candidates)."""
+    """Whether ``device`` replays a list rebuild's operations (a cell grid's launches, radix sort and memsets) inside
+    a conditional branch of a captured loop as running them does (measured once per device on a small case: a
+    capture that cannot hold them, or a replay that skips one, would leave stale candidates)."""
+    from warp_lattice.engine.neighbours import CellGrid
+
     d = wp.get_device(device)
     if d.alias in _REPLAYS:
         return _REPLAYS[d.alias]
     n = 64
-    start = np.random.default_rng(7).random((n, 3)).astype(np.float32) * 4.0
+    first = np.random.default_rng(7).random((n, 3)).astype(np.float32) * 4.0
 
     def case():
-        grid = wp.HashGrid(8, 8, 8, device=d)
-        if hasattr(grid, "reserve"):
-            grid.reserve(n)
-        p = wp.array(start, dtype=wp.vec3, device=d)
-        grid.build(p, 0.6)
-        arrays = (p, wp.zeros(2 * n, dtype=wp.int32, device=d), wp.zeros(2 * n, dtype=wp.int32, device=d),
-                  wp.zeros(1, dtype=wp.int32, device=d), wp.zeros(1, dtype=wp.int32, device=d),
-                  wp.zeros(n, dtype=wp.int32, device=d), wp.ones(1, dtype=wp.int32, device=d))
-        return grid, arrays
+        g = CellGrid(n, 1, np.zeros(3), np.full(3, 8.0), 0.6, d)
+        arrays = (wp.array(first, dtype=wp.vec3, device=d), wp.zeros(1, dtype=wp.int32, device=d),
+                  wp.zeros(1, dtype=wp.int32, device=d), wp.zeros(n, dtype=wp.int32, device=d),
+                  wp.ones(1, dtype=wp.int32, device=d), wp.array([0, n], dtype=wp.int32, device=d))
+        return g, arrays
 
-    def body(grid, arrays):
-        p, keys, order, k, flag, out, go = arrays
-        wp.launch(kr.probe_move, n, inputs=[p, keys, order, k, flag], device=d)
+    def body(g, arrays):
+        p, k, flag, out, go, start = arrays
+        wp.launch(kr.probe_move, n, inputs=[p, k, flag], device=d)
 
         def rebuild():
-            wp.utils.radix_sort_pairs(keys, order, n)
-            grid.build(p, 0.6)
-            wp.launch(kr.probe_count, n, inputs=[grid.id, p, order, 0.6, out], device=d)
+            g.build(p, start)
+            wp.launch(kr.probe_count, n, inputs=[g.keys, g.order, g.cell_start, g.cell_end, out], device=d)
 
         wp.capture_if(flag, rebuild)
         wp.launch(kr.probe_next, 1, inputs=[k, go], device=d)
 
     try:
         eager = case()
-        while eager[1][6].numpy()[0]:
+        while eager[1][4].numpy()[0]:
             body(*eager)
         captured = case()
         wp.capture_begin(d)
         try:
-            wp.capture_while(captured[1][6], lambda: body(*captured))
+            wp.capture_while(captured[1][4], lambda: body(*captured))
         finally:
             graph = wp.capture_end(d)
         wp.capture_launch(graph)
         wp.synchronize_device(d)
-        ok = bool(np.array_equal(eager[1][5].numpy(), captured[1][5].numpy()) and eager[1][5].numpy().any())
+        want, got = eager[1][3].numpy(), captured[1][3].numpy()
+        ok = bool(np.array_equal(want, got) and want.any())
     except Exception:  # a capture that cannot hold it: the host rebuilds
         ok = False
     _REPLAYS[d.alias] = ok

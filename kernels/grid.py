@@ -1,0 +1,95 @@
+"""The cell grid of the candidate search: every slot's cell (world-major keys, so each world has its own cells), the
+slots sorted by key, and each cell's range of the sorted slots; a query visits the cells a ball overlaps.
+
+Made of launches, one radix sort and memsets, all of which a conditional branch of a captured graph holds (a
+``wp.HashGrid`` build copies its descriptor from host memory, which such a branch cannot). Cells are clamped to the
+grid, so a node outside the box sits in a border cell, which every query reaching the border visits.
+"""
+
+import warp as wp
+
+from .reorder import cell_index
+from .rows import world_of
+
+REACH_SLACK = wp.constant(1.0e-5)
+"""Relative widening of a query's ball for the cells it visits (never for the distance test): a pair at the radius
+stays found where float32 rounding puts the ball's edge across a cell boundary."""
+
+
+@wp.kernel
+def slot_cells(
+    t: wp.array(dtype=wp.vec3),
+    start: wp.array(dtype=wp.int32),
+    origin: wp.vec3,
+    inv_cell: float,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    keys: wp.array(dtype=wp.int32),
+    order: wp.array(dtype=wp.int32),
+):
+    """keys[i]: the world-major cell of slot i's temporary position; order[i] = i (sorted with the keys)."""
+    i = wp.tid()
+    keys[i] = world_of(start, i) * (dim_x * dim_y * dim_z) + cell_index(t[i], origin, inv_cell, dim_x, dim_y, dim_z)
+    order[i] = i
+
+
+@wp.kernel
+def cell_ranges(keys: wp.array(dtype=wp.int32), n: int, cell_start: wp.array(dtype=wp.int32),
+                cell_end: wp.array(dtype=wp.int32)):
+    """From the sorted keys: cell c holds the sorted slots cell_start[c]:cell_end[c] (both 0 for an empty cell:
+    zeroed before)."""
+    k = wp.tid()
+    key = keys[k]
+    if k == 0 or keys[k - 1] != key:
+        cell_start[key] = k
+    if k == n - 1 or keys[k + 1] != key:
+        cell_end[key] = k + 1
+
+
+@wp.func
+def collect_in_cells(
+    t: wp.array(dtype=wp.vec3),
+    i: int,
+    w: int,
+    radius: float,
+    origin: wp.vec3,
+    inv_cell: float,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    cell_start: wp.array(dtype=wp.int32),
+    cell_end: wp.array(dtype=wp.int32),
+    order: wp.array(dtype=wp.int32),
+    candidates: wp.array2d(dtype=wp.int32),
+):
+    """Every j != i of world w within ``radius`` of t[i] into column i of ``candidates`` (as far as its S rows go);
+    returns the true count, also past S."""
+    p = t[i]
+    r2 = radius * radius
+    reach = radius * (1.0 + REACH_SLACK)
+    a = (p - wp.vec3(reach, reach, reach) - origin) * inv_cell
+    b = (p + wp.vec3(reach, reach, reach) - origin) * inv_cell
+    x0 = wp.clamp(int(wp.floor(a[0])), 0, dim_x - 1)
+    y0 = wp.clamp(int(wp.floor(a[1])), 0, dim_y - 1)
+    z0 = wp.clamp(int(wp.floor(a[2])), 0, dim_z - 1)
+    x1 = wp.clamp(int(wp.floor(b[0])), 0, dim_x - 1)
+    y1 = wp.clamp(int(wp.floor(b[1])), 0, dim_y - 1)
+    z1 = wp.clamp(int(wp.floor(b[2])), 0, dim_z - 1)
+    base = w * (dim_x * dim_y * dim_z)
+    slots = candidates.shape[0]
+    c = int(0)
+    for cz in range(z0, z1 + 1):
+        for cy in range(y0, y1 + 1):
+            row = base + (cz * dim_y + cy) * dim_x
+            for cx in range(x0, x1 + 1):
+                key = row + cx
+                for k in range(cell_start[key], cell_end[key]):
+                    j = order[k]
+                    if j != i:
+                        d = t[j] - p
+                        if wp.dot(d, d) <= r2:
+                            if c < slots:
+                                candidates[c, i] = j
+                            c += 1
+    return c

@@ -1,0 +1,70 @@
+"""The cell grid of the candidate search (kernels/grid.py, engine/neighbours.CellGrid): every pair of a world within
+its radius, and only those, against a brute-force NumPy reference, for several worlds sharing one box, nodes outside
+the box, radii across cell boundaries and grids widened by their cell budget."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warp_lattice.engine.neighbours import CellGrid
+from warp_lattice.kernels import springs
+
+
+def candidates(points, sizes, radii, width, device, box=(0.0, 10.0), slots=64):
+    n = len(points)
+    start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int32)
+    lo, hi = box
+    g = CellGrid(n, len(sizes), np.full(3, lo), np.full(3, hi - lo), width, device)
+    t = wp.array(points.astype(np.float32), dtype=wp.vec3, device=device)
+    start_dev = wp.array(start, dtype=wp.int32, device=device)
+    g.build(t, start_dev)
+    cand = wp.zeros((slots, n), dtype=wp.int32, device=device)
+    count = wp.zeros(n, dtype=wp.int32, device=device)
+    overflow = wp.zeros(1, dtype=wp.int32, device=device)
+    wp.launch(springs.build_candidates, n,
+              inputs=[g.origin, g.inv_cell, *g.dims, g.cell_start, g.cell_end, g.order, t, start_dev,
+                      wp.ones(len(sizes), dtype=wp.int32, device=device), wp.zeros_like(t),
+                      wp.array(np.asarray(radii, np.float32), dtype=wp.float32, device=device), cand, count, overflow],
+              device=device)
+    c, k = cand.numpy(), count.numpy()
+    assert overflow.numpy()[0] == 0
+    return {(i, int(j)) for i in range(n) for j in c[:k[i], i]}, g
+
+
+def reference(points, sizes, radii):
+    p = points.astype(np.float32)
+    out, s = set(), 0
+    for size, r in zip(sizes, radii, strict=True):
+        q = p[s:s + size]
+        d2 = ((q[:, None] - q[None]) ** 2).sum(-1)
+        i, j = np.nonzero(d2 <= np.float32(r) ** 2)
+        out |= {(s + int(a), s + int(b)) for a, b in zip(i, j, strict=True) if a != b}
+        s += size
+    return out
+
+
+@pytest.mark.parametrize("width", [0.3, 1.0, 2.5, 40.0])
+def test_the_grid_finds_every_pair_of_each_world_within_its_radius(device, width):
+    rng = np.random.default_rng(5)
+    sizes = [120, 1, 200, 60]
+    points = rng.random((sum(sizes), 3)) * 10.0
+    points[::17] += rng.normal(0.0, 3.0, (len(points[::17]), 3))  # some outside the box: border cells
+    radii = [0.9, 0.5, 1.3, 2.2]
+    got, _ = candidates(points, sizes, radii, width, device)
+    assert got == reference(points, sizes, radii)
+
+
+def test_pairs_at_the_radius_across_cell_boundaries_are_found(device):
+    """Pairs exactly at the radius (as float32 computes it), straddling cell faces."""
+    r, width = 0.75, 0.75
+    a = np.array([[0.75 * k + 0.001 * k, 3.0, 3.0] for k in range(8)])
+    b = a + np.array([r, 0.0, 0.0])
+    points = np.concatenate([a, b])
+    radii = [float(np.sqrt(((points[8:].astype(np.float32) - points[:8].astype(np.float32)) ** 2).sum(-1)).max())]
+    got, _ = candidates(points, [16], radii, width, device)
+    assert got == reference(points, [16], radii)
+
+
+def test_a_grid_over_its_cell_budget_widens_its_cells():
+    g = CellGrid(100, 3, np.zeros(3), np.full(3, 1000.0), 1.0, "cpu")
+    assert 3 * np.prod(g.dims) <= 4 * 100 + 64 and g.width > 1.0
