@@ -178,7 +178,8 @@ def list_built(overflow: wp.array(dtype=wp.int32), rebuild: wp.array(dtype=wp.in
                ok: wp.array(dtype=wp.int32), go: wp.array(dtype=wp.int32)):
     """After a rebuild (one thread): the rebuilt lists are valid and their drift starts at 0, one build more; a list
     that outgrew its buffer stops the loop before the iteration's springs (the rebuilt lists invalid, the slot sort
-    not counted: the host grows the buffer and ends the iteration as it would have from its start)."""
+    not counted: the host grows the buffer and ends the iteration as it would have from its start; where it sorts
+    the slots again, the stable sort of the same keys leaves them where they are)."""
     if overflow[0] != 0:
         ok[0] = 0
         go[0] = 0

@@ -6,7 +6,7 @@ lookup reads nothing). A run alone is a batch of one world. Per-world numbers li
 the world: ``wf`` (B, WF_COLUMNS) float32 with l0, the threshold D, k, k_a, the pad height, the damping, the strut
 test's tolerances and the inset of the iteration; ``active`` (B,) int32 (0: the world is finished and its nodes stay
 put); the reductions go to ``stats`` (B, WS_COLUMNS) int32. Worlds never
-interact: the hash grid of several worlds is grouped by world and every query names its world. With the
+interact: the cell grid's cells are per world and every query names its world. With the
 fixed-point force sums a world's lattice is bit-identical to the same lattice run alone.
 """
 

@@ -5,9 +5,9 @@ the box, radii across cell boundaries and grids widened by their cell budget."""
 import numpy as np
 import pytest
 import warp as wp
+from warp_lattice.kernels import springs
 
 from warp_lattice.engine.neighbours import CellGrid
-from warp_lattice.kernels import springs
 
 
 def candidates(points, sizes, radii, width, device, box=(0.0, 10.0), slots=64):

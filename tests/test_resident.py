@@ -171,3 +171,28 @@ def test_a_capture_that_cannot_hold_the_rebuild_keeps_the_loop_without_it(device
     same_result(a, b)
     assert b.stepping == "graphs" and not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
     assert b.resident_stops["list"] > 0.5 * b.list_builds and b.resident_iterations > 0.5 * b.iterations
+
+
+def test_a_loop_whose_graph_cannot_be_made_at_its_first_launch_goes_on_without_the_rebuild(device, monkeypatch):
+    """A CUDA graph is instantiated at its first launch: where that fails for the loop with the rebuild's branches,
+    nothing ran, and the loop goes on without them (every rebuild stops it); the same run."""
+    import warp as wp
+
+    from warp_lattice.engine import resident
+
+    assert resident.rebuilds_replay(device)  # (the probe first: it launches a graph of its own)
+    launch, failed = wp.capture_launch, []
+
+    def first_fails(graph, *args, **kwargs):
+        if not failed:
+            failed.append(graph)
+            raise RuntimeError("Graph creation error: a test")
+        return launch(graph, *args, **kwargs)
+
+    monkeypatch.setattr(resident.wp, "capture_launch", first_fails)
+    s = scene("cube", 40, iterations=5000)
+    b = simulate(s, device, handle_signals=False)
+    monkeypatch.setattr(resident.wp, "capture_launch", launch)
+    a = simulate(s, device, handle_signals=False, resident=False)
+    same_result(a, b)
+    assert failed and b.resident_stops["list"] > 0 and b.resident_iterations > 0.5 * b.iterations

@@ -6,7 +6,7 @@ What a checkpoint holds, so that a resumed run on the CPU is bit-identical to an
   clearance, slot order ``ids``, Verlet candidate list, spring buffer...) in slot order, as
   stored on the device, and its plain counters (``regrowths``, ``candidate_slots``);
 - the :class:`~warp_lattice.engine.stepper_io.StepperRecord` of the stepper (candidate-list bookkeeping, the
-  last statistics); the hash grid is not saved (it is rebuilt from the temporary positions before
+  last statistics); the cell grid is not saved (it is rebuilt from the temporary positions before
   every use);
 - every field of the :class:`~warp_lattice.engine.controller.Controller` (phase, l0, pad, counters,
   jam-window counters, the key and counter of its draws);

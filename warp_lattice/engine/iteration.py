@@ -1,5 +1,5 @@
 """What the iteration is made of, beside the stepper (:mod:`warp_lattice.engine.stepper`): its constants and statistics,
-the rules for the hash grid, the force sums' fixed point, the Verlet list's validity and the boundary queue, the slot
+the force sums' fixed point, the Verlet list's validity and the boundary queue, the slot
 sort, and the sampling of initial positions inside the envelope."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The Verlet candidate lists of 1..B worlds: when a world's list still holds every pair within its threshold, its
-rebuild over one grouped hash grid, and the slot reorder that comes with a rebuild of all.
+rebuild over one cell grid of all worlds (world-major cells), and the slot reorder that comes with a rebuild of all.
 
 The list of a world holds every pair within D_build + skin of the temporary positions it was built on. While
 2 x (the largest drift of a temporary position since the build) plus the growth of D stays under the skin, every
@@ -70,11 +70,10 @@ class CandidateLists:
         builds, reorders: how many rebuilds (of any world) and slot reorders there were.
     """
 
-    def __init__(self, state: LatticeState, start_dev: wp.array, world: wp.array | None, spacing: np.ndarray,
-                 origin: np.ndarray, extent: np.ndarray, verlet_skin: float, reorder_every: int,
-                 c_D: np.ndarray | None = None):
+    def __init__(self, state: LatticeState, start_dev: wp.array, spacing: np.ndarray, origin: np.ndarray,
+                 extent: np.ndarray, verlet_skin: float, reorder_every: int, c_D: np.ndarray | None = None):
         b = len(spacing)
-        self.state, self.start_dev, self.world, self.b = state, start_dev, world, b
+        self.state, self.start_dev, self.b = state, start_dev, b
         self.spacing, self.origin, self.extent = spacing, origin, extent
         self.verlet_skin, self.reorder_every = float(verlet_skin), int(reorder_every)
         c_D = np.ones(b) if c_D is None else np.asarray(c_D, dtype=np.float64)
@@ -125,7 +124,7 @@ class CandidateLists:
     def ensure(self, threshold: np.ndarray, damping: np.ndarray, active: np.ndarray) -> None:
         """Rebuild the lists of the ``active`` worlds where a pair within ``threshold`` might be missing.
 
-        The hash grid (all worlds, grouped) is rebuilt whenever some world rebuilds; only those worlds' candidates
+        The cell grid (all worlds) is rebuilt whenever some world rebuilds; only those worlds' candidates
         are searched. A reorder moves every slot, so it comes with a rebuild of all.
         """
         need = active & ~self.covers(threshold, damping)

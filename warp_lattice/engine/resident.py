@@ -4,13 +4,14 @@ their controllers' updates, as one loop of captured graphs (``wp.capture_while``
 
 The loop runs while every running world's next iteration is quiet: no event, end, probe or kick, and the host's
 schedule (samples, checks, progress, limits: the loop's ``due``) not reached. A list that may miss a pair is rebuilt
-in the loop (a conditional branch: the hash grid, the candidates, the slot sort where it is due); one whose buffer
+in the loop (a conditional branch: the cell grid, the candidates, the slot sort where it is due); one whose buffer
 must grow stops the loop inside its iteration, which the host then ends. The host reads the rows back once and goes
 on as if it had driven each iteration itself: the same kernels in the same order, the same lattices bit for bit. On
 CUDA the loop is a conditional node of one graph (one launch and one synchronisation for the whole run of
-iterations); where a capture cannot hold the loop (an older CUDA toolkit), ``wp.capture_while`` runs it from the
-host, replaying the captured iteration. Where a captured graph cannot replay a list rebuild
-(:func:`rebuilds_replay`), every rebuild stops the loop inside its iteration and the host builds the list.
+iterations); where a capture cannot hold the loop, ``wp.capture_while`` runs it from the host, replaying the
+captured iteration, and on a CUDA toolkit without conditional graph nodes there is no resident loop (the host
+steps). Where a captured graph cannot replay a list rebuild (:func:`rebuilds_replay`), every rebuild stops the loop
+inside its iteration and the host builds the list.
 """
 
 from __future__ import annotations
@@ -104,7 +105,8 @@ class ResidentLoop:
         self._mv_host, self.mean_valence = pair(b, wp.float64)
         """float64 (B,): each world's mean valence after its last iteration."""
         self._loop_host, self.loop = pair(kr.LOOP_COLUMNS, wp.int64)
-        """int64 (LOOP_COLUMNS,): the iteration, the host's next due iteration, why the loop stopped."""
+        """int64 (LOOP_COLUMNS,): the iteration, the host's next due iteration, why the loop stopped, the list builds
+        and slot sorts so far."""
         self._go_host, self.go = pair(1, wp.int32)
         self._used_host, self.used = pair((b, kr.RU_COLUMNS), wp.float64)
         """float64 (B, RU_COLUMNS): what the last iteration used (l0, pad, inset, D, the phase before its update)."""
@@ -183,7 +185,8 @@ class ResidentLoop:
     def run(self, it: int, due: int, mean_valence: np.ndarray) -> tuple[int, int] | None:
         """Iterations it + 1, it + 2, ... until one needs the host (at ``due`` at the latest), from the candidate
         lists' state and the worlds' mean valences; returns (the last iteration done, why the loop stopped:
-        ``STOP_*`` bits), or None where the stepper has no graphs (nothing ran). The stepper's statistics, lists and
+        ``STOP_*`` bits), or None where the stepper has no graphs or the device no conditional graph nodes (nothing
+        ran). The stepper's statistics, lists and
         thresholds and the controllers' rows are then as after that iteration; read the decisions with
         ``control.decide``. After a ``STOP_LIST`` the next iteration's temporary positions are made and its lists
         need the host: end it with the stepper's ``predicted`` step."""
@@ -210,7 +213,16 @@ class ResidentLoop:
             self._captured_loop = False
             self._run(body)
         else:
-            wp.capture_launch(outer)
+            try:
+                wp.capture_launch(outer)  # (a CUDA graph is instantiated at its first launch: where that fails,
+            except RuntimeError:  # nothing ran; the loop goes on without the rebuild's branches, or host-driven)
+                if self.rebuild_here:
+                    self.rebuild_here = False
+                    st.drop_graphs("resident_body", "resident")
+                    return self.run(it, due, mean_valence)
+                self._captured_loop = False
+                st.drop_graphs("resident")
+                self._run(body)
         wp.synchronize_device(st.device)
         c.valid = lists[:, kr.RL_VALID] > 0.0
         c.threshold, c.skin = lists[:, kr.RL_THRESHOLD].copy(), lists[:, kr.RL_SKIN].copy()

@@ -6,7 +6,7 @@
     -> x += v, v *= damping -> per-world valence counts, largest speed and drift
 
 Each world has its own nodes, envelope (shared where the same), l0, pad, mean valence, valence band and constants;
-the launches, the spring buffer and the hash grid (grouped by world where there are several) are shared. Force sums
+the launches, the spring buffer and the cell grid of the candidate search (world-major cells) are shared. Force sums
 are fixed point, so a world's lattice is bit-identical to the same scene run alone, whatever the other worlds do.
 The iteration is replayed from two captured graphs (CUDA graphs; Warp's replay on the CPU) around the host's
 candidate-list decision, or launched kernel by kernel (``graph=False``): the same lattice either way.
@@ -74,9 +74,6 @@ class Stepper:
         self.state = st = state if state is not None else LatticeState(
             np.concatenate([np.asarray(s.positions) for s in specs]), device, edge_capacity)
         self.start_dev = wp.array(self.start.astype(np.int32), dtype=wp.int32, device=d)
-        self.world = wp.array(np.repeat(np.arange(b, dtype=np.int32), sizes), dtype=wp.int32, device=d) \
-            if b > 1 else None
-        """(N,) int32, the world of each slot: the hash grid's groups (None for one world: no groups)."""
         self._active = np.ones(b, dtype=np.int32)
         self.active = wp.array(self._active, dtype=wp.int32, device=d)
         self.verlet_skin, self.reorder_every = float(verlet_skin), int(reorder_every)
@@ -99,7 +96,7 @@ class Stepper:
             if st.candidate_slots:
                 st.grow_candidates(st.candidate_slots)
         self.band = wp.array(np.array(self.bands, dtype=np.int32), dtype=wp.int32, device=d)
-        self.lists = CandidateLists(st, self.start_dev, self.world, self.spacing, g.origin, g.extent,
+        self.lists = CandidateLists(st, self.start_dev, self.spacing, g.origin, g.extent,
                                     verlet_skin, reorder_every, self.c_D)
         """The worlds' Verlet candidate lists (:mod:`warp_lattice.engine.neighbours`)."""
         self.boundary_queue = bool(queue_by_default(d, st.n) if boundary_queue is None else boundary_queue)
