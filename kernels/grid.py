@@ -1,5 +1,7 @@
-"""The cell grid of the candidate search: every slot's cell (world-major keys, so each world has its own cells), the
-slots sorted by key, and each cell's range of the sorted slots; a query visits the cells a ball overlaps.
+"""The cell grid of the candidate search: every slot's cell (each world has its own cells, over its own box at its own
+width: ``geom`` float32 (B, 4) holds a world's lowest corner and 1 / its cell width, ``dims`` int32 (B, 4) its cells
+per axis and the key of its first cell), the slots sorted by key, and each cell's range of the sorted slots; a query
+visits the cells a ball overlaps.
 
 Made of launches, one radix sort and memsets, all of which a conditional branch of a captured graph holds (a
 ``wp.HashGrid`` build copies its descriptor from host memory, which such a branch cannot). Cells are clamped to the
@@ -16,21 +18,27 @@ REACH_SLACK = wp.constant(1.0e-5)
 stays found where float32 rounding puts the ball's edge across a cell boundary."""
 
 
+@wp.func
+def world_cells(geom: wp.array2d(dtype=wp.float32), w: int):
+    """(world w's lowest corner, 1 / its cell width)."""
+    return wp.vec3(geom[w, 0], geom[w, 1], geom[w, 2]), geom[w, 3]
+
+
 @wp.kernel
 def slot_cells(
     t: wp.array(dtype=wp.vec3),
     start: wp.array(dtype=wp.int32),
-    origin: wp.vec3,
-    inv_cell: float,
-    dim_x: int,
-    dim_y: int,
-    dim_z: int,
+    geom: wp.array2d(dtype=wp.float32),
+    dims: wp.array2d(dtype=wp.int32),
     keys: wp.array(dtype=wp.int32),
     order: wp.array(dtype=wp.int32),
 ):
-    """keys[i]: the world-major cell of slot i's temporary position; order[i] = i (sorted with the keys)."""
+    """keys[i]: the cell of slot i's temporary position among its world's cells; order[i] = i (sorted with the
+    keys)."""
     i = wp.tid()
-    keys[i] = world_of(start, i) * (dim_x * dim_y * dim_z) + cell_index(t[i], origin, inv_cell, dim_x, dim_y, dim_z)
+    w = world_of(start, i)
+    origin, inv_cell = world_cells(geom, w)
+    keys[i] = dims[w, 3] + cell_index(t[i], origin, inv_cell, dims[w, 0], dims[w, 1], dims[w, 2])
     order[i] = i
 
 
@@ -53,11 +61,8 @@ def collect_in_cells(
     i: int,
     w: int,
     radius: float,
-    origin: wp.vec3,
-    inv_cell: float,
-    dim_x: int,
-    dim_y: int,
-    dim_z: int,
+    geom: wp.array2d(dtype=wp.float32),
+    dims: wp.array2d(dtype=wp.int32),
     cell_start: wp.array(dtype=wp.int32),
     cell_end: wp.array(dtype=wp.int32),
     order: wp.array(dtype=wp.int32),
@@ -68,6 +73,8 @@ def collect_in_cells(
     p = t[i]
     r2 = radius * radius
     reach = radius * (1.0 + REACH_SLACK)
+    origin, inv_cell = world_cells(geom, w)
+    dim_x, dim_y, dim_z = dims[w, 0], dims[w, 1], dims[w, 2]
     a = (p - wp.vec3(reach, reach, reach) - origin) * inv_cell
     b = (p + wp.vec3(reach, reach, reach) - origin) * inv_cell
     x0 = wp.clamp(int(wp.floor(a[0])), 0, dim_x - 1)
@@ -76,7 +83,7 @@ def collect_in_cells(
     x1 = wp.clamp(int(wp.floor(b[0])), 0, dim_x - 1)
     y1 = wp.clamp(int(wp.floor(b[1])), 0, dim_y - 1)
     z1 = wp.clamp(int(wp.floor(b[2])), 0, dim_z - 1)
-    base = w * (dim_x * dim_y * dim_z)
+    base = dims[w, 3]
     slots = candidates.shape[0]
     c = int(0)
     for cz in range(z0, z1 + 1):

@@ -38,11 +38,8 @@ def write_candidate_springs(
 
 @wp.kernel
 def build_candidates(
-    origin: wp.vec3,
-    inv_cell: float,
-    dim_x: int,
-    dim_y: int,
-    dim_z: int,
+    geom: wp.array2d(dtype=wp.float32),
+    dims: wp.array2d(dtype=wp.int32),
     cell_start: wp.array(dtype=wp.int32),
     cell_end: wp.array(dtype=wp.int32),
     order: wp.array(dtype=wp.int32),
@@ -67,8 +64,7 @@ def build_candidates(
     if rebuild[w] == 0:
         return
     t_build[i] = t[i]
-    c = collect_in_cells(t, i, w, radius[w], origin, inv_cell, dim_x, dim_y, dim_z, cell_start, cell_end, order,
-                         candidates)
+    c = collect_in_cells(t, i, w, radius[w], geom, dims, cell_start, cell_end, order, candidates)
     candidate_count[i] = c
     if c > candidates.shape[0]:
         wp.atomic_max(overflow, 0, c)

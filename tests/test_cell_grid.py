@@ -14,7 +14,8 @@ def candidates(points, sizes, radii, width, device, box=(0.0, 10.0), slots=64):
     n = len(points)
     start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int32)
     lo, hi = box
-    g = CellGrid(n, len(sizes), np.full(3, lo), np.full(3, hi - lo), width, device)
+    widths = np.broadcast_to(np.asarray(width, dtype=np.float64), (len(sizes),))
+    g = CellGrid(n, np.tile([lo, lo, lo, hi, hi, hi], (len(sizes), 1)), widths, device)
     t = wp.array(points.astype(np.float32), dtype=wp.vec3, device=device)
     start_dev = wp.array(start, dtype=wp.int32, device=device)
     g.build(t, start_dev)
@@ -22,7 +23,7 @@ def candidates(points, sizes, radii, width, device, box=(0.0, 10.0), slots=64):
     count = wp.zeros(n, dtype=wp.int32, device=device)
     overflow = wp.zeros(1, dtype=wp.int32, device=device)
     wp.launch(springs.build_candidates, n,
-              inputs=[g.origin, g.inv_cell, *g.dims, g.cell_start, g.cell_end, g.order, t, start_dev,
+              inputs=[g.geom, g.cell_dims, g.cell_start, g.cell_end, g.order, t, start_dev,
                       wp.ones(len(sizes), dtype=wp.int32, device=device), wp.zeros_like(t),
                       wp.array(np.asarray(radii, np.float32), dtype=wp.float32, device=device), cand, count, overflow],
               device=device)
@@ -65,6 +66,17 @@ def test_pairs_at_the_radius_across_cell_boundaries_are_found(device):
     assert got == reference(points, [16], radii)
 
 
+def test_worlds_of_their_own_widths_find_their_own_pairs(device):
+    """Each world's cells at its own width (a batch of small and large spacings)."""
+    rng = np.random.default_rng(8)
+    sizes = [8, 300, 40]
+    points = rng.random((sum(sizes), 3)) * 10.0
+    radii = [4.0, 0.6, 1.8]
+    got, g = candidates(points, sizes, radii, [5.0, 0.7, 2.0], device)
+    assert got == reference(points, sizes, radii)
+    assert g.dims[0].prod() < g.dims[2].prod() < g.dims[1].prod()
+
+
 def test_a_grid_over_its_cell_budget_widens_its_cells():
-    g = CellGrid(100, 3, np.zeros(3), np.full(3, 1000.0), 1.0, "cpu")
-    assert 3 * np.prod(g.dims) <= 4 * 100 + 64 and g.width > 1.0
+    g = CellGrid(100, np.tile([0.0, 0.0, 0.0, 1000.0, 1000.0, 1000.0], (3, 1)), np.ones(3), "cpu")
+    assert int(g.dims.prod(axis=1).sum()) <= 4 * 100 + 64 and (g.widths > 1.0).all()

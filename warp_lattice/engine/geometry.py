@@ -36,6 +36,8 @@ class WorldGeometry:
     """(3,) float64, the lowest corner of all worlds' bounding boxes, scene units."""
     extent: np.ndarray
     """(3,) float64, the size of the box over all worlds' bounding boxes, scene units."""
+    bounds: np.ndarray
+    """(B, 6) float64, each world's bounding box (lowest corner, highest corner), scene units."""
     winding_accuracy: float
     """The winding-number accuracy every world's inside test uses (shared by the batch)."""
     sign_mode: int
@@ -75,6 +77,6 @@ class WorldGeometry:
             max_dist=wp.array((4.0 * diag + 1.0).astype(np.float32), dtype=wp.float32, device=d),
             pad_tolerance=wp.array((1e-6 * diag).astype(np.float32), dtype=wp.float32, device=d),
             force_scale=wp.array(np.array([force_scale(s.envelope) for s in specs]), dtype=wp.float64, device=d),
-            origin=origin, extent=bounds[:, 3:].max(axis=0) - origin,
+            origin=origin, extent=bounds[:, 3:].max(axis=0) - origin, bounds=bounds,
             winding_accuracy=c[0].winding_accuracy, sign_mode=c[0].sign_mode,
             keep=(tuple(meshes.values()), tuple(m for m in concave if m is not None)))

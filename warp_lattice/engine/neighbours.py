@@ -1,5 +1,5 @@
 """The Verlet candidate lists of 1..B worlds: when a world's list still holds every pair within its threshold, its
-rebuild over one cell grid of all worlds (world-major cells), and the slot reorder that comes with a rebuild of all.
+rebuild over one cell grid of all worlds (each its own cells), and the slot reorder that comes with a rebuild of all.
 
 The list of a world holds every pair within D_build + skin of the temporary positions it was built on. While
 2 x (the largest drift of a temporary position since the build) plus the growth of D stays under the skin, every
@@ -19,37 +19,42 @@ from warp_lattice.kernels import grid, reorder, springs
 
 
 class CellGrid:
-    """The cell grid of the candidate search (``kernels/grid.py``) over B worlds of N slots in all: cells of one width
-    over the worlds' common box (``origin``, ``extent``), world-major, widened until they number at most 4N + 64.
+    """The cell grid of the candidate search (``kernels/grid.py``) over B worlds of N slots in all: each world's cells
+    over its own box (``bounds``, (B, 6): lowest and highest corner) at its own width (``widths``, (B,)), all widths
+    widened alike until the cells number at most 4N + 64.
 
-    Attributes: origin (wp.vec3), inv_cell (float, 1 / the width), dims (cells per axis, ints); keys and order
-    (int32 (2N,): the sort's keys and the slots in key order), cell_start and cell_end (int32 (B x cells,): each
-    cell's range of the sorted slots).
+    Attributes: widths (float64 (B,)), dims (int64 (B, 3) cells per axis); geom (float32 (B, 4): a world's lowest
+    corner, 1 / its width) and cell_dims (int32 (B, 4): its cells per axis, the key of its first cell) on the device;
+    keys and order (int32 (2N,): the sort's keys and the slots in key order), cell_start and cell_end (int32
+    (cells,): each cell's range of the sorted slots).
     """
 
-    def __init__(self, n: int, b: int, origin: np.ndarray, extent: np.ndarray, width: float, device):
-        width = max(float(width), 1e-30)
-        extent = np.maximum(np.asarray(extent, dtype=np.float64), 0.0)
+    def __init__(self, n: int, bounds: np.ndarray, widths: np.ndarray, device):
+        bounds = np.asarray(bounds, dtype=np.float64).reshape(-1, 6)
+        lo, extent = bounds[:, :3], np.maximum(bounds[:, 3:] - bounds[:, :3], 0.0)
+        widths = np.maximum(np.asarray(widths, dtype=np.float64), 1e-30)
         while True:
-            dims = [max(int(np.ceil(e / width)), 1) for e in extent]
-            if b * dims[0] * dims[1] * dims[2] <= 4 * n + 64:
+            dims = np.maximum(np.ceil(extent / widths[:, None]), 1).astype(np.int64)
+            if int(dims.prod(axis=1).sum()) <= 4 * n + 64:
                 break
-            width *= 1.25
-        self.width, self.dims = width, dims
-        self.origin, self.inv_cell = wp.vec3(*(float(o) for o in origin)), 1.0 / width
+            widths = widths * 1.25
+        self.widths, self.dims = widths, dims
+        cells = dims.prod(axis=1)
+        first = np.concatenate([[0], np.cumsum(cells)[:-1]])
+        self.geom = wp.array(np.column_stack([lo, 1.0 / widths]).astype(np.float32), dtype=wp.float32, device=device)
+        self.cell_dims = wp.array(np.column_stack([dims, first]).astype(np.int32), dtype=wp.int32, device=device)
         self.n, self.device = n, device
         self.keys = wp.zeros(2 * n, dtype=wp.int32, device=device)  # radix_sort_pairs needs twice the length
         self.order = wp.zeros(2 * n, dtype=wp.int32, device=device)
-        cells = b * dims[0] * dims[1] * dims[2]
-        self.cell_start = wp.zeros(cells, dtype=wp.int32, device=device)
-        self.cell_end = wp.zeros(cells, dtype=wp.int32, device=device)
+        self.cell_start = wp.zeros(int(cells.sum()), dtype=wp.int32, device=device)
+        self.cell_end = wp.zeros(int(cells.sum()), dtype=wp.int32, device=device)
 
     def build(self, t: wp.array, start: wp.array) -> None:
         """Sort the slots of ``t`` (world w in ``start[w]:start[w + 1]``) by cell and mark each cell's range: launches,
         one radix sort and two memsets (no synchronisation; a conditional graph branch holds them)."""
         d, n = self.device, self.n
-        wp.launch(grid.slot_cells, n, inputs=[t, start, self.origin, self.inv_cell, *self.dims],
-                  outputs=[self.keys, self.order], device=d)
+        wp.launch(grid.slot_cells, n, inputs=[t, start, self.geom, self.cell_dims], outputs=[self.keys, self.order],
+                  device=d)
         wp.utils.radix_sort_pairs(self.keys, self.order, n)
         self.cell_start.zero_()
         self.cell_end.zero_()
@@ -71,17 +76,19 @@ class CandidateLists:
     """
 
     def __init__(self, state: LatticeState, start_dev: wp.array, spacing: np.ndarray, origin: np.ndarray,
-                 extent: np.ndarray, verlet_skin: float, reorder_every: int, c_D: np.ndarray | None = None):
+                 extent: np.ndarray, verlet_skin: float, reorder_every: int, c_D: np.ndarray | None = None,
+                 bounds: np.ndarray | None = None):
         b = len(spacing)
         self.state, self.start_dev, self.b = state, start_dev, b
         self.spacing, self.origin, self.extent = spacing, origin, extent
         self.verlet_skin, self.reorder_every = float(verlet_skin), int(reorder_every)
         c_D = np.ones(b) if c_D is None else np.asarray(c_D, dtype=np.float64)
         d = self.device = state.device
-        self.grid = CellGrid(state.n, b, origin, extent,
-                             float(((1.0 + self.verlet_skin) * np.maximum(c_D, 0.5) * spacing).max()), d)
-        """The cell grid of the candidate search (its width the search radius at l0 = the spacing, fixed for the
-        run: the candidates' set does not depend on it, only their order)."""
+        if bounds is None:  # (every world in the common box)
+            bounds = np.tile(np.concatenate([origin, np.asarray(origin) + np.asarray(extent)]), (b, 1))
+        self.grid = CellGrid(state.n, bounds, (1.0 + self.verlet_skin) * np.maximum(c_D, 0.5) * spacing, d)
+        """The cell grid of the candidate search (each world's width its search radius at l0 = its spacing, fixed
+        for the run: the candidates' set does not depend on it, only their order)."""
         pinned = d.is_cuda
         self._radius_host = wp.zeros(b, dtype=wp.float32, device="cpu", pinned=pinned)
         self.radius = wp.zeros(b, dtype=wp.float32, device=d)
@@ -166,7 +173,7 @@ class CandidateLists:
         s, g = self.state, self.grid
         s.candidate_overflow.zero_()
         wp.launch(springs.build_candidates, s.n,
-                  inputs=[g.origin, g.inv_cell, *g.dims, g.cell_start, g.cell_end, g.order, s.t, self.start_dev,
+                  inputs=[g.geom, g.cell_dims, g.cell_start, g.cell_end, g.order, s.t, self.start_dev,
                           self.rebuild, s.t_build, self.radius, s.candidates, s.candidate_count,
                           s.candidate_overflow], device=self.device)
 

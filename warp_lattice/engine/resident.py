@@ -37,7 +37,7 @@ def rebuilds_replay(device) -> bool:
     first = np.random.default_rng(7).random((n, 3)).astype(np.float32) * 4.0
 
     def case():
-        g = CellGrid(n, 1, np.zeros(3), np.full(3, 8.0), 0.6, d)
+        g = CellGrid(n, np.array([[0.0, 0.0, 0.0, 8.0, 8.0, 8.0]]), np.array([0.6]), d)
         arrays = (wp.array(first, dtype=wp.vec3, device=d), wp.zeros(1, dtype=wp.int32, device=d),
                   wp.zeros(1, dtype=wp.int32, device=d), wp.zeros(n, dtype=wp.int32, device=d),
                   wp.ones(1, dtype=wp.int32, device=d), wp.array([0, n], dtype=wp.int32, device=d))

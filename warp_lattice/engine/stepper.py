@@ -6,7 +6,7 @@
     -> x += v, v *= damping -> per-world valence counts, largest speed and drift
 
 Each world has its own nodes, envelope (shared where the same), l0, pad, mean valence, valence band and constants;
-the launches, the spring buffer and the cell grid of the candidate search (world-major cells) are shared. Force sums
+the launches, the spring buffer and the cell grid of the candidate search (each world its own cells) are shared. Force sums
 are fixed point, so a world's lattice is bit-identical to the same scene run alone, whatever the other worlds do.
 The iteration is replayed from two captured graphs (CUDA graphs; Warp's replay on the CPU) around the host's
 candidate-list decision, or launched kernel by kernel (``graph=False``): the same lattice either way.
@@ -97,7 +97,7 @@ class Stepper:
                 st.grow_candidates(st.candidate_slots)
         self.band = wp.array(np.array(self.bands, dtype=np.int32), dtype=wp.int32, device=d)
         self.lists = CandidateLists(st, self.start_dev, self.spacing, g.origin, g.extent,
-                                    verlet_skin, reorder_every, self.c_D)
+                                    verlet_skin, reorder_every, self.c_D, g.bounds)
         """The worlds' Verlet candidate lists (:mod:`warp_lattice.engine.neighbours`)."""
         self.boundary_queue = bool(queue_by_default(d, st.n) if boundary_queue is None else boundary_queue)
         """Whether the boundary response runs in two passes (fixed at construction: the queue is sized then)."""
