@@ -5,11 +5,12 @@
     -> boundary and pad response into v (one pass, or the nodes that need a mesh query queued first)
     -> x += v, v *= damping -> per-world valence counts, largest speed and drift
 
-Each world has its own nodes, envelope (shared where the same), l0, pad, mean valence, valence band and constants;
-the launches, the spring buffer and the cell grid of the candidate search (each world its own cells) are shared. Force sums
-are fixed point, so a world's lattice is bit-identical to the same scene run alone, whatever the other worlds do.
+Each world has its own nodes, envelope (shared where the same), l0, pad, mean valence, valence band, constants and
+cells of the candidate search; the launches, the spring buffer and the cell grid are shared. Force sums are fixed
+point, so a world's lattice is bit-identical to the same scene run alone, whatever the other worlds do.
 The iteration is replayed from two captured graphs (CUDA graphs; Warp's replay on the CPU) around the host's
-candidate-list decision, or launched kernel by kernel (``graph=False``): the same lattice either way.
+candidate-list decision, or launched kernel by kernel (``graph=False``), or run many at a time in the resident loop
+(:mod:`warp_lattice.engine.resident`): the same lattice every way.
 """
 
 from __future__ import annotations
