@@ -10,7 +10,7 @@ grid, so a node outside the box sits in a border cell, which every query reachin
 
 import warp as wp
 
-from .reorder import cell_index
+from .reorder import cell_index, cell_of
 from .rows import world_of
 
 REACH_SLACK = wp.constant(1.0e-5)
@@ -68,8 +68,8 @@ def collect_in_cells(
     order: wp.array(dtype=wp.int32),
     candidates: wp.array2d(dtype=wp.int32),
 ):
-    """Every j != i of world w within ``radius`` of t[i] into column i of ``candidates`` (as far as its S rows go);
-    returns the true count, also past S."""
+    """Every j != i of world w within ``radius`` (>= 0) of t[i] into column i of ``candidates`` (as far as its S rows
+    go); returns the true count, also past S."""
     p = t[i]
     r2 = radius * radius
     reach = radius * (1.0 + REACH_SLACK)
@@ -77,12 +77,8 @@ def collect_in_cells(
     dim_x, dim_y, dim_z = dims[w, 0], dims[w, 1], dims[w, 2]
     a = (p - wp.vec3(reach, reach, reach) - origin) * inv_cell
     b = (p + wp.vec3(reach, reach, reach) - origin) * inv_cell
-    x0 = wp.clamp(int(wp.floor(a[0])), 0, dim_x - 1)
-    y0 = wp.clamp(int(wp.floor(a[1])), 0, dim_y - 1)
-    z0 = wp.clamp(int(wp.floor(a[2])), 0, dim_z - 1)
-    x1 = wp.clamp(int(wp.floor(b[0])), 0, dim_x - 1)
-    y1 = wp.clamp(int(wp.floor(b[1])), 0, dim_y - 1)
-    z1 = wp.clamp(int(wp.floor(b[2])), 0, dim_z - 1)
+    x0, y0, z0 = cell_of(a[0], dim_x), cell_of(a[1], dim_y), cell_of(a[2], dim_z)
+    x1, y1, z1 = cell_of(b[0], dim_x), cell_of(b[1], dim_y), cell_of(b[2], dim_z)
     base = dims[w, 3]
     slots = candidates.shape[0]
     c = int(0)

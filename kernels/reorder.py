@@ -6,12 +6,19 @@ from .rows import world_of
 
 
 @wp.func
+def cell_of(q: float, dim: int):
+    """The cell along one axis of the coordinate ``q`` (in cells), clamped to [0, dim): in float first, so that a
+    coordinate past the int32 range (a node far outside, inf) lands in the border cell on every device."""
+    return wp.clamp(int(wp.floor(wp.clamp(q, -1.0, float(dim)))), 0, dim - 1)
+
+
+@wp.func
 def cell_index(p: wp.vec3, origin: wp.vec3, inv_cell: float, dim_x: int, dim_y: int, dim_z: int):
     """The linear index (z-major) of p's cell, clamped to the grid."""
     q = (p - origin) * inv_cell
-    cx = wp.clamp(int(wp.floor(q[0])), 0, dim_x - 1)
-    cy = wp.clamp(int(wp.floor(q[1])), 0, dim_y - 1)
-    cz = wp.clamp(int(wp.floor(q[2])), 0, dim_z - 1)
+    cx = cell_of(q[0], dim_x)
+    cy = cell_of(q[1], dim_y)
+    cz = cell_of(q[2], dim_z)
     return (cz * dim_y + cy) * dim_x + cx
 
 

@@ -80,3 +80,21 @@ def test_worlds_of_their_own_widths_find_their_own_pairs(device):
 def test_a_grid_over_its_cell_budget_widens_its_cells():
     g = CellGrid(100, np.tile([0.0, 0.0, 0.0, 1000.0, 1000.0, 1000.0], (3, 1)), np.ones(3), "cpu")
     assert int(g.dims.prod(axis=1).sum()) <= 4 * 100 + 64 and (g.widths > 1.0).all()
+
+
+def test_a_huge_box_or_a_bad_width_never_makes_a_grid_that_wraps():
+    g = CellGrid(100, np.array([[0.0, 0.0, 0.0, 2.0**21, 2.0**21, 2.0**22]]), np.ones(1), "cpu")
+    assert 0 < int(g.dims.prod()) <= 4 * 100 + 64
+    for widths in ([0.0], [float("nan")], [-1.0]):
+        with pytest.raises(ValueError):
+            CellGrid(10, np.array([[0.0, 0.0, 0.0, 1.0, 1.0, 1.0]]), np.array(widths), "cpu")
+
+
+def test_nodes_past_the_int32_range_of_cells_stay_found(device):
+    """A pair far outside the box (cell coordinates past 2^31) sits in the border cell, which its query visits."""
+    rng = np.random.default_rng(2)
+    filler = rng.random((600, 3)) * 10.0
+    far = np.array([[2147483520.0, 1.0, 1.0], [2147483648.0, 1.0, 1.0]])
+    points = np.concatenate([far, filler])
+    got, _ = candidates(points, [2, 600], [300.0, 0.5], 1.0, device)
+    assert got == reference(points, [2, 600], [300.0, 0.5]) and (0, 1) in got

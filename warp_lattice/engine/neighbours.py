@@ -31,13 +31,14 @@ class CellGrid:
 
     def __init__(self, n: int, bounds: np.ndarray, widths: np.ndarray, device):
         bounds = np.asarray(bounds, dtype=np.float64).reshape(-1, 6)
+        widths = np.asarray(widths, dtype=np.float64)
+        if not (np.isfinite(bounds).all() and np.isfinite(widths).all() and (widths > 0).all()):
+            raise ValueError(f"a cell grid needs finite boxes and positive widths (widths {widths.tolist()})")
         lo, extent = bounds[:, :3], np.maximum(bounds[:, 3:] - bounds[:, :3], 0.0)
-        widths = np.maximum(np.asarray(widths, dtype=np.float64), 1e-30)
-        while True:
-            dims = np.maximum(np.ceil(extent / widths[:, None]), 1).astype(np.int64)
-            if int(dims.prod(axis=1).sum()) <= 4 * n + 64:
-                break
+        budget = 4 * n + 64  # (counted in float64: an int64 product of huge dims could wrap)
+        while np.maximum(np.ceil(extent / widths[:, None]), 1.0).prod(axis=1).sum() > budget:
             widths = widths * 1.25
+        dims = np.maximum(np.ceil(extent / widths[:, None]), 1.0).astype(np.int64)
         self.widths, self.dims = widths, dims
         cells = dims.prod(axis=1)
         first = np.concatenate([[0], np.cumsum(cells)[:-1]])
