@@ -105,6 +105,13 @@ def world_inputs(sf: wp.array2d(dtype=wp.float64), si: wp.array2d(dtype=wp.int64
     used[w, RU_PHASE] = wp.float64(si[w, SI_PHASE])
 
 
+@wp.func
+def list_reach(rc: wp.array2d(dtype=wp.float64), sf: wp.array2d(dtype=wp.float64), w: int):
+    """World w's (D = c_D l0, the skin of a list built at it): ``CandidateLists.ensure``'s float64 operations."""
+    threshold = rc[w, RC_C_D] * sf[w, SF_L0]
+    return threshold, rc[w, RC_SKIN] * wp.max(threshold, rc[w, RC_HALF_SPACING])
+
+
 @wp.kernel
 def list_plan(sf: wp.array2d(dtype=wp.float64), rc: wp.array2d(dtype=wp.float64), active: wp.array(dtype=wp.int32),
               lists: wp.array2d(dtype=wp.float64), worlds: int, rebuild_here: int, reorder_every: int,
@@ -145,8 +152,7 @@ def list_plan(sf: wp.array2d(dtype=wp.float64), rc: wp.array2d(dtype=wp.float64)
     build[0] = 1
     for w in range(worlds):
         if rebuild[w] != 0:
-            threshold = rc[w, RC_C_D] * sf[w, SF_L0]
-            skin = rc[w, RC_SKIN] * wp.max(threshold, rc[w, RC_HALF_SPACING])
+            threshold, skin = list_reach(rc, sf, w)
             radius[w] = wp.float32(threshold + skin)
             lists[w, RL_THRESHOLD] = threshold
             lists[w, RL_SKIN] = skin
@@ -156,9 +162,8 @@ def list_plan(sf: wp.array2d(dtype=wp.float64), rc: wp.array2d(dtype=wp.float64)
         cell = F0
         for w in range(worlds):
             if active[w] != 0:
-                threshold = rc[w, RC_C_D] * sf[w, SF_L0]
-                reach = threshold + rc[w, RC_SKIN] * wp.max(threshold, rc[w, RC_HALF_SPACING])
-                cell = wp.max(cell, wp.max(reach, rc[w, RC_HALF_SPACING]))
+                threshold, skin = list_reach(rc, sf, w)
+                cell = wp.max(cell, wp.max(threshold + skin, rc[w, RC_HALF_SPACING]))
         dx = wp.max(wp.int64(wp.ceil(extent_x / cell)), wp.int64(1))
         dy = wp.max(wp.int64(wp.ceil(extent_y / cell)), wp.int64(1))
         dz = wp.max(wp.int64(wp.ceil(extent_z / cell)), wp.int64(1))

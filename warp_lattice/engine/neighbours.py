@@ -64,7 +64,8 @@ class CellGrid:
 
 class CandidateLists:
     """The candidate lists of the worlds of one :class:`~warp_lattice.engine.state.LatticeState` (world w in slots
-    ``start[w]:start[w + 1]``), and what decides their rebuilds.
+    ``start[w]:start[w + 1]``), and what decides their rebuilds. ``origin`` and ``extent``: the box over all worlds
+    (the slot sort's); ``c_D``, ``spacing`` (B,) and ``bounds`` (B, 6): each world's cells of the search.
 
     Attributes (per world, (B,) host arrays):
         valid: bool, the list may be used (False before the first build and after a kick).
@@ -77,16 +78,12 @@ class CandidateLists:
     """
 
     def __init__(self, state: LatticeState, start_dev: wp.array, spacing: np.ndarray, origin: np.ndarray,
-                 extent: np.ndarray, verlet_skin: float, reorder_every: int, c_D: np.ndarray | None = None,
-                 bounds: np.ndarray | None = None):
+                 extent: np.ndarray, verlet_skin: float, reorder_every: int, c_D: np.ndarray, bounds: np.ndarray):
         b = len(spacing)
         self.state, self.start_dev, self.b = state, start_dev, b
         self.spacing, self.origin, self.extent = spacing, origin, extent
         self.verlet_skin, self.reorder_every = float(verlet_skin), int(reorder_every)
-        c_D = np.ones(b) if c_D is None else np.asarray(c_D, dtype=np.float64)
         d = self.device = state.device
-        if bounds is None:  # (every world in the common box)
-            bounds = np.tile(np.concatenate([origin, np.asarray(origin) + np.asarray(extent)]), (b, 1))
         self.grid = CellGrid(state.n, bounds, (1.0 + self.verlet_skin) * np.maximum(c_D, 0.5) * spacing, d)
         """The cell grid of the candidate search (each world's width its search radius at l0 = its spacing, fixed
         for the run: the candidates' set does not depend on it, only their order)."""

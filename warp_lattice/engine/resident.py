@@ -112,6 +112,8 @@ class ResidentLoop:
         """float64 (B, RU_COLUMNS): what the last iteration used (l0, pad, inset, D, the phase before its update)."""
         self.build, self.reorder, self.ok = (wp.zeros(1, dtype=wp.int32, device=d) for _ in range(3))
         """int32 (1,) each: this iteration rebuilds lists, sorts the slots first, goes on past its lists."""
+        self._conditional = not d.is_cuda or wp.is_conditional_graph_supported()
+        """Whether the device's graphs hold conditional nodes (the loop and its branches)."""
         self.rebuild_here = rebuilds_replay(d)
         """Whether the loop rebuilds the lists itself (:func:`rebuilds_replay`); else a rebuild stops it."""
         self._views = tuple(a.numpy() for a in (self._lists_host, self._mv_host, self._loop_host, self._go_host,
@@ -197,7 +199,7 @@ class ResidentLoop:
             st.state.grow_candidates(32)
         if c.reorder_every:
             c.sorter  # noqa: B018 (its scratch arrays made outside the capture)
-        if not st.graph or (st.device.is_cuda and not wp.is_conditional_graph_supported()):
+        if not st.graph or not self._conditional:
             return None
         body, outer = self._graphs()
         if body is None:
