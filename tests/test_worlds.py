@@ -138,6 +138,26 @@ def test_grouped_grid_isolates_worlds(device):
     assert wp.get_device(device) == ws.device
 
 
+def test_the_springs_of_some_worlds_are_theirs_alone(device):
+    """A host view of a few worlds' springs (a probe's, a sample's) gives each of them what the view of all gives,
+    and nothing for the others: against the springs of every world, and of a finished one."""
+    rng = np.random.default_rng(8)
+    sizes = (40, 70, 25, 55)
+    specs = [WorldSpec(sample_inside(BOX, n, rng, device), BOX, _constants(n, BOX)) for n in sizes]
+    ws = Stepper(specs, device, edge_capacity=64)
+    for _ in range(3):
+        ws.step(np.full(4, 200.0), np.full(4, 500.0), np.zeros(4))
+    every = ws.springs_now()
+    assert all(len(e) for e in every) and ws.state.edge_capacity >= sum(len(e) for e in every)
+    for worlds in ([1], [0, 3], [2, 1], []):
+        some = ws.springs_now(worlds)
+        for w in range(4):
+            assert np.array_equal(some[w], every[w] if w in worlds else np.zeros((0, 2), np.int32)), (worlds, w)
+            assert some[w].dtype == np.int32 and some[w].shape[1:] == (2,)
+    ws.finish(3)
+    assert len(ws.springs_now([3])[3]) == 0 and np.array_equal(ws.springs_now([0, 3])[0], every[0])
+
+
 def test_a_failed_capture_falls_back_to_launches(monkeypatch):
     x = sample_inside(BOX, 50, np.random.default_rng(6), "cpu")
     ref = Stepper([WorldSpec(x, BOX, _constants(50, BOX))], "cpu", edge_capacity=500, graph=False)

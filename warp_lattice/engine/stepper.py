@@ -106,6 +106,8 @@ class Stepper:
         self._queued = wp.zeros(1, dtype=wp.int32, device=d)
         self._edge_count = wp.zeros(1, dtype=wp.int32, device=d)
         """Springs the last snapshot's spring pass wrote (counting past the buffer's capacity)."""
+        self._want = wp.zeros(b, dtype=wp.int32, device=d)
+        """int32 (B,): the worlds a host view of the springs reads (scratch)."""
         pinned = d.is_cuda
         # pinned host buffers and their numpy views (made once: a view costs microseconds an iteration)
         self._wf_host = wp.zeros((b, rows.WF_COLUMNS), dtype=wp.float32, device="cpu", pinned=pinned)
@@ -391,14 +393,21 @@ class Stepper:
         x = self.state.positions()
         return [x[self.start[w]:self.start[w + 1]] for w in range(self.b)]
 
-    def springs_now(self) -> list[np.ndarray]:
+    def springs_now(self, worlds: Sequence[int] | None = None) -> list[np.ndarray]:
         """Per world, the (E_w, 2) int32 springs of the last iteration (from its temporary positions) in its node
-        indices, sorted (empty for a finished world). The spring buffer grows until every spring fits."""
-        s = self.state
+        indices, sorted (empty for a finished world, and for one not in ``worlds`` where given: a probe or sample
+        of a few worlds of a batch then reads and sorts only theirs). The spring buffer grows until every spring
+        fits."""
+        s, mask = self.state, self.active
+        if worlds is not None and self.b > 1:
+            want = np.zeros(self.b, dtype=np.int32)
+            want[list(worlds)] = self._active[list(worlds)]
+            mask = self._want
+            mask.assign(want)
         while True:
             self._edge_count.zero_()
             wp.launch(springs.springs_from_candidates, s.n,
-                      inputs=[s.t, s.candidates, s.candidate_count, self.start_dev, self.active, self.wf, s.edges,
+                      inputs=[s.t, s.candidates, s.candidate_count, self.start_dev, mask, self.wf, s.edges,
                               self._edge_count, int(self.geometry.strut_tests), s.cut],
                       device=self.device)
             count = int(self._edge_count.numpy()[0])
@@ -408,12 +417,8 @@ class Stepper:
         e = s.spring_pairs(count)
         if self.b == 1:
             return [e]
-        owner = np.searchsorted(self.start, e[:, 0], side="right") - 1 if len(e) else np.zeros(0, dtype=np.int64)
-        out = []
-        for w in range(self.b):
-            ew = e[owner == w] - self.start[w]
-            out.append(ew.astype(np.int32).reshape(-1, 2))
-        return out
+        bounds = np.searchsorted(e[:, 0], self.start) if len(e) else np.zeros(self.b + 1, dtype=np.int64)
+        return [(e[bounds[w]:bounds[w + 1]] - self.start[w]).astype(np.int32) for w in range(self.b)]
 
     def springs_of_one(self) -> np.ndarray:
         """World 0's springs now (:meth:`springs_now` of a batch of one)."""

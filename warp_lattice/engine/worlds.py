@@ -262,7 +262,7 @@ class Worlds:
         at the l0 and pad the last iteration used (``after_update``: those the controller left for the next)."""
         if not worlds:
             return {}
-        xs, es = self.stepper.positions(), self.stepper.springs_now()
+        xs, es = self.stepper.positions(), self.stepper.springs_now(worlds)
         c = self.control
         l0, (pad, inset) = (c.l0, self.heights(c.pad)) if after_update else (self.l0, (self.pad, self.inset))
         out = {}
@@ -287,4 +287,4 @@ class Worlds:
 
     def fills(self, w: int) -> bool:
         """The controllers' fill probe: whether world w's lattice now fills its envelope (:meth:`FillMeter.fills`)."""
-        return self.meter(w).fills(self.stepper.positions()[w], self.stepper.springs_now()[w])
+        return self.meter(w).fills(self.stepper.positions()[w], self.stepper.springs_now([w])[w])
