@@ -1,13 +1,14 @@
 """Iterations resident on the device: what the host computes between two iterations, as kernels, so that many
 iterations run as one loop of a captured graph (``wp.capture_while``) until something needs the host.
 
-:func:`world_inputs` writes an iteration's per-world row (``wf``) from the controllers' rows; :func:`list_plan`
-decides which worlds rebuild their candidate lists before the iteration's springs (and whether the slots are sorted
-first), :func:`list_built` checks the rebuild's buffer; :func:`resident_next`, after the iteration and its
-controllers' update, carries the lists' state forward and decides whether the next iteration may run without the
-host. The same float64 operations, in the same order, as the host's (``Stepper._set_inputs``,
-``CandidateLists.ensure``, ``measured`` and ``covers``), so the lattices are bit for bit those of the iterations the
-host drives.
+:func:`world_inputs` writes an iteration's per-world row (``wf``) from the controllers' rows; :func:`list_need` and
+:func:`list_plan` decide which worlds rebuild their candidate lists before the iteration's springs (and whether the
+slots are sorted first), :func:`list_built` checks the rebuild's buffer; :func:`resident_next`, after the iteration
+and its controllers' update, carries the lists' state forward and decides whether the next iteration may run
+without the host. A kernel of the worlds runs a thread a world (one thread looping over hundreds of worlds would
+wait out each world's loads in turn). The same float64 operations, in the same order, as the host's
+(``Stepper._set_inputs``, ``CandidateLists.ensure``, ``measured`` and ``covers``), so the lattices are bit for bit
+those of the iterations the host drives.
 
 Layouts:
 - ``rc`` float64 (B, RC_COLUMNS): per world, c_D, the attraction ratio, the mean valence's guard, the damping, the
@@ -113,32 +114,52 @@ def list_reach(rc: wp.array2d(dtype=wp.float64), sf: wp.array2d(dtype=wp.float64
 
 
 @wp.kernel
-def list_plan(sf: wp.array2d(dtype=wp.float64), rc: wp.array2d(dtype=wp.float64), active: wp.array(dtype=wp.int32),
-              lists: wp.array2d(dtype=wp.float64), worlds: int, rebuild_here: int, reorder_every: int,
-              loop: wp.array(dtype=wp.int64), rebuild: wp.array(dtype=wp.int32), radius: wp.array(dtype=wp.float32),
-              build: wp.array(dtype=wp.int32), reorder: wp.array(dtype=wp.int32), ok: wp.array(dtype=wp.int32),
-              go: wp.array(dtype=wp.int32), extent_x: wp.float64, extent_y: wp.float64, extent_z: wp.float64,
+def list_need(sf: wp.array2d(dtype=wp.float64), rc: wp.array2d(dtype=wp.float64), active: wp.array(dtype=wp.int32),
+              lists: wp.array2d(dtype=wp.float64), rebuild_here: int, rebuild: wp.array(dtype=wp.int32),
+              radius: wp.array(dtype=wp.float32), counts: wp.array(dtype=wp.int32),
+              widest: wp.array(dtype=wp.float64)):
+    """Before an iteration's springs, per world: an active world whose list may miss a pair within this iteration's
+    D rebuilds it at radius D + skin (``CandidateLists.ensure``'s test and radius; written where the device rebuilds
+    inside the loop); ``counts`` gains the running worlds (0) and those that rebuild (1), ``widest`` takes the
+    largest cell a slot sort would use (``CandidateLists.cell`` of the radius; a maximum, so in any order the same).
+    :func:`list_plan` reads and clears them."""
+    w = wp.tid()
+    rebuild[w] = 0
+    if active[w] == 0:
+        return
+    wp.atomic_add(counts, 0, 1)
+    damping = rc[w, RC_DAMPING]
+    bound = lists[w, RL_DRIFT] + (F1 + damping) * lists[w, RL_S_LAST] + damping * lists[w, RL_S_PREV]
+    threshold, skin = list_reach(rc, sf, w)
+    wp.atomic_max(widest, 0, wp.max(threshold + skin, rc[w, RC_HALF_SPACING]))
+    covered = lists[w, RL_VALID] > F0 and (F2 * bound + (threshold - lists[w, RL_THRESHOLD]) <= lists[w, RL_SKIN])
+    if covered:
+        return
+    rebuild[w] = 1
+    wp.atomic_add(counts, 1, 1)
+    if rebuild_here != 0:
+        radius[w] = wp.float32(threshold + skin)
+        lists[w, RL_THRESHOLD] = threshold
+        lists[w, RL_SKIN] = skin
+
+
+@wp.kernel
+def list_plan(counts: wp.array(dtype=wp.int32), widest: wp.array(dtype=wp.float64), worlds: int, rebuild_here: int,
+              reorder_every: int, loop: wp.array(dtype=wp.int64), build: wp.array(dtype=wp.int32),
+              reorder: wp.array(dtype=wp.int32), ok: wp.array(dtype=wp.int32), go: wp.array(dtype=wp.int32),
+              extent_x: wp.float64, extent_y: wp.float64, extent_z: wp.float64,
               sort_inv_cell: wp.array(dtype=wp.float32), sort_dims: wp.array(dtype=wp.int32)):
-    """Before an iteration's springs (one thread): the active worlds whose list may miss a pair within this
-    iteration's D rebuild it at radius D + skin (``CandidateLists.ensure``'s test and radius); the slots are sorted
-    first where all rebuild at a build count that ``reorder_every`` divides, in cells of the largest radius (the
-    host's ``CandidateLists.reorder`` width and ``slot_grid_dims`` over the ``extent``). ``rebuild_here`` 0 (the
-    device cannot rebuild inside the loop): a needed rebuild stops the loop inside this iteration, which the host
-    then ends."""
-    need = int(0)
-    running = int(0)
-    for w in range(worlds):
-        rebuild[w] = 0
-        if active[w] != 0:
-            running += 1
-            damping = rc[w, RC_DAMPING]
-            bound = lists[w, RL_DRIFT] + (F1 + damping) * lists[w, RL_S_LAST] + damping * lists[w, RL_S_PREV]
-            threshold = rc[w, RC_C_D] * sf[w, SF_L0]
-            covered = lists[w, RL_VALID] > F0 and (
-                F2 * bound + (threshold - lists[w, RL_THRESHOLD]) <= lists[w, RL_SKIN])
-            if not covered:
-                need += 1
-                rebuild[w] = 1
+    """After :func:`list_need` (one thread): whether this iteration rebuilds lists, and whether the slots are sorted
+    first (where all running worlds rebuild at a build count that ``reorder_every`` divides, in cells of the widest
+    radius: the host's ``CandidateLists.reorder`` width and ``slot_grid_dims`` over the ``extent``).
+    ``rebuild_here`` 0 (the device cannot rebuild inside the loop): a needed rebuild stops the loop inside this
+    iteration, which the host then ends."""
+    running = counts[0]
+    need = counts[1]
+    cell = widest[0]
+    counts[0] = 0
+    counts[1] = 0
+    widest[0] = F0
     ok[0] = 1
     build[0] = 0
     reorder[0] = 0
@@ -150,20 +171,9 @@ def list_plan(sf: wp.array2d(dtype=wp.float64), rc: wp.array2d(dtype=wp.float64)
         wp.atomic_or(loop, LOOP_STOP, STOP_LIST)
         return
     build[0] = 1
-    for w in range(worlds):
-        if rebuild[w] != 0:
-            threshold, skin = list_reach(rc, sf, w)
-            radius[w] = wp.float32(threshold + skin)
-            lists[w, RL_THRESHOLD] = threshold
-            lists[w, RL_SKIN] = skin
     if reorder_every > 0 and need == running and loop[LOOP_BUILDS] % wp.int64(reorder_every) == wp.int64(0):
         reorder[0] = 1
         loop[LOOP_REORDERS] = loop[LOOP_REORDERS] + wp.int64(1)
-        cell = F0
-        for w in range(worlds):
-            if active[w] != 0:
-                threshold, skin = list_reach(rc, sf, w)
-                cell = wp.max(cell, wp.max(threshold + skin, rc[w, RC_HALF_SPACING]))
         dx = wp.max(wp.int64(wp.ceil(extent_x / cell)), wp.int64(1))
         dy = wp.max(wp.int64(wp.ceil(extent_y / cell)), wp.int64(1))
         dz = wp.max(wp.int64(wp.ceil(extent_z / cell)), wp.int64(1))
@@ -178,27 +188,28 @@ def list_plan(sf: wp.array2d(dtype=wp.float64), rc: wp.array2d(dtype=wp.float64)
 
 
 @wp.kernel
-def list_built(overflow: wp.array(dtype=wp.int32), rebuild: wp.array(dtype=wp.int32), worlds: int,
+def list_built(overflow: wp.array(dtype=wp.int32), rebuild: wp.array(dtype=wp.int32),
                lists: wp.array2d(dtype=wp.float64), reorder: wp.array(dtype=wp.int32), loop: wp.array(dtype=wp.int64),
                ok: wp.array(dtype=wp.int32), go: wp.array(dtype=wp.int32)):
-    """After a rebuild (one thread): the rebuilt lists are valid and their drift starts at 0, one build more; a list
-    that outgrew its buffer stops the loop before the iteration's springs (the rebuilt lists invalid, the slot sort
-    not counted: the host grows the buffer and ends the iteration as it would have from its start; where it sorts
-    the slots again, the stable sort of the same keys leaves them where they are)."""
-    if overflow[0] != 0:
-        ok[0] = 0
-        go[0] = 0
-        wp.atomic_or(loop, LOOP_STOP, STOP_LIST)
-        if reorder[0] != 0:
-            loop[LOOP_REORDERS] = loop[LOOP_REORDERS] - wp.int64(1)
-    for w in range(worlds):
-        if rebuild[w] != 0:
-            lists[w, RL_DRIFT] = F0
-            lists[w, RL_VALID] = F1
-            if overflow[0] != 0:
-                lists[w, RL_VALID] = F0
-    if overflow[0] == 0:
-        loop[LOOP_BUILDS] = loop[LOOP_BUILDS] + wp.int64(1)
+    """After a rebuild, per world: the rebuilt lists are valid and their drift starts at 0, one build more (thread
+    0); a list that outgrew its buffer stops the loop before the iteration's springs (the rebuilt lists invalid, the
+    slot sort not counted: the host grows the buffer and ends the iteration as it would have from its start; where
+    it sorts the slots again, the stable sort of the same keys leaves them where they are)."""
+    w = wp.tid()
+    if w == 0:
+        if overflow[0] != 0:
+            ok[0] = 0
+            go[0] = 0
+            wp.atomic_or(loop, LOOP_STOP, STOP_LIST)
+            if reorder[0] != 0:
+                loop[LOOP_REORDERS] = loop[LOOP_REORDERS] - wp.int64(1)
+        else:
+            loop[LOOP_BUILDS] = loop[LOOP_BUILDS] + wp.int64(1)
+    if rebuild[w] != 0:
+        lists[w, RL_DRIFT] = F0
+        lists[w, RL_VALID] = F1
+        if overflow[0] != 0:
+            lists[w, RL_VALID] = F0
 
 
 @wp.kernel

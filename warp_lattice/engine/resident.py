@@ -112,6 +112,10 @@ class ResidentLoop:
         """float64 (B, RU_COLUMNS): what the last iteration used (l0, pad, inset, D, the phase before its update)."""
         self.build, self.reorder, self.ok = (wp.zeros(1, dtype=wp.int32, device=d) for _ in range(3))
         """int32 (1,) each: this iteration rebuilds lists, sorts the slots first, goes on past its lists."""
+        self._plan_counts = wp.zeros(2, dtype=wp.int32, device=d)
+        self._plan_widest = wp.zeros(1, dtype=wp.float64, device=d)
+        """The rebuild test's running and rebuilding worlds and widest sort cell (``list_need``; ``list_plan`` clears
+        them)."""
         self._conditional = not d.is_cuda or wp.is_conditional_graph_supported()
         """Whether the device's graphs hold conditional nodes (the loop and its branches)."""
         self.rebuild_here = rebuilds_replay(d)
@@ -131,10 +135,13 @@ class ResidentLoop:
         wp.launch(kr.world_inputs, b, inputs=[c.sf, c.si, self.mean_valence, self.rc, st.wf, self.used],
                   device=st.device)
         st.predict_kernels()
-        wp.launch(kr.list_plan, 1, inputs=[c.sf, self.rc, st.active, self.lists, b, int(self.rebuild_here),
-                                           lists.reorder_every, self.loop, lists.rebuild, lists.radius, self.build,
-                                           self.reorder, self.ok, self.go, *(float(e) for e in lists.extent),
-                                           lists.sort_inv_cell, lists.sort_dims], device=st.device)
+        here = int(self.rebuild_here)
+        wp.launch(kr.list_need, b, inputs=[c.sf, self.rc, st.active, self.lists, here, lists.rebuild, lists.radius,
+                                           self._plan_counts, self._plan_widest], device=st.device)
+        wp.launch(kr.list_plan, 1, inputs=[self._plan_counts, self._plan_widest, b, here, lists.reorder_every,
+                                           self.loop, self.build, self.reorder, self.ok, self.go,
+                                           *(float(e) for e in lists.extent), lists.sort_inv_cell, lists.sort_dims],
+                  device=st.device)
         if self.rebuild_here:
             wp.capture_if(self.reorder, lists.sort_slots)
             wp.capture_if(self.build, self._rebuild)
@@ -145,8 +152,8 @@ class ResidentLoop:
         st = self.stepper
         st.lists.build_grid()
         st.lists.search()
-        wp.launch(kr.list_built, 1, inputs=[st.state.candidate_overflow, st.lists.rebuild, st.b, self.lists,
-                                            self.reorder, self.loop, self.ok, self.go], device=st.device)
+        wp.launch(kr.list_built, st.b, inputs=[st.state.candidate_overflow, st.lists.rebuild, self.lists,
+                                               self.reorder, self.loop, self.ok, self.go], device=st.device)
 
     def _rest(self) -> None:
         """The iteration past its lists: springs, forces, boundary, move, the update, what decides the next."""
