@@ -24,6 +24,8 @@
 #   pop    bench/population.py (410 worlds on one card): thesis pace and S3
 #   trace  bench/wait_trace.py --preset fast at WN nodes (default 1e6; the host drives every iteration): each phase's
 #          iterations and rules
+#   case   one pytest selection (CASE, default test_resident's CUDA dumbbell case) with every thread's stack dumped
+#          after TDUMP seconds (default 90) and killed at TCASE (default 150): where a case that does not finish is
 #   prof   bench/converge.py --preset fast --rigidity off at PN nodes (default 1e6) under cProfile: the host's share
 #          (the states, the fill probe, the list rebuilds' host side), the 40 costliest calls by cumulative time
 set -u
@@ -112,6 +114,10 @@ for mode in ${1//,/ }; do
           python -c 'import pstats, sys; pstats.Stats(sys.argv[1]).sort_stats("cumulative").print_stats(40)' \
             $OUT/prof.out >> $OUT/prof.log 2>&1
           log prof 60 ;;
+    case) eval "PYTHONPATH=$NEW timeout ${TCASE:-150} python -m pytest -q -p no:cacheprovider --durations=0 \
+            -o faulthandler_timeout=${TDUMP:-90} ${CASE:-tests/test_resident.py -k 'cuda and dumbbell'}" \
+            > $OUT/case.log 2>&1; echo "case rc $?" >> $OUT/case.log
+          log case 80 ;;
     trace) for n in $(echo ${WN:-1000000} | tr , ' '); do
              PYTHONPATH=$NEW timeout ${TW:-240} python bench/wait_trace.py --device cuda --nodes $n --preset fast \
                --json $R/trace_$n.json >> $OUT/trace.log 2>&1

@@ -1,6 +1,7 @@
 """The experiment's pieces without simulating: counts, batches, the store, tables, statements, devices."""
 
 import json
+import logging
 import math
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import pytest
 from warp_lattice.errors import OutputError, ParamError
 from warp_lattice.experiment.aggregate import mean_rows, write_table
 from warp_lattice.experiment.batch import load_batch_fn, make_batches, simulate_each, simulate_worlds
-from warp_lattice.experiment.cluster import local_devices, worker_device
+from warp_lattice.experiment.cluster import close_local, local_devices, open_client, worker_device
 from warp_lattice.experiment.counts import NAMED_COUNTS, THESIS_COUNTS, parse_counts, parse_seeds
 from warp_lattice.experiment.dataset import Dataset
 from warp_lattice.experiment.statements import check_statements
@@ -285,3 +286,30 @@ def test_the_automatic_batch_size_by_device():
     assert _auto_batch_size(simulate_worlds, 7, Client(2), "cpu") == 1
     assert _auto_batch_size(simulate_each, 410, Client(2), "cpu") == 1
     assert _auto_batch_size(simulate_worlds, 10**6, Client(1), "cuda:0") == MAX_AUTO_BATCH
+
+
+def test_a_local_cluster_closes_with_its_workers_hushed():
+    """Its workers' distributed loggers go to CRITICAL before it closes (a heartbeat meeting the closing scheduler
+    printed a traceback after a complete experiment); a client of someone else's scheduler is only closed."""
+    log = logging.getLogger("distributed")
+    level = log.level
+    try:
+        client, cluster = open_client(None, ["cpu"], processes=False)
+        assert client.submit(abs, -3).result() == 3 and log.level != logging.CRITICAL
+        close_local(client, cluster)
+        assert log.level == logging.CRITICAL and client.status == "closed" and cluster.status.name == "closed"
+    finally:
+        log.setLevel(level)
+
+    class Theirs:
+        ran, closed = [], False
+
+        def run(self, fn):
+            self.ran.append(fn)
+
+        def close(self):
+            self.closed = True
+
+    theirs = Theirs()
+    close_local(theirs, None)
+    assert theirs.closed and theirs.ran == []

@@ -89,6 +89,25 @@ def start_local_cluster(devices: list[str], processes: bool = True, threads_per_
     return SpecCluster(workers=workers, scheduler=scheduler, silence_logs=logging.WARNING)
 
 
+def _quiet_worker() -> None:
+    """In a worker process: its distributed logger at CRITICAL (run on every worker just before its local cluster
+    closes)."""
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+
+
+def close_local(client, cluster) -> None:
+    """Close a client and the local cluster it runs on. The workers are hushed first: a worker whose heartbeat
+    meets a scheduler already closing logs the failure with a traceback, although every run is done and stored."""
+    if cluster is not None:
+        try:
+            client.run(_quiet_worker)
+        except Exception:  # (a worker already gone: nothing to hush)
+            pass
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
 SCHEDULER_TIMEOUT_S: float | None = None
 """Seconds to wait for a given ``--scheduler`` before a one-line error; None: Dask's own
 (``distributed.comm.timeouts.connect``, 30 s unless configured)."""

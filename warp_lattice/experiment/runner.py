@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from warp_lattice.experiment.batch import BatchFn, load_batch_fn, make_batches, simulate_worlds
-from warp_lattice.experiment.cluster import local_devices, open_client
+from warp_lattice.experiment.cluster import close_local, local_devices, open_client
 from warp_lattice.experiment.record import execute_batch
 from warp_lattice.experiment.store import ResultsStore
 from warp_lattice.experiment.tasks import ExperimentConfig
@@ -135,9 +135,7 @@ def _execute(config, store, fingerprint, pending, fn, batch_size, scheduler, wor
                     f"{rec.get('analysis_time_s', 0):.1f} s analysis on {rec['worker']['name']}")
     finally:
         if own:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            close_local(client, cluster)
 
 
 MAX_AUTO_BATCH = 512
