@@ -24,6 +24,7 @@
 #   pop    bench/population.py (410 worlds on one card): thesis pace and S3
 #   trace  bench/wait_trace.py --preset fast at WN nodes (default 1e6; the host drives every iteration): each phase's
 #          iterations and rules
+#   long   a complete run longer than one call, checkpointed and resumed in the next (LONG=start, then resume)
 #   case   one pytest selection (CASE, default test_resident's CUDA dumbbell case) with every thread's stack dumped
 #          after TDUMP seconds (default 90) and killed at TCASE (default 150): where a case that does not finish is
 #   prof   bench/converge.py --preset fast --rigidity off at PN nodes (default 1e6) under cProfile: the host's share
@@ -114,6 +115,18 @@ for mode in ${1//,/ }; do
           python -c 'import pstats, sys; pstats.Stats(sys.argv[1]).sort_stats("cumulative").print_stats(40)' \
             $OUT/prof.out >> $OUT/prof.log 2>&1
           log prof 60 ;;
+    long) # a complete run longer than one call (LN nodes, default 10^7, --preset fast, no bracing): LONG=start runs
+          # it until TL seconds (default 540) and SIGTERM checkpoints it in /tmp/long; LONG=resume, in the next call
+          # while the machine is still warm (30 s), goes on from there; the report adds up the calls' wall time
+          mkdir -p /tmp/long
+          from=""; [ "${LONG:-start}" = resume ] && from="--resume /tmp/long/run.ckpt.npz"
+          PYTHONPATH=$NEW timeout -s TERM -k 60 ${TL:-540} python -c 'import sys; from warp_lattice.cli import entry
+sys.argv[0] = "warp-lattice"; sys.exit(entry())' run cube --nodes ${LN:-10000000} --preset fast --brace skip \
+            --device ${LD:-cuda} --report /tmp/long/report.json --checkpoint /tmp/long/run.ckpt.npz $from \
+            > $OUT/long_${LONG:-start}.log 2>&1
+          echo "long rc $?" >> $OUT/long_${LONG:-start}.log
+          cp /tmp/long/report.json $OUT/long_report_${LONG:-start}.json 2>/dev/null
+          ls -la /tmp/long; log long_${LONG:-start} 30 ;;
     case) eval "PYTHONPATH=$NEW timeout ${TCASE:-150} python -m pytest -q -p no:cacheprovider --durations=0 \
             -o faulthandler_timeout=${TDUMP:-90} ${CASE:-tests/test_resident.py -k 'cuda and dumbbell'}" \
             > $OUT/case.log 2>&1; echo "case rc $?" >> $OUT/case.log
