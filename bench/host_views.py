@@ -17,6 +17,7 @@ import json
 import statistics
 import sys
 import time
+from dataclasses import replace
 
 VIEWS = ("positions", "springs_now", "snapshot", "fill_first", "fill", "probe", "checks")
 
@@ -47,9 +48,10 @@ def bench_one(scene_name: str, n: int, device: str, settle: int, repeat: int) ->
 
     lattice = w.snapshots([0])[0].lattice
     row = {"scene": scene_name, "device": device, "device_name": dev.name, "nodes": n, "springs": lattice.n_edges}
-    row["fill_first_s"] = timed(lambda: w.fill(0, lattice))[0]
-    runs = {"positions": lambda: st.positions(), "springs_now": lambda: st.springs_now(),
-            "snapshot": lambda: w.snapshots([0]), "fill": lambda: w.fill(0, lattice), "probe": lambda: w.fills(0),
+    row["fill_first_s"] = timed(lambda: w.fill(0, replace(lattice)))[0]  # (a fresh lattice each time, as a state's:
+    runs = {"positions": lambda: st.positions(), "springs_now": lambda: st.springs_now(),  # none of it cached)
+            "snapshot": lambda: w.snapshots([0]), "fill": lambda: w.fill(0, replace(lattice)),
+            "probe": lambda: w.fills(0),
             "checks": lambda: w.checker.check_worlds([0], [0], w.pad)}
     for name, fn in runs.items():
         row[f"{name}_s"] = statistics.median(timed(fn)[0] for _ in range(repeat))
