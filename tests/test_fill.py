@@ -105,3 +105,16 @@ def test_the_struts_left_unsampled_are_those_that_cannot_leave(name):
     want = np.maximum(env.signed_distance(pts.reshape(-1, 3)).reshape(len(edges), 17).max(axis=1), 0.0)
     np.testing.assert_array_equal(got, want)
     assert (want > 0).any() and (want == 0).any()
+
+
+def test_the_queries_on_one_core_or_on_all_give_the_same_measures(samples, monkeypatch):
+    """Small lattices query the nearest nodes on one core (threads cost more there), large ones on all: the same
+    distances either way (a jittered grid, so that no distance ties)."""
+    import warp_lattice.analysis.fill as fill
+
+    lat = grid_lattice(9)
+    lat = Lattice(lat.positions + np.random.default_rng(5).normal(0.0, 10.0, lat.positions.shape), lat.edges, BOX)
+    assert lat.n_nodes < fill.PARALLEL_QUERY_NODES
+    one = fill_measurements(lat, samples=samples)
+    monkeypatch.setattr(fill, "PARALLEL_QUERY_NODES", 0)
+    assert fill_measurements(lat, samples=samples) == one

@@ -31,6 +31,10 @@ OUTSIDE_TOLERANCE = 0.01
 """Depth outside the surface (in s) below which a node or strut point counts as on it (float32 positions)."""
 SURFACE_BAND = 0.05
 """Distance to the surface (in s) within which a node counts as on the surface."""
+PARALLEL_QUERY_NODES = 20_000
+"""Nodes from which the nearest-node queries run on every core (the same distances either way; below it a query
+of the sample points costs less than starting the threads: a 410-world batch's 2,465 fill measures spent 6.7 s of
+their 14.7 s starting and joining 9,860 threads on 2 cores)."""
 
 
 def interior_samples(envelope: Envelope, count: int, seed: int = 0, device="cpu") -> np.ndarray:
@@ -121,8 +125,9 @@ def fill_measurements(lattice: Lattice, envelope: Envelope | None = None, *, cov
     lengths = lattice.lengths() if lattice.n_edges else None
     s = float(lengths.mean()) if lengths is not None else env.scale / n ** (1.0 / 3.0)
     tree = cKDTree(p, balanced_tree=False, compact_nodes=False)  # (a faster build; the same nearest distances)
-    d_surface, _ = tree.query(samples.surface, workers=-1)
-    d_interior = tree.query(samples.interior, workers=-1)[0] if len(samples.interior) else np.zeros(1)
+    workers = -1 if n >= PARALLEL_QUERY_NODES else 1
+    d_surface, _ = tree.query(samples.surface, workers=workers)
+    d_interior = tree.query(samples.interior, workers=workers)[0] if len(samples.interior) else np.zeros(1)
     top = float(env.bounds[1][2])
     out = {
         "available": True,
