@@ -156,6 +156,9 @@ def test_the_springs_of_some_worlds_are_theirs_alone(device):
             assert some[w].dtype == np.int32 and some[w].shape[1:] == (2,)
     ws.finish(3)
     assert len(ws.springs_now([3])[3]) == 0 and np.array_equal(ws.springs_now([0, 3])[0], every[0])
+    one = Stepper(specs[:1], device, edge_capacity=64)
+    one.step(np.full(1, 200.0), np.full(1, 500.0), np.zeros(1))
+    assert len(one.springs_now([0])[0]) == len(one.springs_now()[0]) > 0 and len(one.springs_now([])[0]) == 0
 
 
 def test_a_failed_capture_falls_back_to_launches(monkeypatch):

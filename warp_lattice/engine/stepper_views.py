@@ -26,7 +26,7 @@ class HostViews:
         of a few worlds of a batch then reads and sorts only theirs). The spring buffer grows until every spring
         fits."""
         s, mask = self.state, self.active
-        if worlds is not None and self.b > 1:
+        if worlds is not None and (self.b > 1 or 0 not in worlds):
             want = np.zeros(self.b, dtype=np.int32)
             want[list(worlds)] = self._active[list(worlds)]
             mask = self._want
