@@ -186,10 +186,15 @@ class ResidentLoop:
             outer = (st.graph_of("resident", lambda: self._run(self._iteration), essential=False)
                      if self._captured_loop and body is not None else None)
             if self.rebuild_here and (body is None or outer is None):
-                self.rebuild_here = False
-                st.drop_graphs("resident_body", "resident")
+                self._without_rebuild()
                 continue
             return body, outer
+
+    def _without_rebuild(self) -> None:
+        """From now on every rebuild stops the loop (the host builds the list): the graphs that held the rebuild's
+        branches are dropped, to be captured again without them."""
+        self.rebuild_here = False
+        self.stepper.drop_graphs("resident_body", "resident")
 
     def run(self, it: int, due: int, mean_valence: np.ndarray) -> tuple[int, int] | None:
         """Iterations it + 1, it + 2, ... until one needs the host (at ``due`` at the latest), from the candidate
@@ -226,8 +231,7 @@ class ResidentLoop:
                 wp.capture_launch(outer)  # (a CUDA graph is instantiated at its first launch: where that fails,
             except RuntimeError:  # nothing ran; the loop goes on without the rebuild's branches, or host-driven)
                 if self.rebuild_here:
-                    self.rebuild_here = False
-                    st.drop_graphs("resident_body", "resident")
+                    self._without_rebuild()
                     return self.run(it, due, mean_valence)
                 self._captured_loop = False
                 st.drop_graphs("resident")
