@@ -99,7 +99,8 @@ def main() -> int:
         m = after.measurements() if after else {}
         row = {"scene": args.scene, "device": args.device, "device_name": name, "pace": pace, "nodes": n,
                "seed": args.seed, "mean_abs_deviation_pct": m.get("mean_abs_deviation_pct"),
-               "fill": r.fill.get("final"),
+               "fill": r.fill.get("final"), "fill_after": r.fill.get("after_compression"),
+               "kept": (r.kept or {}).get("state"), "unfilled": list(r.unfilled),
                "iterations": r.iterations, "converged": r.converged, "phase": r.phase, "wall_s": wall,
                "loop_s": r.wall_time_s, "rigidity": args.rigidity,
                "iterations_per_s": r.iterations / wall, "path": "simulate_batch" if args.batch else "simulate",
@@ -112,6 +113,10 @@ def main() -> int:
         print(f"{args.scene:<8} {name:<22} {pace:<8} {n:>9} {r.iterations:>10} {str(r.converged):>5} {r.phase:<9} "
               f"{wall:8.1f} {r.wall_time_s:8.1f} {row['iterations_per_s']:8.0f} {m.get('springs', 0):>9} "
               f"{m.get('average_valence', 0):7.3f} {m.get('mean_abs_deviation_pct', 0):6.2f}", flush=True)
+        if row["kept"]:
+            print(f"  the lattice after the compressions fails {', '.join((r.kept or {}).get('why', []))}: the run "
+                  f"ends with the lattice {row['kept']} (the row's springs, valence and deviation are the after "
+                  "state's)", flush=True)
         if row["resident_stops"]:
             print(f"  {row['list_builds']:,} list builds; the host took over after resident runs for: "
                   + ", ".join(f"{k} {v:,}" for k, v in row["resident_stops"].items()), flush=True)

@@ -22,6 +22,9 @@
 #          check after the loop, which takes minutes at 1e6 nodes on the host: converge.py --rigidity off; CS: the CX
 #          runs again with simulation.verlet_skin = SKIN, default 0.5; REP: their progress rows this often, default 20000)
 #   pop    bench/population.py (410 worlds on one card): thesis pace and S3
+#   cli    warp-lattice run at CN nodes (default 100000,1000000), --preset fast, no bracing: what a user waits for
+#   hv     bench/host_views.py at HN nodes (default 100000,1000000): the host's views, a log row both ways
+#   popprof bench/population.py --preset fast under cProfile: where the 410 worlds' seconds go
 #   trace  bench/wait_trace.py --preset fast at WN nodes (default 1e6; the host drives every iteration): each phase's
 #          iterations and rules
 #   long   a complete run longer than one call, checkpointed and resumed in the next (LONG=start, then resume)
@@ -131,6 +134,23 @@ sys.argv[0] = "warp-lattice"; sys.exit(entry())' run cube --nodes ${LN:-10000000
             -o faulthandler_timeout=${TDUMP:-90} ${CASE:-tests/test_resident.py -k 'cuda and dumbbell'}" \
             > $OUT/case.log 2>&1; echo "case rc $?" >> $OUT/case.log
           log case 80 ;;
+    cli) # complete runs as a user starts them (warp-lattice run, a log row every 500 iterations, the report):
+         # CN sizes (default 100000,1000000), --preset fast, no bracing; the report and the time of each
+         for n in $(echo ${CN:-100000,1000000} | tr , ' '); do
+           ( time PYTHONPATH=$NEW timeout ${TCLI:-300} python -c 'import sys; from warp_lattice.cli import entry
+sys.argv[0] = "warp-lattice"; sys.exit(entry())' run cube --nodes $n --preset fast --brace skip --device cuda \
+               --report $R/cli_report_$n.json ) >> $OUT/cli.log 2>&1
+           echo "cli $n rc $?" >> $OUT/cli.log
+         done
+         log cli 60 ;;
+    hv) PYTHONPATH=$NEW timeout ${THV:-200} python bench/host_views.py --device cuda --sizes ${HN:-100000,1000000} \
+          --json $R/host_views.json > $OUT/hv.log 2>&1
+        log hv 12 ;;
+    popprof) PYTHONPATH=$NEW timeout ${TPP:-240} python -m cProfile -o $OUT/popprof.out bench/population.py \
+               --device cuda --set controller.pace=spacing $S3 --json $R/population_s3_prof.json > $OUT/popprof.log 2>&1
+             python -c 'import pstats, sys; s = pstats.Stats(sys.argv[1]); s.sort_stats("cumulative").print_stats(45); s.sort_stats("tottime").print_stats(20)' \
+               $OUT/popprof.out >> $OUT/popprof.log 2>&1
+             log popprof 90 ;;
     trace) for n in $(echo ${WN:-1000000} | tr , ' '); do
              PYTHONPATH=$NEW timeout ${TW:-240} python bench/wait_trace.py --device cuda --nodes $n --preset fast \
                --json $R/trace_$n.json >> $OUT/trace.log 2>&1
