@@ -6,7 +6,9 @@ Nodes start uniform in the envelope and are settled for ``--settle`` iterations 
 bench/step.py: about the valence of a settled lattice), then each of the host's views is timed (the median of
 ``--repeat``): the positions and the springs copied back in node order, a whole snapshot (both, and the
 lattice), the fill measures (the first call draws the sample points: timed apart), the controller's fill probe
-(the measures without the mesh), and the invariant checks. These are what a run of N nodes pays at each of its
+(the measures without the mesh), and the invariant checks; and a log row (a sample no recorder reads) both ways:
+its snapshot and measurements on the host (``row_host``), and summed on the device with the lattice kept there
+(``row_device``, what a run does since the sums moved there). These are what a run of N nodes pays at each of its
 states, samples and probes, beside its iterations.
 """
 
@@ -19,7 +21,7 @@ import sys
 import time
 from dataclasses import replace
 
-VIEWS = ("positions", "springs_now", "snapshot", "fill_first", "fill", "probe", "checks")
+VIEWS = ("positions", "springs_now", "snapshot", "row_host", "row_device", "fill_first", "fill", "probe", "checks")
 
 
 def bench_one(scene_name: str, n: int, device: str, settle: int, repeat: int) -> dict:
@@ -50,7 +52,10 @@ def bench_one(scene_name: str, n: int, device: str, settle: int, repeat: int) ->
     row = {"scene": scene_name, "device": device, "device_name": dev.name, "nodes": n, "springs": lattice.n_edges}
     row["fill_first_s"] = timed(lambda: w.fill(0, replace(lattice)))[0]  # (a fresh lattice each time, as a state's:
     runs = {"positions": lambda: st.positions(), "springs_now": lambda: st.springs_now(),  # none of it cached)
-            "snapshot": lambda: w.snapshots([0]), "fill": lambda: w.fill(0, replace(lattice)),
+            "snapshot": lambda: w.snapshots([0]),
+            "row_host": lambda: w.snapshots([0])[0].measurements(),  # a log row read on the host
+            "row_device": lambda: w.light_snapshots([0])[0].measurements(),  # and summed on the device
+            "fill": lambda: w.fill(0, replace(lattice)),
             "probe": lambda: w.fills(0),
             "checks": lambda: w.checker.check_worlds([0], [0], w.pad)}
     for name, fn in runs.items():

@@ -8,6 +8,27 @@ from .rows import CUT_ALL, WF_THRESHOLD, world_of
 
 
 @wp.func
+def candidate_spring(
+    t: wp.array(dtype=wp.vec3),
+    candidates: wp.array2d(dtype=wp.int32),
+    c: int,
+    i: int,
+    p: wp.vec3,
+    r2: float,
+    use_cut: int,
+    cut: wp.array2d(dtype=wp.int8),
+):
+    """The node j of node i's candidate c where (i, j) is a spring of i's (i < j, within sqrt(r2) at the temporary
+    positions t, p = t[i], and not all ``cut``); -1 where it is not."""
+    j = candidates[c, i]
+    if i < j:
+        d = t[j] - p
+        if wp.dot(d, d) <= r2 and (use_cut == 0 or cut[c, i] != CUT_ALL):
+            return j
+    return -1
+
+
+@wp.func
 def write_candidate_springs(
     t: wp.array(dtype=wp.vec3),
     candidates: wp.array2d(dtype=wp.int32),
@@ -27,13 +48,11 @@ def write_candidate_springs(
     p = t[i]
     r2 = threshold * threshold
     for c in range(candidate_count[i]):
-        j = candidates[c, i]
-        if i < j:
-            d = t[j] - p
-            if wp.dot(d, d) <= r2 and (use_cut == 0 or cut[c, i] != CUT_ALL):
-                slot = wp.atomic_add(edge_count, 0, 1)
-                if slot < edges.shape[0]:
-                    edges[slot] = wp.vec2i(i, j)
+        j = candidate_spring(t, candidates, c, i, p, r2, use_cut, cut)
+        if j >= 0:
+            slot = wp.atomic_add(edge_count, 0, 1)
+            if slot < edges.shape[0]:
+                edges[slot] = wp.vec2i(i, j)
 
 
 @wp.kernel

@@ -19,7 +19,12 @@ def basic_measurements(lattice: Lattice) -> dict:
     lengths = lattice.lengths()
     mean = float(lengths.mean()) if e else 0.0
     dev = float(np.abs(lengths - mean).mean()) if e else 0.0
-    val = lattice.valence()
+    return measures_of(n, e, mean, dev, lattice.valence())
+
+
+def measures_of(n: int, e: int, mean: float, dev: float, valence: np.ndarray) -> dict:
+    """:func:`basic_measurements`' dict from its parts: N, E, the mean length and its mean absolute deviation (scene
+    units) and the (N,) valences (where a sample measured them on the device, ``engine/stepper_views.py``)."""
     return {
         "nodes": n,
         "springs": e,
@@ -29,7 +34,7 @@ def basic_measurements(lattice: Lattice) -> dict:
         "mean_abs_deviation": dev,
         "mean_abs_deviation_pct": 100.0 * dev / mean if mean > 0 else 0.0,
         "average_valence": 2.0 * e / n if n else 0.0,
-        "min_valence": int(val.min()) if n else 0,
-        "max_valence": int(val.max()) if n else 0,
-        "valence_histogram": np.bincount(val).tolist() if n else [],
+        "min_valence": int(valence.min()) if n else 0,
+        "max_valence": int(valence.max()) if n else 0,
+        "valence_histogram": np.bincount(valence).tolist() if n else [],
     }

@@ -76,6 +76,8 @@ def run_loop(worlds: Worlds, opts: LoopOptions) -> None:
 class _Loop:
     def __init__(self, worlds: Worlds, opts: LoopOptions, recorders):
         self.w, self.o, self.recorders = worlds, opts, recorders
+        self.read = [any(r.wants_lattices for r in recs) for recs in recorders]
+        """Per world, whether a recorder reads its samples' lattices (if none does, they stay on the device)."""
         self.t0 = time.perf_counter() - opts.wall_offset
         self.it = worlds.start_iteration
         self.violations: dict[int, Violation] = {}
@@ -169,7 +171,9 @@ class _Loop:
             if k not in bad:
                 w.last_good[k] = it
         self.violations.update(bad)
-        snaps = w.snapshots([k for k in range(b) if k not in bad and (k in states or sampled[k])])
+        full = [k for k in range(b) if k not in bad and (k in states or (sampled[k] and (ends[k] or self.read[k])))]
+        snaps = w.snapshots(full, rows=[k for k in full if sampled[k]])
+        snaps.update(w.light_snapshots([k for k in range(b) if k not in bad and sampled[k] and k not in full]))
         for k, names in states.items():
             if k in bad:
                 continue
@@ -247,7 +251,7 @@ class _Loop:
             if not ctrl.done and self.it > w.start_iteration and (
                     (r.interrupted and o.checkpoint.on_interrupt) or (not r.interrupted and o.checkpoint.at_end)):
                 self._checkpoint("interrupt" if r.interrupted else "end")
-        for k, snap in w.snapshots(closing, after_update=True).items():
+        for k, snap in w.snapshots(closing, after_update=True, rows=closing).items():
             w.last_sample[k] = snap
             _sample(w.results[k], self.recorders[k], snap)
         for k in worlds:
@@ -257,7 +261,7 @@ class _Loop:
 
     def _close(self, k: int) -> None:
         w, o = self.w, self.o
-        r, ctrl, scene, last = w.results[k], w.controllers[k], w.scenes[k], w.last_sample[k]
+        r, ctrl, scene, last = w.results[k], w.controllers[k], w.scenes[k], w.sample_with_lattice(k)
         fault = self.violations.get(k)
         r.iterations = int(w.iterations[k])
         r.converged = ctrl.done and fault is None

@@ -56,18 +56,24 @@ class Snapshot:
     phase: str
     l0: float
     pad_height: float
-    lattice: Lattice
-    """Positions after the move; struts as built this iteration (from the temporary positions)."""
+    lattice: Lattice | None
+    """Positions after the move; struts as built this iteration (from the temporary positions). None in a sample
+    that no recorder asked to read (:attr:`Recorder.wants_lattices`): its lattice stayed on the device, its
+    ``measures`` were summed there."""
     max_speed: float
     inset: float = 0.0
     """How far the envelope was contracted (compression mode "contract"), scene units."""
     kept_state: str = ""
     """The state this lattice is, where the run ended with an earlier one (failure mode 10: "before_compression";
     then ``l0`` and ``max_speed`` are that state's; the log row's ``kept``); empty otherwise."""
+    measures: dict | None = None
+    """:func:`~warp_lattice.analysis.basic.basic_measurements` of the lattice, where measured on the device (None:
+    measured from ``lattice`` when asked)."""
 
     def measurements(self) -> dict:
+        basic = self.measures if self.measures is not None else basic_measurements(self.lattice)
         m = {"iteration": self.iteration, "phase": self.phase, "l0": self.l0, "pad_height": self.pad_height,
-             "inset": self.inset, "max_speed": self.max_speed, **basic_measurements(self.lattice)}
+             "inset": self.inset, "max_speed": self.max_speed, **basic}
         if self.kept_state:
             m["kept"] = self.kept_state
         return m
@@ -145,6 +151,11 @@ class Result:
 
 class Recorder:
     """Receives snapshots; never steers the loop. Override what you need."""
+
+    wants_lattices: bool = True
+    """Whether :meth:`sample` reads the snapshot's lattice. Where no recorder of a run does, a sample's lattice stays
+    on the device (the snapshot's ``lattice`` is None) and only its measures come back: a sample of 10^6 nodes then
+    costs milliseconds, not a second. The states and the last sample always carry their lattices."""
 
     def begin(self, scene: Scene, result: Result) -> None: ...
 

@@ -120,13 +120,20 @@ class LatticeState:
     def spring_pairs(self, count: int) -> np.ndarray:
         """(E, 2) int32 copy of the springs among the first ``count`` buffer entries (contacts, the entries
         (i, -1 - j), left out), in node indices, i < j, sorted by (i, j)."""
-        raw = self.edges.numpy()[:count].reshape(-1, 2)
-        e = self.ids.numpy()[raw[raw[:, 1] >= 0]]
-        if not len(e):
-            return np.zeros((0, 2), dtype=np.int32)
-        a, b = e[:, 0].astype(np.int64), e[:, 1].astype(np.int64)
-        key = np.minimum(a, b) * self.n + np.maximum(a, b)  # (i, j) order is key order: one sort (a lexsort's
-        key.sort()  # two passes took 2.3 s of 2.6 for 5e6 springs)
-        out = np.empty((len(key), 2), dtype=np.int32)
-        out[:, 0], out[:, 1] = np.divmod(key, self.n)
-        return out
+        return spring_pairs(self.edges.numpy()[:count], self.ids.numpy())
+
+
+def spring_pairs(entries: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """(E, 2) int32 springs in node indices, i < j, sorted by (i, j), of spring buffer entries (C, 2) in slot
+    indices (entries (i, -1 - j), contacts, left out) and the (N,) node of each slot."""
+    raw = entries.reshape(-1, 2)
+    e = ids[raw[raw[:, 1] >= 0]]
+    if not len(e):
+        return np.zeros((0, 2), dtype=np.int32)
+    n = len(ids)
+    a, b = e[:, 0].astype(np.int64), e[:, 1].astype(np.int64)
+    key = np.minimum(a, b) * n + np.maximum(a, b)  # (i, j) order is key order: one sort (a lexsort's
+    key.sort()  # two passes took 2.3 s of 2.6 for 5e6 springs)
+    out = np.empty((len(key), 2), dtype=np.int32)
+    out[:, 0], out[:, 1] = np.divmod(key, n)
+    return out

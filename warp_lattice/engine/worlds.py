@@ -6,6 +6,7 @@ checkpoint), the one stepper, the controllers on the device, the checks, and the
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -257,11 +258,14 @@ class Worlds:
         return self.stepper.last.of(w, self.stepper.bands[w])
 
     # -- host views -----------------------------------------------------------------------------
-    def snapshots(self, worlds: Sequence[int], after_update: bool = False) -> dict[int, Snapshot]:
+    def snapshots(self, worlds: Sequence[int], after_update: bool = False,
+                  rows: Sequence[int] = ()) -> dict[int, Snapshot]:
         """The lattices of ``worlds`` now (positions after the move, springs of the last iteration), on the host,
-        at the l0 and pad the last iteration used (``after_update``: those the controller left for the next)."""
+        at the l0 and pad the last iteration used (``after_update``: those the controller left for the next). Those
+        of ``rows`` (samples: log rows) carry their measures summed on the device, as a sample left there does."""
         if not worlds:
             return {}
+        measured = self.stepper.strut_measures(rows) if rows else {}
         xs, es = self.stepper.positions(), self.stepper.springs_now(worlds)
         c = self.control
         l0, (pad, inset) = (c.l0, self.heights(c.pad)) if after_update else (self.l0, (self.pad, self.inset))
@@ -271,8 +275,35 @@ class Worlds:
             lat = Lattice(xs[w], es[w], self.envelopes[w])
             self.checker.springs(stats.springs, lat.n_edges, w)
             out[w] = Snapshot(int(self.iterations[w]), c.phase_of(w).value, float(l0[w]), float(pad[w]), lat,
-                              stats.max_speed, float(inset[w]))
+                              stats.max_speed, float(inset[w]), measures=measured.get(w))
         return out
+
+    def light_snapshots(self, worlds: Sequence[int]) -> dict[int, Snapshot]:
+        """The samples of ``worlds`` now with their lattices left on the device: their measures summed there
+        (:meth:`Stepper.strut_measures`), the lattices copied there (:meth:`Stepper.keep`) and read back only where
+        one is asked for (:meth:`sample_with_lattice`). A world whose last sample sits in that copy and is not one of
+        ``worlds`` has it read back first."""
+        if not worlds:
+            return {}
+        for k in range(self.b):
+            if k not in worlds:
+                self.sample_with_lattice(k)
+        self.stepper.keep(worlds)
+        c, out = self.control, {}
+        for w, m in self.stepper.strut_measures(worlds).items():
+            stats = self.stats_of(w)
+            self.checker.springs(stats.springs, m["springs"], w)
+            out[w] = Snapshot(int(self.iterations[w]), c.phase_of(w).value, float(self.l0[w]), float(self.pad[w]),
+                              None, stats.max_speed, float(self.inset[w]), measures=m)
+        return out
+
+    def sample_with_lattice(self, w: int) -> Snapshot | None:
+        """World w's last sample, its lattice read back from the device copy where it stayed there."""
+        last = self.last_sample[w]
+        if last is not None and last.lattice is None:
+            xs, es = self.stepper.kept()
+            last = self.last_sample[w] = replace(last, lattice=Lattice(xs[w], es[w], self.envelopes[w]))
+        return last
 
     def meter(self, w: int) -> FillMeter:
         """World w's fill meter (one meter, and one draw of sample points, per envelope and [fill] section)."""

@@ -62,6 +62,8 @@ def report_dict(result: Result, scene, extra_states: dict | None = None) -> dict
 class ReportRecorder(Recorder):
     """Writes the report at each before/after state and at the end (atomically)."""
 
+    wants_lattices = False  # (the report's samples are the log rows)
+
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.scene = None

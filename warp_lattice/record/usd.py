@@ -204,10 +204,18 @@ class UsdRecorder(Recorder):
         self._author_state(name, snapshot)
         self._save()
 
+    @property
+    def wants_lattices(self) -> bool:
+        """With the timeline off only the last sample is written: that one is the run's final lattice."""
+        return self.timeline
+
     def end(self, result: Result) -> None:
         self.kept_state = (result.kept or {}).get("state", "")
         if self.pending is not None:  # the final lattice, skipped by the stride, the budget or --states-only
-            self._write_sample(self.pending)
+            last = self.pending
+            if last.lattice is None:  # a sample measured on the device: the run's final is that one, read back
+                last = result.final
+            self._write_sample(last)
         if not self._save(final=True) and self.saved_iteration is None:  # no file lists the clips: they go
             import shutil
 
