@@ -16,8 +16,8 @@ again with the answer.
 Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: state):
 - ``cf`` float64 (B, CF_COLUMNS): l0 step, v_eps, pad step, pad top and bottom, relax cap, jam net limit, 1 + refill
   growth, breaker min and span (in steps), kick fraction, growth and maximum (over l0), the lowering's follow
-  ratio, the compression's depth, the growth's refill cap (over its first unfilled l0; 0: no growth refill); scene
-  units per iteration;
+  ratio, the compression's depth, the growth's refill cap (over its first unfilled l0; 0: no growth refill), the
+  relax's margin over its refill target (0: none); scene units per iteration;
 - ``ci`` int64 (B, CI_COLUMNS): outlier allowance, compressions asked, jam window, minimum flips, refill stall
   (iterations), the switches (expansion off during the pad, lock after lowering, jam judged while the pad
   travels, refill, fill probe), the let-be level, the still test's allowance (-1: the largest speed's test), the
@@ -56,9 +56,9 @@ F0, HALF, ONE = wp.constant(wp.float64(0.0)), wp.constant(wp.float64(0.5)), wp.c
 NONE = wp.constant(wp.float64(-1.0))
 
 CF_STEP, CF_V_EPS, CF_PAD_STEP, CF_PAD_TOP, CF_PAD_BOTTOM, CF_RELAX_CAP, CF_NET_LIMIT, CF_GROWTH1, CF_BREAK_MIN, \
-    CF_BREAK_SPAN, CF_KICK, CF_KICK_GROWTH, CF_KICK_MAX, CF_FOLLOW, CF_DEPTH, CF_GROW_CAP = (
-        wp.constant(k) for k in range(16))
-CF_COLUMNS = 16
+    CF_BREAK_SPAN, CF_KICK, CF_KICK_GROWTH, CF_KICK_MAX, CF_FOLLOW, CF_DEPTH, CF_GROW_CAP, CF_OVER = (
+        wp.constant(k) for k in range(17))
+CF_COLUMNS = 17
 
 CI_ALLOW, CI_COUNT, CI_WINDOW, CI_FLIPS, CI_STALL, CI_NO_PAD_EXPAND, CI_LOCK, CI_JAM_TRAVEL, CI_REFILL, \
     CI_PROBE, CI_LET_BE_LEVEL, CI_STILL, CI_PAST_BAND, CI_STILL_BETWEEN, CI_LET_BE_HOLDS = (
@@ -83,7 +83,9 @@ SI_C_GROW_CHECKS = wp.constant(33)
 # failure mode 9: the most nodes above the band (beyond the allowance) in an iteration of this relax's refill, and the
 # settled refills that went on past the band
 SI_REFILL_ABOVE, SI_C_PAST_BAND = wp.constant(34), wp.constant(35)
-SI_COLUMNS = 36
+# failure mode 11: the rises a relax held at its refill's target
+SI_C_HELD = wp.constant(36)
+SI_COLUMNS = 37
 
 KICK_SEEDS = wp.constant(wp.float64(2**31 - 2))
 
@@ -184,6 +186,9 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
     if phase == RELAX and si[w, SI_SETTLED] == zero:
         si[w, SI_REFILL_ABOVE] = wp.max(si[w, SI_REFILL_ABOVE], above)
     l0 = sf[w, SF_L0]
+    ceiling = NONE  # failure mode 11: no rise past it in a relax
+    if phase == RELAX and cf[w, CF_OVER] > F0:
+        ceiling = sf[w, SF_TARGET] * (ONE + cf[w, CF_OVER])
     rule = R_WAIT
     if low and high:
         rule = R_BREAKER
@@ -192,10 +197,12 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
         sign = draw(key[w], n + one)
         si[w, SI_DRAWS] = n + I2
         size = (cf[w, CF_BREAK_MIN] + cf[w, CF_BREAK_SPAN] * u) * step
-        if sign < HALF:
-            l0 = l0 + size
-        else:
+        if sign >= HALF:
             l0 = l0 - size
+        elif ceiling >= F0 and l0 + size > ceiling:
+            si[w, SI_C_HELD] = si[w, SI_C_HELD] + one
+        else:
+            l0 = l0 + size
         si[w, SI_C_BREAKER] = si[w, SI_C_BREAKER] + one
         si[w, SI_W_BREAKERS] = si[w, SI_W_BREAKERS] + one
     elif high:
@@ -215,6 +222,11 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
             si[w, SI_LET_BE] = above
             si[w, SI_LOWERED] = zero  # nor does a futile lowering lock expansion
             si[w, SI_C_FUTILE] = si[w, SI_C_FUTILE] + one
+    elif low and ceiling >= F0 and l0 + step > ceiling:  # held; a still lattice's nodes below are let be
+        si[w, SI_C_HELD] = si[w, SI_C_HELD] + one
+        si[w, SI_C_WAIT] = si[w, SI_C_WAIT] + one
+        if not moving(cf, ci, stats, si, w):
+            si[w, SI_LET_BE_LOW] = below
     elif low:
         rule = R_RAISE
         l0 = l0 + step
@@ -230,8 +242,8 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
             ci[w, CI_NO_PAD_EXPAND] != zero)
         if pad_lock or (ci[w, CI_LOCK] != zero and si[w, SI_LOWERED] != zero):
             si[w, SI_C_WAIT] = si[w, SI_C_WAIT] + one
-        elif phase == RELAX and cf[w, CF_RELAX_CAP] > F0 and (
-                l0 + step > cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE]):
+        elif phase == RELAX and ((cf[w, CF_RELAX_CAP] > F0 and (
+                l0 + step > cf[w, CF_RELAX_CAP] * sf[w, SF_L0_BEFORE])) or (ceiling >= F0 and l0 + step > ceiling)):
             si[w, SI_C_CAPPED] = si[w, SI_C_CAPPED] + one
         else:
             rule = R_EXPAND

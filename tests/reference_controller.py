@@ -44,12 +44,18 @@ class ReferenceController(Controller):
         self._window_below = max(self._window_below, self._below_allowed(s))
         if self.phase is Phase.RELAX and not self.refill_settled:
             self.refill_above = max(self.refill_above, self._above_allowed(s))
+        ceiling = self._relax_ceiling()
         if low and high:
             rule = "breaker"
             u, sign = draws.uniform(self.key, self.draws), draws.uniform(self.key, self.draws + 1)
             self.draws += 2
             size = (p.breaker_min_steps + (p.breaker_max_steps - p.breaker_min_steps) * u) * step
-            self.l0 += size if sign < 0.5 else -size
+            if sign >= 0.5:
+                self.l0 -= size
+            elif ceiling is not None and self.l0 + size > ceiling:  # failure mode 11: held
+                self.counters.relax_held += 1
+            else:
+                self.l0 += size
             self.counters.breaker += 1
             self._window_breakers += 1
         elif high:
@@ -70,6 +76,12 @@ class ReferenceController(Controller):
                 self.let_be, self.lowered = above, False  # nor does a futile lowering lock expansion
                 self.counters.lower_futile += 1
 
+        elif low and ceiling is not None and self.l0 + step > ceiling:
+            rule = "wait"  # failure mode 11: held; a still lattice's nodes below the band are let be
+            self.counters.relax_held += 1
+            self.counters.wait += 1
+            if not self._moving(s):
+                self.let_be_below = self._below_allowed(s)
         elif low:
             rule = "raise"
             self.l0 += step
@@ -149,6 +161,13 @@ class ReferenceController(Controller):
         return (self.phase in (Phase.RELAX, Phase.GROW) and self.params.refill
                 and self.l0 < self.refill_target)
 
+    def _relax_ceiling(self) -> float | None:
+        """Failure mode 11: the l0 no rule rises past in a relax ((1 + relax_l0_over) times the refill's target);
+        None outside a relax or with the margin off."""
+        if self.phase is Phase.RELAX and self.params.relax_l0_over > 0:
+            return self.refill_target * (1.0 + self.params.relax_l0_over)
+        return None
+
     def _expand_or_wait(self) -> str:
         if not self.expansion_allowed():
             self.counters.wait += 1
@@ -159,6 +178,10 @@ class ReferenceController(Controller):
             if self.l0 + step > cap:
                 self.counters.expand_capped += 1
                 return "wait"
+        ceiling = self._relax_ceiling()
+        if ceiling is not None and self.l0 + step > ceiling:
+            self.counters.expand_capped += 1
+            return "wait"
         self.l0 += step
         self.counters.expand += 1
         return "expand"

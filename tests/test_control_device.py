@@ -276,6 +276,7 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
     assert sum(c.counters.grow_fill_checks for c in ref) > 0 and grown
     assert any(c.refill_target >= c.params.grow_refill_cap * c.grow_refill_from for c in grown if c.l0_before > 0)
     assert sum(c.counters.refill_past_band for c in ref) > 0  # failure mode 9, on both sides
+    assert sum(c.counters.relax_held for c in ref) > 0  # failure mode 11
     control.sync_to()
     for c in ref:
         c.fill_probe = None

@@ -646,3 +646,30 @@ def test_a_cluster_that_shrank_with_l0_now_refills_the_cube():
     assert fixed.final.l0 > 200.0
     literal = simulate(scene.replace(controller={"lower_follow_ratio": 0.0}), "cpu")
     assert not literal.converged and literal.unfilled and literal.final.l0 < 50.0
+
+
+@pytest.mark.parametrize("over", [0.0, 0.01])
+def test_a_relax_holds_l0_at_its_refill_target(over):
+    """Failure mode 11: nodes below the band in a relax raise l0 one step an iteration, past the refill's target
+    (l0 before compression, 100) as far as they keep asking; with ``relax_l0_over`` the rises stop at (1 + over)
+    times the target, a breaker's upward steps too, and once the lattice is still its nodes below the band are let
+    be, so the relax ends at that l0 (and the next phase starts with none let be)."""
+    c = make(controller={"relax_l0_over": over, "jam_min_flips": 1000})
+    press_down_lowering(c, lowerings=30)
+    assert c.phase is Phase.RELAX and c.refill_target == pytest.approx(100.0) and c.l0 < 100.0
+    for _ in range(100):
+        c.update(LOW)  # the lattice climbs back, its top nodes below the band
+    if over == 0.0:
+        assert c.l0 > 105.0 and c.counters.relax_held == 0
+        return
+    assert 100.9 < c.l0 <= 101.0 and c.counters.relax_held > 50
+    for _ in range(40):
+        c.update(BOTH)  # a breaker's random steps: down, and never up past the ceiling
+        assert c.l0 <= 101.0
+    still_low = stats(2, 10, 0.0)
+    rules = []
+    while c.phase is Phase.RELAX and len(rules) < 200:  # raised back to the ceiling, held, let be, at rest
+        rules.append(c.update(still_low).rule)
+    held = rules.index("wait")
+    assert set(rules[:held]) <= {"raise"} and rules[held:] == ["wait", "equilibrium"] and 100.9 < c.l0 <= 101.0
+    assert c.phase is Phase.PAD_DOWN and c.let_be_below == 0

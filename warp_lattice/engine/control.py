@@ -36,7 +36,8 @@ _COUNTER_COLUMNS = (("breaker", kc.SI_C_BREAKER), ("lower", kc.SI_C_LOWER), ("ra
                     ("fill_checks", kc.SI_C_FILL_CHECKS), ("wait", kc.SI_C_WAIT),
                     ("equilibrium", kc.SI_C_EQUILIBRIUM), ("jam_kicks", kc.SI_C_JAM_KICKS),
                     ("lower_futile", kc.SI_C_FUTILE), ("jam_let_be", kc.SI_C_LET_BE),
-                    ("grow_fill_checks", kc.SI_C_GROW_CHECKS), ("refill_past_band", kc.SI_C_PAST_BAND))
+                    ("grow_fill_checks", kc.SI_C_GROW_CHECKS), ("refill_past_band", kc.SI_C_PAST_BAND),
+                    ("relax_held", kc.SI_C_HELD))
 """ControllerCounters field -> its column of the state rows."""
 
 
@@ -74,10 +75,11 @@ def _rows(ctrls: Sequence[Controller], probes: Sequence[bool]) -> tuple[np.ndarr
         p, s = c.params, c.scale
         cf[w, [kc.CF_STEP, kc.CF_V_EPS, kc.CF_PAD_STEP, kc.CF_PAD_TOP, kc.CF_PAD_BOTTOM, kc.CF_RELAX_CAP,
                kc.CF_NET_LIMIT, kc.CF_GROWTH1, kc.CF_BREAK_MIN, kc.CF_BREAK_SPAN, kc.CF_KICK, kc.CF_KICK_GROWTH,
-               kc.CF_KICK_MAX, kc.CF_FOLLOW, kc.CF_DEPTH, kc.CF_GROW_CAP]] = (
+               kc.CF_KICK_MAX, kc.CF_FOLLOW, kc.CF_DEPTH, kc.CF_GROW_CAP, kc.CF_OVER]] = (
             s.l0_step, s.v_eps, s.pad_step, c.pad_top, c.pad_bottom, p.relax_l0_cap, p.jam_max_net_steps * s.l0_step,
             1.0 + p.refill_growth, p.breaker_min_steps, p.breaker_max_steps - p.breaker_min_steps, p.kick_fraction,
-            p.kick_growth, p.kick_max_fraction, p.lower_follow_ratio, c.compression.depth, p.grow_refill_cap)
+            p.kick_growth, p.kick_max_fraction, p.lower_follow_ratio, c.compression.depth, p.grow_refill_cap,
+            p.relax_l0_over)
         ci[w, [kc.CI_ALLOW, kc.CI_COUNT, kc.CI_WINDOW, kc.CI_FLIPS, kc.CI_STALL, kc.CI_NO_PAD_EXPAND, kc.CI_LOCK,
                kc.CI_JAM_TRAVEL, kc.CI_REFILL, kc.CI_PROBE, kc.CI_LET_BE_LEVEL, kc.CI_STILL, kc.CI_PAST_BAND,
                kc.CI_STILL_BETWEEN, kc.CI_LET_BE_HOLDS]] = (

@@ -56,7 +56,11 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
   the still lattice of a settled refill does not fill, the most nodes above the band in an iteration of the refill
   are let be for the rest of the relax and the refill aims at the before-compression l0 again (at c_D 1.25 the
   last refill of 2 of 410 cube runs settled 1-2 % below it, a node passing 12 at each step, and the runs ended with
-  surface coverage 0.94-0.95).
+  surface coverage 0.94-0.95);
+- a relax does not raise l0 past its refill's target (failure mode 11, ``relax_l0_over``, off by default): at the
+  spacing pace the band's raise for the top nodes that lag behind the released lattice overshoots the target and
+  nothing lowers it again (10^5 nodes: 1.066 times the target, valence 10.67 against the thesis pace's 9.01); a rise
+  past (1 + relax_l0_over) times the target is held, and a still lattice's nodes below the band there are let be.
 """
 
 from __future__ import annotations
@@ -110,6 +114,7 @@ class ControllerCounters:
     jam_let_be: int = 0
     grow_fill_checks: int = 0
     refill_past_band: int = 0
+    relax_held: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {k.rstrip("_"): v for k, v in self.__dict__.items()}

@@ -116,6 +116,15 @@ class ControllerParams:
     of that window are let be for the rest of the phase (no kick; the count grows with each such window), so the
     phase can reach its equilibrium. 0: never (kicks for ever)."""
 
+    relax_l0_over: float = 0.0
+    """Failure mode 11: in ``relax`` no rule raises l0 past (1 + relax_l0_over) times the refill's target (the
+    before-compression l0, or what the fill checks raised it to). A step there is held: the band's raise for nodes
+    below it (a still lattice's nodes below the band at that l0 are then let be for the rest of the relax, so the
+    relax can end and its fill check decide whether l0 must grow), a breaker's upward step, an expansion. At the
+    spacing pace l0 steps faster than a large lattice follows the pad's release: its top nodes stay below the band
+    while the lattice climbs back, the raise they ask for is past the target when the lattice arrives, and no
+    lowering brings it back (a pressed lattice's valences stay in the wide band): at 10^5 nodes the last relax
+    ended at 1.066 times the target, valence 10.67 against the thesis pace's 9.01. 0: off (the rules alone)."""
     let_be_holds_l0: bool = False
     """With rule 7's let-be in the growth or a relax, that phase's refill also ends at the l0 it has (its target
     lowered to it, the refill settled; a later fill check may still raise it, rules 8 and 9). A refill going on
@@ -156,6 +165,7 @@ class ControllerParams:
                "must be at most 1000 (l0 steps)")
         _check(self.relax_l0_cap == 0 or self.relax_l0_cap >= 1, "controller.relax_l0_cap", self.relax_l0_cap,
                "must be 0 (off) or >= 1")
+        _check(self.relax_l0_over >= 0, "controller.relax_l0_over", self.relax_l0_over, "must be >= 0 (0: off)")
         _check(0 < self.refill_growth <= 0.5, "controller.refill_growth", self.refill_growth, "must lie in (0, 0.5]")
         _check(self.refill_stall_windows >= 1, "controller.refill_stall_windows", self.refill_stall_windows,
                "must be at least 1")
