@@ -25,6 +25,8 @@
 #   cli    warp-lattice run at CN nodes (default 100000,1000000), --preset fast, no bracing: what a user waits for
 #   hv     bench/host_views.py at HN nodes (default 100000,1000000): the host's views, a log row both ways
 #   popprof bench/population.py --preset fast under cProfile: where the 410 worlds' seconds go
+#   over   rule 11 at ON nodes (default 100000,1000000): fast, fast + relax_l0_over 0.01, and that with
+#          let_be_holds_l0 off
 #   trace  bench/wait_trace.py --preset fast at WN nodes (default 1e6; the host drives every iteration): each phase's
 #          iterations and rules
 #   long   a complete run longer than one call, checkpointed and resumed in the next (LONG=start, then resume)
@@ -151,6 +153,17 @@ sys.argv[0] = "warp-lattice"; sys.exit(entry())' run cube --nodes $n --preset fa
              python -c 'import pstats, sys; s = pstats.Stats(sys.argv[1]); s.sort_stats("cumulative").print_stats(45); s.sort_stats("tottime").print_stats(20)' \
                $OUT/popprof.out >> $OUT/popprof.log 2>&1
              log popprof 90 ;;
+    over) # rule 11 (controller.relax_l0_over) at the sizes where the fast pace ends dense or unfilled (ON, default
+          # 100000,1000000): --preset fast as it is, with relax_l0_over = 0.01, and with it and let_be_holds_l0 off
+          for n in $(echo ${ON:-100000,1000000} | tr , ' '); do
+            for v in "base:" "over:--set controller.relax_l0_over=0.01" \
+                     "overfree:--set controller.relax_l0_over=0.01 --set controller.let_be_holds_l0=false"; do
+              PYTHONPATH=$NEW timeout ${TO:-200} python bench/converge.py --device cuda --sizes $n $S3 ${v#*:} \
+                --rigidity off --json $R/over_${v%%:*}_$n.json >> $OUT/over.log 2>&1
+            done
+          done
+          join r14/over_ over
+          log over 40 ;;
     trace) for n in $(echo ${WN:-1000000} | tr , ' '); do
              PYTHONPATH=$NEW timeout ${TW:-240} python bench/wait_trace.py --device cuda --nodes $n --preset fast \
                --json $R/trace_$n.json >> $OUT/trace.log 2>&1
