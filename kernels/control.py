@@ -257,8 +257,9 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
             if si[w, SI_SETTLED] == zero:  # a refill whose target may still rise
                 if below_relax_cap(cf, sf, w, sf[w, SF_TARGET]):
                     si[w, SI_PROBE] = one
-            elif ci[w, CI_PAST_BAND] != zero and si[w, SI_REFILL_ABOVE] > si[w, SI_LET_BE]:
-                # failure mode 9: a refill the band settled, with band nodes to let be
+            elif (ci[w, CI_PAST_BAND] != zero and si[w, SI_REFILL_ABOVE] > si[w, SI_LET_BE]) or cf[w, CF_OVER] > F0:
+                # failure mode 9: a refill the band settled, with band nodes to let be (with rule 11, any settled
+                # refill: its relax does not end unchecked)
                 if below_relax_cap(cf, sf, w, l0):
                     si[w, SI_PROBE] = one
         elif phase == GROW and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (
@@ -311,7 +312,7 @@ def control_finish(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int
                 # failure mode 9: the band held the refill short of the envelope: its nodes are let be, and the
                 # refill aims at the before-compression l0 again (or 1 + refill_growth past this l0)
                 here = sf[w, SF_L0]
-                si[w, SI_LET_BE] = si[w, SI_REFILL_ABOVE]
+                si[w, SI_LET_BE] = wp.max(si[w, SI_LET_BE], si[w, SI_REFILL_ABOVE])
                 si[w, SI_SETTLED] = zero
                 sf[w, SF_PEAK] = here
                 si[w, SI_PEAK_IT] = it

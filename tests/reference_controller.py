@@ -238,9 +238,10 @@ class ReferenceController(Controller):
         back, the refill's most nodes above the band are let be and it aims at l0_before again (or refill_growth past
         this l0, at most the cap)."""
         p = self.params
-        if not p.refill_past_band or self.refill_above <= self.let_be or self.l0 >= cap or self.fill_probe():
+        band = p.refill_past_band and self.refill_above > self.let_be
+        if not (band or p.relax_l0_over > 0) or self.l0 >= cap or self.fill_probe():  # (rule 11: any settled refill)
             return False
-        self.let_be, self.refill_settled = self.refill_above, False
+        self.let_be, self.refill_settled = max(self.let_be, self.refill_above), False
         self.relax_peak, self.relax_peak_iteration = self.l0, self.iteration
         self.refill_target = min(max(self.l0_before, self.l0 * (1.0 + p.refill_growth)), cap)
         self.counters.refill_past_band += 1
