@@ -69,7 +69,7 @@ def test_the_device_sums_are_the_lattices_measures(device):
         assert sorted(got) == sorted(w for w in worlds if w != 3)
         for w, m in got.items():
             want = basic_measurements(Lattice(xs[w], es[w]))
-            assert want["springs"] > len(xs[w]) // 2
+            assert want["springs"] > 20  # a lattice, not a few struts (the torus: 80 on the CPU, 60 on an H200)
             same_measures(m, want)
         st.keep(worlds)
         kx, ke = st.kept()

@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 
 from warp_lattice.analysis.fill import FillMeter
+from warp_lattice.devices import resolve_device
 from warp_lattice.engine import checkpoint as ck
 from warp_lattice.engine.compression import plan_press
 from warp_lattice.engine.control import DeviceControl
@@ -30,7 +31,7 @@ from warp_lattice.scene.memory import check_batch_memory, estimate
 from warp_lattice.scene.registry import Scene
 from warp_lattice.scene.run_length import iteration_limit
 from warp_lattice.scene.scale import run_scale
-from warp_lattice.scene.validate import preflight
+from warp_lattice.scene.validate import free_memory, preflight
 
 
 def batchable(scenes: Sequence[Scene]) -> bool:
@@ -53,8 +54,9 @@ def checked(scenes: Sequence[Scene], device) -> tuple[object, list]:
         raise ParamError("a run needs at least one scene")
     envelopes: dict[str, object] = {}
     used, dev = [], None
+    free = free_memory(resolve_device(device))  # once: each CUDA query costs about 0.2 s
     for scene in scenes:
-        d, env = preflight(scene, device)
+        d, env = preflight(scene, device, free)
         if dev is not None and d != dev:
             raise ParamError("every scene of a batch runs on one device")
         dev = d
@@ -64,7 +66,7 @@ def checked(scenes: Sequence[Scene], device) -> tuple[object, list]:
         if len({m.verlet_skin for m in sims}) > 1 or len({m.reorder_every for m in sims}) > 1:
             raise ParamError("the scenes of a batch must share simulation.verlet_skin and simulation.reorder_every")
         check_batch_memory([(estimate(s.params, fill_of(used[k])), s.params.simulation.nodes)
-                            for k, s in enumerate(scenes)], dev)
+                            for k, s in enumerate(scenes)], dev, *free)
     return dev, used
 
 

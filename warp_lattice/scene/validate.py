@@ -14,7 +14,7 @@ import numpy as np
 from warp_lattice.devices import resolve_device
 from warp_lattice.errors import CapacityError, EnvelopeError, ParamError
 from warp_lattice.scene.envelope import FLOAT32_EPS
-from warp_lattice.scene.memory import check_memory
+from warp_lattice.scene.memory import check_memory, device_available, host_available
 from warp_lattice.scene.scale import run_scale
 
 MAX_NODES = 2**27
@@ -29,8 +29,11 @@ def check_node_count(n: int) -> None:
                             "int32); split the envelope or use fewer nodes")
 
 
-def preflight(scene, device):
-    """(the Warp device, the validated envelope) of a run of ``scene`` on ``device``, or one clear error."""
+def preflight(scene, device, free: tuple[float | None, float | None] | None = None):
+    """(the Warp device, the validated envelope) of a run of ``scene`` on ``device``, or one clear error.
+
+    ``free``: (host, device) bytes free, as :func:`free_memory` reads them; read here when not given (a batch reads
+    them once for all its scenes: a CUDA query can take a fifth of a second)."""
     dev = resolve_device(device)
     check_node_count(scene.params.simulation.nodes)
     check_band_reachable(scene.params)
@@ -38,8 +41,14 @@ def preflight(scene, device):
     check_precision(scene, envelope)
     lo, hi = envelope.bounds
     fill = envelope.volume / float(np.prod(np.maximum(hi - lo, 1e-300)))
-    check_memory(scene.params, fill, dev)
+    host_free, device_free = free_memory(dev) if free is None else free
+    check_memory(scene.params, fill, dev, host_free=host_free, device_free=device_free)
     return dev, envelope
+
+
+def free_memory(dev) -> tuple[float | None, float | None]:
+    """(host, device) bytes free now on the Warp device ``dev``; None where the machine cannot tell."""
+    return host_available(), device_available(dev)
 
 
 def check_band_reachable(params) -> None:
