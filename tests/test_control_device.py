@@ -63,6 +63,11 @@ def rows(arrays, device):
     return wp.array(st, dtype=wp.int32, device=device)
 
 
+def each(probe):
+    """A probe of one world as DeviceControl asks it: for a list of worlds at once."""
+    return lambda worlds: [probe(w) for w in worlds]
+
+
 def run_both(ref: list[Controller], mine: list[Controller], stream: StatsStream, iterations: int, device,
              probe_seed: int | None = 5):
     """Drive the scalar controllers ``ref`` and a DeviceControl of ``mine`` through the same statistics."""
@@ -71,7 +76,7 @@ def run_both(ref: list[Controller], mine: list[Controller], stream: StatsStream,
         probes = (Probe(len(ref), probe_seed), Probe(len(ref), probe_seed))
         for w, c in enumerate(ref):
             c.fill_probe = (lambda w=w: probes[0](w))
-    control = DeviceControl(mine, device, fill_probe=probes[1] if probes else None)
+    control = DeviceControl(mine, device, fill_probe=each(probes[1]) if probes else None)
     kicks = 0
     for it in range(iterations):
         arrays = f32(stream.next())
@@ -241,7 +246,7 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
     for w, c in enumerate(ref):
         c.fill_probe = (lambda w=w: ask_ref(w))
     ask_dev, asked_dev = probes(mine)
-    control = DeviceControl(mine, device, fill_probe=ask_dev)
+    control = DeviceControl(mine, device, fill_probe=each(ask_dev))
     stream = StatsStream(ref, seed=6)
     rules, phases = np.zeros(len(RULES), int), np.zeros(len(PHASES), int)
     events, kicks, silent_jams, levels, zero_l0, let_be, settled = set(), 0, 0, set(), 0, 0, 0

@@ -173,14 +173,14 @@ def test_a_batch_reads_the_free_memory_once(monkeypatch):
     """Twelve scenes of a batch: one query of free memory for all of them (a CUDA query can take 0.2 s; the
     410-run population spent 80 s of 135 s on an H200 asking once per world), and it is what their checks use."""
     from warp_lattice.engine import worlds
-    from warp_lattice.scene import validate
+    from warp_lattice.scene import memory
 
     asked = []
-    monkeypatch.setattr(validate, "host_available", lambda: asked.append("host") or 64.0 * 2**30)
-    monkeypatch.setattr(validate, "device_available", lambda dev: asked.append("device") or None)
+    monkeypatch.setattr(memory, "host_available", lambda: asked.append("host") or 64.0 * 2**30)
+    monkeypatch.setattr(memory, "device_available", lambda dev: asked.append("device") or None)
     scenes = [load_scene("cube").replace(simulation={"nodes": 10 + k}) for k in range(12)]
     dev, envelopes = worlds.checked(scenes, "cpu")
     assert asked == ["host", "device"] and len(envelopes) == 12
-    monkeypatch.setattr(validate, "host_available", lambda: 1e3)  # too little for any of them: each check sees it
+    monkeypatch.setattr(memory, "host_available", lambda: 1e3)  # too little for any of them: each check sees it
     with pytest.raises(MemoryLimitError, match="of memory on cpu"):
         worlds.checked(scenes, "cpu")

@@ -105,12 +105,13 @@ class DeviceControl:
     """The controllers of B worlds as device rows, advanced by :meth:`update` once per iteration.
 
     Built from Controllers in any state (fresh, part-way, restored from a checkpoint, done); :meth:`sync_to` writes
-    the state back into them. ``fill_probe(w)`` is asked where a refilled or growing world is still (None: every world
-    fills, and no probe is asked); ``probes`` (default: all) the worlds it is asked for, the others taken as filled.
+    the state back into them. ``fill_probe(worlds)`` (a list of whether each fills) is asked for the refilled or
+    growing worlds that are still, all of one update at once (None: every world fills, and no probe is asked);
+    ``probes`` (default: all) the worlds it is asked for, the others taken as filled.
     """
 
-    def __init__(self, controllers: Sequence[Controller], device, fill_probe: Callable[[int], bool] | None = None,
-                 probes: Sequence[bool] | None = None):
+    def __init__(self, controllers: Sequence[Controller], device,
+                 fill_probe: Callable[[list[int]], list[bool]] | None = None, probes: Sequence[bool] | None = None):
         ctrls = tuple(controllers)
         if not ctrls:
             raise ValueError("DeviceControl needs at least one Controller")
@@ -215,7 +216,8 @@ class DeviceControl:
         asked the fill probe and its lattice does not fill the envelope, its update is done again with that answer."""
         if self.fill_probe is not None:
             asked = np.flatnonzero(self._si[:, kc.SI_PROBE])
-            redo = [w for w in asked.tolist() if not self.fill_probe(w)]
+            asked = asked.tolist()
+            redo = [w for w, fills in zip(asked, self.fill_probe(asked) if asked else (), strict=True) if not fills]
             if redo:
                 d, b = self.device, self.b
                 mask = self._redo_host.numpy()

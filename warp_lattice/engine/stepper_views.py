@@ -64,26 +64,47 @@ class HostViews:
         """Per world of ``worlds`` (active ones), :func:`~warp_lattice.analysis.basic.basic_measurements` of its
         lattice now (the springs of :meth:`springs_now`, at :meth:`positions`), summed on the device
         (``kernels/measures.py``): the copies are three node-length arrays, not the lattice."""
-        s, mask = self.state, self._asked(worlds)
-        m = self._measure_scratch()
+        parts, mean = self._length_sums(worlds)
+        s, m, d = self.state, self._measure, self.device
+        m["mean"].assign(mean)
+        wp.launch(measures.strut_sums, s.n, inputs=[*self._sums_inputs(worlds), m["mean"], 1, m["deviation_sum"],
+                                                    m["valence"]], device=d)
+        dev, valence = m["deviation_sum"].numpy(), m["valence"].numpy()
+        unit = self._length_unit()
+        return {w: measures_of(b - a, e, float(mean[w]), int(dev[a:b].sum()) * unit[w] / e if e else 0.0,
+                               valence[a:b]) for w, (a, b, e) in parts.items()}
+
+    def mean_lengths(self, worlds: Sequence[int]) -> dict[int, tuple[int, float]]:
+        """Per world of ``worlds`` (active ones), (its springs now, their mean length): :meth:`strut_measures`'s
+        first pass alone (what the fill probe measures in)."""
+        parts, mean = self._length_sums(worlds)
+        return {w: (e, float(mean[w])) for w, (_, _, e) in parts.items()}
+
+    def _sums_inputs(self, worlds: Sequence[int]) -> list:
+        s = self.state
+        return [s.x, s.t, s.candidates, s.candidate_count, self.start_dev, self._asked(worlds), self.wf,
+                int(self.geometry.strut_tests), s.cut]
+
+    def _length_unit(self) -> np.ndarray:
+        """(B,) float64: the length of one unit of a world's fixed-point sums."""
+        return self.wf.numpy()[:, rows.WF_THRESHOLD].astype(np.float64) / measures.LENGTH_UNITS
+
+    def _length_sums(self, worlds: Sequence[int]) -> tuple[dict[int, tuple[int, int, int]], np.ndarray]:
+        """({world: (first slot, end slot, springs)}, (B,) float64 mean lengths) of the active worlds of ``worlds``;
+        the valences stay in the scratch for the second pass."""
+        s, m, d = self.state, self._measure_scratch(), self.device
         m["valence"].zero_()
-        tests, d = int(self.geometry.strut_tests), self.device
-        common = [s.x, s.t, s.candidates, s.candidate_count, self.start_dev, mask, self.wf, tests, s.cut]
-        wp.launch(measures.strut_sums, s.n, inputs=[*common, m["mean"], 0, m["length_sum"], m["valence"]], device=d)
+        wp.launch(measures.strut_sums, s.n, inputs=[*self._sums_inputs(worlds), m["mean"], 0, m["length_sum"],
+                                                    m["valence"]], device=d)
         sums, valence = m["length_sum"].numpy(), m["valence"].numpy()
-        unit = self.wf.numpy()[:, rows.WF_THRESHOLD].astype(np.float64) / measures.LENGTH_UNITS  # (one unit's length)
+        unit = self._length_unit()
         parts, mean = {}, np.zeros(self.b, dtype=np.float64)
         for w in (w for w in worlds if self._active[w]):
             a, b = int(self.start[w]), int(self.start[w + 1])
             e = int(valence[a:b].sum()) // 2
             mean[w] = int(sums[a:b].sum()) * unit[w] / e if e else 0.0
             parts[w] = (a, b, e)
-        m["mean"].assign(mean)
-        wp.launch(measures.strut_sums, s.n, inputs=[*common, m["mean"], 1, m["deviation_sum"], m["valence"]],
-                  device=d)
-        dev = m["deviation_sum"].numpy()
-        return {w: measures_of(b - a, e, float(mean[w]), int(dev[a:b].sum()) * unit[w] / e if e else 0.0,
-                               valence[a:b]) for w, (a, b, e) in parts.items()}
+        return parts, mean
 
     def keep(self, worlds: Sequence[int]) -> None:
         """A copy, on the device, of the lattices of ``worlds`` now (positions, slot order, springs), read back by
@@ -99,17 +120,20 @@ class HostViews:
         wp.copy(k["ids"], s.ids)
         if count:
             wp.copy(k["edges"], s.edges, count=count)
-        k["count"] = count
+        k["count"], k["read"] = count, None
 
     def kept(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
         """Per world, the positions (float64, node order) and springs of the last :meth:`keep` (those of the worlds
-        it kept; the others' springs are empty)."""
+        it kept; the others' springs are empty): read back once per keep (the worlds of a batch ask one by one)."""
         k = self._kept
-        ids = k["ids"].numpy()
-        x = np.empty((len(ids), 3), dtype=np.float64)
-        x[ids] = k["x"].numpy()
-        e = spring_pairs(k["edges"].numpy()[:k["count"]], ids)
-        return [x[self.start[w]:self.start[w + 1]] for w in range(self.b)], self._per_world(e)
+        if k.get("read") is None:
+            ids = k["ids"].numpy()
+            x = np.empty((len(ids), 3), dtype=np.float64)
+            x[ids] = k["x"].numpy()
+            e = spring_pairs(k["edges"].numpy()[:k["count"]], ids)
+            k["read"] = ([x[self.start[w]:self.start[w + 1]] for w in range(self.b)], self._per_world(e))
+        xs, es = k["read"]
+        return list(xs), list(es)
 
     def _measure_scratch(self) -> dict[str, wp.array]:
         """The per-slot sums of :meth:`strut_measures` (made at its first call: 20 bytes a node)."""

@@ -17,6 +17,7 @@ from warp_lattice.engine.compression import plan_press
 from warp_lattice.engine.control import DeviceControl
 from warp_lattice.engine.controller import Controller
 from warp_lattice.engine.draws import stream_key
+from warp_lattice.engine.fill_probe import FillProbe
 from warp_lattice.engine.invariants import InvariantChecker
 from warp_lattice.engine.iteration import IterationStats, StepConstants, sample_inside
 from warp_lattice.engine.resident import ResidentLoop
@@ -125,6 +126,7 @@ class Worlds:
         self.checker = InvariantChecker(self.state, self.envelopes, [r.scale.L for r in self.results],
                                         sims[0].winding_accuracy, start=self.stepper.start)
         self._meters: dict = {}
+        self._probe: FillProbe | None = None
         self.nodes = np.array([m.nodes for m in sims], dtype=np.int64)
         self.every = np.array([s.params.output.every for s in self.scenes], dtype=np.int64)
         self.limit = np.array([iteration_limit(s) for s in self.scenes], dtype=np.int64)
@@ -318,6 +320,9 @@ class Worlds:
         """The fill measures of a lattice in world w's envelope (:meth:`FillMeter.measure`)."""
         return self.meter(w).measure(lattice)
 
-    def fills(self, w: int) -> bool:
-        """The controllers' fill probe: whether world w's lattice now fills its envelope (:meth:`FillMeter.fills`)."""
-        return self.meter(w).fills(self.stepper.positions()[w], self.stepper.springs_now([w])[w])
+    def fills(self, worlds: Sequence[int]) -> list[bool]:
+        """The controllers' fill probe: whether each of ``worlds``' lattices now fills its envelope (the verdict of
+        :meth:`FillMeter.fills`, measured on the device: :class:`~warp_lattice.engine.fill_probe.FillProbe`)."""
+        if self._probe is None:
+            self._probe = FillProbe(self.stepper, [self.meter(w) for w in range(self.b)], self.envelopes)
+        return self._probe.fills(worlds)

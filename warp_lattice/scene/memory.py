@@ -74,18 +74,22 @@ def device_available(device) -> float | None:
     return float(free) if free else None
 
 
-def check_memory(params: Params, fill: float, device, host_free: float | None = None,
-                 device_free: float | None = None) -> MemoryEstimate:
+ASK = -1.0
+"""A free-memory argument's default: ask the machine now (None: it cannot tell, and that check is skipped)."""
+
+
+def check_memory(params: Params, fill: float, device, host_free: float | None = ASK,
+                 device_free: float | None = ASK) -> MemoryEstimate:
     """Raise :class:`MemoryLimitError` (one line: need, have, the largest N that fits) when the run cannot fit.
 
-    ``host_free`` and ``device_free`` default to what the machine reports now.
+    ``host_free`` and ``device_free`` default to what the machine reports now (:data:`ASK`).
     """
     est = estimate(params, fill)
     n = params.simulation.nodes
     cpu = not getattr(device, "is_cuda", False)
     need_dev, need_host = est.total(n, cpu)
-    host_free = host_available() if host_free is None else host_free
-    device_free = device_available(device) if device_free is None else device_free
+    host_free = host_available() if host_free == ASK else host_free
+    device_free = device_available(device) if device_free == ASK else device_free
     per_host = est.host_per_node + (est.device_per_node if cpu else 0.0)
     checks = [("host memory" if not cpu else f"memory on {device}", need_host, host_free, per_host, cpu)]
     if not cpu:
@@ -111,8 +115,8 @@ def _size(b: float) -> str:
     return f"{b:.1f} PiB"
 
 
-def check_batch_memory(runs: list[tuple[MemoryEstimate, int]], device, host_free: float | None = None,
-                       device_free: float | None = None) -> None:
+def check_batch_memory(runs: list[tuple[MemoryEstimate, int]], device, host_free: float | None = ASK,
+                       device_free: float | None = ASK) -> None:
     """Raise :class:`MemoryLimitError` when a batch of runs ((estimate, nodes) each) cannot fit together.
 
     Every run alone passed :func:`check_memory`; the worlds of a batch share one state, so their sum counts.
@@ -120,8 +124,8 @@ def check_batch_memory(runs: list[tuple[MemoryEstimate, int]], device, host_free
     cpu = not getattr(device, "is_cuda", False)
     need_dev = sum(est.total(n, cpu)[0] for est, n in runs)
     need_host = sum(est.total(n, cpu)[1] for est, n in runs)
-    host_free = host_available() if host_free is None else host_free
-    device_free = device_available(device) if device_free is None else device_free
+    host_free = host_available() if host_free == ASK else host_free
+    device_free = device_available(device) if device_free == ASK else device_free
     checks = [("host memory" if not cpu else f"memory on {device}", need_host, host_free)]
     if not cpu:
         checks.insert(0, (f"memory on {device}", need_dev, device_free))

@@ -13,8 +13,9 @@ import numpy as np
 
 from warp_lattice.devices import resolve_device
 from warp_lattice.errors import CapacityError, EnvelopeError, ParamError
+from warp_lattice.scene import memory
 from warp_lattice.scene.envelope import FLOAT32_EPS
-from warp_lattice.scene.memory import check_memory, device_available, host_available
+from warp_lattice.scene.memory import check_memory
 from warp_lattice.scene.scale import run_scale
 
 MAX_NODES = 2**27
@@ -48,7 +49,7 @@ def preflight(scene, device, free: tuple[float | None, float | None] | None = No
 
 def free_memory(dev) -> tuple[float | None, float | None]:
     """(host, device) bytes free now on the Warp device ``dev``; None where the machine cannot tell."""
-    return host_available(), device_available(dev)
+    return memory.host_available(), memory.device_available(dev)
 
 
 def check_band_reachable(params) -> None:
