@@ -27,6 +27,8 @@
 #   popprof bench/population.py --preset fast under cProfile: where the 410 worlds' seconds go
 #   over   rule 11 at ON nodes (default 100000,1000000): fast, fast + relax_l0_over 0.01, and that with
 #          let_be_holds_l0 off
+#   kcache the kernel cache (~/.cache/warp) into $OUT/wkc_* (copy into .wkc/, carry it: nothing compiles cold)
+#   settled rule 12 at SN nodes (default 100000,1000000): fast, and fast + refill_settled_check
 #   trace  bench/wait_trace.py --preset fast at WN nodes (default 1e6; the host drives every iteration): each phase's
 #          iterations and rules
 #   long   a complete run longer than one call, checkpointed and resumed in the next (LONG=start, then resume)
@@ -42,6 +44,9 @@ if [ ! -s /tmp/site/warp/bin/warp-clang.so ]; then
   xz -d -c .wgpu_clang/warp-clang.so.xz > /tmp/site/warp/bin/warp-clang.so || { echo "no warp-clang.so: carry .wgpu_clang"; exit 3; }
 fi
 export PYTHONUNBUFFERED=1 MPLBACKEND=Agg PYTHONFAULTHANDLER=1
+if [ -d .wkc ] && [ ! -d ~/.cache/warp ]; then  # a kernel cache brought back by the kcache mode (carry .wkc)
+  mkdir -p ~/.cache && cat .wkc/wkc_* | xz -d | tar x -C ~/.cache && echo "kernel cache restored: $(du -sh ~/.cache/warp)"
+fi
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 join() {  # join $OUT/$1*.json into $OUT/$2.json, one entry per file (its name)
   python -c 'import glob, json, sys; out, pre, name = sys.argv[1:]; json.dump({f.rsplit("/", 1)[1][:-5]: json.load(open(f)) for f in sorted(glob.glob(f"{out}/{pre}*.json"))}, open(f"{out}/{name}.json", "w"), indent=1)' "$OUT" "$1" "$2"
@@ -164,6 +169,22 @@ sys.argv[0] = "warp-lattice"; sys.exit(entry())' run cube --nodes $n --preset fa
           done
           join r14/over_ over
           log over 40 ;;
+    settled) # rule 12 (controller.refill_settled_check) at SN nodes (default 100000,1000000): --preset fast as it
+          # is and with the check; the 10^6 fast run ended with its relax's refill unchecked and unfilled
+          for n in $(echo ${SN:-100000,1000000} | tr , ' '); do
+            for v in "base:" "check:--set controller.refill_settled_check=true"; do
+              PYTHONPATH=$NEW timeout ${TO:-200} python bench/converge.py --device cuda --sizes $n $S3 ${v#*:} \
+                --rigidity off --json $R/settled_${v%%:*}_$n.json >> $OUT/settled.log 2>&1
+            done
+          done
+          join r14/settled_ settled
+          log settled 40 ;;
+    kcache) # the kernel cache of this call's runs (~/.cache/warp), xz'd in parts of 15 MB under $OUT (at most 8
+            # come back): copy them into .wkc/ here (excluded from git) and carry it, so that a fresh machine's
+            # first runs compile nothing
+            du -sh ~/.cache/warp
+            tar cf - -C ~/.cache warp | xz -T0 -6 | split -b 15000000 -a 1 - $OUT/wkc_
+            ls -la $OUT/wkc_* ;;
     trace) for n in $(echo ${WN:-1000000} | tr , ' '); do
              PYTHONPATH=$NEW timeout ${TW:-240} python bench/wait_trace.py --device cuda --nodes $n --preset fast \
                --json $R/trace_$n.json >> $OUT/trace.log 2>&1

@@ -22,7 +22,7 @@ Layout (columns of the per-world rows; ``CF``/``CI``: constants, ``SF``/``SI``: 
   (iterations), the switches (expansion off during the pad, lock after lowering, jam judged while the pad
   travels, refill, fill probe), the let-be level, the still test's allowance (-1: the largest speed's test), the
   switch of a settled refill going on past the band, the still allowance of the holds and the relaxes before the
-  last, and the switch of a let-be ending its phase's refill;
+  last, the switch of a let-be ending its phase's refill, and that of the fill check of every settled refill;
 - ``key`` uint64 (B,): the draws' key;
 - ``sf`` float64 (B, SF_COLUMNS): l0, pad height, l0 before compression, refill target, relax peak, l0 at the jam
   window's start, the highest l0 of the phase's run of lowering over the pressed height (-1: none), the l0 of the
@@ -61,9 +61,9 @@ CF_STEP, CF_V_EPS, CF_PAD_STEP, CF_PAD_TOP, CF_PAD_BOTTOM, CF_RELAX_CAP, CF_NET_
 CF_COLUMNS = 17
 
 CI_ALLOW, CI_COUNT, CI_WINDOW, CI_FLIPS, CI_STALL, CI_NO_PAD_EXPAND, CI_LOCK, CI_JAM_TRAVEL, CI_REFILL, \
-    CI_PROBE, CI_LET_BE_LEVEL, CI_STILL, CI_PAST_BAND, CI_STILL_BETWEEN, CI_LET_BE_HOLDS = (
-        wp.constant(k) for k in range(15))
-CI_COLUMNS = 15
+    CI_PROBE, CI_LET_BE_LEVEL, CI_STILL, CI_PAST_BAND, CI_STILL_BETWEEN, CI_LET_BE_HOLDS, CI_SETTLED_CHECK = (
+        wp.constant(k) for k in range(16))
+CI_COLUMNS = 16
 
 SF_L0, SF_PAD, SF_L0_BEFORE, SF_TARGET, SF_PEAK, SF_WINDOW_L0, SF_LOWER_FROM, SF_GROW_FROM = (
     wp.constant(k) for k in range(8))
@@ -257,9 +257,10 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
             if si[w, SI_SETTLED] == zero:  # a refill whose target may still rise
                 if below_relax_cap(cf, sf, w, sf[w, SF_TARGET]):
                     si[w, SI_PROBE] = one
-            elif (ci[w, CI_PAST_BAND] != zero and si[w, SI_REFILL_ABOVE] > si[w, SI_LET_BE]) or cf[w, CF_OVER] > F0:
-                # failure mode 9: a refill the band settled, with band nodes to let be (with rule 11, any settled
-                # refill: its relax does not end unchecked)
+            elif (ci[w, CI_PAST_BAND] != zero and si[w, SI_REFILL_ABOVE] > si[w, SI_LET_BE]) or (
+                    cf[w, CF_OVER] > F0 or ci[w, CI_SETTLED_CHECK] != zero):
+                # failure mode 9: a refill the band settled, with band nodes to let be (with rule 11 or 12, any
+                # settled refill: its relax does not end unchecked)
                 if below_relax_cap(cf, sf, w, l0):
                     si[w, SI_PROBE] = one
         elif phase == GROW and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (

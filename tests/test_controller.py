@@ -675,24 +675,24 @@ def test_a_relax_holds_l0_at_its_refill_target(over):
     assert c.phase is Phase.PAD_DOWN and c.let_be_below == 0
 
 
-def test_with_rule_11_a_settled_refill_is_still_checked_for_fill():
-    """Rule 11 lets a still lattice's nodes below the band be, so its relax must not end unchecked: a refill the band
-    settled (rule 9 off here) is asked whether its lattice fills; one that does not goes on, aiming at l0_before
-    again. Without rule 11 no check is asked."""
-    for over in (0.0, 0.01):
-        c = make(controller={"jam_window": 10, "refill_stall_windows": 3, "jam_min_flips": 1000,
-                             "refill_past_band": False, "relax_l0_over": over})
-        settle_against_the_band(c)
-        answers = []
-        c.fill_probe = lambda c=c, answers=answers: answers.append(c.l0) or len(answers) >= 2
-        assert [c.update(EQUILIBRIUM).rule for _ in range(2)] == ["refill", "equilibrium"]
-        if over == 0.0:
-            assert answers == [] and c.phase is Phase.PAD_DOWN
-            continue
-        assert len(answers) == 1 and c.phase is Phase.RELAX and not c.refill_settled
-        assert c.refill_target == pytest.approx(100.0) and c.counters.refill_past_band == 1
-        for _ in range(300):
-            if c.phase is not Phase.RELAX:
-                break
-            c.update(EQUILIBRIUM)
-        assert c.phase is Phase.PAD_DOWN and c.l0 == pytest.approx(100.0) and len(answers) == 2
+@pytest.mark.parametrize("switch", [{}, {"relax_l0_over": 0.01}, {"refill_settled_check": True}])
+def test_with_rule_11_or_12_a_settled_refill_is_still_checked_for_fill(switch):
+    """Rule 11 lets a still lattice's nodes below the band be, so its relax must not end unchecked, and rule 12 asks
+    for it alone: a refill the band settled (rule 9 off here) is asked whether its lattice fills; one that does not
+    goes on, aiming at l0_before again. Without either no check is asked."""
+    c = make(controller={"jam_window": 10, "refill_stall_windows": 3, "jam_min_flips": 1000,
+                         "refill_past_band": False, **switch})
+    settle_against_the_band(c)
+    answers = []
+    c.fill_probe = lambda c=c, answers=answers: answers.append(c.l0) or len(answers) >= 2
+    assert [c.update(EQUILIBRIUM).rule for _ in range(2)] == ["refill", "equilibrium"]
+    if not switch:
+        assert answers == [] and c.phase is Phase.PAD_DOWN
+        return
+    assert len(answers) == 1 and c.phase is Phase.RELAX and not c.refill_settled
+    assert c.refill_target == pytest.approx(100.0) and c.counters.refill_past_band == 1
+    for _ in range(300):
+        if c.phase is not Phase.RELAX:
+            break
+        c.update(EQUILIBRIUM)
+    assert c.phase is Phase.PAD_DOWN and c.l0 == pytest.approx(100.0) and len(answers) == 2

@@ -132,6 +132,12 @@ class ControllerParams:
     lowered to it, the refill settled; a later fill check may still raise it, rules 8 and 9). A refill going on
     past the let-be grows l0 until more than the nodes let be are above the band, and the lattice ends denser (8,000
     nodes: average valence 10.1 against the thesis pace's 8.7). False: the refill goes on."""
+    refill_settled_check: bool = False
+    """Failure mode 12: a relax whose refill has settled asks the fill check at its still lattice, whatever settled
+    it (rule 9 asks only where the band pushed it back with nodes above it to let be), and one that does not fill
+    goes on as rule 9's does. Without it a refill that a let-be settled (``let_be_holds_l0``) ends its relax
+    unchecked: at 10^6 nodes and the ``fast`` preset the lattice after the compressions ended 3.2 s short of the
+    top (coverage 0.80) and the run fell back to the lattice before them. ``relax_l0_over`` > 0 asks it too."""
 
     def __post_init__(self):
         _check_fields(self)
