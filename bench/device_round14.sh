@@ -52,6 +52,17 @@ join() {  # join $OUT/$1*.json into $OUT/$2.json, one entry per file (its name)
   python -c 'import glob, json, sys; out, pre, name = sys.argv[1:]; json.dump({f.rsplit("/", 1)[1][:-5]: json.load(open(f)) for f in sorted(glob.glob(f"{out}/{pre}*.json"))}, open(f"{out}/{name}.json", "w"), indent=1)' "$OUT" "$1" "$2"
 }
 log() { echo "--- $1: $OUT/$1.log (its last lines)"; grep -v "Warning\|^Module\|^Warp\|^   \|return load" "$OUT/$1.log" | tail -n ${2:-30}; }
+variants() {  # variants NAME SIZES "label:--set ..." ...: bench/converge.py --preset fast at each size and variant
+  local name=$1 sizes=$2 n v; shift 2
+  for n in ${sizes//,/ }; do
+    for v in "$@"; do
+      PYTHONPATH=$NEW timeout ${TO:-200} python bench/converge.py --device cuda --sizes $n $S3 ${v#*:} \
+        --rigidity off --json $R/${name}_${v%%:*}_$n.json >> $OUT/$name.log 2>&1
+    done
+  done
+  join r14/${name}_ $name
+  log $name 40
+}
 NEW=$PWD:/tmp/site
 if [ -d .whl ] && [ ! -d /tmp/usd ]; then  # wheels carried beside the parts (usd-core for the suite's USD cases)
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/usd .whl/*.whl
@@ -160,25 +171,11 @@ sys.argv[0] = "warp-lattice"; sys.exit(entry())' run cube --nodes $n --preset fa
              log popprof 90 ;;
     over) # rule 11 (controller.relax_l0_over) at the sizes where the fast pace ends dense or unfilled (ON, default
           # 100000,1000000): --preset fast as it is, with relax_l0_over = 0.01, and with it and let_be_holds_l0 off
-          for n in $(echo ${ON:-100000,1000000} | tr , ' '); do
-            for v in "base:" "over:--set controller.relax_l0_over=0.01" \
-                     "overfree:--set controller.relax_l0_over=0.01 --set controller.let_be_holds_l0=false"; do
-              PYTHONPATH=$NEW timeout ${TO:-200} python bench/converge.py --device cuda --sizes $n $S3 ${v#*:} \
-                --rigidity off --json $R/over_${v%%:*}_$n.json >> $OUT/over.log 2>&1
-            done
-          done
-          join r14/over_ over
-          log over 40 ;;
+          variants over ${ON:-100000,1000000} "base:" "over:--set controller.relax_l0_over=0.01" \
+            "overfree:--set controller.relax_l0_over=0.01 --set controller.let_be_holds_l0=false" ;;
     settled) # rule 12 (controller.refill_settled_check) at SN nodes (default 100000,1000000): --preset fast as it
           # is and with the check; the 10^6 fast run ended with its relax's refill unchecked and unfilled
-          for n in $(echo ${SN:-100000,1000000} | tr , ' '); do
-            for v in "base:" "check:--set controller.refill_settled_check=true"; do
-              PYTHONPATH=$NEW timeout ${TO:-200} python bench/converge.py --device cuda --sizes $n $S3 ${v#*:} \
-                --rigidity off --json $R/settled_${v%%:*}_$n.json >> $OUT/settled.log 2>&1
-            done
-          done
-          join r14/settled_ settled
-          log settled 40 ;;
+          variants settled ${SN:-100000,1000000} "base:" "check:--set controller.refill_settled_check=true" ;;
     kcache) # the kernel cache of this call's runs (~/.cache/warp), xz'd in parts of 15 MB under $OUT (at most 8
             # come back): copy them into .wkc/ here (excluded from git) and carry it, so that a fresh machine's
             # first runs compile nothing

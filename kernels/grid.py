@@ -56,6 +56,19 @@ def cell_ranges(keys: wp.array(dtype=wp.int32), n: int, cell_start: wp.array(dty
 
 
 @wp.func
+def ball_cells(p: wp.vec3, reach: float, geom: wp.array2d(dtype=wp.float32), dims: wp.array2d(dtype=wp.int32),
+               w: int):
+    """(lowest, highest) cell per axis of world w that the ball of radius ``reach`` around p overlaps, clamped to
+    its grid."""
+    origin, inv_cell = world_cells(geom, w)
+    a = (p - wp.vec3(reach, reach, reach) - origin) * inv_cell
+    b = (p + wp.vec3(reach, reach, reach) - origin) * inv_cell
+    lo = wp.vec3i(cell_of(a[0], dims[w, 0]), cell_of(a[1], dims[w, 1]), cell_of(a[2], dims[w, 2]))
+    hi = wp.vec3i(cell_of(b[0], dims[w, 0]), cell_of(b[1], dims[w, 1]), cell_of(b[2], dims[w, 2]))
+    return lo, hi
+
+
+@wp.func
 def collect_in_cells(
     t: wp.array(dtype=wp.vec3),
     i: int,
@@ -72,20 +85,15 @@ def collect_in_cells(
     go); returns the true count, also past S."""
     p = t[i]
     r2 = radius * radius
-    reach = radius * (1.0 + REACH_SLACK)
-    origin, inv_cell = world_cells(geom, w)
-    dim_x, dim_y, dim_z = dims[w, 0], dims[w, 1], dims[w, 2]
-    a = (p - wp.vec3(reach, reach, reach) - origin) * inv_cell
-    b = (p + wp.vec3(reach, reach, reach) - origin) * inv_cell
-    x0, y0, z0 = cell_of(a[0], dim_x), cell_of(a[1], dim_y), cell_of(a[2], dim_z)
-    x1, y1, z1 = cell_of(b[0], dim_x), cell_of(b[1], dim_y), cell_of(b[2], dim_z)
+    lo, hi = ball_cells(p, radius * (1.0 + REACH_SLACK), geom, dims, w)
+    dim_x, dim_y = dims[w, 0], dims[w, 1]
     base = dims[w, 3]
     slots = candidates.shape[0]
     c = int(0)
-    for cz in range(z0, z1 + 1):
-        for cy in range(y0, y1 + 1):
+    for cz in range(lo[2], hi[2] + 1):
+        for cy in range(lo[1], hi[1] + 1):
             row = base + (cz * dim_y + cy) * dim_x
-            for cx in range(x0, x1 + 1):
+            for cx in range(lo[0], hi[0] + 1):
                 key = row + cx
                 for k in range(cell_start[key], cell_end[key]):
                     j = order[k]

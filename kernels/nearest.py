@@ -8,8 +8,7 @@ Distances are float64, from the float32 positions as the host reads them, so the
 
 import warp as wp
 
-from .grid import REACH_SLACK, world_cells
-from .reorder import cell_of
+from .grid import REACH_SLACK, ball_cells
 
 INF = wp.constant(wp.float64(1.0e300))
 """A distance past the radius (the host reads anything above its radius as none found)."""
@@ -36,19 +35,15 @@ def nearest_node(
     pf = wp.vec3(wp.float32(p[0]), wp.float32(p[1]), wp.float32(p[2]))
     rf = wp.float32(radius)
     reach = rf * (1.0 + REACH_SLACK) + 1.0e-6 * wp.max(wp.abs(pf[0]), wp.max(wp.abs(pf[1]), wp.abs(pf[2])))
-    origin, inv_cell = world_cells(geom, w)
-    dim_x, dim_y, dim_z = dims[w, 0], dims[w, 1], dims[w, 2]
-    a = (pf - wp.vec3(reach, reach, reach) - origin) * inv_cell
-    b = (pf + wp.vec3(reach, reach, reach) - origin) * inv_cell
-    x0, y0, z0 = cell_of(a[0], dim_x), cell_of(a[1], dim_y), cell_of(a[2], dim_z)
-    x1, y1, z1 = cell_of(b[0], dim_x), cell_of(b[1], dim_y), cell_of(b[2], dim_z)
+    lo, hi = ball_cells(pf, reach, geom, dims, w)
+    dim_x, dim_y = dims[w, 0], dims[w, 1]
     base = dims[w, 3]
     best = radius * radius
     found = int(0)
-    for cz in range(z0, z1 + 1):
-        for cy in range(y0, y1 + 1):
+    for cz in range(lo[2], hi[2] + 1):
+        for cy in range(lo[1], hi[1] + 1):
             row = base + (cz * dim_y + cy) * dim_x
-            for cx in range(x0, x1 + 1):
+            for cx in range(lo[0], hi[0] + 1):
                 key = row + cx
                 for s in range(cell_start[key], cell_end[key]):
                     q = x[order[s]]
