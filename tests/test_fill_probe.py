@@ -77,7 +77,7 @@ def test_the_distances_are_a_brute_force_search_within_the_radius(device):
             got = out.numpy()
             inside = want <= radius
             found, missed = found + int(inside.sum()), missed + int((~inside).sum())
-            np.testing.assert_allclose(got[inside], want[inside], rtol=1e-14)
+            np.testing.assert_array_equal(got[inside], want[inside])
             assert (got[~inside] > radius).all()
             top = wp.full(1, -np.inf, dtype=wp.float32, device=device)
             wp.launch(nearest.highest_node, sizes[w], inputs=[xs, int(start[w]), top], device=device)

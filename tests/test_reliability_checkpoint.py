@@ -147,12 +147,14 @@ def test_a_checkpoint_from_before_newer_parameters(tmp_path):
     simulate(cube(n=8, iterations=100), "cpu", checkpoint=CheckpointPolicy(path, at_end=True))
     c = read_checkpoint(path)
     c.params.pop("structure")
-    for key in ("pace", "spacing_l0_step", "spacing_v_eps", "spacing_pad_step"):
+    for key in ("pace", "spacing_l0_step", "spacing_v_eps", "spacing_pad_step", "refill_settled_check"):
         c.params["controller"].pop(key)
     check_resumable(c, cube(n=8))
     check_resumable(c, cube(n=8).replace(structure={"brace": False}))  # the bracing comes after the loop
     with pytest.raises(CheckpointError, match="predates the parameter controller.pace"):
         check_resumable(c, cube(n=8).replace(controller={"pace": "spacing"}))
+    with pytest.raises(CheckpointError, match="predates the parameter controller.refill_settled_check"):
+        check_resumable(c, cube(n=8).replace(controller={"refill_settled_check": True}))
     c.params["controller"].pop("refill")
     with pytest.raises(CheckpointError, match="predates the parameter controller.refill"):
         check_resumable(c, cube(n=8))

@@ -60,7 +60,11 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
 - a relax does not raise l0 past its refill's target (failure mode 11, ``relax_l0_over``, off by default): at the
   spacing pace the band's raise for the top nodes that lag behind the released lattice overshoots the target and
   nothing lowers it again (10^5 nodes: 1.066 times the target, valence 10.67 against the thesis pace's 9.01); a rise
-  past (1 + relax_l0_over) times the target is held, and a still lattice's nodes below the band there are let be.
+  past (1 + relax_l0_over) times the target is held, and a still lattice's nodes below the band there are let be;
+- no relax ends on an unchecked refill (failure mode 12, ``refill_settled_check``, off by default): a refill that a
+  let-be settled (``let_be_holds_l0``) asked no fill check, and at 10^6 nodes the lattice after the compressions
+  ended 3.2 s short of the top; with it every settled refill asks the check, and one that does not fill goes on as
+  rule 9's does.
 """
 
 from __future__ import annotations

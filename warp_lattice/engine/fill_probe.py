@@ -2,13 +2,14 @@
 void and reaches the top (:func:`~warp_lattice.analysis.fill.fill_verdict` of those three measures), without
 reading its lattice back.
 
-Per probe: the worlds' mean strut lengths s (:meth:`HostViews.mean_lengths`), a cell grid of the positions, and
-for each asked world the distance from its meter's sample points to the nearest node within a radius R
-(``kernels/nearest.py``), and its highest node. The host reads 12,000 distances a world (the default samples)
-instead of its positions and springs. R is ``RADIUS_FACTOR`` times the larger of the coverage radius and the void
-threshold: every coverage distance and the void's percentile are exact where they are below R (as the host's
-k-d tree gives them), and a percentile that needs a distance past R while it could still pass is measured on the
-host (:meth:`FillMeter.fills`; counted in ``host_fallbacks``).
+Per probe: the worlds' mean strut lengths s (:meth:`HostViews.mean_lengths`: fixed-point sums, within about 1e-12 of
+the host's float64 mean, so a verdict could differ from the host's only at a tie with a threshold), a cell grid of
+the positions, and for each asked world the distance from its meter's sample points to the nearest node within a
+radius R (``kernels/nearest.py``), and its highest node. The host reads 12,000 distances a world (the default
+samples) instead of its positions and springs. R is ``RADIUS_FACTOR`` times the larger of the coverage radius and
+the void threshold: every coverage distance and the void's percentile are exact where they are below R (as the
+host's k-d tree gives them), and a percentile that needs a distance past R while it could still pass is measured on
+the host (:meth:`FillMeter.fills`; counted in ``host_fallbacks``).
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
 """The host's views of a stepper's worlds: their positions and springs now, copied back in node order (what a
-snapshot, a sample, the fill probe and a watch read)."""
+snapshot, a sample, a watch and the fill probe's host fallback read), and their strut sums made on the device (a log
+row, the probe's s)."""
 
 from __future__ import annotations
 
