@@ -21,8 +21,8 @@ import sys
 import time
 from dataclasses import replace
 
-VIEWS = ("positions", "springs_now", "snapshot", "row_host", "row_device", "fill_first", "fill", "probe_host", "probe",
-         "checks")
+VIEWS = ("positions", "springs_now", "snapshot", "row_host", "row_device", "fill_first", "fill", "fill_now",
+         "probe_host", "probe", "checks")
 
 
 def bench_one(scene_name: str, n: int, device: str, settle: int, repeat: int) -> dict:
@@ -56,7 +56,8 @@ def bench_one(scene_name: str, n: int, device: str, settle: int, repeat: int) ->
             "snapshot": lambda: w.snapshots([0]),
             "row_host": lambda: w.snapshots([0])[0].measurements(),  # a log row read on the host
             "row_device": lambda: w.light_snapshots([0])[0].measurements(),  # and summed on the device
-            "fill": lambda: w.fill(0, replace(lattice)),
+            "fill": lambda: w.fill(0, replace(lattice)),  # a state's measures with a k-d tree
+            "fill_now": lambda: w.fill(0, replace(lattice), now=True),  # and with the device's distances
             "probe_host": lambda: w.meter(0).fills(st.positions()[0], st.springs_now([0])[0]),  # the k-d tree's
             "probe": lambda: w.fills([0]),  # and the device's
             "checks": lambda: w.checker.check_worlds([0], [0], w.pad)}

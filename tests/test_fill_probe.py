@@ -156,3 +156,21 @@ def test_a_probe_whose_void_needs_the_host_asks_it(device, monkeypatch):
     assert w.fills(list(range(w.b))) == want and w._probe.host_fallbacks == 0
     monkeypatch.setattr(fill_probe, "RADIUS_FACTOR", 0.76 / 0.85)
     assert w.fills(list(range(w.b))) == want and w._probe.host_fallbacks > 0
+
+
+def test_a_state_measured_with_the_devices_distances_is_the_hosts(device, monkeypatch):
+    """The fill measures of the lattices now (the report's states): with the distances measured on the device they
+    are the k-d tree's to the last bit, on settled lattices (the device's distances used) and a hollowed one (a
+    sample past the radius: the k-d tree's)."""
+    from warp_lattice.analysis import fill
+
+    w = _worlds(device)
+    _deform(w, 0, "hollow")
+    used = []
+    real = fill.fill_measurements
+    monkeypatch.setattr(fill, "fill_measurements", lambda *a, **k: used.append(k["distances"] is not None) or real(
+        *a, **k))
+    snaps = w.snapshots(list(range(w.b)))
+    for k in range(w.b):
+        assert w.fill(k, snaps[k].lattice, now=True) == w.fill(k, snaps[k].lattice)
+    assert used == [False, False] + [True, False] * 3  # (the cube hollowed: its state asked the k-d tree)

@@ -55,7 +55,8 @@ def test_the_final_lattice_is_not_measured_again(monkeypatch):
 
     measured = []
     real = Worlds.fill
-    monkeypatch.setattr(Worlds, "fill", lambda self, w, lattice: measured.append(lattice) or real(self, w, lattice))
+    monkeypatch.setattr(Worlds, "fill",
+                        lambda self, w, lattice, **kw: measured.append(lattice) or real(self, w, lattice, **kw))
     r = simulate(hollowed(), "cpu")
     assert [id(x) for x in measured] == [id(r.states[n].lattice) for n in ("before_compression", "after_compression")]
     assert r.fill["final"] == r.fill["before_compression"] and r.fill["final"] is not r.fill["before_compression"]

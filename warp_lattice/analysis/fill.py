@@ -102,11 +102,13 @@ class FillSamples:
 
 def fill_measurements(lattice: Lattice, envelope: Envelope | None = None, *, coverage_radius: float = 0.75,
                       samples: FillSamples | None = None, strut_samples: int = 33, outside: bool = True,
-                      seed: int = 0, device="cpu") -> dict:
+                      seed: int = 0, device="cpu", distances: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
     """The fill measures of one lattice (see the module's docstring), JSON-ready; lengths in s.
 
     ``samples``: points drawn by :meth:`FillSamples.draw` (default: drawn here with ``seed``); ``outside`` False
-    skips what needs the mesh (nodes and struts outside, nodes on the surface).
+    skips what needs the mesh (nodes and struts outside, nodes on the surface); ``distances``: the samples' surface
+    and interior distances to their nearest node where already measured (the device's, all finite), else a k-d
+    tree's.
 
     Returns ``available`` (False without an envelope or nodes, with ``reason``) and, in s: ``s`` (in scene units),
     ``coverage`` (a share), ``coverage_radius``, ``void``, ``void_max``, ``top_gap``, ``nodes_outside`` (a count),
@@ -124,10 +126,14 @@ def fill_measurements(lattice: Lattice, envelope: Envelope | None = None, *, cov
     p = lattice.positions
     lengths = lattice.lengths() if lattice.n_edges else None
     s = float(lengths.mean()) if lengths is not None else env.scale / n ** (1.0 / 3.0)
-    tree = cKDTree(p, balanced_tree=False, compact_nodes=False)  # (a faster build; the same nearest distances)
-    workers = -1 if n >= PARALLEL_QUERY_NODES else 1
-    d_surface, _ = tree.query(samples.surface, workers=workers)
-    d_interior = tree.query(samples.interior, workers=workers)[0] if len(samples.interior) else np.zeros(1)
+    if distances is not None:
+        d_surface, d_interior = distances
+        d_interior = d_interior if len(d_interior) else np.zeros(1)
+    else:
+        tree = cKDTree(p, balanced_tree=False, compact_nodes=False)  # (a faster build; the same nearest distances)
+        workers = -1 if n >= PARALLEL_QUERY_NODES else 1
+        d_surface, _ = tree.query(samples.surface, workers=workers)
+        d_interior = tree.query(samples.interior, workers=workers)[0] if len(samples.interior) else np.zeros(1)
     top = float(env.bounds[1][2])
     out = {
         "available": True,
@@ -166,10 +172,11 @@ class FillMeter:
                                              device=self.device)
         return self._samples
 
-    def measure(self, lattice: Lattice, outside: bool = True) -> dict:
-        """:func:`fill_measurements` of ``lattice`` (``outside`` False: without the nodes and struts outside)."""
+    def measure(self, lattice: Lattice, outside: bool = True, distances=None) -> dict:
+        """:func:`fill_measurements` of ``lattice`` (``outside`` False: without the nodes and struts outside;
+        ``distances``: the samples' nearest-node distances, where measured)."""
         return fill_measurements(lattice, self.envelope, coverage_radius=self.params.coverage_radius,
-                                 samples=self.samples, outside=outside, device=self.device)
+                                 samples=self.samples, outside=outside, device=self.device, distances=distances)
 
     def fills(self, positions: np.ndarray, edges: np.ndarray) -> bool:
         """Whether a lattice covers the surface, leaves no void and reaches the top (the thresholds a refill can

@@ -54,13 +54,30 @@ class FillProbe:
         :meth:`FillMeter.fills` on it."""
         st = self.stepper
         lengths = st.mean_lengths(worlds)
-        radius = np.zeros(st.b)
         s = {}
         for w in worlds:
-            p = self.meters[w].params
             e, mean = lengths.get(w, (0, 0.0))
             n = int(st.start[w + 1] - st.start[w])
             s[w] = mean if e else self.envelopes[w].scale / n ** (1.0 / 3.0)
+        answers = []
+        for w, (d_surface, d_interior, top, radius) in self.distances(worlds, s).items():
+            meter = self.meters[w]
+            m = probe_measures(d_surface, d_interior, top, s[w], self.envelopes[w], meter.params, radius)
+            if m is None:  # the void's percentile needs a distance past R: the host's k-d tree
+                self.host_fallbacks += 1
+                answers.append(meter.fills(st.positions()[w], st.springs_now([w])[w]))
+            else:
+                answers.append(not fill_verdict(m, meter.params))
+        return answers
+
+    def distances(self, worlds: Sequence[int], s: dict[int, float]) -> dict[int, tuple]:
+        """Per world of ``worlds`` (in order), with its lattice now and s[w] its mean strut length: (the float64
+        distances of its meter's surface points to their nearest node, those of its interior points, +inf past R;
+        its highest node's z; R)."""
+        st = self.stepper
+        radius = np.zeros(st.b)
+        for w in worlds:
+            p = self.meters[w].params
             radius[w] = RADIUS_FACTOR * max(p.coverage_radius, p.void_max) * s[w]
         extent = np.maximum(self._bounds[:, 3:] - self._bounds[:, :3], 1e-300).max(axis=1)
         widths = np.where(radius > 0.0, radius, extent)  # (the worlds not asked: one cell each)
@@ -79,17 +96,10 @@ class FillProbe:
             wp.launch(nearest.highest_node, end - first, inputs=[st.state.x, first, top[k:k + 1]], device=self.device)
             outs.append(out)
         tops = top.numpy().astype(np.float64)
-        answers = []
+        result = {}
         for k, w in enumerate(worlds):
-            meter = self.meters[w]
             d = outs[k].numpy()
             d[d > radius[w]] = np.inf
-            surface = len(meter.samples.surface)
-            m = probe_measures(d[:surface], d[surface:], float(tops[k]), s[w], self.envelopes[w], meter.params,
-                               float(radius[w]))
-            if m is None:  # the void's percentile needs a distance past R: the host's k-d tree
-                self.host_fallbacks += 1
-                answers.append(meter.fills(st.positions()[w], st.springs_now([w])[w]))
-            else:
-                answers.append(not fill_verdict(m, meter.params))
-        return answers
+            surface = len(self.meters[w].samples.surface)
+            result[w] = (d[:surface], d[surface:], float(tops[k]), float(radius[w]))
+        return result

@@ -180,7 +180,7 @@ class _Loop:
             r = w.results[k]
             for name in names:
                 r.states[name] = snaps[k]
-                r.fill[name] = w.fill(k, snaps[k].lattice)
+                r.fill[name] = w.fill(k, snaps[k].lattice, now=True)
                 for rec in self.recorders[k]:
                     rec.state(name, snaps[k])
         for k in np.flatnonzero(done).tolist():

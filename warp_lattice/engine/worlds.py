@@ -316,13 +316,25 @@ class Worlds:
             self._meters[key] = FillMeter(self.envelopes[w], self.scenes[w].params.fill, self.state.device)
         return self._meters[key]
 
-    def fill(self, w: int, lattice: Lattice) -> dict:
-        """The fill measures of a lattice in world w's envelope (:meth:`FillMeter.measure`)."""
-        return self.meter(w).measure(lattice)
+    def fill(self, w: int, lattice: Lattice, now: bool = False) -> dict:
+        """The fill measures of a lattice in world w's envelope (:meth:`FillMeter.measure`). ``now``: the lattice is
+        world w's as it is on the device, whose probe measures the samples' distances (read back, not the lattice's
+        nodes into a k-d tree) where every one lies within its radius."""
+        distances = None
+        if now and lattice.n_nodes:
+            s = float(lattice.lengths().mean()) if lattice.n_edges else self.envelopes[w].scale / lattice.n_nodes ** (
+                1.0 / 3.0)
+            d_surface, d_interior, _, _ = self._prober().distances([w], {w: s})[w]
+            if np.isfinite(d_surface).all() and np.isfinite(d_interior).all():
+                distances = (d_surface, d_interior)
+        return self.meter(w).measure(lattice, distances=distances)
+
+    def _prober(self) -> FillProbe:
+        if self._probe is None:
+            self._probe = FillProbe(self.stepper, [self.meter(w) for w in range(self.b)], self.envelopes)
+        return self._probe
 
     def fills(self, worlds: Sequence[int]) -> list[bool]:
         """The controllers' fill probe: whether each of ``worlds``' lattices now fills its envelope (the verdict of
         :meth:`FillMeter.fills`, measured on the device: :class:`~warp_lattice.engine.fill_probe.FillProbe`)."""
-        if self._probe is None:
-            self._probe = FillProbe(self.stepper, [self.meter(w) for w in range(self.b)], self.envelopes)
-        return self._probe.fills(worlds)
+        return self._prober().fills(worlds)
