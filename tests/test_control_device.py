@@ -282,6 +282,9 @@ def test_random_streams_cover_every_rule_phase_and_event(device):
     assert any(c.refill_target >= c.params.grow_refill_cap * c.grow_refill_from for c in grown if c.l0_before > 0)
     assert sum(c.counters.refill_past_band for c in ref) > 0  # failure mode 9, on both sides
     assert sum(c.counters.relax_held for c in ref) > 0  # failure mode 11
+    alone = [c for c in ref if c.params.refill_settled_check and not c.params.refill_past_band
+             and c.params.relax_l0_over == 0]  # failure mode 12 where neither 9 nor 11 would check
+    assert alone and sum(c.counters.refill_past_band for c in alone) > 0
     control.sync_to()
     for c in ref:
         c.fill_probe = None
