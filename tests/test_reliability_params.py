@@ -119,7 +119,9 @@ def test_device_memory_is_checked_on_cuda():
 
 def test_a_thin_envelope_needs_more_sampling_memory():
     p = Params()
-    assert estimate(p, 0.01).device_per_node > 10 * estimate(p, 1.0).device_per_node / 2
+    thin, full = estimate(p, 0.01), estimate(p, 1.0)  # the sampling's candidates: 1.2 / fill a node (16 B each)
+    assert thin.device_per_node - full.device_per_node == pytest.approx(19.2 * (100 - 1))
+    assert thin.device_per_node > 4 * full.device_per_node and thin.host_per_node > full.host_per_node
 
 
 # --- environment and the reliability flags -------------------------------------------------------------------------

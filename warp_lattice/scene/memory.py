@@ -10,6 +10,7 @@ Bytes per node on the device (scene: :class:`~warp_lattice.engine.state.LatticeS
     initial sampling: 1.2 / fill candidates a node (vec3f + int32), fill = volume / box volume 19.2 / fill
     a log row's sums (2 x int64, int32) and the last sample kept on the device (vec3f, int32, its springs)
                                                                                       20 + 16 + 8 C
+    the fill probe's cell grid over the positions while it runs (as the hash grid's)          48
 
 Host, per node: positions and snapshots (float64 positions, sorted springs, a Lattice) and a USD
 sample (float32 points, strut segments, colours, indices): about 500 + 100 x valence_max / 2 bytes.
@@ -46,7 +47,7 @@ def estimate(params: Params, fill: float) -> MemoryEstimate:
     """Bytes per node of a run with these parameters in an envelope filling ``fill`` of its bounding box."""
     sim, vmax = params.simulation, params.controller.valence_max
     springs = max(sim.edge_capacity_per_node, vmax / 2.0)
-    device = 60 + 16 + 10 * springs + 10 * vmax + 48 + 19.2 / max(fill, 1e-6) + 36 + 8 * springs
+    device = 60 + 16 + 10 * springs + 10 * vmax + 48 + 19.2 / max(fill, 1e-6) + 36 + 8 * springs + 48
     host = 500 + 100 * vmax / 2.0 + 48 / max(fill, 1e-6)
     return MemoryEstimate(device, host)
 
