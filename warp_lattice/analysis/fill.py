@@ -37,6 +37,12 @@ of the sample points costs less than starting the threads: a 410-world batch's 2
 their 14.7 s starting and joining 9,860 threads on 2 cores)."""
 
 
+def length_scale(springs: int, mean_length: float, nodes: int, envelope: Envelope) -> float:
+    """s, the length the fill measures are in: the mean strut length, or the node spacing where there are no
+    struts (the envelope's scale over the cube root of the nodes)."""
+    return float(mean_length) if springs else envelope.scale / nodes ** (1.0 / 3.0)
+
+
 def interior_samples(envelope: Envelope, count: int, seed: int = 0, device="cpu") -> np.ndarray:
     """(count, 3) float64 points uniform in the envelope's volume (rejection in the bounding box, seeded)."""
     lo, hi = envelope.bounds
@@ -125,7 +131,7 @@ def fill_measurements(lattice: Lattice, envelope: Envelope | None = None, *, cov
         samples = FillSamples.draw(env, seed=seed, device=device)
     p = lattice.positions
     lengths = lattice.lengths() if lattice.n_edges else None
-    s = float(lengths.mean()) if lengths is not None else env.scale / n ** (1.0 / 3.0)
+    s = length_scale(lattice.n_edges, lengths.mean() if lengths is not None else 0.0, n, env)
     if distances is not None:
         d_surface, d_interior = distances
         d_interior = d_interior if len(d_interior) else np.zeros(1)

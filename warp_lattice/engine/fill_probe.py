@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 import warp as wp
 
-from warp_lattice.analysis.fill import FillMeter, fill_verdict, probe_measures
+from warp_lattice.analysis.fill import FillMeter, fill_verdict, length_scale, probe_measures
 from warp_lattice.engine.neighbours import CellGrid
 from warp_lattice.kernels import nearest
 
@@ -57,8 +57,7 @@ class FillProbe:
         s = {}
         for w in worlds:
             e, mean = lengths.get(w, (0, 0.0))
-            n = int(st.start[w + 1] - st.start[w])
-            s[w] = mean if e else self.envelopes[w].scale / n ** (1.0 / 3.0)
+            s[w] = length_scale(e, mean, int(st.start[w + 1] - st.start[w]), self.envelopes[w])
         answers = []
         for w, (d_surface, d_interior, top, radius) in self.distances(worlds, s).items():
             meter = self.meters[w]

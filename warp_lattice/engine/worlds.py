@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from warp_lattice.analysis.fill import FillMeter
+from warp_lattice.analysis.fill import FillMeter, length_scale
 from warp_lattice.devices import resolve_device
 from warp_lattice.engine import checkpoint as ck
 from warp_lattice.engine.compression import plan_press
@@ -28,11 +28,11 @@ from warp_lattice.engine.stepper import Stepper, WorldSpec
 from warp_lattice.errors import ParamError
 from warp_lattice.kernels import resident as kr
 from warp_lattice.lattice import Lattice
-from warp_lattice.scene.memory import check_batch_memory, estimate
+from warp_lattice.scene.memory import check_batch_memory, estimate, free_memory
 from warp_lattice.scene.registry import Scene
 from warp_lattice.scene.run_length import iteration_limit
 from warp_lattice.scene.scale import run_scale
-from warp_lattice.scene.validate import free_memory, preflight
+from warp_lattice.scene.validate import preflight
 
 
 def batchable(scenes: Sequence[Scene]) -> bool:
@@ -322,8 +322,8 @@ class Worlds:
         nodes into a k-d tree) where every one lies within its radius."""
         distances = None
         if now and lattice.n_nodes:
-            s = float(lattice.lengths().mean()) if lattice.n_edges else self.envelopes[w].scale / lattice.n_nodes ** (
-                1.0 / 3.0)
+            s = length_scale(lattice.n_edges, lattice.lengths().mean() if lattice.n_edges else 0.0, lattice.n_nodes,
+                             self.envelopes[w])
             d_surface, d_interior, _, _ = self._prober().distances([w], {w: s})[w]
             if np.isfinite(d_surface).all() and np.isfinite(d_interior).all():
                 distances = (d_surface, d_interior)

@@ -122,9 +122,8 @@ class ControllerParams:
     below it (a still lattice's nodes below the band at that l0 are then let be for the rest of the relax, so the
     relax can end and its fill check decide whether l0 must grow; that check is made even where the refill has
     settled, and a lattice that does not fill then goes on as rule 9's does), a breaker's upward step, an expansion.
-    At the
-    spacing pace l0 steps faster than a large lattice follows the pad's release: its top nodes stay below the band
-    while the lattice climbs back, the raise they ask for is past the target when the lattice arrives, and no
+    At the spacing pace l0 steps faster than a large lattice follows the pad's release: its top nodes stay below the
+    band while the lattice climbs back, the raise they ask for is past the target when the lattice arrives, and no
     lowering brings it back (a pressed lattice's valences stay in the wide band): at 10^5 nodes the last relax
     ended at 1.066 times the target, valence 10.67 against the thesis pace's 9.01. 0: off (the rules alone)."""
     let_be_holds_l0: bool = False

@@ -75,6 +75,11 @@ def device_available(device) -> float | None:
     return float(free) if free else None
 
 
+def free_memory(device) -> tuple[float | None, float | None]:
+    """(host, device) bytes free now beside the Warp device ``device``; None where the machine cannot tell."""
+    return host_available(), device_available(device)
+
+
 ASK = -1.0
 """A free-memory argument's default: ask the machine now (None: it cannot tell, and that check is skipped)."""
 

@@ -13,9 +13,8 @@ import numpy as np
 
 from warp_lattice.devices import resolve_device
 from warp_lattice.errors import CapacityError, EnvelopeError, ParamError
-from warp_lattice.scene import memory
 from warp_lattice.scene.envelope import FLOAT32_EPS
-from warp_lattice.scene.memory import check_memory
+from warp_lattice.scene.memory import check_memory, free_memory
 from warp_lattice.scene.scale import run_scale
 
 MAX_NODES = 2**27
@@ -45,11 +44,6 @@ def preflight(scene, device, free: tuple[float | None, float | None] | None = No
     host_free, device_free = free_memory(dev) if free is None else free
     check_memory(scene.params, fill, dev, host_free=host_free, device_free=device_free)
     return dev, envelope
-
-
-def free_memory(dev) -> tuple[float | None, float | None]:
-    """(host, device) bytes free now on the Warp device ``dev``; None where the machine cannot tell."""
-    return memory.host_available(), memory.device_available(dev)
 
 
 def check_band_reachable(params) -> None:
