@@ -14,6 +14,8 @@ import warp as wp
 
 from .rows import WF_INSET, WF_PAD, world_of
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 SIGN_HYBRID = wp.constant(0)
 SIGN_WINDING = wp.constant(1)
 

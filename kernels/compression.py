@@ -3,6 +3,8 @@
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 
 @wp.kernel
 def column_crossings(

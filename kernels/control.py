@@ -39,7 +39,7 @@ import warp as wp
 from .draws import draw
 from .rows import WS_ABOVE, WS_BELOW, WS_MOVING, WS_SPEED
 
-wp.set_module_options({"fuse_fp": False})
+wp.set_module_options({"fuse_fp": False, "enable_backward": False})
 
 # typed constants only: a literal cast inside a branch may be hoisted by the code generator and read where that
 # branch did not run

@@ -3,6 +3,8 @@
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 GOLDEN = wp.constant(wp.uint64(0x9E3779B97F4A7C15))
 MIX1 = wp.constant(wp.uint64(0xBF58476D1CE4E5B9))
 MIX2 = wp.constant(wp.uint64(0x94D049BB133111EB))

@@ -9,6 +9,8 @@ import warp as wp
 
 from .rows import CUT_ALL, CUT_NONE, WF_K, WF_KA, WF_L0, WF_THRESHOLD, world_of
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 
 @wp.func
 def spring_magnitude(d: float, l0: float, threshold: float, k: float, k_a: float):

@@ -8,6 +8,8 @@ to a floor plane. Host wrapper: :func:`warp_lattice.analysis.structure.dynamic_g
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 
 @wp.kernel
 def strut_lengths(x: wp.array(dtype=wp.vec3d), edges: wp.array(dtype=wp.vec2i), out: wp.array(dtype=wp.float64)):

@@ -13,6 +13,8 @@ import warp as wp
 from .reorder import cell_index, cell_of
 from .rows import world_of
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 REACH_SLACK = wp.constant(1.0e-5)
 """Relative widening of a query's ball for the cells it visits (never for the distance test): a pair at the radius
 stays found where float32 rounding puts the ball's edge across a cell boundary."""

@@ -5,6 +5,8 @@ import warp as wp
 from .reduce import order_bits
 from .rows import WF_DAMPING, WF_LOOK_AHEAD, WS_DRIFT, WS_MOVING, WS_SPEED, world_of
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 
 @wp.kernel
 def predict(

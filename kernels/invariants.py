@@ -9,6 +9,8 @@ import warp as wp
 
 from .rows import world_of
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 FINITE_BAD_X = wp.constant(0)
 FINITE_BAD_V = wp.constant(1)
 FINITE_FIRST = wp.constant(2)

@@ -15,6 +15,8 @@ import warp as wp
 from .rows import WF_THRESHOLD, world_of
 from .springs import candidate_spring
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 LENGTH_UNITS = 2.0**31
 """Fixed-point units of a length in one threshold D."""
 

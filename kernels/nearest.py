@@ -10,7 +10,8 @@ import warp as wp
 
 from .grid import REACH_SLACK, ball_cells
 
-wp.set_module_options({"fuse_fp": False})  # (no fused multiply-add: a distance is the host's to the last bit)
+# no fused multiply-add: a distance is the host's to the last bit; no gradients are taken: no adjoint code
+wp.set_module_options({"fuse_fp": False, "enable_backward": False})
 
 INF = wp.constant(wp.float64(1.0e300))
 """A distance past the radius (the host reads anything above its radius as none found)."""

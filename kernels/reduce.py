@@ -4,6 +4,8 @@ import warp as wp
 
 from .rows import WS_ABOVE, WS_BELOW, WS_DEGREE_SUM, WS_DRIFT, WS_MAX, WS_MIN, WS_MOVING, WS_SPEED, world_of
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 
 @wp.func
 def order_bits(x: float):

@@ -4,6 +4,8 @@ import warp as wp
 
 from .rows import world_of
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 
 @wp.func
 def cell_of(q: float, dim: int):

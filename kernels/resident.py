@@ -44,7 +44,8 @@ from .rows import (
     WS_SPEED,
 )
 
-wp.set_module_options({"fuse_fp": False})  # every product and sum rounded as the host rounds it
+# every product and sum rounded as the host rounds it; no gradients are taken: no adjoint code
+wp.set_module_options({"fuse_fp": False, "enable_backward": False})
 
 RC_C_D, RC_RATIO, RC_MIN_MV, RC_DAMPING, RC_STRUT, RC_LOOK, RC_CONTRACT, RC_CEILING, RC_REST, RC_NODES = (
     wp.constant(k) for k in range(10))

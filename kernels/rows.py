@@ -12,6 +12,8 @@ fixed-point force sums a world's lattice is bit-identical to the same lattice ru
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 WF_L0 = wp.constant(0)
 WF_THRESHOLD = wp.constant(1)
 WF_K = wp.constant(2)

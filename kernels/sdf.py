@@ -6,6 +6,8 @@ import warp as wp
 
 from .boundary import SIGN_WINDING, closest_signed
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 
 @wp.func
 def capsule_distance(p: wp.vec3, a: wp.vec3, b: wp.vec3, r: float):

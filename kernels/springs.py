@@ -6,6 +6,8 @@ import warp as wp
 from .grid import collect_in_cells
 from .rows import CUT_ALL, WF_THRESHOLD, world_of
 
+wp.set_module_options({"enable_backward": False})  # no gradients are taken: no adjoint code
+
 
 @wp.func
 def candidate_spring(

@@ -16,6 +16,10 @@ import warp as wp
 from .boundary import closest_signed
 from .rows import CUT_ALL, CUT_NONE, WF_LOOK_AHEAD, WF_STRUT, WF_STRUT_FADE, WF_THRESHOLD, world_of
 
+# no gradients are taken: no adjoint code; loops not unrolled (fade_depth's 16 samples and 10 refinements would each
+# inline a mesh query: unrolled, the module is ~8 times the code and its CUDA compile takes minutes)
+wp.set_module_options({"enable_backward": False, "max_unroll": 1})
+
 
 @wp.func
 def outside_depth(mesh: wp.uint64, p: wp.vec3, max_dist: float, feature_eps: float, winding_accuracy: float,
