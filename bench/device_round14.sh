@@ -28,7 +28,7 @@
 #   over   rule 11 at ON nodes (default 100000,1000000): fast, fast + relax_l0_over 0.01, and that with
 #          let_be_holds_l0 off
 #   kcache the kernel cache (~/.cache/warp) into $OUT/wkc_* (copy into .wkc/, carry it: nothing compiles cold)
-#   settled rule 12 at SN nodes (default 100000,1000000): fast, and fast + refill_settled_check
+#   settled rule 12 at SN nodes (default 100000,1000000): fast (rule 12 in the last relax), in every relax, and off
 #   trace  bench/wait_trace.py --preset fast at WN nodes (default 1e6; the host drives every iteration): each phase's
 #          iterations and rules
 #   long   a complete run longer than one call, checkpointed and resumed in the next (LONG=start, then resume)
@@ -174,8 +174,10 @@ sys.argv[0] = "warp-lattice"; sys.exit(entry())' run cube --nodes $n --preset fa
           variants over ${ON:-100000,1000000} "base:" "over:--set controller.relax_l0_over=0.01" \
             "overfree:--set controller.relax_l0_over=0.01 --set controller.let_be_holds_l0=false" ;;
     settled) # rule 12 (controller.refill_settled_check) at SN nodes (default 100000,1000000): --preset fast as it
-          # is and with the check; the 10^6 fast run ended with its relax's refill unchecked and unfilled
-          variants settled ${SN:-100000,1000000} "base:" "check:--set controller.refill_settled_check=true" ;;
+          # is (rule 12 in the last relax only), in every relax, and off (the 10^6 run then ends with its last
+          # relax's refill unchecked and unfilled)
+          variants settled ${SN:-100000,1000000} "base:" "all:--set controller.refill_settled_check_last=false" \
+            "off:--set controller.refill_settled_check=false" ;;
     kcache) # the kernel cache of this call's runs (~/.cache/warp), xz'd in parts of 15 MB under $OUT (at most 8
             # come back): copy them into .wkc/ here (excluded from git) and carry it, so that a fresh machine's
             # first runs compile nothing

@@ -258,9 +258,10 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
                 if below_relax_cap(cf, sf, w, sf[w, SF_TARGET]):
                     si[w, SI_PROBE] = one
             elif (ci[w, CI_PAST_BAND] != zero and si[w, SI_REFILL_ABOVE] > si[w, SI_LET_BE]) or (
-                    cf[w, CF_OVER] > F0 or ci[w, CI_SETTLED_CHECK] != zero):
+                    cf[w, CF_OVER] > F0 or ci[w, CI_SETTLED_CHECK] == one or (
+                        ci[w, CI_SETTLED_CHECK] == I2 and si[w, SI_COMPRESSIONS] >= ci[w, CI_COUNT])):
                 # failure mode 9: a refill the band settled, with band nodes to let be (with rule 11 or 12, any
-                # settled refill: its relax does not end unchecked)
+                # settled refill: its relax does not end unchecked; rule 12 at 2: only the last relax's)
                 if below_relax_cap(cf, sf, w, l0):
                     si[w, SI_PROBE] = one
         elif phase == GROW and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (

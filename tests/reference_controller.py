@@ -239,7 +239,8 @@ class ReferenceController(Controller):
         this l0, at most the cap)."""
         p = self.params
         band = p.refill_past_band and self.refill_above > self.let_be
-        settled_check = p.relax_l0_over > 0 or p.refill_settled_check  # (rules 11 and 12: any settled refill)
+        settled_check = p.relax_l0_over > 0 or (p.refill_settled_check and (  # (rules 11 and 12: any settled refill)
+            not p.refill_settled_check_last or self.compressions >= self.compression.count))
         if not (band or settled_check) or self.l0 >= cap or self.fill_probe():
             return False
         self.let_be, self.refill_settled = max(self.let_be, self.refill_above), False

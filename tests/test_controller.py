@@ -516,6 +516,25 @@ def settle_against_the_band(c, above_count=3):
     assert c.refill_settled and c.l0 < c.l0_before
 
 
+@pytest.mark.parametrize("count", [3, 1])
+def test_rule_12_in_the_last_relax_only_leaves_the_relaxes_between_to_rule_9(count):
+    """``refill_settled_check_last``: a settled refill (rule 9 off) is asked the fill check in the relax after the
+    last compression (count 1: the first relax is the last) and not in a relax between compressions (count 3),
+    which goes on into the next compression."""
+    c = make(controller={"jam_window": 10, "refill_stall_windows": 3, "jam_min_flips": 1000, "refill_past_band": False,
+                         "refill_settled_check": True, "refill_settled_check_last": True},
+             compression={"count": count})
+    settle_against_the_band(c)
+    assert c.compressions == 1
+    answers = []
+    c.fill_probe = lambda c=c, answers=answers: answers.append(c.l0) or len(answers) >= 2
+    assert [c.update(EQUILIBRIUM).rule for _ in range(2)] == ["refill", "equilibrium"]
+    if count > 1:
+        assert answers == [] and c.phase is Phase.PAD_DOWN
+    else:
+        assert len(answers) == 1 and c.phase is Phase.RELAX and c.counters.refill_past_band == 1
+
+
 def test_a_settled_refill_short_of_the_envelope_goes_on_past_the_band():
     """Failure mode 9: the band settled the refill below l0_before; the still lattice does not fill, so the refill's
     most nodes above the band are let be and it aims at l0_before again; then the same count above no longer

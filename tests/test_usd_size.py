@@ -78,16 +78,16 @@ def test_the_spacing_paces_plan_is_near_its_runs(nodes, still, seen):
     assert expected_iterations(thesis) == int(1.4 * pad_travel_iterations(thesis))
 
 
-@pytest.mark.parametrize("nodes, seen", [(100, 9_530), (1000, 16_931), (8000, 24_372), (8000, 27_185),
-                                          (10**6, 89_803)])
-def test_the_fast_presets_plan_is_near_its_runs(nodes, seen):
+@pytest.mark.parametrize("nodes, seen, rule_12", [(100, 9_530, True), (1000, 16_931, True), (8000, 24_372, True),
+                                                   (8000, 27_185, True), (10**6, 89_803, False)])
+def test_the_fast_presets_plan_is_near_its_runs(nodes, seen, rule_12):
     """With the holds' own still test (--preset fast) runs are shorter than with the still test alone: the plan keeps
-    within -10 %/+25 % of the complete runs measured (cube, seeds 1 and 2 at 8,000; 10^6 on an H200), where the still
-    test's 8.5 times the travel was 1.2-2.8 times too long."""
+    within -10 %/+25 % of the complete runs measured (cube, seeds 1 and 2 at 8,000; 10^6 on an H200, without rule 12
+    where ``rule_12`` is False), where the still test's 8.5 times the travel was 1.2-2.8 times too long."""
     from warp_lattice.scene.presets import preset_values
 
     scene = load_scene("cube").replace(**preset_values("fast")).replace(
-        simulation={"nodes": nodes, "max_iterations": 10**7})
+        simulation={"nodes": nodes, "max_iterations": 10**7}, controller={"refill_settled_check": rule_12})
     assert 0.9 * seen <= expected_iterations(scene) <= 1.25 * seen
 
 

@@ -86,7 +86,8 @@ def _rows(ctrls: Sequence[Controller], probes: Sequence[bool]) -> tuple[np.ndarr
             c.outlier_allowance, c.compression.count, p.jam_window, p.jam_min_flips,
             p.refill_stall_windows * p.jam_window, not p.expand_during_pad, p.lock_expansion_after_lowering,
             p.jam_during_pad_travel, p.refill, bool(probes[w]), p.jam_let_be_level, c.still_allowance,
-            p.refill_past_band, c.still_allowance_between, p.let_be_holds_l0, p.refill_settled_check)
+            p.refill_past_band, c.still_allowance_between, p.let_be_holds_l0,
+            (2 if p.refill_settled_check_last else 1) if p.refill_settled_check else 0)
         sf[w, [kc.SF_L0, kc.SF_PAD, kc.SF_L0_BEFORE, kc.SF_TARGET, kc.SF_PEAK, kc.SF_WINDOW_L0, kc.SF_LOWER_FROM,
                kc.SF_GROW_FROM]] = (
             c.l0, c.pad, c.l0_before, c.refill_target, c.relax_peak, c._window_l0, c.lower_from, c.grow_refill_from)

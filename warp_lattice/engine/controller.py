@@ -63,8 +63,8 @@ Our rules where the literal ones fail (SPEC.md, each a parameter, each counted i
   past (1 + relax_l0_over) times the target is held, and a still lattice's nodes below the band there are let be;
 - no relax ends on an unchecked refill (failure mode 12, ``refill_settled_check``, off by default): a refill that a
   let-be settled (``let_be_holds_l0``) asked no fill check, and at 10^6 nodes the lattice after the compressions
-  ended 3.2 s short of the top; with it every settled refill asks the check, and one that does not fill goes on as
-  rule 9's does.
+  ended 3.2 s short of the top; with it every settled refill asks the check (``refill_settled_check_last``: only
+  the last relax's), and one that does not fill goes on as rule 9's does.
 """
 
 from __future__ import annotations

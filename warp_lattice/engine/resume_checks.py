@@ -21,7 +21,8 @@ checkpoint may predate them or differ."""
 NEWER_DEFAULTS = ("controller.pace", "controller.spacing_l0_step", "controller.spacing_v_eps",
                   "controller.spacing_pad_step", "controller.spacing_pad_stroke", "controller.still_fraction",
                   "controller.still_fraction_between", "controller.let_be_holds_l0",
-                  "controller.relax_l0_over", "controller.refill_settled_check")
+                  "controller.relax_l0_over", "controller.refill_settled_check",
+                  "controller.refill_settled_check_last")
 """Parameters whose default is the behaviour from before they existed: a checkpoint that predates one resumes
 exactly while this run keeps it at its default."""
 OLDER_BEHAVIOUR = {"controller.jam_let_be_level": 0, "controller.grow_refill_cap": 0,

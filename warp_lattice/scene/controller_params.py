@@ -137,6 +137,10 @@ class ControllerParams:
     goes on as rule 9's does. Without it a refill that a let-be settled (``let_be_holds_l0``) ends its relax
     unchecked: at 10^6 nodes and the ``fast`` preset the lattice after the compressions ended 3.2 s short of the
     top (coverage 0.80) and the run fell back to the lattice before them. ``relax_l0_over`` > 0 asks it too."""
+    refill_settled_check_last: bool = False
+    """With ``refill_settled_check``: ask it only in the last relax (the one after the last compression), which no
+    later compression and relax follow; a relax between compressions keeps rule 9's check alone. False: in every
+    relax."""
 
     def __post_init__(self):
         _check_fields(self)

@@ -4,8 +4,9 @@ Order, lowest first: the scene file, the preset, ``--set``, the named flags (``-
 thesis's fixed pace and still test (every default); ``fast``: the spacing pace with the adaptive waits measured in
 ``bench/NOTES.md`` ("Where the waits go"): a step per spacing at any N, a still test that lets 10 % of the nodes creep
 at the growth's end and the last relax and 49 % in the holds and the relaxes between, the let-be ending its phase's
-refill, and a pad stroke of at most 5,000 iterations. A TOML file of sections (any but ``[envelope]``, which belongs
-to a scene; top-level ``name`` and ``description`` are allowed) is a preset too.
+refill, a pad stroke of at most 5,000 iterations, and the fill check of a settled refill in the last relax (rule
+12). A TOML file of sections (any but ``[envelope]``, which belongs to a scene; top-level ``name`` and
+``description`` are allowed) is a preset too.
 """
 
 from __future__ import annotations
@@ -18,9 +19,11 @@ from warp_lattice.scene.fields import _suggest
 
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "thesis": {"controller": {"pace": "thesis", "still_fraction": 0.0, "still_fraction_between": -1.0,
-                              "let_be_holds_l0": False, "spacing_pad_stroke": 0}},
+                              "let_be_holds_l0": False, "spacing_pad_stroke": 0,
+                              "refill_settled_check": False, "refill_settled_check_last": False}},
     "fast": {"controller": {"pace": "spacing", "still_fraction": 0.1, "still_fraction_between": 0.49,
-                            "let_be_holds_l0": True, "spacing_pad_stroke": 5000}},
+                            "let_be_holds_l0": True, "spacing_pad_stroke": 5000,
+                            "refill_settled_check": True, "refill_settled_check_last": True}},
 }
 _TOP_LEVEL = ("name", "description")
 
