@@ -27,7 +27,7 @@ Layouts:
 
 import warp as wp
 
-from .control import DONE, SF_L0, SF_PAD, SI_EVENTS, SI_PHASE, SI_PROBE
+from .control import DONE, E_AFTER, E_BEFORE, SF_L0, SF_PAD, SI_EVENTS, SI_PHASE, SI_PROBE
 from .rows import (
     WF_DAMPING,
     WF_INSET,
@@ -61,6 +61,9 @@ STOP_DUE, STOP_EVENT, STOP_LIST, STOP_OVERFLOW = (wp.constant(wp.int64(1 << k)) 
 """Why a resident loop stopped: the host's schedule reached; a world's event, end, probe or kick; a candidate list
 the loop could not rebuild (its buffer must grow, or the device cannot rebuild it inside a captured loop); a valence
 sum that wrapped."""
+WAKE_EVENTS = wp.constant(wp.int64(E_BEFORE.value | E_AFTER.value))
+"""The controllers' events the host acts on: a state to record (a kick stops the loop by its own row; the end of
+a compression and a jam kick's event need nothing of the host)."""
 STOP_NAMES = ("due", "event", "list", "overflow")
 """The names of the ``STOP_*`` bits, lowest first."""
 
@@ -243,8 +246,8 @@ def resident_next(stats: wp.array2d(dtype=wp.int32), si: wp.array2d(dtype=wp.int
         lists[w, RL_DRIFT] = F0
     lists[w, RL_S_PREV] = lists[w, RL_S_LAST]
     lists[w, RL_S_LAST] = speed
-    if si[w, SI_EVENTS] != wp.int64(0) or si[w, SI_PHASE] == DONE or si[w, SI_PROBE] != wp.int64(0) or (
-            kick[w, 0] > F0):
+    if (si[w, SI_EVENTS] & WAKE_EVENTS) != wp.int64(0) or si[w, SI_PHASE] == DONE or (
+            si[w, SI_PROBE] != wp.int64(0)) or kick[w, 0] > F0:
         go[0] = 0
         wp.atomic_or(loop, LOOP_STOP, STOP_EVENT)
 

@@ -34,6 +34,10 @@ from warp_lattice.scene.run_length import iteration_limit
 from warp_lattice.scene.scale import run_scale
 from warp_lattice.scene.validate import preflight
 
+WAKE_EVENTS = ("before_compression", "after_compression")
+"""The controllers' events the host loop acts on (a state to record; ``kernels/resident.WAKE_EVENTS``): the end of a
+compression and a jam kick's event need nothing of it (the kick is applied where the update is read)."""
+
 
 def batchable(scenes: Sequence[Scene]) -> bool:
     """Whether these scenes can be worlds of one batch: one skin, one reorder interval, one inside test (the
@@ -153,7 +157,7 @@ class Worlds:
         self.last_good = self.iterations.copy()
         """Each world's iteration of its last passed check."""
         self.events: list[tuple[int, str]] = []
-        """The last update's (world, event) pairs."""
+        """The last update's (world, event) pairs that the host acts on (:data:`WAKE_EVENTS`: a state to record)."""
         self._resident: ResidentLoop | None = None
         self.resident_iterations = np.zeros(b, dtype=np.int64)
         """int64 (B,): each world's iterations that ran resident on the device."""
@@ -213,7 +217,7 @@ class Worlds:
         elif np.any(d.kick_sigma[self.running] > 0):
             act = self.running
             self.stepper.kick(np.where(act, d.kick_sigma, 0.0), np.where(act, d.kick_seed, 0))
-        self.events = d.events
+        self.events = [(k, e) for k, e in d.events if e in WAKE_EVENTS]
 
     # -- iterations resident on the device --------------------------------------------------------
 
