@@ -10,12 +10,16 @@ from warp_lattice.kernels import springs
 from warp_lattice.engine.neighbours import CellGrid
 
 
-def candidates(points, sizes, radii, width, device, box=(0.0, 10.0), slots=64):
+def candidates(points, sizes, radii, width, device, box=(0.0, 10.0), slots=64, grid=None):
     n = len(points)
     start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int32)
     lo, hi = box
     widths = np.broadcast_to(np.asarray(width, dtype=np.float64), (len(sizes),))
-    g = CellGrid(n, np.tile([lo, lo, lo, hi, hi, hi], (len(sizes), 1)), widths, device)
+    if grid is None:
+        g = CellGrid(n, np.tile([lo, lo, lo, hi, hi, hi], (len(sizes), 1)), widths, device)
+    else:
+        g = grid
+        g.layout(widths)
     t = wp.array(points.astype(np.float32), dtype=wp.vec3, device=device)
     start_dev = wp.array(start, dtype=wp.int32, device=device)
     g.build(t, start_dev)
@@ -53,6 +57,22 @@ def test_the_grid_finds_every_pair_of_each_world_within_its_radius(device, width
     radii = [0.9, 0.5, 1.3, 2.2]
     got, _ = candidates(points, sizes, radii, width, device)
     assert got == reference(points, sizes, radii)
+
+
+def test_a_grid_laid_out_again_at_other_widths_finds_the_same_pairs(device):
+    """One grid laid out at finer, then coarser, then finer widths again (its cell ranges grown once, then kept
+    larger than needed): the pairs of a grid made at each width."""
+    rng = np.random.default_rng(8)
+    sizes = [150, 90]
+    points = rng.random((sum(sizes), 3)) * 10.0
+    radii = [1.1, 0.7]
+    _, g = candidates(points, sizes, radii, 2.5, device)
+    for width in (0.8, 4.0, 0.5, 1.5):
+        got, _ = candidates(points, sizes, radii, width, device, grid=g)
+        want, fresh = candidates(points, sizes, radii, width, device)
+        assert got == want == reference(points, sizes, radii)
+        np.testing.assert_array_equal(g.dims, fresh.dims)
+        assert g.cell_start.shape[0] >= int(fresh.dims.prod(axis=1).sum())
 
 
 def test_pairs_at_the_radius_across_cell_boundaries_are_found(device):

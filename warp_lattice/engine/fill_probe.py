@@ -37,6 +37,8 @@ class FillProbe:
         self.stepper, self.meters, self.envelopes = stepper, list(meters), list(envelopes)
         self.device = stepper.device
         self._points: dict[int, wp.array] = {}
+        self._grid: CellGrid | None = None
+        """The cell grid of the positions, laid out anew at each probe's radii (its arrays kept)."""
         self._bounds = np.array([np.concatenate(e.bounds) for e in envelopes], dtype=np.float64).reshape(-1, 6)
         self.host_fallbacks = 0
 
@@ -80,7 +82,11 @@ class FillProbe:
             radius[w] = RADIUS_FACTOR * max(p.coverage_radius, p.void_max) * s[w]
         extent = np.maximum(self._bounds[:, 3:] - self._bounds[:, :3], 1e-300).max(axis=1)
         widths = np.where(radius > 0.0, radius, extent)  # (the worlds not asked: one cell each)
-        grid = CellGrid(st.state.n, self._bounds, widths, self.device)
+        if self._grid is None:
+            self._grid = CellGrid(st.state.n, self._bounds, widths, self.device)
+        else:
+            self._grid.layout(widths)
+        grid = self._grid
         grid.build(st.state.x, st.start_dev)
         top = wp.empty(len(worlds), dtype=wp.float32, device=self.device)
         top.fill_(-np.inf)

@@ -26,29 +26,44 @@ class CellGrid:
     Attributes: widths (float64 (B,)), dims (int64 (B, 3) cells per axis); geom (float32 (B, 4): a world's lowest
     corner, 1 / its width) and cell_dims (int32 (B, 4): its cells per axis, the key of its first cell) on the device;
     keys and order (int32 (2N,): the sort's keys and the slots in key order), cell_start and cell_end (int32
-    (cells,): each cell's range of the sorted slots).
+    (at least the cells): each cell's range of the sorted slots).
     """
 
     def __init__(self, n: int, bounds: np.ndarray, widths: np.ndarray, device):
-        bounds = np.asarray(bounds, dtype=np.float64).reshape(-1, 6)
+        self.bounds = np.asarray(bounds, dtype=np.float64).reshape(-1, 6)
+        self.n, self.device = n, device
+        self.keys = wp.zeros(2 * n, dtype=wp.int32, device=device)  # radix_sort_pairs needs twice the length
+        self.order = wp.zeros(2 * n, dtype=wp.int32, device=device)
+        self.geom = self.cell_dims = self.cell_start = self.cell_end = None
+        self.layout(widths)
+
+    def layout(self, widths: np.ndarray) -> None:
+        """The cells at these widths (B,), in the arrays there are (the cell ranges grow where there are more cells;
+        a grid built before must be built again)."""
+        bounds, device = self.bounds, self.device
         widths = np.asarray(widths, dtype=np.float64)
         if not (np.isfinite(bounds).all() and np.isfinite(widths).all() and (widths > 0).all()):
             raise ValueError(f"a cell grid needs finite boxes and positive widths (widths {widths.tolist()})")
         lo, extent = bounds[:, :3], np.maximum(bounds[:, 3:] - bounds[:, :3], 0.0)
-        budget = 4 * n + 64  # (counted in float64: an int64 product of huge dims could wrap)
+        budget = 4 * self.n + 64  # (counted in float64: an int64 product of huge dims could wrap)
         while np.maximum(np.ceil(extent / widths[:, None]), 1.0).prod(axis=1).sum() > budget:
             widths = widths * 1.25
         dims = np.maximum(np.ceil(extent / widths[:, None]), 1.0).astype(np.int64)
         self.widths, self.dims = widths, dims
         cells = dims.prod(axis=1)
         first = np.concatenate([[0], np.cumsum(cells)[:-1]])
-        self.geom = wp.array(np.column_stack([lo, 1.0 / widths]).astype(np.float32), dtype=wp.float32, device=device)
-        self.cell_dims = wp.array(np.column_stack([dims, first]).astype(np.int32), dtype=wp.int32, device=device)
-        self.n, self.device = n, device
-        self.keys = wp.zeros(2 * n, dtype=wp.int32, device=device)  # radix_sort_pairs needs twice the length
-        self.order = wp.zeros(2 * n, dtype=wp.int32, device=device)
-        self.cell_start = wp.zeros(int(cells.sum()), dtype=wp.int32, device=device)
-        self.cell_end = wp.zeros(int(cells.sum()), dtype=wp.int32, device=device)
+        geom = np.column_stack([lo, 1.0 / widths]).astype(np.float32)
+        cell_dims = np.column_stack([dims, first]).astype(np.int32)
+        if self.geom is None:
+            self.geom = wp.array(geom, dtype=wp.float32, device=device)
+            self.cell_dims = wp.array(cell_dims, dtype=wp.int32, device=device)
+        else:
+            self.geom.assign(geom)
+            self.cell_dims.assign(cell_dims)
+        total = int(cells.sum())
+        if self.cell_start is None or self.cell_start.shape[0] < total:
+            self.cell_start = wp.zeros(total, dtype=wp.int32, device=device)
+            self.cell_end = wp.zeros(total, dtype=wp.int32, device=device)
 
     def build(self, t: wp.array, start: wp.array) -> None:
         """Sort the slots of ``t`` (world w in ``start[w]:start[w + 1]``) by cell and mark each cell's range: launches,

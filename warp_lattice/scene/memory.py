@@ -10,7 +10,7 @@ Bytes per node on the device (scene: :class:`~warp_lattice.engine.state.LatticeS
     initial sampling: 1.2 / fill candidates a node (vec3f + int32), fill = volume / box volume 19.2 / fill
     a log row's sums (2 x int64, int32) and the last sample kept on the device (vec3f, int32, its springs)
                                                                                       20 + 16 + 8 C
-    the fill probe's cell grid over the positions while it runs (as the hash grid's)          48
+    the fill probe's cell grid over the positions, kept from its first probe (as the hash grid's) 48
 
 Host, per node: positions and snapshots (float64 positions, sorted springs, a Lattice) and a USD
 sample (float32 points, strut segments, colours, indices): about 500 + 100 x valence_max / 2 bytes.
