@@ -24,7 +24,7 @@ def section(title: str) -> str:
 def test_set_up_has_a_venv_the_python_versions_and_the_two_commands():
     setup = section("Set-up")
     assert "python3 -m venv .venv && . .venv/bin/activate" in setup
-    assert "Python 3.10 to 3.13" in setup and "about 20 s" in setup
+    assert "Python 3.10 to 3.13" in setup and "compiles the Warp kernels it uses: about 8 s" in setup
     assert FIRST in setup and TESTS in setup
 
 
