@@ -28,6 +28,8 @@
 #   over   rule 11 at ON nodes (default 100000,1000000): fast, fast + relax_l0_over 0.01, and that with
 #          let_be_holds_l0 off
 #   kcache the kernel cache (~/.cache/warp) into $OUT/wkc_* (copy into .wkc/, carry it: nothing compiles cold)
+#   wakes  bench/host_wakes.py on the card: the population's resident runs by why they stopped, its wall time
+#   compile bench/compile_times.py: each kernel module's cold compile on the card
 #   settled rule 12 at SN nodes (default 100000,1000000): fast (rule 12 in the last relax), in every relax, and off
 #   trace  bench/wait_trace.py --preset fast at WN nodes (default 1e6; the host drives every iteration): each phase's
 #          iterations and rules
@@ -178,6 +180,12 @@ sys.argv[0] = "warp-lattice"; sys.exit(entry())' run cube --nodes $n --preset fa
           # relax's refill unchecked and unfilled)
           variants settled ${SN:-100000,1000000} "base:" "all:--set controller.refill_settled_check_last=false" \
             "off:--set controller.refill_settled_check=false" ;;
+    wakes) PYTHONPATH=$NEW timeout ${TWK:-240} python bench/host_wakes.py --device cuda --json $R/host_wakes.json \
+             > $OUT/wakes.log 2>&1
+           log wakes 20 ;;
+    compile) PYTHONPATH=$NEW timeout ${TCO:-200} python bench/compile_times.py --device cuda --json $R/compile.json \
+               > $OUT/compile.log 2>&1
+             log compile 24 ;;
     kcache) # the kernel cache of this call's runs (~/.cache/warp), xz'd in parts of 15 MB under $OUT (at most 8
             # come back): copy them into .wkc/ here (excluded from git) and carry it, so that a fresh machine's
             # first runs compile nothing
