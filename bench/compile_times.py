@@ -3,9 +3,11 @@
     python bench/compile_times.py --device cuda --json compile_times.json
 
 Every module of ``kernels/`` is loaded (``wp.load_module``) into a kernel cache of its own (a fresh temporary
-directory, so nothing is read from an earlier run) and timed. ``--backward on|off`` builds the adjoint code or not (the
-project takes no gradients), and ``--max-unroll`` sets Warp's unroll bound for this run: a comparison
-of options is two runs of this script, each in a process of its own. Rows: the module, its kernels, seconds.
+directory, removed at the end, so nothing is read from an earlier run) and timed. ``--backward on|off`` builds the
+adjoint code or not (the project takes no gradients), and ``--max-unroll`` sets Warp's unroll bound for every module
+(kernels/struts.py sets 1 of its own): Warp's defaults are ``--backward on --max-unroll 16``. A comparison of options
+is two runs of this script, each in a process of its own. The device is initialised before the first module is
+timed. Rows: the module, its kernels, seconds.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import argparse
 import importlib
 import json
 import pkgutil
+import shutil
 import sys
 import tempfile
 import time
@@ -30,14 +33,22 @@ def main() -> int:
     ap.add_argument("--max-unroll", type=int, default=None)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
+    cache = tempfile.mkdtemp(prefix="wl_compile_")
+    try:
+        return _timed(args, cache)
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
 
+
+def _timed(args, cache: str) -> int:
     import warp as wp
 
-    wp.config.kernel_cache_dir = tempfile.mkdtemp(prefix="wl_compile_")
+    wp.config.kernel_cache_dir = cache
     wp.config.quiet = True
     if args.max_unroll is not None:
         wp.config.max_unroll = args.max_unroll
     wp.init()
+    wp.get_device(args.device)  # (its context made before the first module is timed)
     import kernels
 
     rows = []

@@ -47,7 +47,7 @@ def make_world(i: int) -> Controller:
         "refill_past_band": i % 6 != 1,
         "relax_l0_over": 0.01 if i % 7 == 3 else (1e-4 if i % 7 == 6 else 0.0),
         "refill_settled_check": i % 5 in (1, 4),
-        "refill_settled_check_last": i % 10 == 4,
+        "refill_settled_check_last": i % 10 == 4 or i == 19,  # (19: count 3, rules 9 and 11 off: it decides)
     }
     compression = {"count": i % 4, "depth": float(r.uniform(0.3, 0.7)), "pad_step_ratio": [1.0, 0.5, 3.0][i % 3]}
     params = Params().replace(simulation={"nodes": nodes}, controller=controller, compression=compression)

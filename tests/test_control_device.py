@@ -19,6 +19,8 @@ from warp_lattice.engine.draws import stream_key
 from warp_lattice.scene.params import CompressionParams, ControllerParams
 from warp_lattice.scene.scale import Scale
 
+wp.set_module_options({"enable_backward": False})  # as the project's kernel modules
+
 
 @wp.kernel
 def _draws(key: wp.array(dtype=wp.uint64), counter: wp.array(dtype=wp.int64), out: wp.array(dtype=wp.float64)):

@@ -6,6 +6,8 @@ import pytest
 import warp as wp
 from warp_lattice.kernels import forces
 
+wp.set_module_options({"enable_backward": False})  # as the project's kernel modules
+
 C_D, RATIO = 1.15, 0.025
 
 

@@ -15,6 +15,8 @@ from warp_lattice.analysis.fill import interior_samples
 from warp_lattice.engine.iteration import FEATURE_EPS
 from warp_lattice.scene.registry import load_scene
 
+wp.set_module_options({"enable_backward": False, "max_unroll": 1})  # as kernels/struts.py builds the strut test
+
 
 def box_sd(p, lo, hi):
     c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)

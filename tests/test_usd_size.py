@@ -82,8 +82,10 @@ def test_the_spacing_paces_plan_is_near_its_runs(nodes, still, seen):
                                                    (8000, 27_185, True), (10**6, 89_803, False)])
 def test_the_fast_presets_plan_is_near_its_runs(nodes, seen, rule_12):
     """With the holds' own still test (--preset fast) runs are shorter than with the still test alone: the plan keeps
-    within -10 %/+25 % of the complete runs measured (cube, seeds 1 and 2 at 8,000; 10^6 on an H200, without rule 12
-    where ``rule_12`` is False), where the still test's 8.5 times the travel was 1.2-2.8 times too long."""
+    within -10 %/+25 % of the complete runs measured (cube, seeds 1 and 2 at 8,000; 10^6 on an H200), where the still
+    test's 8.5 times the travel was 1.2-2.8 times too long. The plan does not model rule 12: where ``rule_12`` is
+    False the run was measured before the preset had it (at 10^6 its check in every relax took 139,925 iterations
+    on an H100, 1.5 times the plan; the preset's last-relax check is still to be measured there)."""
     from warp_lattice.scene.presets import preset_values
 
     scene = load_scene("cube").replace(**preset_values("fast")).replace(
