@@ -174,3 +174,65 @@ def test_a_state_measured_with_the_devices_distances_is_the_hosts(device, monkey
     for k in range(w.b):
         assert w.fill(k, snaps[k].lattice, now=True) == w.fill(k, snaps[k].lattice)
     assert used == [False, False] + [True, False] * 3  # (the cube hollowed: its state asked the k-d tree)
+
+
+def _verdict_cases(rng, p):
+    """(surface distances, interior distances with +inf past R, highest z, s, R) of many synthetic worlds: coverage
+    on both sides of its minimum, the void's order statistics both below T, straddling it, both above it, the upper
+    past R (the lower below or above T), one interior point, none."""
+    cases = []
+    for case in range(60):
+        s = float(rng.uniform(0.5, 2.0))
+        radius = 1.5 * max(p.coverage_radius, p.void_max) * s
+        t = p.void_max * s
+        ns = int(rng.integers(50, 400))
+        cover = p.coverage_radius * s
+        far = rng.random(ns) < [0.0, 0.01, 0.05, 0.2][case % 4]
+        ds = np.where(far, rng.uniform(cover * 1.001, radius, ns), rng.uniform(0.0, cover * 0.999, ns))
+        ni = [0, 1, 2, 37, 500, 1700][case % 6]
+        kind = case // 6 % 5
+        virtual = (ni * 0.99 + (1.0 - 0.99)) - 1.0
+        low = int(np.floor(virtual)) if ni > 1 else 0
+        below = min(ni, {0: ni, 1: low + 1, 2: max(low - 3, 0), 3: low + 1, 4: max(low - 3, 0)}[kind])
+        di = np.concatenate([rng.uniform(0.0, t * 0.9999, below), rng.uniform(t * 1.0001, radius * 0.9999, ni - below)])
+        if kind >= 3 and ni > 1:  # the upper order statistic (and all above it) past R
+            di[below:] = np.inf
+        rng.shuffle(di)
+        top = np.float32(10.0 - float(rng.uniform(0.0, 0.5)) * s)
+        cases.append((ds, di, float(top), s, radius))
+    return cases
+
+
+def test_the_devices_verdict_is_the_hosts_measures_verdict(device):
+    """kernels/nearest.probe_verdicts against probe_measures and fill_verdict on synthetic distances (no value within
+    1e-4 of a threshold: no tie), each branch of the void taken: it fills, fails or asks the host as they say."""
+    p = FillParams()
+
+    class Env:
+        bounds = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 10.0]])
+
+    cases = _verdict_cases(np.random.default_rng(12), p)
+    d, asked, sr = [], [], []
+    surface, interior = np.zeros(len(cases), np.int32), np.zeros(len(cases), np.int32)
+    at = 0
+    for k, (ds, di, _, s, radius) in enumerate(cases):
+        asked.append((k, at))
+        sr.append((s, radius))
+        surface[k], interior[k] = len(ds), len(di)
+        d.append(np.concatenate([ds, np.where(np.isinf(di), nearest.INF.value, di)]))
+        at += len(ds) + len(di)
+    limits = np.tile([10.0, p.coverage_radius, p.coverage_min, p.void_max, p.top_gap_max], (len(cases), 1))
+    out = wp.empty(len(cases), dtype=wp.int32, device=device)
+    wp.launch(nearest.probe_verdicts, len(cases), device=device, inputs=[
+        wp.array(np.concatenate(d), dtype=wp.float64, device=device), wp.array(np.array(asked, np.int32),
+                                                                              dtype=wp.int32, device=device),
+        wp.array(np.array(sr), dtype=wp.float64, device=device), wp.array(surface, dtype=wp.int32, device=device),
+        wp.array(interior, dtype=wp.int32, device=device), wp.array(limits, dtype=wp.float64, device=device),
+        wp.array(np.array([c[2] for c in cases], np.float32), dtype=wp.float32, device=device), out])
+    seen = set()
+    for k, (ds, di, top, s, radius) in enumerate(zip(*zip(*cases, strict=True), strict=True)):
+        m = probe_measures(ds, di, top, s, Env, p, radius)
+        want = nearest.ASK_HOST if m is None else (nearest.FAILS if fill_verdict(m, p) else nearest.FILLS)
+        assert out.numpy()[k] == want, (k, m)
+        seen.add(want if m is None else (want, np.isfinite(m["void"]), m["void"] <= p.void_max))
+    assert nearest.ASK_HOST in seen and len(seen) >= 5, seen
