@@ -140,6 +140,19 @@ def test_another_run_is_refused(tmp_path):
         check_resumable(c, cube(n=8))
 
 
+def test_a_parameter_changed_since_the_checkpoint_names_the_value_to_resume_with(tmp_path):
+    """A run of the old fast preset (rule 12 off) resumed under the new one: one line naming the parameter, both
+    values, and the --set that resumes it; with that --set it resumes."""
+    path = tmp_path / "c.npz"
+    simulate(cube(n=8, iterations=100).replace(controller={"refill_settled_check": False}), "cpu",
+             checkpoint=CheckpointPolicy(path, at_end=True))
+    c = read_checkpoint(path)
+    with pytest.raises(CheckpointError, match=r"controller.refill_settled_check = False, this run has True: .*"
+                                              r"\(--set controller.refill_settled_check=false\)$"):
+        check_resumable(c, cube(n=8).replace(controller={"refill_settled_check": True}))
+    check_resumable(c, cube(n=8).replace(controller={"refill_settled_check": False}))
+
+
 def test_a_checkpoint_from_before_newer_parameters(tmp_path):
     """A checkpoint that predates the bracing ([structure]: after the loop) or the pace (its default is the old
     behaviour) resumes; one that predates a parameter of the iterations does not, nor a pace off its default."""

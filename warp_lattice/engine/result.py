@@ -107,8 +107,9 @@ class Result:
     the same lattice as one by one."""
     resident_stops: dict[str, int] = field(default_factory=dict)
     """Why the resident runs of iterations gave the host back (``due``: a sample, check, log row or limit; ``event``:
-    a state to record, a fill probe, a kick or a world's end; ``list``: a candidate list to rebuild; ``overflow``: a buffer to regrow),
-    counted over the run's worlds together since its start or resume; a run may stop for several at once."""
+    a state to record, a fill probe, a kick or a world's end; ``list``: a candidate list to rebuild; ``overflow``: a
+    buffer to regrow), counted over the run's worlds together since its start or resume; a run may stop for several
+    at once."""
     list_builds: int = 0
     """Candidate-list rebuilds (of any of the run's worlds) since the run's start (a checkpoint carries the count)."""
     wall_time_s: float = 0.0

@@ -98,7 +98,8 @@ def check_resumable(ckpt: Checkpoint, scene, path: str | Path = "") -> None:
             current = ours.get(section, {}).get(key, saved)
             if name not in RESUMABLE_CHANGES and name not in AFTER_THE_LOOP and current != saved:
                 raise CheckpointError(f"{where} was written with {name} = {saved!r}, this run has {current!r}: "
-                                      "resume with the parameters of the run that wrote it")
+                                      "resume with the parameters of the run that wrote it (--set "
+                                      f"{name}={json.dumps(saved)})")
     defaults = type(scene.params)().to_dict()
     for section, values in ours.items():
         if section in AFTER_THE_LOOP:
