@@ -84,6 +84,12 @@ ASK = -1.0
 """A free-memory argument's default: ask the machine now (None: it cannot tell, and that check is skipped)."""
 
 
+def _free_or_ask(device, host_free: float | None, device_free: float | None) -> tuple[float | None, float | None]:
+    """(host, device) free bytes: those given, the machine's now where one is :data:`ASK`."""
+    return (host_available() if host_free == ASK else host_free,
+            device_available(device) if device_free == ASK else device_free)
+
+
 def check_memory(params: Params, fill: float, device, host_free: float | None = ASK,
                  device_free: float | None = ASK) -> MemoryEstimate:
     """Raise :class:`MemoryLimitError` (one line: need, have, the largest N that fits) when the run cannot fit.
@@ -94,8 +100,7 @@ def check_memory(params: Params, fill: float, device, host_free: float | None = 
     n = params.simulation.nodes
     cpu = not getattr(device, "is_cuda", False)
     need_dev, need_host = est.total(n, cpu)
-    host_free = host_available() if host_free == ASK else host_free
-    device_free = device_available(device) if device_free == ASK else device_free
+    host_free, device_free = _free_or_ask(device, host_free, device_free)
     per_host = est.host_per_node + (est.device_per_node if cpu else 0.0)
     checks = [("host memory" if not cpu else f"memory on {device}", need_host, host_free, per_host, cpu)]
     if not cpu:
@@ -130,8 +135,7 @@ def check_batch_memory(runs: list[tuple[MemoryEstimate, int]], device, host_free
     cpu = not getattr(device, "is_cuda", False)
     need_dev = sum(est.total(n, cpu)[0] for est, n in runs)
     need_host = sum(est.total(n, cpu)[1] for est, n in runs)
-    host_free = host_available() if host_free == ASK else host_free
-    device_free = device_available(device) if device_free == ASK else device_free
+    host_free, device_free = _free_or_ask(device, host_free, device_free)
     checks = [("host memory" if not cpu else f"memory on {device}", need_host, host_free)]
     if not cpu:
         checks.insert(0, (f"memory on {device}", need_dev, device_free))
