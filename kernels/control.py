@@ -52,6 +52,8 @@ R_BREAKER, R_LOWER, R_RAISE, R_EXPAND, R_WAIT, R_EQUILIBRIUM, R_DONE, R_REFILL =
 # event bits, in the order of a scalar Decision's events
 E_BEFORE, E_AFTER, E_COMPRESSION, E_KICK = (wp.constant(wp.int64(1 << k)) for k in range(4))
 I0, I1, I2 = (wp.constant(wp.int64(k)) for k in range(3))
+SETTLED_CHECK_EVERY, SETTLED_CHECK_LAST = wp.constant(wp.int64(1)), wp.constant(wp.int64(2))
+"""Column CI_SETTLED_CHECK (rule 12): 0 off, the fill check of a settled refill in every relax, in the last only."""
 F0, HALF, ONE = wp.constant(wp.float64(0.0)), wp.constant(wp.float64(0.5)), wp.constant(wp.float64(1.0))
 NONE = wp.constant(wp.float64(-1.0))
 
@@ -258,10 +260,10 @@ def control_rules(cf: wp.array2d(dtype=wp.float64), ci: wp.array2d(dtype=wp.int6
                 if below_relax_cap(cf, sf, w, sf[w, SF_TARGET]):
                     si[w, SI_PROBE] = one
             elif (ci[w, CI_PAST_BAND] != zero and si[w, SI_REFILL_ABOVE] > si[w, SI_LET_BE]) or (
-                    cf[w, CF_OVER] > F0 or ci[w, CI_SETTLED_CHECK] == one or (
-                        ci[w, CI_SETTLED_CHECK] == I2 and si[w, SI_COMPRESSIONS] >= ci[w, CI_COUNT])):
+                    cf[w, CF_OVER] > F0 or ci[w, CI_SETTLED_CHECK] == SETTLED_CHECK_EVERY or (
+                        ci[w, CI_SETTLED_CHECK] == SETTLED_CHECK_LAST and si[w, SI_COMPRESSIONS] >= ci[w, CI_COUNT])):
                 # failure mode 9: a refill the band settled, with band nodes to let be (with rule 11 or 12, any
-                # settled refill: its relax does not end unchecked; rule 12 at 2: only the last relax's)
+                # settled refill: its relax does not end unchecked; rule 12 in the last relax only: that one's)
                 if below_relax_cap(cf, sf, w, l0):
                     si[w, SI_PROBE] = one
         elif phase == GROW and ci[w, CI_REFILL] != zero and ci[w, CI_PROBE] != zero and (

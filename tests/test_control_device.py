@@ -168,9 +168,9 @@ def test_needs_a_controller():
 
 
 def test_event_bits_are_the_kernels():
-    from warp_lattice.engine.control import _EVENTS
+    from warp_lattice.engine.control import EVENTS
 
-    assert [bit for bit, _ in _EVENTS] == [int(kc.E_BEFORE), int(kc.E_AFTER), int(kc.E_COMPRESSION), int(kc.E_KICK)]
+    assert [bit for bit, _ in EVENTS] == [int(kc.E_BEFORE), int(kc.E_AFTER), int(kc.E_COMPRESSION), int(kc.E_KICK)]
 
 
 def f32(arrays):

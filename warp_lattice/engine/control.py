@@ -29,7 +29,9 @@ _DONE = PHASE_CODES[Phase.DONE]
 RULES = ("breaker", "lower", "raise", "expand", "wait", "equilibrium", "done", "refill")
 """Rule code (kernels/control.py's R_*) -> the scalar rule name."""
 
-_EVENTS = ((1, "before_compression"), (2, "after_compression"), (4, "compression_done"), (8, "jam_kick"))
+EVENTS = tuple((int(bit.value), name) for bit, name in zip(
+    (kc.E_BEFORE, kc.E_AFTER, kc.E_COMPRESSION, kc.E_KICK),
+    ("before_compression", "after_compression", "compression_done", "jam_kick"), strict=True))
 """Event bit (kernels/control.py's E_*) -> name, in the order of a scalar Decision's events."""
 _COUNTER_COLUMNS = (("breaker", kc.SI_C_BREAKER), ("lower", kc.SI_C_LOWER), ("raise_", kc.SI_C_RAISE),
                     ("expand", kc.SI_C_EXPAND), ("expand_capped", kc.SI_C_CAPPED), ("refill", kc.SI_C_REFILL),
@@ -65,6 +67,13 @@ class BatchDecision:
                         tuple(name for i, name in self.events if i == w))
 
 
+def _settled_check(p) -> int:
+    """Column CI_SETTLED_CHECK of controller parameters ``p`` (rule 12: off, every relax, the last only)."""
+    if not p.refill_settled_check:
+        return 0
+    return int((kc.SETTLED_CHECK_LAST if p.refill_settled_check_last else kc.SETTLED_CHECK_EVERY).value)
+
+
 def _rows(ctrls: Sequence[Controller], probes: Sequence[bool]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(cf, ci, sf, si) of the Controllers (their parameters, scales, pad limits and current state); ``probes``: per
     world, whether its fill is probed."""
@@ -87,7 +96,7 @@ def _rows(ctrls: Sequence[Controller], probes: Sequence[bool]) -> tuple[np.ndarr
             p.refill_stall_windows * p.jam_window, not p.expand_during_pad, p.lock_expansion_after_lowering,
             p.jam_during_pad_travel, p.refill, bool(probes[w]), p.jam_let_be_level, c.still_allowance,
             p.refill_past_band, c.still_allowance_between, p.let_be_holds_l0,
-            (2 if p.refill_settled_check_last else 1) if p.refill_settled_check else 0)
+            _settled_check(p))
         sf[w, [kc.SF_L0, kc.SF_PAD, kc.SF_L0_BEFORE, kc.SF_TARGET, kc.SF_PEAK, kc.SF_WINDOW_L0, kc.SF_LOWER_FROM,
                kc.SF_GROW_FROM]] = (
             c.l0, c.pad, c.l0_before, c.refill_target, c.relax_peak, c._window_l0, c.lower_from, c.grow_refill_from)
@@ -238,7 +247,7 @@ class DeviceControl:
         events = []
         for w in np.flatnonzero(si[:, kc.SI_EVENTS]).tolist():
             bits = int(si[w, kc.SI_EVENTS])
-            events.extend((w, name) for bit, name in _EVENTS if bits & bit)
+            events.extend((w, name) for bit, name in EVENTS if bits & bit)
         return BatchDecision(sf[:, kc.SF_L0].copy(), sf[:, kc.SF_PAD].copy(), rule, kick[:, 0].copy(),
                              kick[:, 1].astype(np.int64), events)
 

@@ -14,7 +14,7 @@ from warp_lattice.analysis.fill import FillMeter, length_scale
 from warp_lattice.devices import resolve_device
 from warp_lattice.engine import checkpoint as ck
 from warp_lattice.engine.compression import plan_press
-from warp_lattice.engine.control import DeviceControl
+from warp_lattice.engine.control import EVENTS, DeviceControl
 from warp_lattice.engine.controller import Controller
 from warp_lattice.engine.draws import stream_key
 from warp_lattice.engine.fill_probe import FillProbe
@@ -34,9 +34,9 @@ from warp_lattice.scene.run_length import iteration_limit
 from warp_lattice.scene.scale import run_scale
 from warp_lattice.scene.validate import preflight
 
-WAKE_EVENTS = ("before_compression", "after_compression")
-"""The controllers' events the host loop acts on (a state to record; ``kernels/resident.WAKE_EVENTS``): the end of a
-compression and a jam kick's event need nothing of it (the kick is applied where the update is read)."""
+WAKE_EVENTS = tuple(name for bit, name in EVENTS if bit & int(kr.WAKE_EVENTS.value))
+"""The controllers' events the host loop acts on, those of ``kernels/resident.WAKE_EVENTS`` (a state to record): the
+end of a compression and a jam kick's event need nothing of it (the kick is applied where the update is read)."""
 
 
 def batchable(scenes: Sequence[Scene]) -> bool:
