@@ -94,7 +94,8 @@ def probe_verdicts(
     highest node top[k]): FILLS where its coverage, void and top gap pass ``limits[w]`` (FL_* columns), FAILS where
     one does not, ASK_HOST where the void cannot be told from distances within the radius.
 
-    The host's measures (``analysis/fill.py probe_measures`` and ``fill_verdict``), replayed: coverage is the
+    The host's measures (``analysis/fill.py fill_verdict`` of ``fill_measurements``' coverage, void and top gap;
+    their NumPy reference from distances: ``tests/fill_reference.py probe_measures``), replayed: coverage is the
     share of surface distances within coverage_radius s; the void numpy's linear 99th percentile of the interior
     distances, from the counts against T = void_max s (and R) and, where its two order statistics straddle T, the
     two themselves; the top gap (envelope top - highest node) / s. Where both order statistics lie on one side of

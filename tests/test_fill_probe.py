@@ -5,9 +5,10 @@ on lattices that fill and on ones that do not (pressed down, hollowed out), for 
 import numpy as np
 import pytest
 import warp as wp
+from fill_reference import probe_measures
 from warp_lattice.kernels import nearest
 
-from warp_lattice.analysis.fill import fill_measurements, fill_verdict, probe_measures
+from warp_lattice.analysis.fill import fill_measurements, fill_verdict
 from warp_lattice.engine.neighbours import CellGrid
 from warp_lattice.engine.worlds import Worlds, checked
 from warp_lattice.lattice import Lattice

@@ -6,7 +6,7 @@ Per probe: the worlds' mean strut lengths s (:meth:`HostViews.mean_lengths`: fix
 the host's float64 mean, so a verdict could differ from the host's only at a tie with a threshold), a cell grid of
 the positions, and for each asked world the distance from its meter's sample points to the nearest node within a
 radius R (``kernels/nearest.py``), and its highest node; then the verdict, on the device too
-(``probe_verdicts``: the host's ``probe_measures`` and ``fill_verdict`` replayed), so the host reads one number a
+(``probe_verdicts``: the host's measures and ``fill_verdict`` replayed), so the host reads one number a
 world, not its 12,000 distances (the default samples) nor its positions and springs. R is ``RADIUS_FACTOR`` times
 the larger of the coverage radius and the void threshold: every coverage distance and the void's percentile are
 exact where they are below R (as the host's k-d tree gives them), and a percentile that needs a distance past R
@@ -40,8 +40,8 @@ class FillProbe:
         self.device = stepper.device
         self._points: dict[int, wp.array] = {}
         self._grid: CellGrid | None = None
-        self._per_world: tuple | None = None
         """The cell grid of the positions, laid out anew at each probe's radii (its arrays kept)."""
+        self._per_world: tuple | None = None
         self._bounds = np.array([np.concatenate(e.bounds) for e in envelopes], dtype=np.float64).reshape(-1, 6)
         self.host_fallbacks = 0
 
